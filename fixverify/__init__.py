@@ -1,0 +1,44 @@
+"""fixverify: seven frictionless contacts that immobilise a part, proven in MuJoCo.
+
+Library use::
+
+    import fixverify
+    plan = fixverify.plan("part.stl")          # Plan: contacts, Q, search trace
+    print(plan.quality, plan.form_closure)
+"""
+
+from __future__ import annotations
+
+from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
+from .mesh import Part, load_part
+from .planfile import read_plan, write_plan
+from .planner import Contact, Plan, SearchStats, StopReason, plan
+from .sampling import random_sequence, surface_sequence
+from .wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BaselineError",
+    "Contact",
+    "FixverifyError",
+    "MeshError",
+    "OptionError",
+    "Part",
+    "Plan",
+    "PlanFileError",
+    "SearchStats",
+    "StopReason",
+    "__version__",
+    "assess",
+    "contact_wrenches",
+    "escape_wrench",
+    "load_part",
+    "plan",
+    "quality",
+    "quality_capped",
+    "random_sequence",
+    "read_plan",
+    "surface_sequence",
+    "write_plan",
+]

@@ -1,0 +1,182 @@
+"""fixverify: plan seven frictionless fixtures that immobilise a part, and prove them in MuJoCo.
+
+Exit codes: 0 passed, 1 verification failed or quality regressed, 2 bad input or usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import warnings
+
+from .errors import FixverifyError, OptionError
+
+BUNDLED_CUBE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes", "cube.stl")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error (exit 2) instead of usage + error."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _progress(enabled: bool, desc: str):
+    """A tqdm bar on stderr, or None when quiet or stderr is not a terminal."""
+    if not enabled or not sys.stderr.isatty():
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=desc, unit="visit", file=sys.stderr, leave=False)
+
+    def update(done, total):
+        if bar.total != total:
+            bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    return update, bar.close
+
+
+def _lam_arg(text: str):
+    if text == "auto":
+        return "auto"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"lam must be 'auto' or a number, got {text!r}") from None
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"lam must be positive, got {text!r}")
+    return v
+
+
+def _add_plan_options(p: argparse.ArgumentParser) -> None:
+    from .planner import ACCEPT, MODES, SEQUENCES
+    from .mesh import REMESH_CHOICES, UNITS
+
+    g = p.add_argument_group("planning")
+    g.add_argument("--mode", choices=MODES, default="refined",
+                   help="refined (default, ours) or paper (the paper's method exactly)")
+    g.add_argument("--lam", type=_lam_arg, default="auto",
+                   help="torque weight: auto (1/rho, default) or a number in 1/length units")
+    g.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    g.add_argument("--target-q", type=float, default=None, help="stop once Q reaches this")
+    g.add_argument("--patience", type=int, default=None, help="stop after N visits without gain")
+    g.add_argument("--max-visits", type=int, default=None, help="stop after N visits")
+    g.add_argument("--time-budget", type=float, default=None, help="stop after S seconds")
+    g.add_argument("--accept", choices=ACCEPT, default="equal",
+                   help="replace when Q does not drop (equal, default) or only when it rises")
+    g.add_argument("--sequence", choices=SEQUENCES, default="surface",
+                   help="surface (the paper's uniform sequence, default) or random")
+    g.add_argument("--units", choices=list(UNITS), default="m", help="mesh length unit (default m)")
+    g.add_argument("--remesh", choices=REMESH_CHOICES, default="auto",
+                   help="refine to near-equal triangle areas: auto (default), always, never")
+
+
+def _plan_kwargs(a) -> dict:
+    return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
+                max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
+                sequence=a.sequence, units=a.units, remesh=a.remesh)
+
+
+def _print_plan(plan, out) -> None:
+    s = plan.search
+    print(f"part      {plan.mesh.get('path')}  ({plan.mesh.get('triangles')} triangles)", file=out)
+    for step in plan.mesh.get("preprocess", []):
+        print(f"          {step}", file=out)
+    fc = "form closure" if plan.form_closure else "NOT form closure"
+    print(f"quality   Q = {plan.quality:.6g}  Q_capped = {plan.quality_capped:.6g}  ({fc})", file=out)
+    print(f"lam       {plan.lam:.6g} ({plan.lam_option}; rho = {plan.rho:.6g} m)", file=out)
+    print(f"search    {s.mode}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
+          f"{s.seconds:.2f} s; {s.stop.message}", file=out)
+    if s.refine_passes:
+        print(f"          refinement: {s.refine_passes} passes, {s.refine_changes} changes "
+              f"(Q after the sweep {s.quality_after_sweep:.6g})", file=out)
+    print("contacts  triangle  point (m)                          inward normal", file=out)
+    for c in plan.contacts:
+        p = " ".join(f"{v + 0.0:+.4f}" for v in c.point)
+        n = " ".join(f"{v + 0.0:+.3f}" for v in c.normal)
+        print(f"          {c.triangle:8d}  {p:33s}  {n}", file=out)
+
+
+def cmd_plan(a) -> int:
+    from .planfile import plan_to_dict, write_plan
+    from .planner import plan
+
+    update, close = _progress(not a.quiet, "planning")
+    try:
+        result = plan(a.mesh, progress=update, **_plan_kwargs(a))
+    finally:
+        close()
+    if a.output:
+        write_plan(result, a.output)
+    if a.json:
+        json.dump(plan_to_dict(result), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        _print_plan(result, sys.stdout)
+        if a.output:
+            print(f"wrote     {a.output}", file=sys.stdout)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="fixverify", description=__doc__,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+
+    p = sub.add_parser("plan", help="plan seven contacts on a mesh",
+                       description="Plan seven frictionless contacts (form closure) on a mesh.")
+    p.add_argument("mesh", help="part mesh (STL, OBJ, PLY, OFF, ...)")
+    p.add_argument("-o", "--output", help="write the plan file (fixverify.plan/1 JSON)")
+    p.add_argument("--json", action="store_true", help="print the plan as JSON on stdout")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_plan_options(p)
+    p.set_defaults(func=cmd_plan)
+
+    from . import commands
+
+    commands.register(sub, _add_plan_options, _plan_kwargs, _progress, _print_plan)
+    return ap
+
+
+def _warn_line(message, category, filename, lineno, file=None, line=None):
+    print(f"fixverify: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    if a.version:
+        from . import __version__
+
+        print(__version__)
+        return 0
+    if not a.command:
+        ap.print_help(sys.stderr)
+        return 2
+    old = warnings.showwarning
+    warnings.showwarning = _warn_line
+    try:
+        for name in ("output", "json_out", "html", "junit"):
+            path = getattr(a, name, None)
+            if path:
+                folder = os.path.dirname(os.path.abspath(path))
+                if not os.path.isdir(folder):
+                    raise OptionError(f"{path}: folder {folder} does not exist; create it first")
+        return int(a.func(a))
+    except FixverifyError as exc:
+        print(f"fixverify: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fixverify: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        warnings.showwarning = old
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,226 @@
+"""The plan file, ``fixverify.plan/1``: what ``fixverify plan -o`` writes and the verifier reads.
+
+Field names are fixed (the verifier and the CI gate read them). Same input and seed give
+the same file except ``search.seconds``. Files are written to a temporary name and renamed,
+so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from typing import Any
+
+import numpy as np
+
+from .errors import PlanFileError
+from .planner import Contact, Plan, SearchStats, StopReason
+
+__all__ = ["FORMAT", "plan_from_dict", "plan_to_dict", "read_plan", "write_json_atomic", "write_plan"]
+
+FORMAT = "fixverify.plan/1"
+
+
+def _r(x: float) -> float:
+    """Floats as written: full precision (repr round-trips), no -0.0."""
+    x = float(x)
+    return 0.0 if x == 0.0 else x
+
+
+def plan_to_dict(plan: Plan) -> dict[str, Any]:
+    s = plan.search
+    return {
+        "format": FORMAT,
+        "mesh": {
+            "path": plan.mesh.get("path"),
+            "sha256": plan.mesh.get("sha256"),
+            "triangles": plan.mesh.get("triangles"),
+            "units": plan.mesh.get("units"),
+            "scale": plan.mesh.get("scale"),
+            "preprocess": list(plan.mesh.get("preprocess", [])),
+        },
+        "lam": _r(plan.lam),
+        "lam_option": plan.lam_option,
+        "rho": _r(plan.rho),
+        "reference_point": [_r(v) for v in plan.reference_point],
+        "quality": _r(plan.quality),
+        "quality_capped": _r(plan.quality_capped),
+        "form_closure": bool(plan.form_closure),
+        "contacts": [
+            {
+                "triangle": int(c.triangle),
+                "point": [_r(v) for v in c.point],
+                "normal": [_r(v) for v in c.normal],
+            }
+            for c in plan.contacts
+        ],
+        "search": {
+            "mode": s.mode,
+            "seed": s.seed,
+            "visits": s.visits,
+            "changes": s.changes,
+            "visits_to_90pct": s.visits_to_90pct,
+            "quality_at_10pct": None if s.quality_at_10pct is None else _r(s.quality_at_10pct),
+            "seconds": round(s.seconds, 4),
+            "stop": s.stop.name.lower(),
+            "stop_message": s.stop.message,
+            "complete": s.complete,
+            "accept": s.accept,
+            "sequence": s.sequence,
+            "refine_passes": s.refine_passes,
+            "refine_changes": s.refine_changes,
+            "quality_after_sweep": None
+            if s.quality_after_sweep is None
+            else _r(s.quality_after_sweep),
+        },
+        "trace": {
+            "note": "step function: quality holds from each listed visit until the next",
+            "visit": [int(v) for v in plan.trace_visit],
+            "quality": [_r(q) for q in plan.trace_quality],
+        },
+    }
+
+
+def _need(d: dict, key: str, kind, where: str):
+    if not isinstance(d, dict) or key not in d:
+        raise PlanFileError(f"{where}: missing field '{key}'; regenerate it with fixverify plan")
+    v = d[key]
+    if kind is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise PlanFileError(f"{where}: field '{key}' must be a finite number, got {v!r}")
+        return float(v)
+    if kind is int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise PlanFileError(f"{where}: field '{key}' must be an integer, got {v!r}")
+        return v
+    if not isinstance(v, kind):
+        raise PlanFileError(f"{where}: field '{key}' has the wrong type ({type(v).__name__})")
+    return v
+
+
+def _vec3(v, what: str, where: str) -> tuple[float, float, float]:
+    if (
+        not isinstance(v, list)
+        or len(v) != 3
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        or not all(math.isfinite(x) for x in v)
+    ):
+        raise PlanFileError(f"{where}: {what} must be a list of 3 finite numbers, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+def plan_from_dict(d: dict, where: str = "plan") -> Plan:
+    """Rebuild a Plan from its JSON form, checking every field the verifier uses."""
+    if not isinstance(d, dict):
+        raise PlanFileError(f"{where}: not a JSON object; give a file written by fixverify plan")
+    fmt = d.get("format")
+    if fmt != FORMAT:
+        raise PlanFileError(
+            f"{where}: format is {fmt!r}, this fixverify reads {FORMAT!r}; "
+            "re-plan with this version"
+        )
+    mesh = _need(d, "mesh", dict, where)
+    lam = _need(d, "lam", float, where)
+    if lam <= 0:
+        raise PlanFileError(f"{where}: lam must be positive, got {lam}")
+    rho = _need(d, "rho", float, where)
+    ref = _vec3(_need(d, "reference_point", list, where), "reference_point", where)
+    q = _need(d, "quality", float, where)
+    qc = _need(d, "quality_capped", float, where)
+    fc = _need(d, "form_closure", bool, where)
+    raw = _need(d, "contacts", list, where)
+    if len(raw) != 7:
+        raise PlanFileError(f"{where}: needs 7 contacts, found {len(raw)}")
+    contacts = []
+    for i, c in enumerate(raw):
+        w = f"{where}: contact {i}"
+        tri = _need(c, "triangle", int, w)
+        p = _vec3(_need(c, "point", list, w), "point", w)
+        nv = _vec3(_need(c, "normal", list, w), "normal", w)
+        norm = float(np.linalg.norm(nv))
+        if abs(norm - 1.0) > 1e-6:
+            raise PlanFileError(f"{w}: normal must be a unit vector, has length {norm:.6g}")
+        contacts.append(Contact(tri, p, nv))
+    s = _need(d, "search", dict, where)
+    stop_name = s.get("stop", "all_visited")
+    try:
+        stop = StopReason[str(stop_name).upper()]
+    except KeyError:
+        raise PlanFileError(f"{where}: search.stop {stop_name!r} is not a known reason") from None
+    stats = SearchStats(
+        mode=str(s.get("mode", "?")),
+        seed=int(s.get("seed", 0)),
+        visits=int(s.get("visits", 0)),
+        changes=int(s.get("changes", 0)),
+        visits_to_90pct=s.get("visits_to_90pct"),
+        quality_at_10pct=s.get("quality_at_10pct"),
+        seconds=float(s.get("seconds", 0.0)),
+        stop=stop,
+        accept=str(s.get("accept", "equal")),
+        sequence=str(s.get("sequence", "surface")),
+        refine_passes=int(s.get("refine_passes", 0)),
+        refine_changes=int(s.get("refine_changes", 0)),
+        quality_after_sweep=s.get("quality_after_sweep"),
+    )
+    tr = d.get("trace", {}) if isinstance(d.get("trace"), dict) else {}
+    try:
+        tv = np.asarray(tr.get("visit", []), dtype=np.int64)
+        tq = np.asarray(tr.get("quality", []), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PlanFileError(f"{where}: trace must hold lists of numbers") from None
+    if tv.shape != tq.shape or tv.ndim != 1:
+        raise PlanFileError(f"{where}: trace.visit and trace.quality differ in length")
+    return Plan(
+        mesh=mesh,
+        lam=lam,
+        lam_option=str(d.get("lam_option", "number")),
+        rho=rho,
+        reference_point=ref,
+        quality=q,
+        quality_capped=qc,
+        form_closure=fc,
+        contacts=tuple(contacts),
+        search=stats,
+        trace_visit=tv,
+        trace_quality=tq,
+    )
+
+
+def read_plan(path: str | os.PathLike) -> Plan:
+    """Read and check a plan file; PlanFileError with a one-line reason on any defect."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+    except FileNotFoundError:
+        raise PlanFileError(f"{path}: no such file; write one with fixverify plan -o") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path}: cannot read it ({exc.__class__.__name__})") from None
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(
+            f"{path}: not valid JSON (line {exc.lineno}: {exc.msg}); the file is truncated "
+            "or not a plan; regenerate it with fixverify plan"
+        ) from None
+    return plan_from_dict(d, where=path)
+
+
+def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
+    """Write JSON to ``path`` through a temporary file in the same folder and a rename."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".fixverify-", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_plan(plan: Plan, path: str | os.PathLike) -> None:
+    write_json_atomic(path, plan_to_dict(plan))

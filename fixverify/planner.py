@@ -1,0 +1,475 @@
+"""The search for seven contacts (paper Steps 1-6) and the Plan it produces.
+
+Two modes:
+
+* ``"paper"``: exactly the paper. The first seven samples of the surface sequence form the
+  initial set; each next sample replaces the contact whose wrench direction is closest to
+  its own (eq. 1) when the quality does not drop (configurable: ``accept="strict"``).
+* ``"refined"`` (the default, ours): the same sequence and budget, but each sample is tried
+  in place of *every* contact and the best swap is kept if the quality does not drop; once
+  the sweep ends, a 1-swap local search over all triangles (every contact against every
+  triangle, accepting strict improvements, repeated until a full pass changes nothing)
+  takes the set to a local optimum. Each pass costs about F x 250 flops, a few ms.
+
+The evaluation of a candidate uses the factorisation of the current set: replacing one
+wrench is a rank-one change of the 7 x 7 barycentric system, so all seven swaps of a sample
+cost ~250 flops (:func:`fixverify.wrench._swap_qualities`). The factorisation is redone
+from scratch after every accepted change, so no rounding accumulates.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numba
+import numpy as np
+
+from .errors import OptionError
+from .mesh import Part, load_part
+from .sampling import SurfaceSampler
+from .tolerances import EQUAL_Q_RTOL
+from .wrench import (
+    _gram_rows,
+    _interior_quality,
+    _quality7,
+    _simplex_state,
+    _swap_qualities,
+    assess,
+    contact_wrenches,
+)
+
+__all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
+
+MODES = ("refined", "paper")
+ACCEPT = ("equal", "strict")
+SEQUENCES = ("surface", "random")
+
+#: Visits handed to the compiled sweep at a time: ~10-30 ms of work, the granularity of
+#: the progress bar, the time budget and Ctrl-C.
+CHUNK = 512
+
+#: Refinement accepts a swap only when it raises Q by more than this fraction, so that
+#: rounding-level "gains" cannot cycle.
+REFINE_MIN_GAIN = 1e-12
+REFINE_MAX_PASSES = 200
+
+
+class StopReason(enum.Enum):
+    """Why the search ended; each value carries its message."""
+
+    ALL_VISITED = "every triangle was visited"
+    MAX_VISITS = "the maximum number of visits was reached"
+    PATIENCE = "no improvement within the patience window"
+    TARGET = "the target quality was reached"
+    TIME_BUDGET = "the time budget ran out; this is the best plan so far"
+    INTERRUPTED = "interrupted (Ctrl-C); this is the best plan so far"
+
+    @property
+    def message(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One frictionless contact: a triangle's barycentre and its unit inward normal."""
+
+    triangle: int
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SearchStats:
+    mode: str
+    seed: int
+    visits: int
+    changes: int
+    visits_to_90pct: int | None
+    quality_at_10pct: float | None
+    seconds: float
+    stop: StopReason
+    accept: str = "equal"
+    sequence: str = "surface"
+    refine_passes: int = 0
+    refine_changes: int = 0
+    quality_after_sweep: float | None = None
+
+    @property
+    def complete(self) -> bool:
+        """False when the search was cut short by time or Ctrl-C (best plan so far)."""
+        return self.stop not in (StopReason.TIME_BUDGET, StopReason.INTERRUPTED)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Seven contacts, their quality, and how the search went."""
+
+    mesh: dict
+    lam: float
+    lam_option: str
+    rho: float
+    reference_point: tuple[float, float, float]
+    quality: float
+    quality_capped: float
+    form_closure: bool
+    contacts: tuple[Contact, ...]
+    search: SearchStats
+    trace_visit: np.ndarray = field(repr=False)  # (m,) int, visits where Q changed
+    trace_quality: np.ndarray = field(repr=False)  # (m,) float, Q from that visit on
+
+    @property
+    def points(self) -> np.ndarray:
+        """(7, 3) float contact points."""
+        return np.array([c.point for c in self.contacts], dtype=np.float64)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(7, 3) float unit inward normals."""
+        return np.array([c.normal for c in self.contacts], dtype=np.float64)
+
+    @property
+    def wrenches(self) -> np.ndarray:
+        """(7, 6) float contact wrenches in the plan's lam metric."""
+        return contact_wrenches(self.points, self.normals, self.lam, self.reference_point)
+
+
+# --------------------------------------------------------------------------------------
+# Compiled sweep
+# --------------------------------------------------------------------------------------
+
+# integer state slots
+_FC, _CHANGES, _LAST_GAIN, _VISIT = 0, 1, 2, 3
+
+
+@numba.njit(cache=True)
+def _refactor(w, ainv, gram):
+    """Factor the current set; returns (status, Q)."""
+    status = _simplex_state(w, ainv)
+    if status == 1:
+        _gram_rows(ainv, gram)
+        return status, _interior_quality(ainv)
+    return status, _quality7(w)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, wn, ainv,
+           gram, qstate, istate, trace, target, patience):
+    """Visit the triangles ``cand`` in order, updating the current set in place.
+
+    ``qstate[0]`` is the current Q; ``istate`` holds (form-closure flag, changes, visit of
+    the last gain, visit count). ``trace[t]`` receives Q after visit t. Stops early when
+    Q >= target or the visits since the last gain reach ``patience`` (> 0). Returns the
+    number of candidates processed.
+    """
+    out = np.empty(7)
+    trial = np.empty((7, 6))
+    for t in range(cand.shape[0]):
+        j = cand[t]
+        istate[_VISIT] += 1
+        member = False
+        for k in range(7):
+            if cur[k] == j:
+                member = True
+        qcur = qstate[0]
+        if not member:
+            wj = wall[j]
+            nj = wall_norm[j]
+            if best_of_all:
+                if istate[_FC] == 1:
+                    _swap_qualities(ainv, gram, wn, wj, nj, out)
+                else:
+                    for i in range(7):
+                        for k in range(7):
+                            for r in range(6):
+                                trial[k, r] = w[k, r]
+                        for r in range(6):
+                            trial[i, r] = wj[r]
+                        out[i] = _quality7(trial)
+                bi = 0
+                for i in range(1, 7):
+                    if out[i] > out[bi]:
+                        bi = i
+            else:
+                # eq. (1): the contact whose wrench direction is closest to the new one
+                bi = 0
+                bc = -np.inf
+                for i in range(7):
+                    s = 0.0
+                    for r in range(6):
+                        s += w[i, r] * wj[r]
+                    s /= wn[i]
+                    if s > bc:
+                        bc = s
+                        bi = i
+                if istate[_FC] == 1:
+                    _swap_qualities(ainv, gram, wn, wj, nj, out)
+                else:
+                    for k in range(7):
+                        for r in range(6):
+                            trial[k, r] = w[k, r]
+                    for r in range(6):
+                        trial[bi, r] = wj[r]
+                    out[bi] = _quality7(trial)
+            qn = out[bi]
+            if qn > qcur + min_gain or (
+                accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)
+            ):
+                cur[bi] = j
+                for r in range(6):
+                    w[bi, r] = wj[r]
+                wn[bi] = nj
+                status, q = _refactor(w, ainv, gram)
+                istate[_FC] = 1 if status == 1 else 0
+                istate[_CHANGES] += 1
+                if q > qcur:
+                    istate[_LAST_GAIN] = istate[_VISIT]
+                qstate[0] = q
+        trace[t] = qstate[0]
+        if qstate[0] >= target:
+            return t + 1
+        if patience > 0 and istate[_VISIT] - istate[_LAST_GAIN] >= patience:
+            return t + 1
+    return cand.shape[0]
+
+
+# --------------------------------------------------------------------------------------
+# Driver
+# --------------------------------------------------------------------------------------
+
+
+def resolve_lam(lam, part: Part) -> float:
+    """The numeric lam: ``"auto"`` is 1 / rho (GraspIt's torque normalisation)."""
+    if isinstance(lam, str):
+        if lam == "auto":
+            return 1.0 / part.rho
+        try:
+            lam = float(lam)
+        except ValueError:
+            raise OptionError(f"lam={lam!r}: give 'auto' or a positive number") from None
+    lam = float(lam)
+    if not math.isfinite(lam) or lam <= 0:
+        raise OptionError(f"lam={lam!r}: give 'auto' or a positive number")
+    return lam
+
+
+def _check_positive(name, value, integer=True):
+    if value is None:
+        return None
+    try:
+        v = int(value) if integer else float(value)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name}={value!r}: give a positive number") from None
+    if (integer and v != value) or not (v > 0) or (not integer and not math.isfinite(v)):
+        raise OptionError(f"{name}={value!r}: give a positive {'integer' if integer else 'number'}")
+    return v
+
+
+def plan(
+    mesh_or_path,
+    *,
+    mode: str = "refined",
+    lam="auto",
+    seed: int = 0,
+    target_q: float | None = None,
+    patience: int | None = None,
+    max_visits: int | None = None,
+    time_budget: float | None = None,
+    accept: str = "equal",
+    sequence: str = "surface",
+    units: str = "m",
+    remesh: str = "auto",
+    progress: Callable[[int, int], None] | None = None,
+) -> Plan:
+    """Plan seven frictionless contacts that immobilise a part.
+
+    Parameters
+    ----------
+    mesh_or_path : Part or path
+        A part from :func:`fixverify.load_part`, or a mesh file (``units``, ``remesh``
+        apply to files).
+    mode : {"refined", "paper"}
+        "paper" is the paper's method exactly; "refined" (default) is ours, see module doc.
+    lam : "auto" or float
+        Torque weight; "auto" = 1 / rho makes Q unit- and pose-invariant.
+    seed : int
+        First sample and tie-breaks of the sampling.
+    target_q, patience, max_visits, time_budget :
+        Finishing conditions, any combination; by default every triangle is visited.
+    accept : {"equal", "strict"}
+        Replace when Q does not drop (the paper's counts), or only when it rises.
+    sequence : {"surface", "random"}
+        The paper's uniform surface sequence, or a random order (the paper's baseline).
+    progress : callable(done, total), optional
+        Called after every chunk of visits.
+
+    Returns
+    -------
+    Plan
+    """
+    t0 = time.perf_counter()
+    if mode not in MODES:
+        raise OptionError(f"mode={mode!r}: choose one of {', '.join(MODES)}")
+    if accept not in ACCEPT:
+        raise OptionError(f"accept={accept!r}: choose one of {', '.join(ACCEPT)}")
+    if sequence not in SEQUENCES:
+        raise OptionError(f"sequence={sequence!r}: choose one of {', '.join(SEQUENCES)}")
+    patience = _check_positive("patience", patience)
+    max_visits = _check_positive("max_visits", max_visits)
+    time_budget = _check_positive("time_budget", time_budget, integer=False)
+    if target_q is not None:
+        target_q = float(target_q)
+        if not math.isfinite(target_q):
+            raise OptionError(f"target_q={target_q!r}: give a finite number")
+    try:
+        seed = int(seed)
+    except (TypeError, ValueError):
+        raise OptionError(f"seed={seed!r}: give an integer") from None
+    part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
+        mesh_or_path, units=units, remesh=remesh
+    )
+    lam_v = resolve_lam(lam, part)
+    lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
+    n = part.triangle_count
+    total = n if max_visits is None else min(n, max_visits)
+    if total < 7:
+        raise OptionError(f"max_visits={max_visits}: the search needs at least 7 visits")
+
+    wall = np.ascontiguousarray(
+        contact_wrenches(part.centroids, part.normals, lam_v, part.center_mass)
+    )
+    wall_norm = np.linalg.norm(wall, axis=1)
+    if sequence == "surface":
+        sampler = SurfaceSampler(part.neighbors, seed)
+        take = sampler.take
+    else:
+        order = np.random.default_rng(seed).permutation(n).astype(np.int64)
+        pos = [0]
+
+        def take(k):
+            out = order[pos[0]: pos[0] + k]
+            pos[0] += len(out)
+            return out
+
+    cur = take(7).copy()
+    w = wall[cur].copy()
+    wn = wall_norm[cur].copy()
+    ainv = np.empty((7, 7))
+    gram = np.empty((7, 7))
+    status, q0 = _refactor(w, ainv, gram)
+    qstate = np.array([q0])
+    istate = np.array([1 if status == 1 else 0, 0, 7, 7], dtype=np.int64)
+    trace = np.empty(total)
+    trace[:7] = np.nan
+    trace[6] = q0
+    target = np.inf if target_q is None else target_q
+    stop = StopReason.ALL_VISITED if total == n else StopReason.MAX_VISITS
+    best_of_all = mode == "refined"
+    done = 7
+    if target_q is not None and q0 >= target:
+        stop = StopReason.TARGET
+    else:
+        try:
+            while done < total:
+                if time_budget is not None and time.perf_counter() - t0 >= time_budget:
+                    stop = StopReason.TIME_BUDGET
+                    break
+                cand = take(min(CHUNK, total - done))
+                k = _sweep(wall, wall_norm, cand, best_of_all, accept == "equal", 0.0, cur,
+                           w, wn, ainv, gram, qstate, istate, trace[done: done + len(cand)],
+                           target, 0 if patience is None else patience)
+                done += k
+                if progress is not None:
+                    progress(done, total)
+                if k < len(cand):
+                    stop = StopReason.TARGET if qstate[0] >= target else StopReason.PATIENCE
+                    break
+        except KeyboardInterrupt:
+            stop = StopReason.INTERRUPTED
+    visits = done
+    q_sweep = float(qstate[0])
+    refine_passes = refine_changes = 0
+    if best_of_all and stop not in (StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
+        target_q is None or qstate[0] < target
+    ):
+        everything = np.arange(n, dtype=np.int64)
+        scratch = np.empty(n)
+        try:
+            for _ in range(REFINE_MAX_PASSES):
+                if time_budget is not None and time.perf_counter() - t0 >= time_budget:
+                    stop = StopReason.TIME_BUDGET
+                    break
+                before = int(istate[_CHANGES])
+                gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
+                _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv,
+                       gram, qstate, istate, scratch, target, 0)
+                refine_passes += 1
+                made = int(istate[_CHANGES]) - before
+                refine_changes += made
+                if made == 0 or qstate[0] >= target:
+                    break
+        except KeyboardInterrupt:
+            stop = StopReason.INTERRUPTED
+    istate[_VISIT] = visits
+    return _make_plan(part, lam_v, lam_option, cur, trace[:visits], visits, istate,
+                      mode, seed, accept, sequence, stop, refine_passes, refine_changes,
+                      q_sweep, time.perf_counter() - t0)
+
+
+def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
+               sequence, stop, refine_passes, refine_changes, q_sweep, seconds) -> Plan:
+    pts = part.centroids[cur]
+    nrm = part.normals[cur]
+    wq = assess(pts, nrm, lam_v, part.center_mass)
+    final_q = wq.quality
+    tv = np.arange(1, visits + 1)
+    valid = tv >= 7
+    tq = trace[valid]
+    tvis = tv[valid]
+    change = np.ones(len(tq), bool)
+    change[1:] = tq[1:] != tq[:-1]
+    change[-1] = True
+    v90 = None
+    if final_q > 0:
+        hit = np.nonzero(trace[6:] >= 0.9 * final_q)[0]
+        v90 = int(hit[0] + 7) if hit.size else int(visits)
+    q10 = None
+    k10 = max(7, int(math.ceil(0.1 * visits)))
+    if k10 <= visits:
+        q10 = float(trace[k10 - 1])
+    stats = SearchStats(
+        mode=mode,
+        seed=seed,
+        visits=int(visits),
+        changes=int(istate[_CHANGES]),
+        visits_to_90pct=v90,
+        quality_at_10pct=q10,
+        seconds=float(seconds),
+        stop=stop,
+        accept=accept,
+        sequence=sequence,
+        refine_passes=refine_passes,
+        refine_changes=refine_changes,
+        quality_after_sweep=q_sweep,
+    )
+    contacts = tuple(
+        Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)))
+        for t, p, nv in zip(cur, pts, nrm)
+    )
+    return Plan(
+        mesh=dict(part.source),
+        lam=float(lam_v),
+        lam_option=lam_option,
+        rho=float(part.rho),
+        reference_point=tuple(map(float, part.center_mass)),
+        quality=float(final_q),
+        quality_capped=float(wq.quality_capped),
+        form_closure=bool(wq.form_closure),
+        contacts=contacts,
+        search=stats,
+        trace_visit=tvis[change].astype(np.int64),
+        trace_quality=tq[change].astype(np.float64),
+    )

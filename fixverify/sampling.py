@@ -1,0 +1,207 @@
+"""The paper's deterministic, uniform sampling of a surface's triangles (section II-A).
+
+Distances are hop counts in the dual graph (triangles adjacent across an edge). For every
+triangle we keep V (sum of distances to every sampled triangle) and U (distance to the
+nearest sampled one). The next sample is the unvisited triangle of highest V, ties by
+highest U, remaining ties uniformly at random (seeded); the first is random (seeded).
+
+Each step is one breadth-first search from the newest sample over the whole mesh, fused
+with the V/U update and the arg-max scan into a single compiled pass.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .errors import OptionError
+
+__all__ = ["SurfaceSampler", "random_sequence", "surface_sequence"]
+
+_U_INF = (1 << 21) - 1  # 'no sample yet': above any hop distance (U_BITS below)
+
+
+@numba.njit(cache=True)
+def _splitmix(state):
+    """Advance the 64-bit SplitMix state (1,) uint64 and return a uint64 draw."""
+    state[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = state[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(cache=True)
+def _below(state, n):
+    """Uniform integer in [0, n) from the SplitMix stream (n << 2**64: bias negligible)."""
+    return np.int64(_splitmix(state) % np.uint64(n))
+
+
+@numba.njit(cache=True, nogil=True)
+def _bfs(neighbors, source, dist, queue):
+    """Hop distances from ``source`` into ``dist`` (all entries must be -1 on entry)."""
+    dist[source] = 0
+    queue[0] = source
+    head = 0
+    tail = 1
+    while head < tail:
+        t = queue[head]
+        head += 1
+        d1 = dist[t] + 1
+        for k in range(3):
+            s = neighbors[t, k]
+            if dist[s] < 0:
+                dist[s] = d1
+                queue[tail] = s
+                tail += 1
+    return tail
+
+
+#: (V, U) are packed into one int64 key, V above U: V < 2**41 and U < 2**21 hold for
+#: any mesh this tool accepts (U <= hop diameter, V <= samples x diameter).
+_U_BITS = 21
+_VISITED = np.int64(1) << np.int64(62)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, out, count):
+    """Append ``count`` samples to ``out``; ``current`` is the newest sample so far.
+
+    All arrays are the sampler's state, updated in place; ``dist`` is all -1 between
+    calls. Returns the newest sample. Per step: one BFS (the irregular part, kept tight),
+    then one branch-free linear pass that folds the distances into V and U, resets
+    ``dist`` and builds the (V, U) key of every triangle (visited ones pushed far below
+    any other), then the largest key; ties are resolved uniformly at random by counting
+    them and drawing one.
+    """
+    n = neighbors.shape[0]
+    for step in range(count):
+        _bfs(neighbors, current, dist, queue)
+        best = np.int64(-(np.int64(1) << np.int64(62)))
+        for i in range(n):
+            d = np.int64(dist[i])
+            dist[i] = -1
+            v = v_sum[i] + d
+            v_sum[i] = v
+            u = min(u_min[i], d)
+            u_min[i] = u
+            k = ((v << _U_BITS) | u) - visited[i] * _VISITED
+            key[i] = k
+            best = max(best, k)
+        if best < 0:
+            return current  # everything visited
+        ties = 0
+        for i in range(n):
+            ties += key[i] == best
+        pick = _below(rng, ties) if ties > 1 else 0
+        chosen = -1
+        for i in range(n):
+            if key[i] == best:
+                if pick == 0:
+                    chosen = i
+                    break
+                pick -= 1
+        visited[chosen] = 1
+        out[step] = chosen
+        current = chosen
+    return current
+
+
+class SurfaceSampler:
+    """Lazy producer of the surface sequence: ``take(k)`` returns the next k triangles.
+
+    Parameters
+    ----------
+    neighbors : (f, 3) int
+        Dual graph of a closed mesh (``Part.neighbors``).
+    seed : int
+        Seeds the first triangle and every tie-break.
+    """
+
+    def __init__(self, neighbors, seed: int = 0):
+        nb = np.ascontiguousarray(neighbors, dtype=np.int32)
+        if nb.ndim != 2 or nb.shape[1] != 3 or nb.shape[0] == 0:
+            raise ValueError(f"neighbors must have shape (f, 3), got {nb.shape}")
+        self._nb = nb
+        n = nb.shape[0]
+        self._v = np.zeros(n, np.int64)
+        self._u = np.full(n, _U_INF, np.int64)
+        self._visited = np.zeros(n, np.int64)
+        self._key = np.empty(n, np.int64)
+        self._dist = np.full(n, -1, np.int32)
+        self._queue = np.empty(n, np.int32)
+        self._rng = np.array([np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
+        self._current = -1
+        self.produced = 0
+
+    @property
+    def size(self) -> int:
+        return int(self._nb.shape[0])
+
+    def take(self, k: int) -> np.ndarray:
+        """The next ``min(k, remaining)`` triangles of the sequence, (k,) int64."""
+        k = max(0, min(int(k), self.size - self.produced))
+        out = np.empty(k, np.int64)
+        if k == 0:
+            return out
+        start = 0
+        if self._current < 0:
+            first = int(_below(self._rng, self.size))
+            self._visited[first] = 1
+            self._current = first
+            out[0] = first
+            start = 1
+        if k > start:
+            self._current = _advance(
+                self._nb, self._v, self._u, self._visited, self._dist, self._queue,
+                self._key, self._rng, self._current, out[start:], k - start,
+            )
+        self.produced += k
+        return out
+
+
+def surface_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarray:
+    """The paper's deterministic sampling sequence of a mesh's triangles.
+
+    Parameters
+    ----------
+    mesh : Part, path, or (f, 3) int neighbours array
+        A part (``fixverify.load_part``), a mesh file, or a dual graph.
+    count : int, optional
+        How many triangles; default all.
+    seed : int
+        First triangle and tie-breaks.
+
+    Returns
+    -------
+    (k,) int64
+        Triangle indices in sampling order, without repetition.
+    """
+    nb = _neighbors_of(mesh)
+    n = nb.shape[0]
+    if count is None:
+        count = n
+    if int(count) < 0:
+        raise OptionError(f"count must be >= 0, got {count}")
+    return SurfaceSampler(nb, seed).take(min(int(count), n))
+
+
+def random_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarray:
+    """Uniformly random order of the triangles: the baseline the paper compares against.
+
+    Same parameters and return as :func:`surface_sequence`.
+    """
+    n = _neighbors_of(mesh).shape[0]
+    if count is None:
+        count = n
+    return np.random.default_rng(seed).permutation(n)[: int(count)].astype(np.int64)
+
+
+def _neighbors_of(mesh) -> np.ndarray:
+    from .mesh import Part, load_part
+
+    if isinstance(mesh, Part):
+        return mesh.neighbors
+    if isinstance(mesh, np.ndarray):
+        return mesh
+    return load_part(mesh).neighbors

@@ -1,0 +1,56 @@
+"""Every numerical tolerance of fixverify, in one place, each with why it is that number.
+
+Wrench-space quantities are dimensionless with `lam="auto"` and of order 1 (unit normals,
+torque arms <= 1); with a numeric `lam` the torque part may reach `lam * rho`. Tolerances
+that compare wrench lengths are therefore relative to the largest wrench norm of the set.
+"""
+
+from __future__ import annotations
+
+#: A 7-set is treated as not spanning 6-D (its hull has no interior) when the smallest
+#: vertex-to-opposite-facet height is below this fraction of the largest wrench norm.
+#: Double precision loses ~1e-16 per operation and a 7x7 elimination ~1e-14 on the sets
+#: seen here; 1e-9 leaves five orders of margin while a real fixture's simplex is
+#: never that thin (its Q would be < 1e-9 anyway).
+AFFINE_RTOL = 1e-9
+
+#: Wolfe's min-norm-point algorithm stops when no point improves x.x by more than this
+#: fraction of the largest squared norm. At 1e-12 the distance is exact to ~1e-12 relative,
+#: well inside the 1e-9 agreement the tests require against an independent solver.
+MIN_NORM_RTOL = 1e-12
+
+#: Barycentric weights (Wolfe's minor cycle) at or below this are dropped from the active
+#: set; it bounds the error of the reported distance by about this relative amount.
+MIN_NORM_WEIGHT_TOL = 1e-13
+
+#: A 5-subset of wrenches spans a facet direction of the capped zonotope when its fifth
+#: singular value is at least this fraction of its first (rank test for Q_capped).
+ZONOTOPE_RANK_RTOL = 1e-10
+
+#: A mesh bounds a volume when |volume| exceeds this fraction of its bounding-box volume.
+#: A flat or collapsed closed surface computes to ~1e-16; any real part is > 1e-3.
+VOLUME_RTOL = 1e-9
+
+#: Triangles with area below this fraction of the median area are zero-area and dropped.
+ZERO_AREA_RTOL = 1e-12
+
+#: Remeshing is triggered when the largest triangle is more than this times the median:
+#: the paper's hop distance assumes near-equal areas; 4 allows ordinary mesh grading.
+AREA_RATIO_LIMIT = 4.0
+
+#: Fewer triangles than this cannot sample a surface uniformly: such meshes are refined.
+MIN_SAMPLING_TRIANGLES = 2000
+
+#: Triangle count a refined mesh aims for (largest area <= surface area / this).
+REMESH_TARGET_TRIANGLES = 20000
+
+#: The planner's claimed quality and a recomputation from the same contacts must agree to
+#: this relative amount (plus QUALITY_ATOL): both use the same exact formula.
+QUALITY_RTOL = 1e-6
+QUALITY_ATOL = 1e-9
+
+#: "The quality does not drop" (the paper's changes "improving or maintaining" Q): a swap
+#: that leaves the nearest facet in place keeps Q exactly, but the rank-one update and a
+#: fresh factorisation round differently in the last bits. Equal within this relative
+#: amount counts as maintained; it is ~1e4 ulp, far below any real change of Q.
+EQUAL_Q_RTOL = 1e-12

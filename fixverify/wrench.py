@@ -1,0 +1,618 @@
+"""Wrench space: contact wrenches, the quality Q, the capped quality Q_capped, escape wrenches.
+
+Conventions (DESIGN.md):
+
+* contact i pushes the part at ``p_i`` along the unit *inward* normal ``n_i``; its wrench is
+  ``w_i = (n_i, lam * (p_i - c) x n_i)``;
+* Q: forces with a sum of magnitudes <= 1, so the polytope is ``conv(w_1..w_k)``. If the
+  origin is interior, Q is its distance to the nearest facet; otherwise Q is minus its
+  distance to the hull (exact min-norm point, Wolfe's algorithm). Sets whose hull has no
+  interior in 6-D get ``Q <= 0``, never an exception;
+* Q_capped: each force in [0, 1], so the polytope is the zonotope ``{sum f_i w_i}``; its
+  facets are normal to 5-subsets of the wrenches. ``Q <= Q_capped``.
+
+The kernels here are compiled with numba: the planner evaluates hundreds of thousands of
+7-sets per run, and a 7x7 elimination in Python would cost ~50 us against ~1 us compiled.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .errors import OptionError
+from .tolerances import (
+    AFFINE_RTOL,
+    MIN_NORM_RTOL,
+    MIN_NORM_WEIGHT_TOL,
+    ZONOTOPE_RANK_RTOL,
+)
+
+__all__ = [
+    "WrenchQuality",
+    "assess",
+    "contact_wrenches",
+    "escape_wrench",
+    "quality",
+    "quality_capped",
+    "quality_of_wrenches",
+]
+
+
+# --------------------------------------------------------------------------------------
+# Compiled kernels
+# --------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _invert(a, out):
+    """Invert the (n, n) matrix ``a`` into ``out`` by Gauss-Jordan with partial pivoting.
+
+    Returns False (``out`` undefined) when a pivot is exactly zero. ``a`` is not modified.
+    """
+    n = a.shape[0]
+    m = a.copy()
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 1.0 if i == j else 0.0
+    for col in range(n):
+        piv = col
+        best = abs(m[col, col])
+        for r in range(col + 1, n):
+            v = abs(m[r, col])
+            if v > best:
+                best = v
+                piv = r
+        if best == 0.0:
+            return False
+        if piv != col:
+            for j in range(n):
+                t = m[col, j]
+                m[col, j] = m[piv, j]
+                m[piv, j] = t
+                t = out[col, j]
+                out[col, j] = out[piv, j]
+                out[piv, j] = t
+        inv_p = 1.0 / m[col, col]
+        for j in range(n):
+            m[col, j] *= inv_p
+            out[col, j] *= inv_p
+        for r in range(n):
+            if r != col:
+                f = m[r, col]
+                if f != 0.0:
+                    for j in range(n):
+                        m[r, j] -= f * m[col, j]
+                        out[r, j] -= f * out[col, j]
+    return True
+
+
+@numba.njit(cache=True)
+def _solve(a, b, x):
+    """Solve the (n, n) system ``a x = b`` by Gaussian elimination; False if singular."""
+    n = a.shape[0]
+    m = a.copy()
+    r = b.copy()
+    for col in range(n):
+        piv = col
+        best = abs(m[col, col])
+        for k in range(col + 1, n):
+            v = abs(m[k, col])
+            if v > best:
+                best = v
+                piv = k
+        if best == 0.0:
+            return False
+        if piv != col:
+            for j in range(n):
+                t = m[col, j]
+                m[col, j] = m[piv, j]
+                m[piv, j] = t
+            t = r[col]
+            r[col] = r[piv]
+            r[piv] = t
+        for k in range(col + 1, n):
+            f = m[k, col] / m[col, col]
+            if f != 0.0:
+                for j in range(col, n):
+                    m[k, j] -= f * m[col, j]
+                r[k] -= f * r[col]
+    for i in range(n - 1, -1, -1):
+        s = r[i]
+        for j in range(i + 1, n):
+            s -= m[i, j] * x[j]
+        x[i] = s / m[i, i]
+    return True
+
+
+@numba.njit(cache=True)
+def _min_norm_point(p, x):
+    """Exact nearest point ``x`` (d,) of conv(p) (n, d) to the origin; returns its norm.
+
+    Wolfe's algorithm (1976): finite, and each minor cycle solves the affine projection
+    onto the active face exactly, so the result is exact to rounding.
+    """
+    n, d = p.shape
+    norms2 = np.empty(n)
+    maxn2 = 0.0
+    i0 = 0
+    for i in range(n):
+        s = 0.0
+        for k in range(d):
+            s += p[i, k] * p[i, k]
+        norms2[i] = s
+        if s > maxn2:
+            maxn2 = s
+        if s < norms2[i0]:
+            i0 = i
+    if maxn2 == 0.0:
+        for k in range(d):
+            x[k] = 0.0
+        return 0.0
+    cap = min(n, d + 1) + 1
+    act = np.empty(cap, np.int64)
+    lam = np.empty(cap)
+    mu = np.empty(cap)
+    act[0] = i0
+    lam[0] = 1.0
+    na = 1
+    for k in range(d):
+        x[k] = p[i0, k]
+    tol = MIN_NORM_RTOL * maxn2
+    for _major in range(100 * n + 100):
+        xx = 0.0
+        for k in range(d):
+            xx += x[k] * x[k]
+        jbest = -1
+        best = np.inf
+        for j in range(n):
+            s = 0.0
+            for k in range(d):
+                s += x[k] * p[j, k]
+            if s < best:
+                best = s
+                jbest = j
+        if best >= xx - tol:
+            break
+        present = False
+        for a in range(na):
+            if act[a] == jbest:
+                present = True
+        if present or na >= cap:
+            break
+        act[na] = jbest
+        lam[na] = 0.0
+        na += 1
+        for _minor in range(cap + 2):
+            # Affine min-norm point of the active points: [P P^T 1; 1^T 0][mu; s] = [0; 1].
+            m = np.empty((na + 1, na + 1))
+            rhs = np.zeros(na + 1)
+            for a in range(na):
+                for b in range(na):
+                    s = 0.0
+                    for k in range(d):
+                        s += p[act[a], k] * p[act[b], k]
+                    m[a, b] = s
+                m[a, na] = 1.0
+                m[na, a] = 1.0
+            m[na, na] = 0.0
+            rhs[na] = 1.0
+            sol = np.empty(na + 1)
+            if not _solve(m, rhs, sol):
+                # Active points affinely dependent: cannot happen in exact arithmetic.
+                # Drop the newest point and stop improving.
+                na -= 1
+                break
+            allpos = True
+            for a in range(na):
+                mu[a] = sol[a]
+                if mu[a] <= MIN_NORM_WEIGHT_TOL:
+                    allpos = False
+            if allpos:
+                for a in range(na):
+                    lam[a] = mu[a]
+                break
+            theta = 1.0
+            for a in range(na):
+                if mu[a] <= MIN_NORM_WEIGHT_TOL:
+                    den = lam[a] - mu[a]
+                    if den > 0.0:
+                        t = lam[a] / den
+                        if t < theta:
+                            theta = t
+            keep = 0
+            for a in range(na):
+                v = lam[a] + theta * (mu[a] - lam[a])
+                if v > MIN_NORM_WEIGHT_TOL:
+                    act[keep] = act[a]
+                    lam[keep] = v
+                    keep += 1
+            if keep == 0:
+                keep = 1
+                lam[0] = 1.0
+            na = keep
+            s = 0.0
+            for a in range(na):
+                s += lam[a]
+            for a in range(na):
+                lam[a] /= s
+        for k in range(d):
+            x[k] = 0.0
+        for a in range(na):
+            for k in range(d):
+                x[k] += lam[a] * p[act[a], k]
+    xx = 0.0
+    for k in range(d):
+        xx += x[k] * x[k]
+    return np.sqrt(xx)
+
+
+@numba.njit(cache=True)
+def _simplex_state(w, ainv):
+    """Factor the 7-set ``w`` (7, 6): fill ``ainv`` (7, 7) = inverse of [w^T; 1^T].
+
+    Row k of ``ainv`` holds the gradient (first 6 entries) and the value at the origin
+    (last entry) of the k-th barycentric coordinate. Returns 1 when the set spans 6-D and
+    the origin is strictly inside (form closure), 0 when it spans 6-D but the origin is not
+    inside, -1 when it does not span 6-D (or the matrix is singular).
+    """
+    a = np.empty((7, 7))
+    scale = 0.0
+    for k in range(7):
+        s = 0.0
+        for r in range(6):
+            a[r, k] = w[k, r]
+            s += w[k, r] * w[k, r]
+        a[6, k] = 1.0
+        if s > scale:
+            scale = s
+    scale = np.sqrt(scale)
+    if not _invert(a, ainv):
+        return -1
+    inside = True
+    for k in range(7):
+        g2 = 0.0
+        for r in range(6):
+            g2 += ainv[k, r] * ainv[k, r]
+        # height of vertex k over its opposite facet is 1/|g_k|
+        if g2 == 0.0 or 1.0 / np.sqrt(g2) < AFFINE_RTOL * scale:
+            return -1
+        if ainv[k, 6] <= 0.0:
+            inside = False
+    return 1 if inside else 0
+
+
+@numba.njit(cache=True)
+def _interior_quality(ainv):
+    """Q of a form-closure 7-set from its factor: min over facets of beta_k / |g_k|."""
+    q = np.inf
+    for k in range(7):
+        g2 = 0.0
+        for r in range(6):
+            g2 += ainv[k, r] * ainv[k, r]
+        v = ainv[k, 6] / np.sqrt(g2)
+        if v < q:
+            q = v
+    return q
+
+
+@numba.njit(cache=True)
+def _quality7(w):
+    """Exact signed Q of the 7-set ``w`` (7, 6)."""
+    ainv = np.empty((7, 7))
+    status = _simplex_state(w, ainv)
+    if status == 1:
+        return _interior_quality(ainv)
+    x = np.empty(6)
+    d = _min_norm_point(w, x)
+    return -d if d > 0.0 else 0.0
+
+
+@numba.njit(cache=True)
+def _quality7_batch(sets, out):
+    """Q of many 7-sets: ``sets`` (m, 7, 6) -> ``out`` (m,)."""
+    for i in range(sets.shape[0]):
+        out[i] = _quality7(sets[i])
+
+
+@numba.njit(cache=True)
+def _gram_rows(ainv, gram):
+    """Gram matrix (7, 7) of the barycentric gradients (first 6 columns of ``ainv``)."""
+    for a in range(7):
+        for b in range(a, 7):
+            s = 0.0
+            for r in range(6):
+                s += ainv[a, r] * ainv[b, r]
+            gram[a, b] = s
+            gram[b, a] = s
+
+
+@numba.njit(cache=True)
+def _swap_qualities(ainv, gram, wnorm, wj, wj_norm, out):
+    """Q after replacing each member of a form-closure 7-set by the wrench ``wj`` (6,).
+
+    Replacing vertex i changes one column of A = [W^T; 1^T], a rank-one update
+    (Sherman-Morrison): with y = A^-1 [wj; 1], the new barycentric rows are
+    R_k - (y_k / y_i) R_i (k != i) and R_i / y_i. Their values at the origin and their
+    gradient norms follow from the current rows and their Gram matrix in O(7) each, so
+    all seven swaps cost ~250 flops against ~7 x 700 for seven fresh factorisations.
+
+    ``out[i]`` is the exact Q of the swapped set when it is form closure, and -inf when it
+    is not (its negative Q is then not computed: callers with a positive current Q only
+    need to know it is worse).
+    """
+    y = np.empty(7)
+    for k in range(7):
+        s = ainv[k, 6]
+        for r in range(6):
+            s += ainv[k, r] * wj[r]
+        y[k] = s
+    for i in range(7):
+        yi = y[i]
+        out[i] = -np.inf
+        if yi <= 0.0:
+            # new barycentric value of vertex i at the origin, beta_i / y_i, is not > 0
+            continue
+        scale = wj_norm
+        for k in range(7):
+            if k != i and wnorm[k] > scale:
+                scale = wnorm[k]
+        q = np.inf
+        ok = True
+        for k in range(7):
+            if k == i:
+                b = ainv[i, 6] / yi
+                g2 = gram[i, i] / (yi * yi)
+            else:
+                t = y[k] / yi
+                b = ainv[k, 6] - t * ainv[i, 6]
+                g2 = gram[k, k] - 2.0 * t * gram[k, i] + t * t * gram[i, i]
+            if b <= 0.0 or g2 <= 0.0:
+                ok = False
+                break
+            g = np.sqrt(g2)
+            if 1.0 / g < AFFINE_RTOL * scale:
+                ok = False
+                break
+            v = b / g
+            if v < q:
+                q = v
+        if ok:
+            out[i] = q
+
+
+# --------------------------------------------------------------------------------------
+# Public functions
+# --------------------------------------------------------------------------------------
+
+
+def _as_array(x, shape_tail, name):
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != len(shape_tail) + 1 or a.shape[1:] != shape_tail:
+        want = "(k, " + ", ".join(str(s) for s in shape_tail) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return a
+
+
+def _lam_value(lam) -> float:
+    if isinstance(lam, str):
+        raise OptionError(
+            f"lam={lam!r}: this function needs a number; 'auto' is resolved from the mesh "
+            "by fixverify.plan (Plan.lam holds the value it used)"
+        )
+    v = float(lam)
+    if not np.isfinite(v) or v <= 0.0:
+        raise OptionError(f"lam must be a positive number, got {lam!r}")
+    return v
+
+
+def contact_wrenches(points, normals, lam: float, reference) -> np.ndarray:
+    """Wrenches of unit pushes at the contacts.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        Contact points.
+    normals : (k, 3) float
+        Unit inward normals (the direction each contact pushes the part).
+    lam : float
+        Torque weight, in 1/length units of the points.
+    reference : (3,) float
+        Point about which torques are taken (the centre of mass).
+
+    Returns
+    -------
+    wrenches : (k, 6) float
+        ``(n_i, lam * (p_i - reference) x n_i)``.
+    """
+    p = _as_array(points, (3,), "points")
+    n = _as_array(normals, (3,), "normals")
+    if p.shape != n.shape:
+        raise ValueError(f"points {p.shape} and normals {n.shape} differ in shape")
+    c = np.asarray(reference, dtype=np.float64)
+    if c.shape != (3,):
+        raise ValueError(f"reference must have shape (3,), got {c.shape}")
+    lam_v = _lam_value(lam)
+    return np.hstack([n, lam_v * np.cross(p - c, n)])
+
+
+def _zonotope_facets(w: np.ndarray):
+    """Unit facet normals (m, 6) of the zonotope generated by ``w`` (k, 6)."""
+    k = w.shape[0]
+    if k < 5:
+        return np.zeros((0, 6))
+    subsets = np.array(list(itertools.combinations(range(k), 5)))
+    _, s, vt = np.linalg.svd(w[subsets], full_matrices=True)
+    spans = s[:, 4] >= ZONOTOPE_RANK_RTOL * s[:, 0]
+    return vt[spans, 5, :]
+
+
+def _rank6(w: np.ndarray) -> bool:
+    if w.shape[0] < 6:
+        return False
+    s = np.linalg.svd(w, compute_uv=False)
+    return bool(s[5] >= ZONOTOPE_RANK_RTOL * s[0])
+
+
+def _capped(w: np.ndarray):
+    """(Q_capped, weakest perturbation direction or None)."""
+    if not _rank6(w):
+        return 0.0, None
+    normals = _zonotope_facets(w)
+    proj = w @ normals.T  # (k, m)
+    h_plus = np.maximum(proj, 0.0).sum(axis=0)
+    h_minus = np.maximum(-proj, 0.0).sum(axis=0)
+    both = np.concatenate([h_plus, h_minus])
+    dirs = np.concatenate([normals, -normals])
+    i = int(np.argmin(both))
+    # The contacts produce at most h along the outward facet normal u, so the
+    # perturbation they fail to cancel first is -u.
+    return float(both[i]), -dirs[i]
+
+
+def _positive_hull_quality(w: np.ndarray) -> float:
+    """Q for more than seven wrenches whose hull contains the origin (qhull facets)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return 0.0
+    return float(max(0.0, np.min(-hull.equations[:, -1])))
+
+
+def quality_of_wrenches(wrenches) -> float:
+    """Exact signed quality Q of a set of wrenches.
+
+    Parameters
+    ----------
+    wrenches : (k, 6) float
+        Contact wrenches, k >= 1.
+
+    Returns
+    -------
+    float
+        Distance from the origin to the boundary of conv(wrenches) when the origin is
+        interior (form closure); otherwise minus the distance from the origin to the hull
+        (0 when the origin lies on it or the hull has no interior).
+    """
+    w = _as_array(wrenches, (6,), "wrenches")
+    if w.shape[0] == 0:
+        raise ValueError("wrenches must contain at least one wrench, got shape (0, 6)")
+    w = np.ascontiguousarray(w)
+    if w.shape[0] == 7:
+        return float(_quality7(w))
+    x = np.empty(6)
+    d = float(_min_norm_point(w, x))
+    if d > 0.0:
+        return -d
+    if w.shape[0] > 7 and _rank6(w):
+        return _positive_hull_quality(w)
+    return 0.0
+
+
+def escape_wrench(wrenches) -> np.ndarray | None:
+    """A unit perturbation wrench the contacts cannot resist, or None under form closure.
+
+    Parameters
+    ----------
+    wrenches : (k, 6) float
+
+    Returns
+    -------
+    (6,) float or None
+        ``u`` with ``u . w_i >= 0`` for every contact: contact wrenches only reach the
+        half-space ``u . w >= 0``, so a push of the part along ``+u`` is never cancelled
+        (the part escapes along it). From the min-norm point when the origin is outside
+        the hull; from the null space or a supporting facet when it is on it.
+    """
+    w = np.ascontiguousarray(_as_array(wrenches, (6,), "wrenches"))
+    if w.shape[0] == 7 and _simplex_state(w, np.empty((7, 7))) == 1:
+        return None
+    x = np.empty(6)
+    d = float(_min_norm_point(w, x))
+    scale = float(np.max(np.linalg.norm(w, axis=1)))
+    if d > AFFINE_RTOL * scale:
+        return x / d
+    _, s, vt = np.linalg.svd(w, full_matrices=True)
+    rank = int(np.sum(s >= ZONOTOPE_RANK_RTOL * s[0])) if s.size else 0
+    if rank < 6:
+        u = vt[-1]
+        return u if np.sum(w @ u) >= 0 else -u
+    if w.shape[0] > 7 and quality_of_wrenches(w) > 0:
+        return None
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(w)
+    f = int(np.argmax(hull.equations[:, -1]))  # facet with offset ~ 0 (origin on it)
+    return -hull.equations[f, :6]
+
+
+@dataclass(frozen=True)
+class WrenchQuality:
+    """Everything wrench space says about one contact set."""
+
+    quality: float
+    quality_capped: float
+    form_closure: bool
+    escape: np.ndarray | None  # (6,) unit, present when not form closure
+    weakest_capped: np.ndarray | None  # (6,) unit perturbation resisted least (capped)
+
+
+def assess(points, normals, lam: float, reference) -> WrenchQuality:
+    """Q, Q_capped, form closure and the escape / weakest directions of a contact set.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+    normals : (k, 3) float, unit inward
+    lam : float
+    reference : (3,) float
+    """
+    w = contact_wrenches(points, normals, lam, reference)
+    q = quality_of_wrenches(w)
+    qc, weakest = _capped(w)
+    closure = q > 0.0
+    return WrenchQuality(
+        quality=q,
+        quality_capped=qc if closure else 0.0,
+        form_closure=closure,
+        escape=None if closure else escape_wrench(w),
+        weakest_capped=weakest if closure else None,
+    )
+
+
+def quality(points, normals, lam: float, reference) -> float:
+    """Signed quality Q of frictionless contacts (DESIGN.md, paper eq. 2-4).
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        Contact points.
+    normals : (k, 3) float
+        Unit inward normals.
+    lam : float
+        Torque weight in 1/length units (a plan's ``lam``).
+    reference : (3,) float
+        Centre of mass.
+
+    Returns
+    -------
+    float
+        Q > 0 for form closure (largest perturbation wrench resisted in every direction),
+        Q <= 0 otherwise. Never raises on degenerate sets.
+    """
+    return quality_of_wrenches(contact_wrenches(points, normals, lam, reference))
+
+
+def quality_capped(points, normals, lam: float, reference) -> float:
+    """Q_capped: the inscribed-ball radius of the zonotope ``{sum f_i w_i : 0 <= f_i <= 1}``.
+
+    Same parameters as :func:`quality`. Zero when the set is not form closure.
+    """
+    return assess(points, normals, lam, reference).quality_capped
