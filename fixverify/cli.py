@@ -161,7 +161,7 @@ def main(argv=None) -> int:
     old = warnings.showwarning
     warnings.showwarning = _warn_line
     try:
-        for name in ("output", "json_out", "html", "junit"):
+        for name in ("output", "plan_output", "html", "junit"):
             path = getattr(a, name, None)
             if path:
                 folder = os.path.dirname(os.path.abspath(path))

@@ -1,11 +1,166 @@
-"""Subcommands beyond `plan` (verify, run, scene, ...): registered on the CLI parser.
-
-Kept apart from cli.py so the parser stays readable as commands grow.
-"""
+"""Subcommands beyond `plan`: verify, run, scene. Registered on the CLI parser by cli.py."""
 
 from __future__ import annotations
 
+import json
+import sys
+
+
+def _add_verify_options(p) -> None:
+    g = p.add_argument_group("verification")
+    g.add_argument("--force", type=float, default=None,
+                   help="fixture force budget F in newtons (default: the part's weight m g)")
+    g.add_argument("--mass", type=float, default=None, help="part mass in kg")
+    g.add_argument("--density", type=float, default=1000.0,
+                   help="part density in kg/m^3 when --mass is not given (default 1000)")
+    g.add_argument("--trials", type=int, default=12, help="random trials per mode (default 12)")
+    g.add_argument("--verify-seed", type=int, default=0, help="seed of the trial directions")
+    g.add_argument("--scale", type=float, default=1.0,
+                   help="multiply every perturbation magnitude (probe the margin)")
+    g.add_argument("--gravity", action="store_true", help="gravity on (off by default)")
+    g.add_argument("--coacd-threshold", type=float, default=0.05,
+                   help="CoACD concavity threshold (default 0.05; lower follows the mesh closer)")
+    g.add_argument("--coacd-seed", type=int, default=0, help="CoACD seed")
+    g.add_argument("--no-cache", action="store_true", help="do not use the decomposition cache")
+
+
+def _verify_kwargs(a) -> dict:
+    from .decompose import CoacdOptions
+
+    return dict(force=a.force, mass=a.mass, density=a.density, trials=a.trials,
+                seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
+                coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed),
+                use_cache=not a.no_cache)
+
+
+def print_report(r, out=sys.stdout) -> None:
+    d = r.as_dict()
+    size = d["part"]["size"]
+    print(f"sim       Q_sim {d['quality_sim'] if d['quality_sim'] is None else format(d['quality_sim'], '.4g')}"
+          f"  Q_capped_sim {d['quality_capped_sim'] if d['quality_capped_sim'] is None else format(d['quality_capped_sim'], '.4g')}"
+          f"  gap {d['gap_max']:.2g} m (bound {d['gap_bound']:.2g})"
+          f"  normal deviation {d['normal_deviation_deg']:.2g} deg  ({d['part']['pieces']} convex pieces)",
+          file=out)
+    for mode in ("rigid", "capped"):
+        m = d[mode]
+        if m:
+            print(f"{mode:9s} {m['held']}/{m['trials']} held   max drift "
+                  f"{m['max_translation_fraction']:.2g} L, rotation {m['max_rotation']:.2g} rad"
+                  f"   (bound {m['drift_bound_fraction']:.2g} L)   max fixture force "
+                  f"{m['max_fixture_force']:.3g} N", file=out)
+    if d["threshold"]:
+        h, s = d["threshold"]
+        print(f"weakest   holds at 0.95 Q_capped F: {'yes' if h['held'] else 'NO'}   "
+              f"slips at 1.05: {'yes' if not s['held'] else 'NO'}", file=out)
+    moved = sum(not c["held"] for c in d["controls"])
+    print(f"controls  {moved}/{len(d['controls'])} moved "
+          f"({', '.join(c['kind'] for c in d['controls'])})", file=out)
+    for note in d["notes"]:
+        print(f"note      {note}", file=out)
+    print(f"verdict   {d['verdict']}  ({d['reason_message']})   {d['seconds'].get('total', 0):.1f} s",
+          file=out)
+
+
+def cmd_verify(a) -> int:
+    from .planfile import read_plan, write_json_atomic
+    from .verify import verify
+
+    plan = read_plan(a.plan)
+    report = verify(plan, **_verify_kwargs(a))
+    if a.output:
+        write_json_atomic(a.output, report.as_dict())
+    if a.json:
+        json.dump(report.as_dict(), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print_report(report)
+    return 0 if report.passed else 1
+
 
 def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
-    """Add the remaining subcommands to ``sub`` (an argparse subparsers object)."""
-    return None
+    """Add verify, run and scene to ``sub`` (an argparse subparsers object)."""
+
+    def cmd_run(a) -> int:
+        from .cli import BUNDLED_CUBE
+        from .mesh import load_part
+        from .planfile import plan_to_dict, write_json_atomic, write_plan
+        from .planner import plan
+        from .verify import verify
+
+        path = a.mesh or BUNDLED_CUBE
+        kw = plan_kwargs(a)
+        part = load_part(path, units=kw.pop("units"), remesh=kw.pop("remesh"))
+        update, close = progress(not a.quiet, "planning")
+        try:
+            result = plan(part, progress=update, **kw)
+        finally:
+            close()
+        if a.plan_output:
+            write_plan(result, a.plan_output)
+        report = verify(result, part=part, **_verify_kwargs(a))
+        doc = {"plan": plan_to_dict(result), "report": report.as_dict()}
+        if a.output:
+            write_json_atomic(a.output, doc)
+        if getattr(a, "html", None):
+            from .report import write_html
+
+            write_html(a.html, result, report, part)
+        if a.json:
+            json.dump(doc, sys.stdout, indent=1)
+            sys.stdout.write("\n")
+        else:
+            print_plan(result, sys.stdout)
+            print_report(report)
+        return 0 if report.passed else 1
+
+    def cmd_scene(a) -> int:
+        from .decompose import CoacdOptions, decompose
+        from .planfile import read_plan
+        from .scene import build_scene, write_scene
+        from .verify import _part_for
+
+        plan = read_plan(a.plan)
+        part = _part_for(plan, None)
+        pieces, _ = decompose(part.vertices, part.faces,
+                              CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed))
+        mass = a.mass if a.mass is not None else a.density * part.volume
+        force = a.force if a.force is not None else 9.81 * mass
+        scene = build_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
+                            capped=a.capped)
+        path = write_scene(scene, a.output)
+        print(f"wrote {path}  (open: python -m mujoco.viewer --mjcf {path})")
+        return 0
+
+    p = sub.add_parser("verify", help="verify a plan in MuJoCo physics",
+                       description="Does this fixture hold the part? Rigid and force-capped "
+                                   "trials plus controls that must fail. Exit 0 PASS, 1 FAIL.")
+    p.add_argument("plan", help="plan file (fixverify.plan/1)")
+    p.add_argument("-o", "--output", help="write the report (fixverify.report/1 JSON)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_verify_options(p)
+    p.set_defaults(func=cmd_verify)
+
+    p = sub.add_parser("run", help="plan and verify in one go (default part: scenes/cube.stl)",
+                       description="Plan seven contacts and verify them in MuJoCo.")
+    p.add_argument("mesh", nargs="?", help="part mesh (default: the bundled cube)")
+    p.add_argument("-o", "--output", help="write plan and report as one JSON file")
+    p.add_argument("--plan-output", help="also write the plan file")
+    p.add_argument("--html", help="write a self-contained HTML report")
+    p.add_argument("--json", action="store_true", help="print plan and report as JSON on stdout")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_plan_options(p)
+    _add_verify_options(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("scene", help="write the MuJoCo scene of a plan",
+                       description="Write DIR/scene.xml and its meshes for the MuJoCo viewer.")
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("--capped", action="store_true", help="plungers instead of fixed fixtures")
+    p.add_argument("--mass", type=float, default=None)
+    p.add_argument("--density", type=float, default=1000.0)
+    p.add_argument("--force", type=float, default=None)
+    p.add_argument("--coacd-threshold", type=float, default=0.05)
+    p.add_argument("--coacd-seed", type=int, default=0)
+    p.set_defaults(func=cmd_scene)

@@ -391,6 +391,7 @@ def part_from_arrays(
         "units": units,
         "scale": scale,
         "preprocess": steps,
+        "remesh": remesh,
     }
     return Part(
         vertices=verts,

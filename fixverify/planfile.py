@@ -40,6 +40,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "units": plan.mesh.get("units"),
             "scale": plan.mesh.get("scale"),
             "preprocess": list(plan.mesh.get("preprocess", [])),
+            "remesh": plan.mesh.get("remesh", "auto"),
         },
         "lam": _r(plan.lam),
         "lam_option": plan.lam_option,

@@ -1,0 +1,134 @@
+"""Convex decomposition of a part with CoACD, seeded and cached on disk.
+
+The cache key is the SHA-256 of the part's vertices and faces (as float64 / int64 bytes),
+the CoACD parameters and CoACD's version; entries are ``.npz`` files written to a temporary
+name and renamed, so a killed run or two concurrent runs never leave or read half a file.
+Default folder ``~/.cache/fixverify``, overridden by ``FIXVERIFY_CACHE``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import OptionError
+
+__all__ = ["CoacdOptions", "cache_dir", "decompose"]
+
+
+@dataclass(frozen=True)
+class CoacdOptions:
+    """CoACD parameters exposed to users (see CoACD's README for their meaning)."""
+
+    threshold: float = 0.05
+    max_convex_hull: int = -1
+    preprocess_resolution: int = 50
+    resolution: int = 2000
+    mcts_iterations: int = 60  # CoACD default 150; 60 gives the same pieces on our parts at half the time
+    max_ch_vertex: int = 256
+    seed: int = 0
+
+    def check(self) -> CoacdOptions:
+        if not (0.01 <= self.threshold <= 1.0):
+            raise OptionError(f"coacd threshold={self.threshold}: choose a value in [0.01, 1]")
+        if self.max_convex_hull == 0 or self.max_convex_hull < -1:
+            raise OptionError("coacd max_convex_hull: give -1 (no limit) or a positive count")
+        return self
+
+
+def cache_dir() -> str:
+    return os.environ.get("FIXVERIFY_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "fixverify"
+    )
+
+
+def _key(vertices: np.ndarray, faces: np.ndarray, opts: CoacdOptions) -> str:
+    import coacd
+
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    version = getattr(coacd, "__version__", "unknown")
+    h.update(json.dumps({"opts": asdict(opts), "coacd": version}, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _load(path: str):
+    try:
+        with np.load(path) as z:
+            count = int(z["count"])
+            return [(z[f"v{i}"], z[f"f{i}"]) for i in range(count)]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):
+        return None  # unreadable entry: recompute (and overwrite) it
+
+
+def _store(path: str, pieces) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".coacd-", suffix=".tmp", dir=os.path.dirname(path))
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            arrays = {"count": np.array(len(pieces))}
+            for i, (v, f) in enumerate(pieces):
+                arrays[f"v{i}"] = v
+                arrays[f"f{i}"] = f
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: bool = True):
+    """Convex pieces of a closed mesh.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float
+    faces : (f, 3) int
+    options : CoacdOptions
+    use_cache : bool
+
+    Returns
+    -------
+    pieces : list of ((n, 3) float, (m, 3) int)
+        Convex hulls, in the same frame as ``vertices``.
+    info : dict
+        ``{"pieces", "cached", "key"}``.
+    """
+    opts = (options or CoacdOptions()).check()
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    key = _key(v, f, opts)
+    path = os.path.join(cache_dir(), "coacd", key[:2], key + ".npz")
+    if use_cache and os.path.exists(path):
+        pieces = _load(path)
+        if pieces:
+            return pieces, {"pieces": len(pieces), "cached": True, "key": key}
+    import coacd
+
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(
+        coacd.Mesh(v, f),
+        threshold=opts.threshold,
+        max_convex_hull=opts.max_convex_hull,
+        preprocess_resolution=opts.preprocess_resolution,
+        resolution=opts.resolution,
+        mcts_iterations=opts.mcts_iterations,
+        max_ch_vertex=opts.max_ch_vertex,
+        seed=opts.seed,
+    )
+    pieces = [(np.asarray(pv, dtype=np.float64), np.asarray(pf, dtype=np.int64)) for pv, pf in parts]
+    pieces = [(pv, pf) for pv, pf in pieces if len(pv) >= 4 and len(pf) >= 4]
+    if use_cache:
+        try:
+            _store(path, pieces)
+        except OSError:
+            pass  # a read-only cache must not stop verification
+    return pieces, {"pieces": len(pieces), "cached": False, "key": key}
