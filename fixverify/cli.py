@@ -53,8 +53,8 @@ def _lam_arg(text: str):
 
 
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
-    from .planner import ACCEPT, MODES, SEQUENCES
     from .mesh import REMESH_CHOICES, UNITS
+    from .planner import ACCEPT, MODES, SEQUENCES
 
     g = p.add_argument_group("planning")
     g.add_argument("--mode", choices=MODES, default="refined",

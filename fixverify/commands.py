@@ -35,7 +35,6 @@ def _verify_kwargs(a) -> dict:
 
 def print_report(r, out=sys.stdout) -> None:
     d = r.as_dict()
-    size = d["part"]["size"]
     print(f"sim       Q_sim {d['quality_sim'] if d['quality_sim'] is None else format(d['quality_sim'], '.4g')}"
           f"  Q_capped_sim {d['quality_capped_sim'] if d['quality_capped_sim'] is None else format(d['quality_capped_sim'], '.4g')}"
           f"  gap {d['gap_max']:.2g} m (bound {d['gap_bound']:.2g})"

@@ -36,7 +36,7 @@ from .decompose import CoacdOptions, decompose
 from .errors import OptionError, PlanFileError
 from .mesh import Part, load_part
 from .planner import Plan
-from .scene import Scene, build_scene, quality_sim, sim_contacts
+from .scene import Scene, build_scene, quality_sim
 from .tolerances import QUALITY_ATOL, QUALITY_RTOL
 from .wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
 

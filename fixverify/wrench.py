@@ -509,11 +509,12 @@ def quality_of_wrenches(wrenches) -> float:
         return float(_quality7(w))
     x = np.empty(6)
     d = float(_min_norm_point(w, x))
-    if d > 0.0:
+    scale = float(np.max(np.linalg.norm(w, axis=1)))
+    if d > AFFINE_RTOL * scale:
         return -d
     if w.shape[0] > 7 and _rank6(w):
         return _positive_hull_quality(w)
-    return 0.0
+    return -d if d > 0.0 else 0.0
 
 
 def escape_wrench(wrenches) -> np.ndarray | None:
