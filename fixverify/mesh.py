@@ -310,7 +310,6 @@ def part_from_arrays(
     v = v * scale
     mesh = trimesh.Trimesh(v, f, process=False)
     mesh.merge_vertices()
-    n0 = len(mesh.faces)
     areas = mesh.area_faces
     med = float(np.median(areas)) if len(areas) else 0.0
     keep = areas > ZERO_AREA_RTOL * max(med, np.finfo(float).tiny)
@@ -319,10 +318,13 @@ def part_from_arrays(
     mesh.update_faces(keep)
     if not np.all(keep):
         steps.append(f"dropped {int(np.sum(~keep))} zero-area triangles")
-    uniq = mesh.unique_faces()
-    if len(uniq) != len(mesh.faces):
-        mesh.update_faces(uniq)
-        steps.append(f"dropped {n0 - int(np.sum(~keep)) - len(mesh.faces)} duplicate triangles")
+    _, first = np.unique(np.sort(mesh.faces, axis=1), axis=0, return_index=True)
+    if len(first) != len(mesh.faces):
+        dup = len(mesh.faces) - len(first)
+        mask = np.zeros(len(mesh.faces), bool)
+        mask[first] = True
+        mesh.update_faces(mask)
+        steps.append(f"dropped {dup} duplicate triangles")
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) < 4:
         raise MeshError(

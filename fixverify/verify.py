@@ -75,8 +75,8 @@ class Reason(enum.Enum):
     PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
     QUALITY_SIM = "MuJoCo's contacts on the collision surface are not form closure (lower --coacd-threshold)"
     RIGID_DRIFT = "under rigid fixtures a wrench within Q moved the part beyond the drift bound"
-    CAPPED_SLIP = "under force-capped plungers a wrench within Q*F moved the part beyond the drift bound"
-    THRESHOLD = "along the weakest capped direction the part did not hold at 0.95 and slip at 1.05 of Q_capped*F"
+    CAPPED_SLIP = "under force-capped plungers a wrench that must hold (within Q*F, or 0.95 Q_capped*F along the weakest direction) moved the part beyond the drift bound"
+    THRESHOLD = "along the weakest capped direction the part did not slip at 1.05 Q_capped*F: the simulation does not show the force limit, so its evidence is not trustworthy"
     CONTROL_NOT_CAUGHT = "a control that must move did not: the verifier cannot be trusted on this part"
     SIM_WARNING = "MuJoCo raised a warning during a trial"
 
@@ -463,9 +463,11 @@ def verify(
         reason = Reason.QUALITY_SIM
     elif rigid is not None and rigid.held < len(rigid.trials):
         reason = Reason.RIGID_DRIFT
-    elif capped is not None and capped.held < len(capped.trials):
+    elif (capped is not None and capped.held < len(capped.trials)) or (
+        threshold and not threshold[0].held
+    ):
         reason = Reason.CAPPED_SLIP
-    elif threshold and not (threshold[0].held and not threshold[1].held):
+    elif threshold and threshold[1].held:
         reason = Reason.THRESHOLD
     if any(tr.held for tr in controls) and reason is not Reason.CONTROL_NOT_CAUGHT:
         notes.append("a control did not move: " + ", ".join(tr.kind for tr in controls if tr.held))

@@ -1,0 +1,66 @@
+"""The command line: exit codes, one-line errors, no traceback, no half-written output."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fixverify.cli import main
+from fixverify.shapes import cube
+
+from .conftest import write_stl
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "fixverify.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_plan_writes_file_and_json(small_cube_stl, tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", small_cube_stl, "-o", str(out), "--json", "-q"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["format"] == "fixverify.plan/1"
+    assert json.loads(out.read_text())["contacts"] == printed["contacts"]
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: (d / "missing.stl").as_posix(), "no such file"),
+    (lambda d: write_stl(d / "open.stl", *(lambda v, f: (v, f[1:]))(*cube(6))), "not closed"),
+    (lambda d: write_stl(d / "two.stl", np.vstack([cube(6)[0], cube(6)[0] + 3]),
+                         np.vstack([cube(6)[1], cube(6)[1] + len(cube(6)[0])])), "separate bodies"),
+])
+def test_bad_mesh_exit_2_one_line_no_output(tmp_path, make, message):
+    path = make(tmp_path)
+    out = tmp_path / "plan.json"
+    r = run_cli("plan", path, "-o", str(out))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".fixverify-")]
+
+
+def test_usage_error_exit_2_one_line(small_cube_stl):
+    r = run_cli("plan", small_cube_stl, "--mode", "nonsense")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    r = run_cli("plan", small_cube_stl, "--lam", "-3")
+    assert r.returncode == 2 and "lam" in r.stderr
+
+
+def test_output_folder_missing_exit_2(small_cube_stl, tmp_path):
+    r = run_cli("plan", small_cube_stl, "-o", str(tmp_path / "no" / "such" / "p.json"))
+    assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+def test_verify_bad_plan_exit_2(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "fixverify.plan/1", "mesh": {}')
+    r = run_cli("verify", str(bad))
+    assert r.returncode == 2 and "not valid JSON" in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,106 @@
+"""Mesh intake: checks, orientation, remeshing and the dual graph."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from fixverify.errors import MeshError, OptionError
+from fixverify.mesh import dual_graph, load_part, part_from_arrays, remesh_equal_area
+from fixverify.shapes import cube
+
+from .conftest import write_stl
+
+
+def test_dual_graph_edges_only():
+    # two triangles sharing an edge are neighbours; a third touching only at a vertex is not
+    v, f = cube(1)
+    nb = dual_graph(f)
+    assert nb.shape == (12, 3)
+    for t in range(12):
+        for k in range(3):
+            s = nb[t, k]
+            assert len(set(f[t]) & set(f[s])) == 2
+
+
+def test_box_is_remeshed_watertight_with_equal_areas():
+    b = trimesh.creation.box((1.0, 2.0, 0.5))
+    part = part_from_arrays(b.vertices, b.faces)
+    assert part.triangle_count >= 2000
+    assert any("remeshed" in s for s in part.source["preprocess"])
+    m = trimesh.Trimesh(part.vertices, part.faces, process=False)
+    assert m.is_watertight and m.is_winding_consistent
+    np.testing.assert_allclose(m.volume, 1.0, rtol=1e-9)
+    assert part.areas.max() / part.areas.min() <= 2.0 + 1e-9
+
+
+def test_remesh_bounds_area_and_keeps_surface():
+    v, f = cube(2)
+    target = 0.01
+    v2, f2 = remesh_equal_area(v, f, target)
+    m = trimesh.Trimesh(v2, f2, process=False)
+    assert m.area_faces.max() <= target * (1 + 1e-9)
+    assert m.is_watertight
+    np.testing.assert_allclose(m.area, 6.0)
+
+
+def test_units_scale_to_metres(tmp_path):
+    v, f = cube(8)
+    path = write_stl(tmp_path / "c.stl", v * 100.0, f)  # a 100 mm cube written in mm
+    part = load_part(path, units="mm", remesh="never")
+    np.testing.assert_allclose(part.size, np.sqrt(3) * 0.1, rtol=1e-6)
+    np.testing.assert_allclose(part.volume, 1e-3, rtol=1e-5)
+
+
+def test_inside_out_mesh_is_inverted_with_warning():
+    v, f = cube(8)
+    with pytest.warns(UserWarning, match="inside-out"):
+        part = part_from_arrays(v, f[:, ::-1], remesh="never")
+    assert part.volume > 0
+    assert any("inverted" in s for s in part.source["preprocess"])
+    # inward normals point towards the centre
+    assert np.all(np.einsum("ij,ij->i", part.normals, part.centroids) < 0)
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda v, f: (v, f[1:]), "not closed"),
+        (lambda v, f: (np.vstack([v, v + 3]), np.vstack([f, f + len(v)])), "separate bodies"),
+        (lambda v, f: (np.where(np.arange(len(v))[:, None] == 0, np.nan, v), f), "NaN"),
+        (lambda v, f: (v * [1, 1, 0], f), "no volume|zero area|not closed"),
+        # a fin: a third triangle on an existing edge
+        (lambda v, f: (np.vstack([v, [[5, 5, 5]]]), np.vstack([f, [[f[0, 0], f[0, 1], len(v)]]])),
+         "not closed|non-manifold"),
+    ],
+)
+def test_bad_meshes_are_refused(make, message):
+    v, f = cube(4)
+    v2, f2 = make(v.copy(), f.copy())
+    with pytest.raises(MeshError, match=message):
+        part_from_arrays(v2, f2, remesh="never")
+
+
+def test_duplicate_and_zero_area_triangles_are_dropped():
+    v, f = cube(6)
+    f2 = np.vstack([f, f[:3], [[f[0, 0], f[0, 0], f[0, 1]]]])
+    part = part_from_arrays(v, f2, remesh="never")
+    assert part.triangle_count == len(f)
+    assert any("duplicate" in s for s in part.source["preprocess"])
+    assert any("zero-area" in s for s in part.source["preprocess"])
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(MeshError, match="no such file"):
+        load_part(tmp_path / "missing.stl")
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    with pytest.raises(MeshError, match="empty"):
+        load_part(empty)
+    junk = tmp_path / "junk.stl"
+    junk.write_bytes(np.random.default_rng(0).bytes(3000))
+    with pytest.raises(MeshError):
+        load_part(junk)
+    with pytest.raises(OptionError, match="units"):
+        load_part(junk, units="furlong")

@@ -1,0 +1,140 @@
+"""The search: modes, finishing conditions, determinism, invariance, the plan file."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fixverify import plan, quality, read_plan, write_plan
+from fixverify.errors import OptionError, PlanFileError
+from fixverify.mesh import part_from_arrays
+from fixverify.planfile import FORMAT, plan_from_dict, plan_to_dict
+from fixverify.planner import StopReason
+from fixverify.shapes import cube, sausage
+
+
+def _strip(d):
+    d = json.loads(json.dumps(d))
+    d["search"].pop("seconds")
+    return d
+
+
+def test_same_seed_same_plan(small_cube):
+    a = plan_to_dict(plan(small_cube, seed=3))
+    b = plan_to_dict(plan(small_cube, seed=3))
+    assert _strip(a) == _strip(b)
+    c = plan_to_dict(plan(small_cube, seed=4))
+    assert _strip(c) != _strip(a)
+
+
+def test_plan_quality_is_the_quality_of_its_contacts(small_cube):
+    for mode in ("paper", "refined"):
+        p = plan(small_cube, mode=mode, lam=100.0)
+        q = quality(p.points, p.normals, p.lam, p.reference_point)
+        np.testing.assert_allclose(p.quality, q, rtol=1e-12)
+        assert p.form_closure and p.quality > 0
+        assert len({c.triangle for c in p.contacts}) == 7
+        for c in p.contacts:
+            np.testing.assert_allclose(c.point, small_cube.centroids[c.triangle])
+            np.testing.assert_allclose(c.normal, small_cube.normals[c.triangle])
+        assert p.trace_quality[-1] == p.search.quality_after_sweep
+
+
+def test_refined_beats_paper_on_same_mesh_and_budget(small_cube):
+    for seed in range(3):
+        paper = plan(small_cube, mode="paper", lam=100.0, seed=seed)
+        ours = plan(small_cube, mode="refined", lam=100.0, seed=seed)
+        assert ours.search.visits == paper.search.visits
+        assert ours.quality >= paper.quality
+
+
+def test_paper_trace_is_non_decreasing_with_equal_accept(small_cube):
+    p = plan(small_cube, mode="paper", lam=100.0, seed=1)
+    # "does not drop" allows rounding-level ties only
+    assert np.all(np.diff(p.trace_quality) >= -1e-12 * np.abs(p.trace_quality[1:]) - 1e-15)
+    assert p.search.stop is StopReason.ALL_VISITED
+    assert p.search.visits == small_cube.triangle_count
+
+
+def test_finishing_conditions(small_cube):
+    p = plan(small_cube, mode="paper", max_visits=100)
+    assert p.search.visits == 100 and p.search.stop is StopReason.MAX_VISITS
+    p = plan(small_cube, mode="paper", patience=50)
+    assert p.search.stop is StopReason.PATIENCE
+    assert p.search.visits < small_cube.triangle_count
+    p = plan(small_cube, mode="paper", target_q=0.01)
+    assert p.search.stop is StopReason.TARGET and p.quality >= 0.01
+    p = plan(small_cube, mode="paper", time_budget=1e-9)
+    assert p.search.stop is StopReason.TIME_BUDGET and not p.search.complete
+
+
+def test_stats_definitions(small_cube):
+    p = plan(small_cube, mode="paper", lam=100.0)
+    s = p.search
+    trace = np.full(s.visits, np.nan)
+    for v, q in zip(p.trace_visit, p.trace_quality):
+        trace[v - 1:] = q
+    k10 = int(np.ceil(0.1 * s.visits))
+    assert s.quality_at_10pct == trace[k10 - 1]
+    assert trace[s.visits_to_90pct - 1] >= 0.9 * p.quality
+    assert trace[s.visits_to_90pct - 2] < 0.9 * p.quality
+
+
+def _rot(seed):
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
+    v, f = cube(10)
+    base = plan(part_from_arrays(v, f, remesh="never"), seed=2)
+    rot, t = _rot(1), np.array([3.0, -2.0, 7.0])
+    for vv in (v @ rot.T + t, v * 0.02, (v * 40.0) @ rot.T):
+        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2)
+        assert [c.triangle for c in p.contacts] == [c.triangle for c in base.contacts]
+        np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
+
+
+def test_bent_sausage_plans_form_closure():
+    v, f = sausage(n_theta=24, n_phi=24)
+    part = part_from_arrays(v, f, remesh="never")
+    p = plan(part, mode="refined")
+    assert p.form_closure and p.quality > 0.01
+
+
+def test_plan_file_round_trip_and_errors(small_cube, tmp_path):
+    p = plan(small_cube, seed=1)
+    path = tmp_path / "plan.json"
+    write_plan(p, path)
+    d = json.loads(path.read_text())
+    assert d["format"] == FORMAT
+    for key in ("mesh", "lam", "rho", "reference_point", "quality", "quality_capped",
+                "form_closure", "contacts", "search", "trace"):
+        assert key in d
+    for key in ("mode", "seed", "visits", "changes", "visits_to_90pct", "quality_at_10pct",
+                "seconds"):
+        assert key in d["search"]
+    back = read_plan(path)
+    assert plan_to_dict(back) == plan_to_dict(p)
+    bad = dict(d, format="fixverify.plan/0")
+    with pytest.raises(PlanFileError, match="format"):
+        plan_from_dict(bad)
+    with pytest.raises(PlanFileError, match="missing field 'quality'"):
+        plan_from_dict({k: v for k, v in d.items() if k != "quality"})
+    path.write_text(path.read_text()[:200])
+    with pytest.raises(PlanFileError, match="not valid JSON"):
+        read_plan(path)
+
+
+def test_option_errors(small_cube):
+    with pytest.raises(OptionError, match="mode"):
+        plan(small_cube, mode="fast")
+    with pytest.raises(OptionError, match="lam"):
+        plan(small_cube, lam=-1)
+    with pytest.raises(OptionError, match="patience"):
+        plan(small_cube, patience=0)
+    with pytest.raises(OptionError, match="7 visits"):
+        plan(small_cube, max_visits=3)

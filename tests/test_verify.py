@@ -1,0 +1,111 @@
+"""Verification in MuJoCo: good plans pass, bad ones and broken fixtures are caught."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from fixverify import plan
+from fixverify.decompose import decompose
+from fixverify.mesh import load_part, part_from_arrays
+from fixverify.planfile import plan_from_dict, plan_to_dict
+from fixverify.scene import build_scene
+from fixverify.shapes import cube
+from fixverify.verify import Reason, Verdict, verify
+
+from .conftest import SCENES
+
+
+@pytest.fixture(scope="module")
+def cube_case():
+    part = part_from_arrays(*cube(10), remesh="never")
+    return part, plan(part, seed=0)
+
+
+def _strip(rep):
+    d = json.loads(json.dumps(rep.as_dict()))
+    d.pop("seconds")
+    d["settings"]["coacd"].pop("cached")
+    return d
+
+
+def test_good_plan_passes_and_controls_move_far_beyond_bound(cube_case):
+    part, p = cube_case
+    r = verify(p, part=part, trials=4)
+    assert r.verdict is Verdict.PASS and r.reason is Reason.OK, r.as_dict()["notes"]
+    assert r.rigid.held == 4 and r.capped.held == 4
+    assert r.threshold[0].held and not r.threshold[1].held
+    # a 6-fixture set must not pass: every control moves >= 10x the rigid drift bound
+    assert len(r.controls) == 8
+    for c in r.controls:
+        motion = max(c.max_translation, part.rho * c.max_rotation)
+        assert motion > 10 * r.rigid.drift_bound, c.kind
+    # and good trials stay well inside the bound
+    assert max(t.max_translation for t in r.rigid.trials) < 0.5 * r.rigid.drift_bound
+
+
+def test_verify_is_deterministic(cube_case):
+    part, p = cube_case
+    assert _strip(verify(p, part=part, trials=3, seed=5)) == _strip(
+        verify(p, part=part, trials=3, seed=5))
+
+
+def test_not_form_closure_fails_with_escape_reason(cube_case):
+    part, p = cube_case
+    bottom = np.nonzero(part.normals[:, 2] > 0.99)[0][:7]  # all push up from the bottom face
+    d = plan_to_dict(p)
+    for c, t in zip(d["contacts"], bottom):
+        c.update(triangle=int(t), point=part.centroids[t].tolist(), normal=part.normals[t].tolist())
+    from fixverify.wrench import assess
+
+    a = assess(part.centroids[bottom], part.normals[bottom], p.lam, p.reference_point)
+    d.update(quality=a.quality, quality_capped=a.quality_capped, form_closure=False)
+    r = verify(plan_from_dict(d), part=part, trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_FORM_CLOSURE
+    (escape,) = r.controls
+    assert not escape.held and escape.max_translation > 0.005 * part.size
+
+
+def test_inflated_quality_fails(cube_case):
+    part, p = cube_case
+    d = plan_to_dict(p)
+    d["quality"] *= 3
+    r = verify(plan_from_dict(d), part=part, trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.QUALITY_MISMATCH
+
+
+def test_scale_three_makes_capped_mode_slip(cube_case):
+    part, p = cube_case
+    r = verify(p, part=part, trials=3, scale=3.0)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.CAPPED_SLIP
+    assert r.rigid.held == 3  # rigid fixtures hold any wrench; only the force cap gives way
+
+
+def test_plan_from_another_mesh_is_refused(cube_case, tmp_path):
+    from fixverify.errors import PlanFileError
+
+    part, p = cube_case
+    d = plan_to_dict(p)
+    d["contacts"][0]["triangle"] = part.triangle_count + 5
+    with pytest.raises(PlanFileError, match="not in the mesh"):
+        verify(plan_from_dict(d), part=part)
+
+
+@pytest.mark.parametrize("name", ["cube.stl", "sausage.stl", "bracket.stl"])
+def test_every_scene_compiles_and_steps_without_warning(name):
+    part = load_part(f"{SCENES}/{name}")
+    p = plan(part, max_visits=400)
+    pieces, _ = decompose(part.vertices, part.faces)
+    mass = 1000.0 * part.volume
+    for capped in (False, True):
+        sc = build_scene(part, pieces, p.points, p.normals, mass=mass, force=9.81 * mass,
+                         capped=capped)
+        m, d = sc.model, sc.data
+        d.xfrc_applied[sc.part_body, :3] = 0.05 * 9.81 * mass * np.array([0.3, -0.5, 0.8])
+        for _ in range(200):
+            mujoco.mj_step(m, d)
+        assert int(np.sum(d.warning.number)) == 0, (name, capped)
+        assert np.all(np.isfinite(d.qpos))
