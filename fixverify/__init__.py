@@ -9,6 +9,12 @@ Library use::
 
 from __future__ import annotations
 
+import os as _os
+
+# Headless by default: MuJoCo picks its GL backend when first imported, so this must come
+# before any submodule imports mujoco. A user's own MUJOCO_GL is respected.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
 from .mesh import Part, load_part
 from .planfile import read_plan, write_plan

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 
@@ -129,6 +130,75 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         path = write_scene(scene, a.output)
         print(f"wrote {path}  (open: python -m mujoco.viewer --mjcf {path})")
         return 0
+
+    def cmd_render(a) -> int:
+        from .planfile import read_plan
+        from .report import render_plan
+
+        _, used = render_plan(read_plan(a.plan), a.output, backend=a.backend)
+        print(f"wrote {a.output} (rendered with {used})")
+        return 0
+
+    def cmd_plot(a) -> int:
+        from .planfile import read_plan
+        from .report import plot_trace
+
+        plot_trace(read_plan(a.plan), a.output)
+        print(f"wrote {a.output}")
+        return 0
+
+    def cmd_check(a) -> int:
+        from .check import read_baseline, run_check, update_baseline, write_junit
+
+        parts = read_baseline(a.baseline)
+        jobs = a.jobs if a.jobs > 0 else (os.cpu_count() or 1)
+        results = run_check(parts, jobs=jobs)
+        if a.junit:
+            write_junit(a.junit, results)
+        if a.update:
+            update_baseline(a.baseline, results)
+        if a.json:
+            json.dump([{"part": r.part.name, "baseline": r.part.quality, "quality": r.quality,
+                        "delta": r.delta, "tolerance": r.part.tolerance, "verify": r.verdict,
+                        "ok": r.ok, "message": r.message, "seconds": round(r.seconds, 3)}
+                       for r in results], sys.stdout, indent=1)
+            sys.stdout.write("\n")
+        else:
+            print(f"{'part':12s} {'baseline Q':>11s} {'Q now':>11s} {'delta':>10s}  verdict")
+            for r in results:
+                q = "-" if r.quality is None else f"{r.quality:.6g}"
+                dq = "-" if r.delta is None else f"{r.delta:+.2e}"
+                v = "ok" if r.ok else "FAIL"
+                extra = f" (verify {r.verdict})" if r.verdict else ""
+                print(f"{r.part.name:12s} {r.part.quality:11.6g} {q:>11s} {dq:>10s}  {v}{extra}"
+                      + ("" if r.ok else f": {r.message}"))
+            if a.update:
+                print(f"updated {a.baseline}")
+        if a.update:
+            return 0
+        return 0 if all(r.ok for r in results) else 1
+
+    p = sub.add_parser("render", help="picture of the part and its fixtures (PNG)")
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="PNG file")
+    p.add_argument("--backend", choices=["auto", "mujoco", "matplotlib"], default="auto",
+                   help="auto: MuJoCo's renderer (headless EGL), matplotlib if no GL")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("plot", help="Q against visits (PNG), like the paper's Fig. 6")
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="PNG file")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("check", help="CI gate: re-plan parts, fail when Q regresses",
+                       description="Re-plan (and verify) every part of a baseline TOML; exit 1 "
+                                   "when a Q falls below its baseline by more than its tolerance.")
+    p.add_argument("baseline", help="baseline TOML (see fixverify.check)")
+    p.add_argument("--junit", help="write JUnit XML")
+    p.add_argument("--update", action="store_true", help="rewrite the baseline with today's Q")
+    p.add_argument("-j", "--jobs", type=int, default=0, help="parallel parts (default: cores)")
+    p.add_argument("--json", action="store_true", help="results as JSON on stdout")
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("verify", help="verify a plan in MuJoCo physics",
                        description="Does this fixture hold the part? Rigid and force-capped "

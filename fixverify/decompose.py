@@ -9,14 +9,15 @@ Default folder ``~/.cache/fixverify``, overridden by ``FIXVERIFY_CACHE``.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .atomic import write_atomic
 from .errors import OptionError
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose"]
@@ -70,19 +71,13 @@ def _load(path: str):
 
 def _store(path: str, pieces) -> None:
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".coacd-", suffix=".tmp", dir=os.path.dirname(path))
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            arrays = {"count": np.array(len(pieces))}
-            for i, (v, f) in enumerate(pieces):
-                arrays[f"v{i}"] = v
-                arrays[f"f{i}"] = f
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    arrays = {"count": np.array(len(pieces))}
+    for i, (v, f) in enumerate(pieces):
+        arrays[f"v{i}"] = v
+        arrays[f"f{i}"] = f
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    write_atomic(path, buf.getvalue())
 
 
 def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: bool = True):

@@ -10,11 +10,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from typing import Any
 
 import numpy as np
 
+from .atomic import write_atomic
 from .errors import PlanFileError
 from .planner import Contact, Plan, SearchStats, StopReason
 
@@ -208,19 +208,8 @@ def read_plan(path: str | os.PathLike) -> Plan:
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
-    """Write JSON to ``path`` through a temporary file in the same folder and a rename."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".fixverify-", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write JSON to ``path`` through a temporary file and a rename."""
+    write_atomic(path, json.dumps(obj, indent=1, allow_nan=False) + "\n")
 
 
 def write_plan(plan: Plan, path: str | os.PathLike) -> None:

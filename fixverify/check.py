@@ -1,0 +1,197 @@
+"""The CI quality gate: ``fixverify check BASELINE`` re-plans parts and compares Q.
+
+Baseline file (TOML)::
+
+    # paths are relative to this file
+    [defaults]
+    tolerance = 0.002        # allowed drop of Q below the baseline (absolute)
+    verify = false           # run `verify` too, and require PASS
+
+    [[part]]
+    name = "cube"
+    mesh = "cube.stl"
+    quality = 0.147031
+    tolerance = 0.001        # optional, overrides the default
+    verify = true            # optional
+    [part.plan]              # optional: any option of fixverify.plan
+    mode = "refined"
+    lam = "auto"
+    seed = 0
+    max_visits = 5000
+
+A part fails when its Q falls below ``quality - tolerance`` or when a required verify does
+not PASS. ``--update`` rewrites every ``quality`` with today's value (atomically).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+import xml.etree.ElementTree as ET
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from .atomic import write_atomic
+from .errors import BaselineError
+
+__all__ = ["BaselinePart", "CheckResult", "read_baseline", "run_check", "write_junit"]
+
+PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (float, int),
+             "patience": int, "max_visits": int, "time_budget": (float, int), "accept": str,
+             "sequence": str, "units": str, "remesh": str}
+
+
+@dataclass(frozen=True)
+class BaselinePart:
+    name: str
+    mesh: str  # absolute path
+    quality: float
+    tolerance: float
+    verify: bool
+    plan: dict
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    part: BaselinePart
+    quality: float | None
+    verdict: str | None  # verify verdict, when asked
+    ok: bool
+    message: str
+    seconds: float
+
+    @property
+    def delta(self) -> float | None:
+        return None if self.quality is None else self.quality - self.part.quality
+
+
+_REQUIRED = object()
+
+
+def _typed(d: dict, key: str, kinds, where: str, default=_REQUIRED):
+    """``d[key]`` checked against ``kinds`` (TOML booleans are not numbers here)."""
+    kinds = kinds if isinstance(kinds, tuple) else (kinds,)
+    if key not in d:
+        if default is _REQUIRED:
+            raise BaselineError(f"{where}: missing '{key}'")
+        return default
+    v = d[key]
+    if (isinstance(v, bool) and bool not in kinds) or not isinstance(v, kinds):
+        name = " or ".join(k.__name__ for k in kinds)
+        raise BaselineError(f"{where}: '{key}' must be {name}, got {v!r}")
+    return v
+
+
+def read_baseline(path: str) -> list[BaselinePart]:
+    """Parse and check a baseline; BaselineError with a one-line reason on any defect."""
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise BaselineError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BaselineError(f"{path}: not valid TOML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BaselineError(f"{path}: cannot read it ({exc.__class__.__name__})") from None
+    base = os.path.dirname(os.path.abspath(path))
+    defaults = doc.get("defaults", {})
+    if not isinstance(defaults, dict):
+        raise BaselineError(f"{path}: [defaults] must be a table")
+    d_tol = _typed(defaults, "tolerance", (float, int), f"{path}: [defaults]", 0.002)
+    d_ver = _typed(defaults, "verify", bool, f"{path}: [defaults]", False)
+    parts = doc.get("part")
+    if not isinstance(parts, list) or not parts:
+        raise BaselineError(f"{path}: needs at least one [[part]] table")
+    out = []
+    names = set()
+    for i, p in enumerate(parts):
+        where = f"{path}: part {i + 1}"
+        if not isinstance(p, dict):
+            raise BaselineError(f"{where}: must be a table")
+        name = _typed(p, "name", str, where)
+        if name in names:
+            raise BaselineError(f"{where}: duplicate name {name!r}")
+        names.add(name)
+        mesh = _typed(p, "mesh", str, where)
+        q = float(_typed(p, "quality", (float, int), where))
+        tol = float(_typed(p, "tolerance", (float, int), where, d_tol))
+        if tol < 0:
+            raise BaselineError(f"{where}: 'tolerance' must be >= 0, got {tol}")
+        ver = _typed(p, "verify", bool, where, d_ver)
+        opts = p.get("plan", {})
+        if not isinstance(opts, dict):
+            raise BaselineError(f"{where}: [part.plan] must be a table")
+        for k in opts:
+            if k not in PLAN_KEYS:
+                raise BaselineError(f"{where}: unknown plan option {k!r}; valid: {', '.join(PLAN_KEYS)}")
+            _typed(opts, k, PLAN_KEYS[k], f"{where}: [part.plan]")
+        out.append(BaselinePart(name, os.path.join(base, mesh), q, tol, ver, dict(opts)))
+    return out
+
+
+def _check_one(bp: BaselinePart) -> CheckResult:
+    from .errors import FixverifyError
+    from .planner import plan
+
+    t = time.perf_counter()
+    try:
+        p = plan(bp.mesh, **bp.plan)
+    except FixverifyError as exc:
+        return CheckResult(bp, None, None, False, f"cannot plan: {exc}", time.perf_counter() - t)
+    verdict = None
+    ok = p.quality >= bp.quality - bp.tolerance
+    msg = "ok" if ok else f"Q {p.quality:.6g} < baseline {bp.quality:.6g} - {bp.tolerance:g}"
+    if bp.verify:
+        from .verify import verify
+
+        r = verify(p)
+        verdict = r.verdict.name
+        if not r.passed:
+            ok = False
+            msg = (msg + "; " if msg != "ok" else "") + f"verify {verdict}: {r.reason.message}"
+    return CheckResult(bp, p.quality, verdict, ok, msg, time.perf_counter() - t)
+
+
+def run_check(parts: list[BaselinePart], jobs: int = 1) -> list[CheckResult]:
+    """Plan (and verify where asked) every part, ``jobs`` at a time."""
+    if jobs <= 1 or len(parts) == 1:
+        return [_check_one(p) for p in parts]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(parts))) as ex:
+        return list(ex.map(_check_one, parts))
+
+
+def write_junit(path: str, results: list[CheckResult]) -> None:
+    suite = ET.Element("testsuite", name="fixverify.check", tests=str(len(results)),
+                       failures=str(sum(not r.ok for r in results)),
+                       time=f"{sum(r.seconds for r in results):.3f}")
+    for r in results:
+        case = ET.SubElement(suite, "testcase", classname="fixverify", name=r.part.name,
+                             time=f"{r.seconds:.3f}")
+        if not r.ok:
+            f = ET.SubElement(case, "failure", message=r.message)
+            f.text = (f"part {r.part.name}: baseline Q {r.part.quality:.6g}, "
+                      f"now {r.quality if r.quality is None else format(r.quality, '.6g')}; {r.message}")
+    write_atomic(path, ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n")
+
+
+def update_baseline(path: str, results: list[CheckResult]) -> None:
+    """Rewrite each part's ``quality = ...`` line with today's value, keeping the rest."""
+    text = open(path, encoding="utf-8").read()
+    by_name = {r.part.name: r.quality for r in results if r.quality is not None}
+    out, current = [], None
+    for line in text.splitlines(keepends=True):
+        m = re.match(r'\s*name\s*=\s*"([^"]*)"', line)
+        if m:
+            current = m.group(1)
+        if current in by_name and re.match(r"\s*quality\s*=", line):
+            indent = line[: len(line) - len(line.lstrip())]
+            line = f"{indent}quality = {by_name[current]!r}\n"
+        out.append(line)
+    write_atomic(path, "".join(out))

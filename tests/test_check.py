@@ -1,0 +1,74 @@
+"""The CI gate: shipped baseline passes, regressions fail, bad baselines exit 2, JUnit."""
+
+from __future__ import annotations
+
+import shutil
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from fixverify.check import read_baseline
+from fixverify.cli import main
+from fixverify.errors import BaselineError
+
+from .conftest import SCENES
+
+
+def _baseline(tmp_path, small_cube_stl, quality, extra=""):
+    shutil.copy(small_cube_stl, tmp_path / "c.stl")
+    text = f"""[defaults]
+tolerance = 0.001
+
+[[part]]
+name = "small"
+mesh = "c.stl"
+quality = {quality}
+{extra}
+[part.plan]
+seed = 1
+max_visits = 600
+"""
+    path = tmp_path / "baseline.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_shipped_baseline_passes(capsys):
+    assert main(["check", f"{SCENES}/baseline.toml", "-j", "2"]) == 0
+    out = capsys.readouterr().out
+    for name in ("cube", "sausage", "bracket"):
+        assert name in out
+
+
+def test_regression_fails_with_junit(tmp_path, small_cube_stl, capsys):
+    path = _baseline(tmp_path, small_cube_stl, 0.0)
+    assert main(["check", path, "--update"]) == 0
+    assert read_baseline(path)[0].quality > 0.05
+    assert main(["check", path]) == 0
+    raised = read_baseline(path)[0].quality + 0.05
+    path2 = _baseline(tmp_path, small_cube_stl, raised)
+    junit = tmp_path / "j.xml"
+    assert main(["check", path2, "--junit", str(junit)]) == 1
+    suite = ET.parse(junit).getroot()
+    assert suite.get("failures") == "1"
+    (failure,) = suite.iter("failure")
+    assert "baseline" in failure.get("message")
+    assert "FAIL" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 'high'\n", "'quality' must be"),
+    ("[[part]]\nname = 'a'\nmesh = 'c.stl'\n", "missing 'quality'"),
+    ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 0.1\n[part.plan]\nseed = true\n", "'seed' must be int"),
+    ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 0.1\n[part.plan]\nspeed = 3\n", "unknown plan option"),
+    ("this is [ not toml", "not valid TOML"),
+    ("[defaults]\ntolerance = 0.1\n", "at least one"),
+])
+def test_malformed_baseline_exit_2(tmp_path, text, message, capsys):
+    path = tmp_path / "b.toml"
+    path.write_text(text)
+    with pytest.raises(BaselineError, match=message):
+        read_baseline(str(path))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0]

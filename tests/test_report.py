@@ -1,0 +1,66 @@
+"""Pictures, plots and the HTML page: not blank, self-contained."""
+
+from __future__ import annotations
+
+import io
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from fixverify import plan
+from fixverify.mesh import load_part
+from fixverify.report import choose_views, plot_trace, render_plan, write_html
+from fixverify.verify import verify
+
+from .conftest import SCENES
+
+
+@pytest.fixture(scope="module")
+def bracket_plan():
+    part = load_part(f"{SCENES}/bracket.stl")
+    return part, plan(part, max_visits=2000)
+
+
+def _pixels(data: bytes) -> np.ndarray:
+    return mpimg.imread(io.BytesIO(data), format="png")[..., :3]
+
+
+def test_views_cover_every_fixture(bracket_plan):
+    _, p = bracket_plan
+    views = choose_views(p.normals)
+    assert np.all(((-p.normals) @ views.T > 0.35).any(axis=1))
+
+
+@pytest.mark.parametrize("backend", ["auto", "matplotlib"])
+def test_render_is_not_blank(bracket_plan, tmp_path, backend):
+    part, p = bracket_plan
+    out = tmp_path / "fix.png"
+    data, used = render_plan(p, str(out), part=part, backend=backend)
+    assert out.read_bytes() == data
+    img = _pixels(data)
+    background = img[0, 0]
+    differs = np.any(np.abs(img - background) > 0.05, axis=-1)
+    assert differs.mean() > 0.05, used  # the part covers a real share of the picture
+    red = (img[..., 0] > 0.6) & (img[..., 1] < 0.35) & (img[..., 2] < 0.35)
+    assert red.sum() > 50, used  # the fixtures are drawn
+    if backend == "matplotlib":
+        assert used == "matplotlib"
+
+
+def test_plot_is_not_blank(bracket_plan, tmp_path):
+    _, p = bracket_plan
+    img = _pixels(plot_trace(p, str(tmp_path / "t.png")))
+    assert np.any(np.abs(img - img[0, 0]) > 0.1, axis=-1).mean() > 0.01
+
+
+def test_html_is_self_contained(bracket_plan, tmp_path):
+    part, p = bracket_plan
+    r = verify(p, part=part, trials=2)
+    path = tmp_path / "r.html"
+    write_html(str(path), p, r, part)
+    text = path.read_text()
+    assert "data:image/png;base64," in text and r.verdict.name in text
+    assert not re.search(r"(https?:)?//[a-z]", text.replace("data:image", ""))
+    assert not re.search(r"<(script|link|iframe)", text)
