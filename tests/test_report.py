@@ -62,5 +62,6 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
     write_html(str(path), p, r, part)
     text = path.read_text()
     assert "data:image/png;base64," in text and r.verdict.name in text
-    assert not re.search(r"(https?:)?//[a-z]", text.replace("data:image", ""))
+    body = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
+    assert not re.search(r"(https?:)?//[a-z]", body)
     assert not re.search(r"<(script|link|iframe)", text)
