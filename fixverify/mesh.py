@@ -210,6 +210,7 @@ def _read_trimesh(path: str):
         raise MeshError(f"{path}: is a directory; give the path of a mesh file")
     if os.path.getsize(path) == 0:
         raise MeshError(f"{path}: the file is empty; export the part again")
+    _check_binary_stl(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -222,6 +223,25 @@ def _read_trimesh(path: str):
     if not isinstance(loaded, trimesh.Trimesh) or len(getattr(loaded, "faces", [])) == 0:
         raise MeshError(f"{path}: holds no triangles; export the part as a triangle mesh")
     return loaded
+
+
+def _check_binary_stl(path: str) -> None:
+    """A binary STL whose size disagrees with its triangle count is truncated or padded."""
+    if not path.lower().endswith(".stl"):
+        return
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if head[:5].lower() == b"solid" and b"\0" not in head[:80]:
+        return  # ASCII STL
+    if len(head) < 84:
+        raise MeshError(f"{path}: {size} bytes is too short for an STL file; export it again")
+    count = int.from_bytes(head[80:84], "little")
+    if size != 84 + 50 * count:
+        raise MeshError(
+            f"{path}: binary STL header says {count} triangles ({84 + 50 * count} bytes) but "
+            f"the file has {size} bytes: it is truncated or corrupt; export it again"
+        )
 
 
 def _sha256(path: str) -> str:
@@ -308,8 +328,11 @@ def part_from_arrays(
     steps: list[str] = []
     scale = UNITS[units]
     v = v * scale
+    # merge vertices with identical coordinates only: STL repeats shared vertices bit for
+    # bit, and a distance tolerance (trimesh's is 1e-8 absolute) would collapse tiny parts
+    uniq, inverse = np.unique(v, axis=0, return_inverse=True)
+    v, f = uniq, inverse.reshape(-1)[f]
     mesh = trimesh.Trimesh(v, f, process=False)
-    mesh.merge_vertices()
     areas = mesh.area_faces
     med = float(np.median(areas)) if len(areas) else 0.0
     keep = areas > ZERO_AREA_RTOL * max(med, np.finfo(float).tiny)

@@ -57,12 +57,23 @@ CHUNK = 512
 REFINE_MIN_GAIN = 1e-12
 REFINE_MAX_PASSES = 200
 
+#: Default bound on the sampling work, in BFS node visits (visits x triangles): one BFS a
+#: visit costs ~4 ns a triangle while the mesh's arrays fit in cache, so 2.5e9 is ~15 s.
+#: Every mesh up to 50,000 triangles is still visited whole. Beyond LARGE_MESH triangles a
+#: BFS misses the cache at every step (~10x the cost, measured on 1-2M triangles), so the
+#: budget is ten times smaller there: a 1,000,000-triangle scan gets 250 visits, then (in
+#: the refined mode) 1-swap passes over all of its triangles. A count, not a time, so the
+#: plan stays deterministic. ``max_visits`` overrides it.
+VISIT_WORK_BUDGET = 2.5e9
+LARGE_MESH = 200_000
+
 
 class StopReason(enum.Enum):
     """Why the search ended; each value carries its message."""
 
     ALL_VISITED = "every triangle was visited"
     MAX_VISITS = "the maximum number of visits was reached"
+    WORK_CAP = "the default visit cap for large meshes was reached (see VISIT_WORK_BUDGET); pass max_visits to visit more"
     PATIENCE = "no improvement within the patience window"
     TARGET = "the target quality was reached"
     TIME_BUDGET = "the time budget ran out; this is the best plan so far"
@@ -334,6 +345,10 @@ def plan(
     lam_v = resolve_lam(lam, part)
     lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
     n = part.triangle_count
+    budget = VISIT_WORK_BUDGET if n <= LARGE_MESH else VISIT_WORK_BUDGET / 10
+    capped_by_work = max_visits is None and n * n > budget
+    if capped_by_work:
+        max_visits = max(7, int(budget // n))
     total = n if max_visits is None else min(n, max_visits)
     if total < 7:
         raise OptionError(f"max_visits={max_visits}: the search needs at least 7 visits")
@@ -366,7 +381,9 @@ def plan(
     trace[:7] = np.nan
     trace[6] = q0
     target = np.inf if target_q is None else target_q
-    stop = StopReason.ALL_VISITED if total == n else StopReason.MAX_VISITS
+    stop = StopReason.ALL_VISITED if total == n else (
+        StopReason.WORK_CAP if capped_by_work else StopReason.MAX_VISITS
+    )
     best_of_all = mode == "refined"
     done = 7
     if target_q is not None and q0 >= target:

@@ -20,7 +20,7 @@ def stl_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
     """Binary STL of a triangle mesh, deterministic (fixed header, float32, attr 0)."""
     tri = vertices[faces].astype(np.float64)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)  # zero-area: normal 0
     rec = np.zeros(len(faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
     rec["n"] = n
     rec["v"] = tri

@@ -1,0 +1,77 @@
+"""Huge meshes: a 1,000,000-triangle scan-like part, and what the visit cap costs on 100k.
+
+    python scripts/bench_huge.py              # 1M plan (time, peak memory) + the 100k comparison
+    python scripts/bench_huge.py --skip-100k
+
+The scan-like part is a cube grid of 289 x 289 squares a face (1,002,252 triangles) whose
+vertices are displaced by seeded noise of 10 % of an edge, written to a binary STL and
+planned from the file with default options (refined mode, lam auto, default visit cap).
+On the 100k case (92 x 92 a face, 101,568 triangles) the capped default is compared with
+visiting every triangle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from fixverify import load_part, plan  # noqa: E402
+from fixverify.shapes import cube, stl_bytes  # noqa: E402
+
+
+def scan_like(n: int, seed: int = 0):
+    v, f = cube(n)
+    rng = np.random.default_rng(seed)
+    return v + rng.normal(scale=0.1 / n, size=v.shape), f  # noise: 10 % of an edge
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--skip-100k", action="store_true")
+    ap.add_argument("--skip-1m", action="store_true")
+    a = ap.parse_args(argv)
+    plan(load_part(os.path.join(os.path.dirname(__file__), "..", "scenes", "cube.stl")), max_visits=20)
+    with tempfile.TemporaryDirectory() as tmp:
+        if not a.skip_1m:
+            path = os.path.join(tmp, "scan1m.stl")
+            with open(path, "wb") as fh:
+                fh.write(stl_bytes(*scan_like(289)))
+            t = time.perf_counter()
+            part = load_part(path)
+            t_load = time.perf_counter() - t
+            p = plan(part)
+            total = time.perf_counter() - t
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+            print(f"1M scan-like: {part.triangle_count} triangles; load+check {t_load:.1f} s, plan "
+                  f"{p.search.seconds:.1f} s, total {total:.1f} s; peak RSS {peak:.2f} GiB; "
+                  f"visits {p.search.visits}, refine passes {p.search.refine_passes}; "
+                  f"Q = {p.quality:.4f} (after the sweep {p.search.quality_after_sweep:.4f}); "
+                  f"stop: {p.search.stop.message}")
+        if not a.skip_100k:
+            path = os.path.join(tmp, "scan100k.stl")
+            with open(path, "wb") as fh:
+                fh.write(stl_bytes(*scan_like(92)))
+            part = load_part(path)
+            for label, kw in (("default (capped)", {}), ("all visited", {"max_visits": part.triangle_count})):
+                qs, ts = [], []
+                for seed in range(3):
+                    t = time.perf_counter()
+                    p = plan(part, seed=seed, **kw)
+                    ts.append(time.perf_counter() - t)
+                    qs.append(p.quality)
+                print(f"100k ({part.triangle_count} triangles), {label:16s}: visits {p.search.visits}, "
+                      f"Q seeds 0-2 = {', '.join(f'{q:.4f}' for q in qs)} (mean {np.mean(qs):.4f}), "
+                      f"{np.mean(ts):.1f} s a run")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
