@@ -107,7 +107,7 @@ def main(argv=None) -> int:
             ax.set_xlabel("visited triangles")
             ax.set_ylabel("Q")
             ax.set_title(f"{part}: {title} (blue paper mode, red dashed refined)")
-            ax.set_ylim(bottom=0)
+            ax.set_ylim(0, 1.15 * max(r["q"] for r in results if r["part"] == part))
             ax.grid(alpha=0.3)
         fig.tight_layout()
         fig.savefig(os.path.join(a.out, f"{part}_q_evolution.png"), dpi=110)
