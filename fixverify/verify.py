@@ -378,13 +378,17 @@ def verify(
         # a wrench within Q needs a total contact force <= F * scale (sum-limited polytope)
         a_max = force * scale / mass
         rigid_bound = RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max
-        dirs = _random_directions(rng, trials)
-        mags = plan.quality * scale * np.concatenate([[1.0], rng.uniform(0.5, 1.0, trials - 1)])
-        res = []
-        for u, mg in zip(dirs, mags):
-            res.append(_run_trial(rigid_scene, "rigid", u, mg, plan.lam, rigid_bound, rho))
-            tick()
-        rigid = ModeResult("rigid", rigid_bound, tuple(res))
+        def random_trials(scene: Scene, mode: str, bound: float) -> ModeResult:
+            """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
+            dirs = _random_directions(rng, trials)
+            mags = plan.quality * scale * np.concatenate([[1.0], rng.uniform(0.5, 1.0, trials - 1)])
+            res = []
+            for u, mg in zip(dirs, mags):
+                res.append(_run_trial(scene, mode, u, mg, plan.lam, bound, rho))
+                tick()
+            return ModeResult(mode, bound, tuple(res))
+
+        rigid = random_trials(rigid_scene, "rigid", rigid_bound)
         seconds["rigid"] = time.perf_counter() - t
 
         t = time.perf_counter()
@@ -392,13 +396,7 @@ def verify(
                                 capped=True, gravity=gravity, centres=rigid_scene.fixture_centres)
         cs = cap_scene.settings
         capped_bound = CAPPED_SAFETY * (cs.force / cs.plunger_kp) / qc_sim
-        dirs = _random_directions(rng, trials)
-        mags = plan.quality * scale * np.concatenate([[1.0], rng.uniform(0.5, 1.0, trials - 1)])
-        res = []
-        for u, mg in zip(dirs, mags):
-            res.append(_run_trial(cap_scene, "capped", u, mg, plan.lam, capped_bound, rho))
-            tick()
-        capped = ModeResult("capped", capped_bound, tuple(res))
+        capped = random_trials(cap_scene, "capped", capped_bound)
         for kind, factor in (("hold_0.95", HOLD_FACTOR), ("slip_1.05", SLIP_FACTOR)):
             threshold.append(_run_trial(cap_scene, kind, wq_sim.weakest_capped,
                                         factor * qc_sim * scale, plan.lam, capped_bound, rho,
