@@ -23,13 +23,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _progress(enabled: bool, desc: str):
+def _progress(enabled: bool, desc: str, unit: str = "visit"):
     """A tqdm bar on stderr, or None when quiet or stderr is not a terminal."""
     if not enabled or not sys.stderr.isatty():
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc=desc, unit="visit", file=sys.stderr, leave=False)
+    bar = tqdm(total=None, desc=desc, unit=unit, file=sys.stderr, leave=False)
 
     def update(done, total):
         if bar.total != total:

@@ -62,11 +62,16 @@ def print_report(r, out=sys.stdout) -> None:
 
 
 def cmd_verify(a) -> int:
+    from .cli import _progress
     from .planfile import read_plan, write_json_atomic
     from .verify import verify
 
     plan = read_plan(a.plan)
-    report = verify(plan, **_verify_kwargs(a))
+    update, close = _progress(not a.quiet, "trials", "trial")
+    try:
+        report = verify(plan, progress=update, **_verify_kwargs(a))
+    finally:
+        close()
     if a.output:
         write_json_atomic(a.output, report.as_dict())
     if a.json:
@@ -97,7 +102,11 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
             close()
         if a.plan_output:
             write_plan(result, a.plan_output)
-        report = verify(result, part=part, **_verify_kwargs(a))
+        update, close = progress(not a.quiet, "trials", "trial")
+        try:
+            report = verify(result, part=part, progress=update, **_verify_kwargs(a))
+        finally:
+            close()
         doc = {"plan": plan_to_dict(result), "report": report.as_dict()}
         if a.output:
             write_json_atomic(a.output, doc)

@@ -204,7 +204,13 @@ def read_plan(path: str | os.PathLike) -> Plan:
             f"{path}: not valid JSON (line {exc.lineno}: {exc.msg}); the file is truncated "
             "or not a plan; regenerate it with fixverify plan"
         ) from None
-    return plan_from_dict(d, where=path)
+    plan = plan_from_dict(d, where=path)
+    mesh_path = plan.mesh.get("path")
+    if isinstance(mesh_path, str) and mesh_path and not os.path.isabs(mesh_path):
+        plan.mesh["path"] = os.path.normpath(
+            os.path.join(os.path.dirname(os.path.abspath(path)), mesh_path)
+        )
+    return plan
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
@@ -213,4 +219,11 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
 
 
 def write_plan(plan: Plan, path: str | os.PathLike) -> None:
-    write_json_atomic(path, plan_to_dict(plan))
+    """Write the plan file; the mesh path is stored relative to the plan file's folder, so
+    the pair can move together (read_plan resolves it back)."""
+    d = plan_to_dict(plan)
+    mesh_path = d["mesh"].get("path")
+    if mesh_path and os.path.exists(mesh_path):
+        folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+        d["mesh"]["path"] = os.path.relpath(os.path.abspath(mesh_path), folder)
+    write_json_atomic(path, d)

@@ -64,3 +64,15 @@ def test_verify_bad_plan_exit_2(tmp_path):
     bad.write_text('{"format": "fixverify.plan/1", "mesh": {}')
     r = run_cli("verify", str(bad))
     assert r.returncode == 2 and "not valid JSON" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_plan_file_finds_its_mesh_from_any_folder(small_cube_stl, tmp_path, monkeypatch):
+    from fixverify import read_plan
+
+    sub = tmp_path / "plans"
+    sub.mkdir()
+    out = sub / "p.json"
+    assert main(["plan", small_cube_stl, "-o", str(out), "-q", "--max-visits", "50"]) == 0
+    monkeypatch.chdir(tmp_path)
+    p = read_plan("plans/p.json")
+    assert os.path.samefile(p.mesh["path"], small_cube_stl)
