@@ -207,9 +207,9 @@ def read_plan(path: str | os.PathLike) -> Plan:
     plan = plan_from_dict(d, where=path)
     mesh_path = plan.mesh.get("path")
     if isinstance(mesh_path, str) and mesh_path and not os.path.isabs(mesh_path):
-        plan.mesh["path"] = os.path.normpath(
-            os.path.join(os.path.dirname(os.path.abspath(path)), mesh_path)
-        )
+        beside = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), mesh_path))
+        if os.path.exists(beside):
+            plan.mesh["path"] = beside
     return plan
 
 

@@ -36,6 +36,7 @@ from .wrench import (
     _gram_rows,
     _interior_quality,
     _quality7,
+    _quality7_s,
     _simplex_state,
     _swap_qualities,
     assess,
@@ -178,6 +179,8 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
     """
     out = np.empty(7)
     trial = np.empty((7, 6))
+    s_inv = np.empty((7, 7))
+    s_a = np.empty((7, 7))
     for t in range(cand.shape[0]):
         j = cand[t]
         istate[_VISIT] += 1
@@ -199,7 +202,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                                 trial[k, r] = w[k, r]
                         for r in range(6):
                             trial[i, r] = wj[r]
-                        out[i] = _quality7(trial)
+                        out[i] = _quality7_s(trial, s_inv, s_a)
                 bi = 0
                 for i in range(1, 7):
                     if out[i] > out[bi]:
@@ -224,7 +227,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                             trial[k, r] = w[k, r]
                     for r in range(6):
                         trial[bi, r] = wj[r]
-                    out[bi] = _quality7(trial)
+                    out[bi] = _quality7_s(trial, s_inv, s_a)
             qn = out[bi]
             if qn > qcur + min_gain or (
                 accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)

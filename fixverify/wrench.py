@@ -49,12 +49,18 @@ __all__ = [
 
 @numba.njit(cache=True)
 def _invert(a, out):
-    """Invert the (n, n) matrix ``a`` into ``out`` by Gauss-Jordan with partial pivoting.
+    """Invert the (n, n) matrix ``a`` into ``out``; ``a`` is not modified (see below)."""
+    return _invert_inplace(a.copy(), out)
 
-    Returns False (``out`` undefined) when a pivot is exactly zero. ``a`` is not modified.
+
+@numba.njit(cache=True)
+def _invert_inplace(m, out):
+    """Invert ``m`` (n, n) into ``out`` by Gauss-Jordan with partial pivoting.
+
+    ``m`` is destroyed (callers pass scratch: no allocation on the hot path). Returns False
+    (``out`` undefined) when a pivot is exactly zero.
     """
-    n = a.shape[0]
-    m = a.copy()
+    n = m.shape[0]
     for i in range(n):
         for j in range(n):
             out[i, j] = 1.0 if i == j else 0.0
@@ -259,7 +265,12 @@ def _simplex_state(w, ainv):
     the origin is strictly inside (form closure), 0 when it spans 6-D but the origin is not
     inside, -1 when it does not span 6-D (or the matrix is singular).
     """
-    a = np.empty((7, 7))
+    return _simplex_state_s(w, ainv, np.empty((7, 7)))
+
+
+@numba.njit(cache=True)
+def _simplex_state_s(w, ainv, a):
+    """:func:`_simplex_state` with caller-provided (7, 7) scratch ``a``."""
     scale = 0.0
     for k in range(7):
         s = 0.0
@@ -270,7 +281,7 @@ def _simplex_state(w, ainv):
         if s > scale:
             scale = s
     scale = np.sqrt(scale)
-    if not _invert(a, ainv):
+    if not _invert_inplace(a, ainv):
         return -1
     inside = True
     for k in range(7):
@@ -302,8 +313,13 @@ def _interior_quality(ainv):
 @numba.njit(cache=True)
 def _quality7(w):
     """Exact signed Q of the 7-set ``w`` (7, 6)."""
-    ainv = np.empty((7, 7))
-    status = _simplex_state(w, ainv)
+    return _quality7_s(w, np.empty((7, 7)), np.empty((7, 7)))
+
+
+@numba.njit(cache=True)
+def _quality7_s(w, ainv, a):
+    """:func:`_quality7` with caller-provided (7, 7) scratch ``ainv`` and ``a``."""
+    status = _simplex_state_s(w, ainv, a)
     if status == 1:
         return _interior_quality(ainv)
     x = np.empty(6)
@@ -314,8 +330,10 @@ def _quality7(w):
 @numba.njit(cache=True)
 def _quality7_batch(sets, out):
     """Q of many 7-sets: ``sets`` (m, 7, 6) -> ``out`` (m,)."""
+    ainv = np.empty((7, 7))
+    a = np.empty((7, 7))
     for i in range(sets.shape[0]):
-        out[i] = _quality7(sets[i])
+        out[i] = _quality7_s(sets[i], ainv, a)
 
 
 @numba.njit(cache=True)

@@ -72,15 +72,11 @@ def bench_quality(n_ours: int, n_qhull: int):
     cands = np.random.default_rng(1).normal(size=(n_ours, 6))
     cn = np.linalg.norm(cands, axis=1)
     o7 = np.empty(7)
-    wr._swap_qualities(ainv, gram, wn, cands[0], cn[0], o7)
+    _swap_kernel(ainv, gram, wn, cands[:10], cn[:10], o7)  # warm-up: load compiled code
     t = time.perf_counter()
-    _swap_loop(ainv, gram, wn, cands, cn, o7)
+    _swap_kernel(ainv, gram, wn, cands, cn, o7)
     swaps = 7 * n_ours / (time.perf_counter() - t)
     return ours, swaps, qhull, agree
-
-
-def _swap_loop(ainv, gram, wn, cands, cn, o7):
-    _swap_kernel(ainv, gram, wn, cands, cn, o7)
 
 
 import numba  # noqa: E402
