@@ -4,7 +4,8 @@ Library use::
 
     import fixverify
     plan = fixverify.plan("part.stl")          # Plan: contacts, Q, search trace
-    print(plan.quality, plan.form_closure)
+    report = fixverify.verify(plan)            # Report: verdict, reason, trials, controls
+    print(plan.quality, report.verdict)
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from .mesh import Part, load_part
 from .planfile import read_plan, write_plan
 from .planner import Contact, Plan, SearchStats, StopReason, plan
 from .sampling import random_sequence, surface_sequence
+from .scene import build_scene
+from .verify import Reason, Report, Verdict, verify
 from .wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
 
 __version__ = "0.1.0"
@@ -33,10 +36,14 @@ __all__ = [
     "Part",
     "Plan",
     "PlanFileError",
+    "Reason",
+    "Report",
     "SearchStats",
     "StopReason",
+    "Verdict",
     "__version__",
     "assess",
+    "build_scene",
     "contact_wrenches",
     "escape_wrench",
     "load_part",
@@ -46,5 +53,6 @@ __all__ = [
     "random_sequence",
     "read_plan",
     "surface_sequence",
+    "verify",
     "write_plan",
 ]

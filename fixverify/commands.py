@@ -7,7 +7,7 @@ import os
 import sys
 
 
-def _add_verify_options(p) -> None:
+def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
     g = p.add_argument_group("verification")
     g.add_argument("--force", type=float, default=None,
                    help="fixture force budget F in newtons (default: the part's weight m g)")
@@ -15,7 +15,8 @@ def _add_verify_options(p) -> None:
     g.add_argument("--density", type=float, default=1000.0,
                    help="part density in kg/m^3 when --mass is not given (default 1000)")
     g.add_argument("--trials", type=int, default=12, help="random trials per mode (default 12)")
-    g.add_argument("--verify-seed", type=int, default=0, help="seed of the trial directions")
+    g.add_argument(*seed_flags, dest="verify_seed", type=int, default=0,
+                   help="seed of the trial directions (default 0)")
     g.add_argument("--scale", type=float, default=1.0,
                    help="multiply every perturbation magnitude (probe the margin)")
     g.add_argument("--gravity", action="store_true", help="gravity on (off by default)")
@@ -123,19 +124,13 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         return 0 if report.passed else 1
 
     def cmd_scene(a) -> int:
-        from .decompose import CoacdOptions, decompose
+        from .decompose import CoacdOptions
         from .planfile import read_plan
         from .scene import build_scene, write_scene
-        from .verify import _part_for
 
-        plan = read_plan(a.plan)
-        part = _part_for(plan, None)
-        pieces, _ = decompose(part.vertices, part.faces,
-                              CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed))
-        mass = a.mass if a.mass is not None else a.density * part.volume
-        force = a.force if a.force is not None else 9.81 * mass
-        scene = build_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                            capped=a.capped)
+        scene = build_scene(read_plan(a.plan), mass=a.mass, density=a.density, force=a.force,
+                            capped=a.capped,
+                            coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed))
         path = write_scene(scene, a.output)
         print(f"wrote {path}  (open: python -m mujoco.viewer --mjcf {path})")
         return 0
@@ -216,7 +211,7 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
     p.add_argument("-o", "--output", help="write the report (fixverify.report/1 JSON)")
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    _add_verify_options(p)
+    _add_verify_options(p, seed_flags=("--seed", "--verify-seed"))
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("run", help="plan and verify in one go (default part: scenes/cube.stl)",

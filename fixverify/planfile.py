@@ -16,9 +16,13 @@ import numpy as np
 
 from .atomic import write_atomic
 from .errors import PlanFileError
+from .mesh import Part, load_part
 from .planner import Contact, Plan, SearchStats, StopReason
 
-__all__ = ["FORMAT", "plan_from_dict", "plan_to_dict", "read_plan", "write_json_atomic", "write_plan"]
+__all__ = [
+    "FORMAT", "part_for_plan", "plan_from_dict", "plan_to_dict", "read_plan", "write_json_atomic",
+    "write_plan",
+]
 
 FORMAT = "fixverify.plan/1"
 
@@ -187,6 +191,37 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         trace_visit=tv,
         trace_quality=tq,
     )
+
+
+def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
+    """The plan's mesh, checked against the plan (same file, triangles, contacts)."""
+    mesh = plan.mesh
+    if part is None:
+        path = mesh.get("path")
+        if not path:
+            raise PlanFileError("the plan names no mesh path; pass the part explicitly")
+        part = load_part(path, units=mesh.get("units") or "m", remesh=mesh.get("remesh") or "auto")
+        if mesh.get("sha256") and part.source.get("sha256") != mesh["sha256"]:
+            raise PlanFileError(
+                f"{path}: the mesh file changed since it was planned (sha256 differs); re-plan it"
+            )
+    n = part.triangle_count
+    if mesh.get("triangles") not in (None, n):
+        raise PlanFileError(
+            f"plan says {mesh.get('triangles')} triangles, the mesh has {n}; re-plan it"
+        )
+    tol = 1e-6 * part.size
+    for i, c in enumerate(plan.contacts):
+        if not 0 <= c.triangle < n:
+            raise PlanFileError(
+                f"contact {i}: triangle {c.triangle} is not in the mesh (0..{n - 1}); re-plan it"
+            )
+        if np.linalg.norm(part.centroids[c.triangle] - np.array(c.point)) > tol:
+            raise PlanFileError(
+                f"contact {i}: point is not the barycentre of triangle {c.triangle}; the plan "
+                "does not belong to this mesh; re-plan it"
+            )
+    return part
 
 
 def read_plan(path: str | os.PathLike) -> Plan:

@@ -140,9 +140,9 @@ def render_plan(plan, path: str | None = None, part: Part | None = None, backend
     Returns (PNG bytes, backend used: "mujoco-egl" or "matplotlib"); writes ``path`` when
     given (atomically).
     """
-    from .verify import _part_for
+    from .planfile import part_for_plan
 
-    part = _part_for(plan, part)
+    part = part_for_plan(plan, part)
     views = choose_views(plan.normals)
     images, used = None, backend
     if backend == "mujoco" or (backend == "auto" and not _GL_FAILED):

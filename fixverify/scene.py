@@ -31,7 +31,10 @@ from .errors import OptionError
 from .mesh import Part
 from .wrench import assess
 
-__all__ = ["Scene", "SimSettings", "build_scene", "sim_settings", "write_scene"]
+__all__ = [
+    "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
+    "write_scene",
+]
 
 #: Steps per time scale T; T / 300 keeps the contact time constant well above 2 dt.
 STEPS_PER_T = 300
@@ -275,7 +278,7 @@ def sim_contacts(scene: Scene):
     return np.array(pts).reshape(-1, 3), np.array(nrm).reshape(-1, 3), np.array(who, dtype=int)
 
 
-def build_scene(
+def assemble_scene(
     part: Part,
     pieces,
     points,
@@ -287,7 +290,7 @@ def build_scene(
     gravity: bool = False,
     centres: np.ndarray | None = None,
 ) -> Scene:
-    """Compile the scene for a part and contact set.
+    """Compile the scene for a part, its convex pieces and a contact set (low level).
 
     Parameters
     ----------
@@ -324,6 +327,44 @@ def build_scene(
         cosines = np.einsum("ij,ij->i", sn, normals[sk])
         scene.normal_deviation_deg = float(np.degrees(np.arccos(np.clip(cosines.min(), -1, 1))))
     return scene
+
+
+def build_scene(
+    plan,
+    *,
+    part: Part | None = None,
+    mass: float | None = None,
+    density: float = 1000.0,
+    force: float | None = None,
+    capped: bool = False,
+    gravity: bool = False,
+    coacd=None,
+    use_cache: bool = True,
+) -> Scene:
+    """The MuJoCo scene of a plan: its part (loaded from the plan when not given),
+    decomposed with CoACD (cached), and seven fixtures placed on the collision surface.
+
+    Parameters
+    ----------
+    plan : Plan
+    mass, density : float
+        Part mass in kg, or density in kg/m^3 (default 1000) when mass is not given.
+    force : float
+        Fixture force budget F in newtons (default: the part's weight m g).
+    capped : bool
+        Force-capped plungers instead of fixed fixtures.
+    """
+    from .decompose import decompose
+    from .planfile import part_for_plan
+
+    part = part_for_plan(plan, part)
+    pieces, _ = decompose(part.vertices, part.faces, coacd, use_cache=use_cache)
+    if mass is None:
+        mass = density * part.volume
+    if force is None:
+        force = 9.81 * mass
+    return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
+                          capped=capped, gravity=gravity)
 
 
 def quality_sim(scene: Scene, lam: float, reference):

@@ -33,10 +33,11 @@ import mujoco
 import numpy as np
 
 from .decompose import CoacdOptions, decompose
-from .errors import OptionError, PlanFileError
-from .mesh import Part, load_part
+from .errors import OptionError
+from .mesh import Part
+from .planfile import part_for_plan
 from .planner import Plan
-from .scene import Scene, build_scene, quality_sim
+from .scene import Scene, assemble_scene, quality_sim
 from .tolerances import QUALITY_ATOL, QUALITY_RTOL
 from .wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
 
@@ -238,37 +239,6 @@ def _random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _part_for(plan: Plan, part: Part | None) -> Part:
-    """The plan's mesh, checked against the plan (same file, triangles, contacts)."""
-    mesh = plan.mesh
-    if part is None:
-        path = mesh.get("path")
-        if not path:
-            raise PlanFileError("the plan names no mesh path; pass the part explicitly")
-        part = load_part(path, units=mesh.get("units") or "m", remesh=mesh.get("remesh") or "auto")
-        if mesh.get("sha256") and part.source.get("sha256") != mesh["sha256"]:
-            raise PlanFileError(
-                f"{path}: the mesh file changed since it was planned (sha256 differs); re-plan it"
-            )
-    n = part.triangle_count
-    if mesh.get("triangles") not in (None, n):
-        raise PlanFileError(
-            f"plan says {mesh.get('triangles')} triangles, the mesh has {n}; re-plan it"
-        )
-    tol = 1e-6 * part.size
-    for i, c in enumerate(plan.contacts):
-        if not 0 <= c.triangle < n:
-            raise PlanFileError(
-                f"contact {i}: triangle {c.triangle} is not in the mesh (0..{n - 1}); re-plan it"
-            )
-        if np.linalg.norm(part.centroids[c.triangle] - np.array(c.point)) > tol:
-            raise PlanFileError(
-                f"contact {i}: point is not the barycentre of triangle {c.triangle}; the plan "
-                "does not belong to this mesh; re-plan it"
-            )
-    return part
-
-
 def _moved_contact_set(plan: Plan, part: Part, rng: np.random.Generator):
     """(index, triangle) of a swap that makes the set clearly not form closure."""
     cand = rng.choice(part.triangle_count, size=min(2000, part.triangle_count), replace=False)
@@ -328,7 +298,7 @@ def verify(
     mismatch = abs(q_re - plan.quality) > QUALITY_ATOL + QUALITY_RTOL * abs(q_re)
     if mismatch:
         notes.append(f"claimed Q {plan.quality:.6g}, recomputed from the contacts {q_re:.6g}")
-    part = _part_for(plan, part)
+    part = part_for_plan(plan, part)
     if mass is None:
         if not (density > 0 and np.isfinite(density)):
             raise OptionError(f"density={density}: give a positive number of kg/m^3")
@@ -342,7 +312,7 @@ def verify(
     seconds["decompose"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    rigid_scene = build_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
+    rigid_scene = assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
                               gravity=gravity)
     s = rigid_scene.settings
     gap_bound = 1e-5 * s.size
@@ -392,7 +362,7 @@ def verify(
         seconds["rigid"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        cap_scene = build_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
+        cap_scene = assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
                                 capped=True, gravity=gravity, centres=rigid_scene.fixture_centres)
         cs = cap_scene.settings
         capped_bound = CAPPED_SAFETY * (cs.force / cs.plunger_kp) / qc_sim
@@ -409,7 +379,7 @@ def verify(
     if plan.form_closure:
         for k in range(7):
             keep = [i for i in range(7) if i != k]
-            sc = build_scene(part, pieces, pts[keep], nrm[keep], mass=mass, force=force,
+            sc = assemble_scene(part, pieces, pts[keep], nrm[keep], mass=mass, force=force,
                              gravity=gravity, centres=rigid_scene.fixture_centres[keep])
             e = escape_wrench(contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam,
                                                plan.reference_point)) if len(sc.sim_points) else None
@@ -422,7 +392,7 @@ def verify(
         i, tri, qbad = _moved_contact_set(plan, part, rng)
         pts2, nrm2 = pts.copy(), nrm.copy()
         pts2[i], nrm2[i] = part.centroids[tri], part.normals[tri]
-        sc = build_scene(part, pieces, pts2, nrm2, mass=mass, force=force, gravity=gravity)
+        sc = assemble_scene(part, pieces, pts2, nrm2, mass=mass, force=force, gravity=gravity)
         w2 = contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam, plan.reference_point) \
             if len(sc.sim_points) >= 7 else contact_wrenches(pts2, nrm2, plan.lam, plan.reference_point)
         e = escape_wrench(w2)

@@ -12,7 +12,7 @@ from fixverify import plan
 from fixverify.decompose import decompose
 from fixverify.mesh import load_part, part_from_arrays
 from fixverify.planfile import plan_from_dict, plan_to_dict
-from fixverify.scene import build_scene
+from fixverify.scene import assemble_scene
 from fixverify.shapes import cube
 from fixverify.verify import Reason, Verdict, verify
 
@@ -101,7 +101,7 @@ def test_every_scene_compiles_and_steps_without_warning(name):
     pieces, _ = decompose(part.vertices, part.faces)
     mass = 1000.0 * part.volume
     for capped in (False, True):
-        sc = build_scene(part, pieces, p.points, p.normals, mass=mass, force=9.81 * mass,
+        sc = assemble_scene(part, pieces, p.points, p.normals, mass=mass, force=9.81 * mass,
                          capped=capped)
         m, d = sc.model, sc.data
         d.xfrc_applied[sc.part_body, :3] = 0.05 * 9.81 * mass * np.array([0.3, -0.5, 0.8])
@@ -109,3 +109,23 @@ def test_every_scene_compiles_and_steps_without_warning(name):
             mujoco.mj_step(m, d)
         assert int(np.sum(d.warning.number)) == 0, (name, capped)
         assert np.all(np.isfinite(d.qpos))
+
+
+@pytest.mark.parametrize("side", [0.02, 2.0])
+def test_small_and_large_parts_verify_without_flags(side):
+    # settings scale with size and mass: a 20 mm part and a 2 m part both work as they are
+    v, f = cube(8)
+    part = part_from_arrays(v * side, f, remesh="never")
+    p = plan(part, seed=1)
+    r = verify(p, part=part, trials=3)
+    assert r.verdict is Verdict.PASS, (r.reason, r.notes)
+    np.testing.assert_allclose(r.settings["size"], side * np.sqrt(3), rtol=1e-9)
+
+
+def test_build_scene_from_a_plan(cube_case):
+    from fixverify import build_scene as public_build_scene
+
+    part, p = cube_case
+    sc = public_build_scene(p, part=part)
+    assert len(sc.fixture_geoms) == 7 and len(sc.sim_points) == 7
+    assert float(np.max(np.abs(sc.gaps))) < 1e-5 * part.size
