@@ -70,6 +70,8 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                    help="replace when Q does not drop (equal, default) or only when it rises")
     g.add_argument("--sequence", choices=SEQUENCES, default="surface",
                    help="surface (the paper's uniform sequence, default) or random")
+    g.add_argument("--kicks", type=int, default=None,
+                   help="refined mode: iterated-local-search kicks (default 30; 0 = none)")
     g.add_argument("--units", choices=list(UNITS), default="m", help="mesh length unit (default m)")
     g.add_argument("--remesh", choices=REMESH_CHOICES, default="auto",
                    help="refine to near-equal triangle areas: auto (default), always, never")
@@ -78,7 +80,7 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
 def _plan_kwargs(a) -> dict:
     return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
-                sequence=a.sequence, units=a.units, remesh=a.remesh)
+                sequence=a.sequence, units=a.units, remesh=a.remesh, kicks=a.kicks)
 
 
 def _print_plan(plan, out) -> None:
@@ -92,8 +94,8 @@ def _print_plan(plan, out) -> None:
     print(f"search    {s.mode}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)
     if s.refine_passes:
-        print(f"          refinement: {s.refine_passes} passes, {s.refine_changes} changes "
-              f"(Q after the sweep {s.quality_after_sweep:.6g})", file=out)
+        print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
+              f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g})", file=out)
     print("contacts  triangle  point (m)                          inward normal", file=out)
     for c in plan.contacts:
         p = " ".join(f"{v + 0.0:+.4f}" for v in c.point)

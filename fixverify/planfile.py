@@ -79,6 +79,8 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "quality_after_sweep": None
             if s.quality_after_sweep is None
             else _r(s.quality_after_sweep),
+            "kicks": s.kicks,
+            "kicks_kept": s.kicks_kept,
         },
         "trace": {
             "note": "step function: quality holds from each listed visit until the next",
@@ -168,6 +170,8 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         refine_passes=int(s.get("refine_passes", 0)),
         refine_changes=int(s.get("refine_changes", 0)),
         quality_after_sweep=s.get("quality_after_sweep"),
+        kicks=int(s.get("kicks", 0)),
+        kicks_kept=int(s.get("kicks_kept", 0)),
     )
     tr = d.get("trace", {}) if isinstance(d.get("trace"), dict) else {}
     try:

@@ -9,7 +9,10 @@ Two modes:
   in place of *every* contact and the best swap is kept if the quality does not drop; once
   the sweep ends, a 1-swap local search over all triangles (every contact against every
   triangle, accepting strict improvements, repeated until a full pass changes nothing)
-  takes the set to a local optimum. Each pass costs about F x 250 flops, a few ms.
+  takes the set to a local optimum. Each pass costs about F x 250 flops, a few ms. Then an
+  iterated local search: ``kicks`` times, two random contacts are moved to random triangles
+  (keeping form closure, seeded) and the set is refined again; the result is kept when Q
+  rises. Deterministic for a seed.
 
 The evaluation of a candidate uses the factorisation of the current set: replacing one
 wrench is a rank-one change of the 7 x 7 barycentric system, so all seven swaps of a sample
@@ -68,6 +71,13 @@ REFINE_MAX_PASSES = 200
 VISIT_WORK_BUDGET = 2.5e9
 LARGE_MESH = 200_000
 
+#: Refined mode, after the 1-swap optimum: this many kicks (two contacts moved to random
+#: triangles that keep form closure, then 1-swap refinement; kept only when Q rises).
+#: Measured at lam = 100, 6 seeds: cube mean Q 0.327 -> 0.331, sausage 0.190 -> 0.301,
+#: for ~0.5 s. Each kick costs a few passes over all triangles, hence fewer on huge meshes.
+DEFAULT_KICKS = 30
+DEFAULT_KICKS_LARGE = 5
+
 
 class StopReason(enum.Enum):
     """Why the search ended; each value carries its message."""
@@ -109,6 +119,8 @@ class SearchStats:
     refine_passes: int = 0
     refine_changes: int = 0
     quality_after_sweep: float | None = None
+    kicks: int = 0
+    kicks_kept: int = 0
 
     @property
     def complete(self) -> bool:
@@ -255,6 +267,28 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
 # --------------------------------------------------------------------------------------
 
 
+def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target):
+    """1-swap local search over all triangles until a full pass changes nothing.
+
+    Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it terminates.
+    """
+    n = wall.shape[0]
+    everything = np.arange(n, dtype=np.int64)
+    scratch = np.empty(n)
+    passes = changes = 0
+    for _ in range(REFINE_MAX_PASSES):
+        before = int(istate[_CHANGES])
+        gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
+        _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv, gram,
+               qstate, istate, scratch, target, 0)
+        passes += 1
+        made = int(istate[_CHANGES]) - before
+        changes += made
+        if made == 0 or qstate[0] >= target:
+            break
+    return passes, changes
+
+
 def resolve_lam(lam, part: Part) -> float:
     """The numeric lam: ``"auto"`` is 1 / rho (GraspIt's torque normalisation)."""
     if isinstance(lam, str):
@@ -297,6 +331,7 @@ def plan(
     units: str = "m",
     remesh: str = "auto",
     progress: Callable[[int, int], None] | None = None,
+    kicks: int | None = None,
 ) -> Plan:
     """Plan seven frictionless contacts that immobilise a part.
 
@@ -319,6 +354,9 @@ def plan(
         The paper's uniform surface sequence, or a random order (the paper's baseline).
     progress : callable(done, total), optional
         Called after every chunk of visits.
+    kicks : int, optional
+        Refined mode: iterated-local-search kicks after the 1-swap optimum (default 30,
+        5 above LARGE_MESH triangles); 0 turns them off.
 
     Returns
     -------
@@ -345,6 +383,11 @@ def plan(
     part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
         mesh_or_path, units=units, remesh=remesh
     )
+    if kicks is None:
+        kicks = DEFAULT_KICKS if part.triangle_count <= LARGE_MESH else DEFAULT_KICKS_LARGE
+    kicks = int(kicks)
+    if kicks < 0:
+        raise OptionError(f"kicks={kicks}: give 0 or a positive count")
     lam_v = resolve_lam(lam, part)
     lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
     n = part.triangle_count
@@ -411,36 +454,52 @@ def plan(
             stop = StopReason.INTERRUPTED
     visits = done
     q_sweep = float(qstate[0])
-    refine_passes = refine_changes = 0
+    refine_passes = refine_changes = kicks_kept = 0
     if best_of_all and stop not in (StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
         target_q is None or qstate[0] < target
     ):
-        everything = np.arange(n, dtype=np.int64)
-        scratch = np.empty(n)
         try:
-            for _ in range(REFINE_MAX_PASSES):
+            refine_passes, refine_changes = _refine(wall, wall_norm, cur, w, wn, ainv, gram,
+                                                    qstate, istate, target)
+            krng = np.random.default_rng([seed, 7919])
+            for _ in range(kicks):
                 if time_budget is not None and time.perf_counter() - t0 >= time_budget:
                     stop = StopReason.TIME_BUDGET
                     break
-                before = int(istate[_CHANGES])
-                gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
-                _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv,
-                       gram, qstate, istate, scratch, target, 0)
-                refine_passes += 1
-                made = int(istate[_CHANGES]) - before
-                refine_changes += made
-                if made == 0 or qstate[0] >= target:
-                    break
+                c2, w2, wn2 = cur.copy(), w.copy(), wn.copy()
+                for _k in range(2):
+                    i = int(krng.integers(7))
+                    for _attempt in range(50):
+                        tri = int(krng.integers(n))
+                        if tri in c2:
+                            continue
+                        trial = w2.copy()
+                        trial[i] = wall[tri]
+                        if _quality7(trial) > 0:
+                            c2[i], w2[i], wn2[i] = tri, wall[tri], wall_norm[tri]
+                            break
+                a2, g2 = np.empty((7, 7)), np.empty((7, 7))
+                st2, q2 = _refactor(w2, a2, g2)
+                qs2 = np.array([q2])
+                is2 = np.array([1 if st2 == 1 else 0, 0, 0, 0], dtype=np.int64)
+                _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target)
+                if qs2[0] > qstate[0] * (1 + REFINE_MIN_GAIN):
+                    cur[:], w[:], wn[:], ainv[:], gram[:] = c2, w2, wn2, a2, g2
+                    qstate[0] = qs2[0]
+                    istate[_FC] = is2[_FC]
+                    refine_changes += int(is2[_CHANGES])
+                    kicks_kept += 1
         except KeyboardInterrupt:
             stop = StopReason.INTERRUPTED
     istate[_VISIT] = visits
     return _make_plan(part, lam_v, lam_option, cur, trace[:visits], visits, istate,
                       mode, seed, accept, sequence, stop, refine_passes, refine_changes,
-                      q_sweep, time.perf_counter() - t0)
+                      q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept)
 
 
 def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
-               sequence, stop, refine_passes, refine_changes, q_sweep, seconds) -> Plan:
+               sequence, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
+               kicks_kept) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
     wq = assess(pts, nrm, lam_v, part.center_mass)
@@ -474,6 +533,8 @@ def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, 
         refine_passes=refine_passes,
         refine_changes=refine_changes,
         quality_after_sweep=q_sweep,
+        kicks=int(kicks),
+        kicks_kept=int(kicks_kept),
     )
     contacts = tuple(
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)))

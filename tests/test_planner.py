@@ -40,6 +40,7 @@ def test_plan_quality_is_the_quality_of_its_contacts(small_cube):
             np.testing.assert_allclose(c.point, small_cube.centroids[c.triangle])
             np.testing.assert_allclose(c.normal, small_cube.normals[c.triangle])
         assert p.trace_quality[-1] == p.search.quality_after_sweep
+        assert p.quality >= p.search.quality_after_sweep - 1e-12
 
 
 def test_refined_beats_paper_on_same_mesh_and_budget(small_cube):
@@ -89,11 +90,14 @@ def _rot(seed):
 
 
 def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
+    # The sweep and the 1-swap refinement make the same choices on a moved or scaled part.
+    # Kicks compare many near-equal Q values of symmetric sets on a cube, where rounding
+    # breaks exact ties differently, so they are off here (Q itself: test_wrench).
     v, f = cube(10)
-    base = plan(part_from_arrays(v, f, remesh="never"), seed=2)
+    base = plan(part_from_arrays(v, f, remesh="never"), seed=2, kicks=0)
     rot, t = _rot(1), np.array([3.0, -2.0, 7.0])
     for vv in (v @ rot.T + t, v * 0.02, (v * 40.0) @ rot.T):
-        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2)
+        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2, kicks=0)
         assert [c.triangle for c in p.contacts] == [c.triangle for c in base.contacts]
         np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
 
@@ -138,3 +142,12 @@ def test_option_errors(small_cube):
         plan(small_cube, patience=0)
     with pytest.raises(OptionError, match="7 visits"):
         plan(small_cube, max_visits=3)
+
+
+def test_kicks_never_lower_quality_and_are_deterministic(small_cube):
+    a = plan(small_cube, lam=100.0, seed=4, kicks=0)
+    b = plan(small_cube, lam=100.0, seed=4, kicks=20)
+    assert b.quality >= a.quality - 1e-12
+    assert b.search.kicks == 20 and 0 <= b.search.kicks_kept <= 20
+    c = plan(small_cube, lam=100.0, seed=4, kicks=20)
+    assert [x.triangle for x in c.contacts] == [x.triangle for x in b.contacts]
