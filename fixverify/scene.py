@@ -133,10 +133,6 @@ class Scene:
     sim_fixture: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     normal_deviation_deg: float = 0.0
 
-    @property
-    def qpos0(self) -> np.ndarray:
-        return self.model.qpos0.copy()
-
 
 def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
          gravity: bool, inertia: np.ndarray) -> tuple[str, dict]:

@@ -37,6 +37,17 @@ SEED_OBJ = ("".join(f"v {x} {y} {z}\n" for x, y, z in cube(2)[0])
 SEED_TOML = b'[defaults]\ntolerance = 0.01\n[[part]]\nname = "a"\nmesh = "a.stl"\nquality = 0.1\n[part.plan]\nseed = 1\n'
 
 
+def _attempt(kind: str, data, read, arg) -> None:
+    """Call ``read(arg)``; our own errors are fine, anything else is a finding."""
+    try:
+        read(arg)
+    except FixverifyError:
+        pass
+    except Exception as exc:  # noqa: BLE001 - this is what we hunt for
+        _record(kind, data, exc)
+    _tick()
+
+
 def _record(kind: str, data, exc: BaseException) -> None:
     FOUND.append(f"{kind}: {type(exc).__name__}: {exc}\n  input: {data!r:.300}\n"
                  + "".join(traceback.format_exception(exc)[-3:]))
@@ -58,13 +69,7 @@ def fuzz_mesh(data, ext):
     path = os.path.join(TMP, "m" + ext)
     with open(path, "wb") as fh:
         fh.write(data)
-    try:
-        load_part(path, remesh="never")
-    except FixverifyError:
-        pass
-    except Exception as exc:  # noqa: BLE001 - this is what we hunt for
-        _record("mesh" + ext, data, exc)
-    _tick()
+    _attempt("mesh" + ext, data, lambda p: load_part(p, remesh="never"), path)
 
 
 def _valid_plan_dict():
@@ -99,13 +104,7 @@ def fuzz_plan(path, value, delete):
                 node[path[-1]] = value
     except (KeyError, IndexError, TypeError):
         pass
-    try:
-        plan_from_dict(d)
-    except FixverifyError:
-        pass
-    except Exception as exc:  # noqa: BLE001
-        _record("plan", d, exc)
-    _tick()
+    _attempt("plan", d, plan_from_dict, d)
 
 
 @SETTINGS
@@ -114,13 +113,7 @@ def fuzz_baseline(data):
     path = os.path.join(TMP, "b.toml")
     with open(path, "wb") as fh:
         fh.write(data)
-    try:
-        read_baseline(path)
-    except FixverifyError:
-        pass
-    except Exception as exc:  # noqa: BLE001
-        _record("baseline", data, exc)
-    _tick()
+    _attempt("baseline", data, read_baseline, path)
 
 
 class _TimeUp(Exception):
