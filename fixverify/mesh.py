@@ -67,6 +67,21 @@ class Part:
     def triangle_count(self) -> int:
         return int(self.faces.shape[0])
 
+    def free_motion(self) -> tuple[float, np.ndarray]:
+        """How close the surface is to admitting a motion no frictionless contact resists.
+
+        Returns (ratio, twist): the smallest over the largest singular value of the
+        area-weighted matrix of every triangle's contact wrench (lam = 1/rho), and the
+        (6,) direction of the smallest, in the wrench metric (force part, torque part).
+        Near 0 for bodies of revolution (see tolerances.FREE_MOTION_RTOL).
+        """
+        from .wrench import contact_wrenches
+
+        w = contact_wrenches(self.centroids, self.normals, 1.0 / self.rho, self.center_mass)
+        w = w * np.sqrt(self.areas / self.areas.sum())[:, None]
+        _, s, vt = np.linalg.svd(w, full_matrices=False)
+        return float(s[-1] / s[0]), vt[-1]
+
     @property
     def size(self) -> float:
         """Diagonal of the axis-aligned bounding box, metres."""

@@ -45,6 +45,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "scale": plan.mesh.get("scale"),
             "preprocess": list(plan.mesh.get("preprocess", [])),
             "remesh": plan.mesh.get("remesh", "auto"),
+            "free_motion_ratio": plan.mesh.get("free_motion_ratio"),
         },
         "lam": _r(plan.lam),
         "lam_option": plan.lam_option,

@@ -25,6 +25,7 @@ from __future__ import annotations
 import enum
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -34,7 +35,7 @@ import numpy as np
 from .errors import OptionError
 from .mesh import Part, load_part
 from .sampling import SurfaceSampler
-from .tolerances import EQUAL_Q_RTOL
+from .tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
 from .wrench import (
     _gram_rows,
     _interior_quality,
@@ -388,6 +389,14 @@ def plan(
     kicks = int(kicks)
     if kicks < 0:
         raise OptionError(f"kicks={kicks}: give 0 or a positive count")
+    ratio, _ = part.free_motion()
+    if ratio < FREE_MOTION_RTOL:
+        warnings.warn(
+            f"{part.source.get('path')}: the surface nearly admits a free motion (ratio "
+            f"{ratio:.3g} < {FREE_MOTION_RTOL:g}; a body of revolution?): frictionless "
+            "contacts cannot hold the real part, and any Q comes from the mesh's facets",
+            stacklevel=2,
+        )
     lam_v = resolve_lam(lam, part)
     lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
     n = part.triangle_count
@@ -540,8 +549,10 @@ def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, 
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)))
         for t, p, nv in zip(cur, pts, nrm)
     )
+    mesh_info = dict(part.source)
+    mesh_info["free_motion_ratio"] = part.free_motion()[0]
     return Plan(
-        mesh=dict(part.source),
+        mesh=mesh_info,
         lam=float(lam_v),
         lam_option=lam_option,
         rho=float(part.rho),

@@ -54,3 +54,10 @@ QUALITY_ATOL = 1e-9
 #: fresh factorisation round differently in the last bits. Equal within this relative
 #: amount counts as maintained; it is ~1e4 ulp, far below any real change of Q.
 EQUAL_Q_RTOL = 1e-12
+
+#: A part whose area-weighted contact-wrench matrix (lam = 1/rho) has a smallest singular
+#: value below this fraction of its largest nearly admits a free motion: a body of
+#: revolution spins about its axis without any normal resisting it. Measured: cube 0.47,
+#: bracket 0.23, bent sausage 0.11; torus 0.009, capsule 0.012, cylinder (128 sides) 0.014,
+#: sphere 0.002. Below it the planner warns that any Q comes from the facets.
+FREE_MOTION_RTOL = 0.03

@@ -38,7 +38,7 @@ from .mesh import Part
 from .planfile import part_for_plan
 from .planner import Plan
 from .scene import Scene, assemble_scene, quality_sim
-from .tolerances import QUALITY_ATOL, QUALITY_RTOL
+from .tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
 
 __all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
@@ -299,6 +299,12 @@ def verify(
     if mismatch:
         notes.append(f"claimed Q {plan.quality:.6g}, recomputed from the contacts {q_re:.6g}")
     part = part_for_plan(plan, part)
+    ratio, _ = part.free_motion()
+    if ratio < FREE_MOTION_RTOL:
+        notes.append(
+            f"the surface nearly admits a free motion (ratio {ratio:.3g}; a body of "
+            "revolution?): no frictionless fixture holds the real part"
+        )
     if mass is None:
         if not (density > 0 and np.isfinite(density)):
             raise OptionError(f"density={density}: give a positive number of kg/m^3")

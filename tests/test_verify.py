@@ -129,3 +129,23 @@ def test_build_scene_from_a_plan(cube_case):
     sc = public_build_scene(p, part=part)
     assert len(sc.fixture_geoms) == 7 and len(sc.sim_points) == 7
     assert float(np.max(np.abs(sc.gaps))) < 1e-5 * part.size
+
+
+def test_body_of_revolution_is_flagged_and_fails():
+    # a torus spins about its axis with no normal resisting it: any Q is the facets'
+    from fixverify.shapes import torus
+
+    part = part_from_arrays(*torus(n_u=48, n_v=24), remesh="never")
+    ratio, twist = part.free_motion()
+    assert ratio < 0.03 and abs(twist[5]) > 0.9  # the free motion is the spin about z
+    with pytest.warns(UserWarning, match="free motion"):
+        p = plan(part, max_visits=600)
+    assert p.mesh["free_motion_ratio"] < 0.03
+    r = verify(p, part=part, trials=6)
+    assert r.verdict is Verdict.FAIL
+    assert any("free motion" in n for n in r.notes)
+
+
+def test_real_parts_are_not_flagged(cube_case):
+    part, p = cube_case
+    assert part.free_motion()[0] > 0.3 and p.mesh["free_motion_ratio"] > 0.3
