@@ -33,8 +33,13 @@ def _orient_outward(vertices, faces):
     return faces if vol > 0 else faces[:, ::-1].copy()
 
 
-def cube(n: int = 42, side: float = 1.0):
-    """Cube surface, each face an n x n grid of squares split into two triangles."""
+def cube(n: int = 42, side: float = 1.0, diagonals: str = "same", seed: int = 0):
+    """Cube surface, each face an n x n grid of squares split into two triangles.
+
+    ``diagonals="same"`` splits every square along the same diagonal (the bundled cube);
+    ``"random"`` picks each square's diagonal at random (seeded), a less regular mesh.
+    """
+    rng = np.random.default_rng(seed)
     verts, faces = [], []
     g = np.linspace(-0.5, 0.5, n + 1) * side
     for axis in range(3):
@@ -50,6 +55,10 @@ def cube(n: int = 42, side: float = 1.0):
             q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1)
             q = q.reshape(-1, 4)
             f = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+            if diagonals == "random":
+                flip = np.tile(rng.random(len(q)) < 0.5, 2)
+                other = np.concatenate([q[:, [0, 1, 3]], q[:, [1, 2, 3]]])
+                f = np.where(flip[:, None], other, f)
             # outward: normal of (u, v) grid is +axis for this a1<a2 order when sign > 0
             nrm = np.cross(pts.reshape(-1, 3)[f[0, 1] - base] - pts.reshape(-1, 3)[f[0, 0] - base],
                            pts.reshape(-1, 3)[f[0, 2] - base] - pts.reshape(-1, 3)[f[0, 0] - base])

@@ -151,3 +151,11 @@ def test_kicks_never_lower_quality_and_are_deterministic(small_cube):
     assert b.search.kicks == 20 and 0 <= b.search.kicks_kept <= 20
     c = plan(small_cube, lam=100.0, seed=4, kicks=20)
     assert [x.triangle for x in c.contacts] == [x.triangle for x in b.contacts]
+
+
+def test_irregular_mesh_plans_and_refined_beats_paper():
+    v, f = cube(10, diagonals="random", seed=5)
+    part = part_from_arrays(v, f, remesh="never")
+    paper = plan(part, mode="paper", lam=100.0, seed=0)
+    ours = plan(part, mode="refined", lam=100.0, seed=0)
+    assert paper.form_closure and ours.quality >= paper.quality
