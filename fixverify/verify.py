@@ -13,7 +13,8 @@ Modes (DESIGN.md, "Verification in MuJoCo"):
 * controls on every run: each fixture removed in turn, and (for form-closure plans) one
   contact moved so the set is not form closure, each pushed along its escape wrench: all
   must move. A control that holds makes the verdict FAIL: the verifier is not to be
-  trusted on this part.
+  trusted on this part. Controls always run without gravity: the weight could press the
+  part into the remaining fixtures and hide the very motion they must show.
 
 A wrench ``omega`` in the lam metric is applied as force ``F omega[:3]`` and torque
 ``F omega[3:] / lam`` at the centre of mass, ramped over T/4 and held for 2T (3T for the
@@ -327,6 +328,12 @@ def verify(
     q_sim = None if wq_sim is None else wq_sim.quality
     qc_sim = None if wq_sim is None else wq_sim.quality_capped
     seconds["scene"] = time.perf_counter() - t
+    if gravity and qc_sim is not None and 9.81 * mass / force > qc_sim:
+        notes.append(
+            f"with gravity the weight alone ({9.81 * mass:.4g} N) is {9.81 * mass / force:.3g} F, "
+            f"beyond what force-capped fixtures resist in its weakest direction "
+            f"(Q_capped = {qc_sim:.3g}): expect capped slips; raise --force"
+        )
     if q_sim is not None and plan.quality > 0 and abs(q_sim - plan.quality) > QUALITY_SIM_RTOL * plan.quality:
         notes.append(
             f"Q from MuJoCo's contacts is {q_sim:.4g} against {plan.quality:.4g} planned: the convex "
@@ -386,7 +393,7 @@ def verify(
         for k in range(7):
             keep = [i for i in range(7) if i != k]
             sc = assemble_scene(part, pieces, pts[keep], nrm[keep], mass=mass, force=force,
-                             gravity=gravity, centres=rigid_scene.fixture_centres[keep])
+                                centres=rigid_scene.fixture_centres[keep])
             e = escape_wrench(contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam,
                                                plan.reference_point)) if len(sc.sim_points) else None
             if e is None:
@@ -398,7 +405,7 @@ def verify(
         i, tri, qbad = _moved_contact_set(plan, part, rng)
         pts2, nrm2 = pts.copy(), nrm.copy()
         pts2[i], nrm2[i] = part.centroids[tri], part.normals[tri]
-        sc = assemble_scene(part, pieces, pts2, nrm2, mass=mass, force=force, gravity=gravity)
+        sc = assemble_scene(part, pieces, pts2, nrm2, mass=mass, force=force)
         w2 = contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam, plan.reference_point) \
             if len(sc.sim_points) >= 7 else contact_wrenches(pts2, nrm2, plan.lam, plan.reference_point)
         e = escape_wrench(w2)
@@ -412,7 +419,10 @@ def verify(
         e = escape_wrench(plan.wrenches)
         a_max = force * push / mass
         bound = RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max
-        controls.append(_run_trial(rigid_scene, "escape", e, push, plan.lam, bound, rho,
+        free = rigid_scene if not gravity else assemble_scene(
+            part, pieces, plan.points, plan.normals, mass=mass, force=force,
+            centres=rigid_scene.fixture_centres)
+        controls.append(_run_trial(free, "escape", e, push, plan.lam, bound, rho,
                                    stop_when_moved=True))
         tick()
     seconds["controls"] = time.perf_counter() - t

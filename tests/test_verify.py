@@ -149,3 +149,14 @@ def test_body_of_revolution_is_flagged_and_fails():
 def test_real_parts_are_not_flagged(cube_case):
     part, p = cube_case
     assert part.free_motion()[0] > 0.3 and p.mesh["free_motion_ratio"] > 0.3
+
+
+def test_gravity_controls_still_move_and_weight_beyond_capped_is_explained(cube_case):
+    part, p = cube_case
+    mass = 1000.0 * part.volume
+    weak = verify(p, part=part, trials=2, gravity=True)  # default F = m g: the weight is 1 F
+    assert weak.reason is Reason.CAPPED_SLIP
+    assert any("weight alone" in n for n in weak.notes)
+    assert not any(c.held for c in weak.controls)
+    strong = verify(p, part=part, trials=2, gravity=True, force=40 * 9.81 * mass)
+    assert strong.verdict is Verdict.PASS, (strong.reason, strong.notes)
