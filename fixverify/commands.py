@@ -139,8 +139,15 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         from .planfile import read_plan
         from .report import render_plan
 
-        _, used = render_plan(read_plan(a.plan), a.output, backend=a.backend)
-        print(f"wrote {a.output} (rendered with {used})")
+        plan = read_plan(a.plan)
+        _, used = render_plan(plan, a.output, backend=a.backend)
+        seen = ""
+        if used.startswith("mujoco"):
+            from .report import visible_fixtures
+
+            hidden = sorted(set(range(len(plan.contacts))) - visible_fixtures(plan))
+            seen = "; all fixtures visible" if not hidden else f"; fixtures {hidden} hidden"
+        print(f"wrote {a.output} (rendered with {used}{seen})")
         return 0
 
     def cmd_plot(a) -> int:

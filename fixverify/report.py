@@ -28,15 +28,24 @@ _VIEW_DIRS /= np.linalg.norm(_VIEW_DIRS, axis=1, keepdims=True)
 _FACING = 0.35
 
 
-def choose_views(normals: np.ndarray, most: int = 4) -> np.ndarray:
+def choose_views(normals: np.ndarray, most: int = 4, part: Part | None = None,
+                 points: np.ndarray | None = None) -> np.ndarray:
     """Camera directions (unit, from the part towards the camera) covering every fixture.
+
+    A fixture is seen from a view when its outward normal faces the camera and, when the
+    part and the contact points are given, the ray from just outside the contact towards
+    the camera does not hit the part (a non-convex part can hide a fixture it faces).
 
     Parameters
     ----------
     normals : (k, 3) float, inward unit normals of the contacts
+    part : Part, optional
+    points : (k, 3) float, optional, the contact points
     """
     outward = -np.asarray(normals, dtype=float)
     seen = outward @ _VIEW_DIRS.T > _FACING  # (k, 26)
+    if part is not None and points is not None:
+        seen &= ~_occluded(part, np.asarray(points, dtype=float), outward)
     left = np.ones(len(outward), bool)
     views = []
     while left.any() and len(views) < most:
@@ -49,6 +58,35 @@ def choose_views(normals: np.ndarray, most: int = 4) -> np.ndarray:
     if not views:
         views.append(_VIEW_DIRS[0])
     return np.array(views)
+
+
+def _occluded(part: Part, points: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """(k, 26) bool: the part lies between contact k and a camera along view j.
+
+    Moller-Trumbore, one ray at a time against all triangles (numpy): ~180 rays, so no
+    spatial index is needed (trimesh's would need rtree).
+    """
+    tri = part.vertices[part.faces]
+    v0 = tri[:, 0]
+    e1 = tri[:, 1] - v0
+    e2 = tri[:, 2] - v0
+    eps = 1e-12 * part.size
+    out = np.zeros((len(points), len(_VIEW_DIRS)), bool)
+    for k, (p, n) in enumerate(zip(points, outward)):
+        origin = p + n * 0.03 * part.size
+        for j, d in enumerate(_VIEW_DIRS):
+            h = np.cross(d, e2)
+            a = np.einsum("ij,ij->i", e1, h)
+            ok = np.abs(a) > eps
+            f = np.zeros_like(a)
+            f[ok] = 1.0 / a[ok]
+            s = origin - v0
+            u = f * np.einsum("ij,ij->i", s, h)
+            q = np.cross(s, e1)
+            v = f * (q @ d)
+            t = f * np.einsum("ij,ij->i", e2, q)
+            out[k, j] = bool(np.any(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)))
+    return out
 
 
 def _png(rgb: np.ndarray) -> bytes:
@@ -65,7 +103,10 @@ def _png(rgb: np.ndarray) -> bytes:
 _GL_FAILED = []  # set once a GL context could not be made: never retry in this process
 
 
-def _render_mujoco(part: Part, plan, views, width: int, height: int) -> list[np.ndarray]:
+def _render_mujoco(part: Part, plan, views, width: int, height: int,
+                   segmentation: bool = False) -> list[np.ndarray]:
+    """RGB images (or, with ``segmentation``, per-pixel geom ids: -1 background,
+    0 the part, 1..7 the fixture spheres, larger ids the push arrows) for each view."""
     import mujoco
 
     from .scene import _stl, _vec
@@ -88,6 +129,8 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int) -> list[np.
     mujoco.mj_forward(m, d)
     images = []
     with mujoco.Renderer(m, height, width) as renderer:
+        if segmentation:
+            renderer.enable_segmentation_rendering()
         for v in views:
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -96,8 +139,26 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int) -> list[np.
             cam.azimuth = float(np.degrees(np.arctan2(v[1], v[0])))
             cam.elevation = float(-np.degrees(np.arcsin(np.clip(v[2], -1, 1))))
             renderer.update_scene(d, camera=cam)
-            images.append(renderer.render().copy())
+            img = renderer.render().copy()
+            if segmentation:
+                geom = mujoco.mjtObj.mjOBJ_GEOM
+                img = np.where(img[..., 1] == geom, img[..., 0], -1)
+            images.append(img)
     return images
+
+
+def visible_fixtures(plan, part: Part | None = None, width: int = 640,
+                     height: int = 480) -> set[int]:
+    """Indices of the fixtures that own pixels in the picture's views (MuJoCo
+    segmentation rendering: an independent check of the view choice)."""
+    from .planfile import part_for_plan
+
+    part = part_for_plan(plan, part)
+    views = choose_views(plan.normals, part=part, points=plan.points)
+    seg = _render_mujoco(part, plan, views, width, height, segmentation=True)
+    ids = set(np.unique(np.concatenate([s.ravel() for s in seg])).tolist())
+    # geom ids: 0 is the part; fixture k is a sphere (1 + 2k) followed by its arrow
+    return {k for k in range(len(plan.contacts)) if 1 + 2 * k in ids}
 
 
 def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list[np.ndarray]:
@@ -143,7 +204,7 @@ def render_plan(plan, path: str | None = None, part: Part | None = None, backend
     from .planfile import part_for_plan
 
     part = part_for_plan(plan, part)
-    views = choose_views(plan.normals)
+    views = choose_views(plan.normals, part=part, points=plan.points)
     images, used = None, backend
     if backend == "mujoco" or (backend == "auto" and not _GL_FAILED):
         try:

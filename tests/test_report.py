@@ -65,3 +65,15 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
     body = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
     assert not re.search(r"(https?:)?//[a-z]", body)
     assert not re.search(r"<(script|link|iframe)", text)
+
+
+def test_every_fixture_is_visible_in_the_picture(bracket_plan):
+    # independent of the view choice: MuJoCo's segmentation rendering of the chosen views
+    from fixverify.report import _render_mujoco, visible_fixtures
+
+    part, p = bracket_plan
+    assert visible_fixtures(p, part=part) == set(range(7))
+    # and the check can fail: one view never shows fixtures on opposite sides
+    (seg,) = _render_mujoco(part, p, np.array([[0.0, 0.0, 1.0]]), 320, 240, segmentation=True)
+    seen = {k for k in range(7) if (seg == 1 + 2 * k).any()}
+    assert len(seen) < 7
