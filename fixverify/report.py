@@ -120,9 +120,12 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
         fx.append(f'<geom name="f{k}" type="sphere" size="{r:.6g}" pos="{_vec(p - n * r - c)}" rgba="0.9 0.15 0.1 1"/>')
         fx.append(f'<geom type="capsule" size="{0.35 * r:.6g}" fromto="{_vec(tail - c)} {_vec(p - n * 2 * r - c)}" rgba="0.95 0.6 0.1 1"/>')
     xml = f"""<mujoco><visual><global offwidth="{width}" offheight="{height}"/>
-<headlight ambient="0.35 0.35 0.35" diffuse="0.6 0.6 0.6"/></visual>
+<headlight ambient="0.25 0.25 0.25" diffuse="0.3 0.3 0.3"/></visual>
 <asset><mesh name="part" file="part.stl"/></asset>
-<worldbody><geom type="mesh" mesh="part" rgba="0.62 0.68 0.78 1" contype="0" conaffinity="0"/>
+<worldbody>
+<light directional="true" dir="-0.35 -0.55 -0.76" diffuse="0.55 0.55 0.55" castshadow="false"/>
+<light directional="true" dir="0.6 0.3 0.74" diffuse="0.25 0.25 0.25" castshadow="false"/>
+<geom type="mesh" mesh="part" rgba="0.62 0.68 0.78 1" contype="0" conaffinity="0"/>
 {''.join(fx)}</worldbody></mujoco>"""
     m = mujoco.MjModel.from_xml_string(xml, {"part.stl": _stl(part.vertices - c, part.faces)})
     d = mujoco.MjData(m)
