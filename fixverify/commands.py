@@ -136,16 +136,17 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         return 0
 
     def cmd_render(a) -> int:
-        from .planfile import read_plan
-        from .report import render_plan
+        from .planfile import part_for_plan, read_plan
+        from .report import choose_views, render_plan, visible_fixtures
 
         plan = read_plan(a.plan)
-        _, used = render_plan(plan, a.output, backend=a.backend)
+        part = part_for_plan(plan)  # load and choose views once, for the picture and its check
+        views = choose_views(plan.normals, part=part, points=plan.points)
+        _, used = render_plan(plan, a.output, part=part, backend=a.backend, views=views)
         seen = ""
         if used.startswith("mujoco"):
-            from .report import visible_fixtures
-
-            hidden = sorted(set(range(len(plan.contacts))) - visible_fixtures(plan))
+            hidden = sorted(set(range(len(plan.contacts)))
+                            - visible_fixtures(plan, part=part, views=views))
             seen = "; all fixtures visible" if not hidden else f"; fixtures {hidden} hidden"
         print(f"wrote {a.output} (rendered with {used}{seen})")
         return 0

@@ -503,12 +503,13 @@ def plan(
     istate[_VISIT] = visits
     return _make_plan(part, lam_v, lam_option, cur, trace[:visits], visits, istate,
                       mode, seed, accept, sequence, stop, refine_passes, refine_changes,
-                      q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept)
+                      q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
+                      ratio)
 
 
 def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
                sequence, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
-               kicks_kept) -> Plan:
+               kicks_kept, free_motion_ratio) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
     wq = assess(pts, nrm, lam_v, part.center_mass)
@@ -550,7 +551,7 @@ def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, 
         for t, p, nv in zip(cur, pts, nrm)
     )
     mesh_info = dict(part.source)
-    mesh_info["free_motion_ratio"] = part.free_motion()[0]
+    mesh_info["free_motion_ratio"] = free_motion_ratio
     return Plan(
         mesh=mesh_info,
         lam=float(lam_v),

@@ -151,13 +151,14 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
 
 
 def visible_fixtures(plan, part: Part | None = None, width: int = 640,
-                     height: int = 480) -> set[int]:
+                     height: int = 480, views: np.ndarray | None = None) -> set[int]:
     """Indices of the fixtures that own pixels in the picture's views (MuJoCo
     segmentation rendering: an independent check of the view choice)."""
     from .planfile import part_for_plan
 
     part = part_for_plan(plan, part)
-    views = choose_views(plan.normals, part=part, points=plan.points)
+    if views is None:
+        views = choose_views(plan.normals, part=part, points=plan.points)
     seg = _render_mujoco(part, plan, views, width, height, segmentation=True)
     ids = set(np.unique(np.concatenate([s.ravel() for s in seg])).tolist())
     # geom ids: 0 is the part; fixture k is a sphere (1 + 2k) followed by its arrow
@@ -198,7 +199,8 @@ def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list
 
 
 def render_plan(plan, path: str | None = None, part: Part | None = None, backend: str = "auto",
-                width: int = 640, height: int = 480) -> tuple[bytes, str]:
+                width: int = 640, height: int = 480,
+                views: np.ndarray | None = None) -> tuple[bytes, str]:
     """Picture of the part with its seven fixtures and push directions.
 
     Returns (PNG bytes, backend used: "mujoco-egl" or "matplotlib"); writes ``path`` when
@@ -207,7 +209,8 @@ def render_plan(plan, path: str | None = None, part: Part | None = None, backend
     from .planfile import part_for_plan
 
     part = part_for_plan(plan, part)
-    views = choose_views(plan.normals, part=part, points=plan.points)
+    if views is None:
+        views = choose_views(plan.normals, part=part, points=plan.points)
     images, used = None, backend
     if backend == "mujoco" or (backend == "auto" and not _GL_FAILED):
         try:

@@ -300,7 +300,9 @@ def verify(
     if mismatch:
         notes.append(f"claimed Q {plan.quality:.6g}, recomputed from the contacts {q_re:.6g}")
     part = part_for_plan(plan, part)
-    ratio, _ = part.free_motion()
+    ratio = plan.mesh.get("free_motion_ratio")
+    if not isinstance(ratio, (int, float)):  # plans written before the ratio was recorded
+        ratio, _ = part.free_motion()
     if ratio < FREE_MOTION_RTOL:
         notes.append(
             f"the surface nearly admits a free motion (ratio {ratio:.3g}; a body of "
