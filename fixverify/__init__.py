@@ -17,13 +17,13 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
-from .mesh import Part, load_part
-from .planfile import read_plan, write_plan
-from .planner import Contact, Plan, SearchStats, StopReason, plan
-from .sampling import random_sequence, surface_sequence
-from .scene import build_scene
-from .verify import Reason, Report, Verdict, verify
-from .wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
+from .geometry.mesh import Part, load_part
+from .geometry.sampling import random_sequence, surface_sequence
+from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
+from .planning.files import read_plan, write_plan
+from .planning.search import Contact, Plan, SearchStats, StopReason, plan
+from .sim.scene import build_scene
+from .sim.verify import Reason, Report, Verdict, verify
 
 __version__ = "0.1.0"
 

@@ -53,8 +53,8 @@ def _lam_arg(text: str):
 
 
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
-    from .mesh import REMESH_CHOICES, UNITS
-    from .planner import ACCEPT, MODES, SEQUENCES
+    from .geometry.mesh import REMESH_CHOICES, UNITS
+    from .planning.search import ACCEPT, MODES, SEQUENCES
 
     g = p.add_argument_group("planning")
     g.add_argument("--mode", choices=MODES, default="refined",
@@ -104,8 +104,8 @@ def _print_plan(plan, out) -> None:
 
 
 def cmd_plan(a) -> int:
-    from .planfile import plan_to_dict, write_plan
-    from .planner import plan
+    from .planning.files import plan_to_dict, write_plan
+    from .planning.search import plan
 
     update, close = _progress(not a.quiet, "planning")
     try:

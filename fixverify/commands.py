@@ -27,7 +27,7 @@ def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
 
 
 def _verify_kwargs(a) -> dict:
-    from .decompose import CoacdOptions
+    from .geometry.decompose import CoacdOptions
 
     return dict(force=a.force, mass=a.mass, density=a.density, trials=a.trials,
                 seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
@@ -64,8 +64,8 @@ def print_report(r, out=sys.stdout) -> None:
 
 def cmd_verify(a) -> int:
     from .cli import _progress
-    from .planfile import read_plan, write_json_atomic
-    from .verify import verify
+    from .planning.files import read_plan, write_json_atomic
+    from .sim.verify import verify
 
     plan = read_plan(a.plan)
     update, close = _progress(not a.quiet, "trials", "trial")
@@ -88,10 +88,10 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
 
     def cmd_run(a) -> int:
         from .cli import BUNDLED_CUBE
-        from .mesh import load_part
-        from .planfile import plan_to_dict, write_json_atomic, write_plan
-        from .planner import plan
-        from .verify import verify
+        from .geometry.mesh import load_part
+        from .planning.files import plan_to_dict, write_json_atomic, write_plan
+        from .planning.search import plan
+        from .sim.verify import verify
 
         path = a.mesh or BUNDLED_CUBE
         kw = plan_kwargs(a)
@@ -112,7 +112,7 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         if a.output:
             write_json_atomic(a.output, doc)
         if getattr(a, "html", None):
-            from .report import write_html
+            from .report.pictures import write_html
 
             write_html(a.html, result, report, part)
         if a.json:
@@ -124,9 +124,9 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         return 0 if report.passed else 1
 
     def cmd_scene(a) -> int:
-        from .decompose import CoacdOptions
-        from .planfile import read_plan
-        from .scene import build_scene, write_scene
+        from .geometry.decompose import CoacdOptions
+        from .planning.files import read_plan
+        from .sim.scene import build_scene, write_scene
 
         scene = build_scene(read_plan(a.plan), mass=a.mass, density=a.density, force=a.force,
                             capped=a.capped,
@@ -136,8 +136,8 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         return 0
 
     def cmd_render(a) -> int:
-        from .planfile import part_for_plan, read_plan
-        from .report import choose_views, render_plan, visible_fixtures
+        from .planning.files import part_for_plan, read_plan
+        from .report.pictures import choose_views, render_plan, visible_fixtures
 
         plan = read_plan(a.plan)
         part = part_for_plan(plan)  # load and choose views once, for the picture and its check
@@ -152,15 +152,15 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
         return 0
 
     def cmd_plot(a) -> int:
-        from .planfile import read_plan
-        from .report import plot_trace
+        from .planning.files import read_plan
+        from .report.pictures import plot_trace
 
         plot_trace(read_plan(a.plan), a.output)
         print(f"wrote {a.output}")
         return 0
 
     def cmd_check(a) -> int:
-        from .check import read_baseline, run_check, update_baseline, write_junit
+        from .gate.check import read_baseline, run_check, update_baseline, write_junit
 
         parts = read_baseline(a.baseline)
         jobs = a.jobs if a.jobs > 0 else (os.cpu_count() or 1)

@@ -26,8 +26,8 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
 from fixverify import load_part, plan  # noqa: E402
-from fixverify import wrench as wr  # noqa: E402
-from fixverify.mesh import part_from_arrays  # noqa: E402
+from fixverify.geometry import wrench as wr  # noqa: E402
+from fixverify.geometry.mesh import part_from_arrays  # noqa: E402
 from fixverify.shapes import cube  # noqa: E402
 
 

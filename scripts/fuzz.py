@@ -23,10 +23,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from fixverify.check import read_baseline  # noqa: E402
 from fixverify.errors import FixverifyError  # noqa: E402
-from fixverify.mesh import load_part  # noqa: E402
-from fixverify.planfile import plan_from_dict, plan_to_dict  # noqa: E402
+from fixverify.gate.check import read_baseline  # noqa: E402
+from fixverify.geometry.mesh import load_part  # noqa: E402
+from fixverify.planning.files import plan_from_dict, plan_to_dict  # noqa: E402
 from fixverify.shapes import cube, stl_bytes  # noqa: E402
 
 FOUND: list[str] = []
@@ -74,7 +74,7 @@ def fuzz_mesh(data, ext):
 
 def _valid_plan_dict():
     from fixverify import plan
-    from fixverify.mesh import part_from_arrays
+    from fixverify.geometry.mesh import part_from_arrays
 
     return plan_to_dict(plan(part_from_arrays(*cube(6), remesh="never"), max_visits=50))
 

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from fixverify.mesh import part_from_arrays
+from fixverify.geometry.mesh import part_from_arrays
 from fixverify.shapes import cube, stl_bytes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

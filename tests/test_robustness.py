@@ -10,8 +10,8 @@ import sys
 import numpy as np
 
 from fixverify import plan
-from fixverify.decompose import cache_dir, decompose
-from fixverify.planner import StopReason
+from fixverify.geometry.decompose import cache_dir, decompose
+from fixverify.planning.search import StopReason
 
 
 def test_ctrl_c_during_planning_returns_best_so_far(small_cube):
@@ -32,7 +32,7 @@ def test_ctrl_c_during_planning_returns_best_so_far(small_cube):
 
 
 def test_time_budget_is_marked_in_the_plan_file(small_cube, tmp_path):
-    from fixverify.planfile import plan_to_dict
+    from fixverify.planning.files import plan_to_dict
 
     d = plan_to_dict(plan(small_cube, time_budget=1e-6))
     assert d["search"]["stop"] == "time_budget" and d["search"]["complete"] is False

@@ -7,11 +7,11 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from fixverify.check import read_baseline
 from fixverify.cli import main
 from fixverify.errors import BaselineError
+from fixverify.gate.check import read_baseline
 
-from .conftest import SCENES
+from ..conftest import SCENES
 
 
 def _baseline(tmp_path, small_cube_stl, quality, extra=""):

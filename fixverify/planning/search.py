@@ -32,11 +32,10 @@ from typing import Callable
 import numba
 import numpy as np
 
-from .errors import OptionError
-from .mesh import Part, load_part
-from .sampling import SurfaceSampler
-from .tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
-from .wrench import (
+from ..errors import OptionError
+from ..geometry.mesh import Part, load_part
+from ..geometry.sampling import SurfaceSampler
+from ..geometry.wrench import (
     _gram_rows,
     _interior_quality,
     _quality7,
@@ -46,6 +45,7 @@ from .wrench import (
     assess,
     contact_wrenches,
 )
+from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
 
 __all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .errors import OptionError
+from ..errors import OptionError
 
 __all__ = ["SurfaceSampler", "random_sequence", "surface_sequence"]
 

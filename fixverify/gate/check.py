@@ -38,8 +38,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from .atomic import write_atomic
-from .errors import BaselineError
+from ..atomic import write_atomic
+from ..errors import BaselineError
 
 __all__ = ["BaselinePart", "CheckResult", "read_baseline", "run_check", "write_junit"]
 
@@ -137,8 +137,8 @@ def read_baseline(path: str) -> list[BaselinePart]:
 
 
 def _check_one(bp: BaselinePart) -> CheckResult:
-    from .errors import FixverifyError
-    from .planner import plan
+    from ..errors import FixverifyError
+    from ..planning.search import plan
 
     t = time.perf_counter()
     try:
@@ -149,7 +149,7 @@ def _check_one(bp: BaselinePart) -> CheckResult:
     ok = p.quality >= bp.quality - bp.tolerance
     msg = "ok" if ok else f"Q {p.quality:.6g} < baseline {bp.quality:.6g} - {bp.tolerance:g}"
     if bp.verify:
-        from .verify import verify
+        from ..sim.verify import verify
 
         r = verify(p)
         verdict = r.verdict.name

@@ -9,9 +9,9 @@ import pytest
 
 from fixverify import plan, quality, read_plan, write_plan
 from fixverify.errors import OptionError, PlanFileError
-from fixverify.mesh import part_from_arrays
-from fixverify.planfile import FORMAT, plan_from_dict, plan_to_dict
-from fixverify.planner import StopReason
+from fixverify.geometry.mesh import part_from_arrays
+from fixverify.planning.files import FORMAT, plan_from_dict, plan_to_dict
+from fixverify.planning.search import StopReason
 from fixverify.shapes import cube, sausage
 
 

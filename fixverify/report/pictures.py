@@ -15,8 +15,8 @@ import os
 
 import numpy as np
 
-from .atomic import write_atomic
-from .mesh import Part
+from ..atomic import write_atomic
+from ..geometry.mesh import Part
 
 __all__ = ["plot_trace", "render_plan", "write_html"]
 
@@ -109,7 +109,7 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     0 the part, 1..7 the fixture spheres, larger ids the push arrows) for each view."""
     import mujoco
 
-    from .scene import _stl, _vec
+    from ..sim.scene import _stl, _vec
 
     c = part.center_mass
     size = part.size
@@ -154,7 +154,7 @@ def visible_fixtures(plan, part: Part | None = None, width: int = 640,
                      height: int = 480, views: np.ndarray | None = None) -> set[int]:
     """Indices of the fixtures that own pixels in the picture's views (MuJoCo
     segmentation rendering: an independent check of the view choice)."""
-    from .planfile import part_for_plan
+    from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
     if views is None:
@@ -206,7 +206,7 @@ def render_plan(plan, path: str | None = None, part: Part | None = None, backend
     Returns (PNG bytes, backend used: "mujoco-egl" or "matplotlib"); writes ``path`` when
     given (atomically).
     """
-    from .planfile import part_for_plan
+    from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
     if views is None:

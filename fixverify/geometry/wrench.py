@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .errors import OptionError
-from .tolerances import (
+from ..errors import OptionError
+from ..tolerances import (
     AFFINE_RTOL,
     MIN_NORM_RTOL,
     MIN_NORM_WEIGHT_TOL,

@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .atomic import write_atomic
-from .errors import OptionError
+from ..atomic import write_atomic
+from ..errors import OptionError
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose"]
 

@@ -33,14 +33,14 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from .decompose import CoacdOptions, decompose
-from .errors import OptionError
-from .mesh import Part
-from .planfile import part_for_plan
-from .planner import Plan
+from ..errors import OptionError
+from ..geometry.decompose import CoacdOptions, decompose
+from ..geometry.mesh import Part
+from ..geometry.wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
+from ..planning.files import part_for_plan
+from ..planning.search import Plan
+from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .scene import Scene, assemble_scene, quality_sim
-from .tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
-from .wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
 
 __all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
 

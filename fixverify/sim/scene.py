@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from .errors import OptionError
-from .mesh import Part
-from .wrench import assess
+from ..errors import OptionError
+from ..geometry.mesh import Part
+from ..geometry.wrench import assess
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
@@ -350,8 +350,8 @@ def build_scene(
     capped : bool
         Force-capped plungers instead of fixed fixtures.
     """
-    from .decompose import decompose
-    from .planfile import part_for_plan
+    from ..geometry.decompose import decompose
+    from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
     pieces, _ = decompose(part.vertices, part.faces, coacd, use_cache=use_cache)

@@ -9,8 +9,8 @@ import pytest
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
-from fixverify import wrench as wr
-from fixverify.wrench import (
+from fixverify.geometry import wrench as wr
+from fixverify.geometry.wrench import (
     assess,
     contact_wrenches,
     escape_wrench,

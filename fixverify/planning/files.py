@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import write_atomic
-from .errors import PlanFileError
-from .mesh import Part, load_part
-from .planner import Contact, Plan, SearchStats, StopReason
+from ..atomic import write_atomic
+from ..errors import PlanFileError
+from ..geometry.mesh import Part, load_part
+from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
     "FORMAT", "part_for_plan", "plan_from_dict", "plan_to_dict", "read_plan", "write_json_atomic",

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from fixverify import plan
-from fixverify.mesh import load_part
-from fixverify.report import choose_views, plot_trace, render_plan, write_html
-from fixverify.verify import verify
+from fixverify.geometry.mesh import load_part
+from fixverify.report.pictures import choose_views, plot_trace, render_plan, write_html
+from fixverify.sim.verify import verify
 
-from .conftest import SCENES
+from ..conftest import SCENES
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
 
 def test_every_fixture_is_visible_in_the_picture(bracket_plan):
     # independent of the view choice: MuJoCo's segmentation rendering of the chosen views
-    from fixverify.report import _render_mujoco, visible_fixtures
+    from fixverify.report.pictures import _render_mujoco, visible_fixtures
 
     part, p = bracket_plan
     assert visible_fixtures(p, part=part) == set(range(7))

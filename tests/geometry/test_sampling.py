@@ -6,8 +6,8 @@ from collections import deque
 
 import numpy as np
 
-from fixverify.mesh import part_from_arrays
-from fixverify.sampling import SurfaceSampler, _below, random_sequence, surface_sequence
+from fixverify.geometry.mesh import part_from_arrays
+from fixverify.geometry.sampling import SurfaceSampler, _below, random_sequence, surface_sequence
 from fixverify.shapes import octahedron
 
 

@@ -7,10 +7,10 @@ import pytest
 import trimesh
 
 from fixverify.errors import MeshError, OptionError
-from fixverify.mesh import dual_graph, load_part, part_from_arrays, remesh_equal_area
+from fixverify.geometry.mesh import dual_graph, load_part, part_from_arrays, remesh_equal_area
 from fixverify.shapes import cube
 
-from .conftest import write_stl
+from ..conftest import write_stl
 
 
 def test_dual_graph_edges_only():

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from fixverify import plan
-from fixverify.decompose import decompose
-from fixverify.mesh import load_part, part_from_arrays
-from fixverify.planfile import plan_from_dict, plan_to_dict
-from fixverify.scene import assemble_scene
+from fixverify.geometry.decompose import decompose
+from fixverify.geometry.mesh import load_part, part_from_arrays
+from fixverify.planning.files import plan_from_dict, plan_to_dict
 from fixverify.shapes import cube
-from fixverify.verify import Reason, Verdict, verify
+from fixverify.sim.scene import assemble_scene
+from fixverify.sim.verify import Reason, Verdict, verify
 
-from .conftest import SCENES
+from ..conftest import SCENES
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_not_form_closure_fails_with_escape_reason(cube_case):
     d = plan_to_dict(p)
     for c, t in zip(d["contacts"], bottom):
         c.update(triangle=int(t), point=part.centroids[t].tolist(), normal=part.normals[t].tolist())
-    from fixverify.wrench import assess
+    from fixverify.geometry.wrench import assess
 
     a = assess(part.centroids[bottom], part.normals[bottom], p.lam, p.reference_point)
     d.update(quality=a.quality, quality_capped=a.quality_capped, form_closure=False)

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import MeshError, OptionError
-from .tolerances import (
+from ..errors import MeshError, OptionError
+from ..tolerances import (
     AREA_RATIO_LIMIT,
     MIN_SAMPLING_TRIANGLES,
     REMESH_TARGET_TRIANGLES,

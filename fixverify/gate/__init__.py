@@ -1,0 +1,1 @@
+"""The CI gate: baselines, JUnit (imports everything below it)."""

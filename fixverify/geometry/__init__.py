@@ -1,0 +1,1 @@
+"""Geometry: mesh intake, surface sampling, wrench space, convex decomposition (imports the root only)."""

@@ -1,0 +1,1 @@
+"""Planning: the contact search and plan files (imports geometry and the root)."""

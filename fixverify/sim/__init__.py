@@ -1,0 +1,1 @@
+"""Simulation: MuJoCo scenes and verification trials (imports planning, geometry and the root)."""
