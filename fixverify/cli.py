@@ -54,6 +54,7 @@ def _lam_arg(text: str):
 
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
     from .geometry.mesh import REMESH_CHOICES, UNITS
+    from .geometry.sampling import ORDERS
     from .planning.search import ACCEPT, MODES, SEQUENCES
 
     g = p.add_argument_group("planning")
@@ -70,8 +71,13 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                    help="replace when Q does not drop (equal, default) or only when it rises")
     g.add_argument("--sequence", choices=SEQUENCES, default="surface",
                    help="surface (the paper's uniform sequence, default) or random")
+    g.add_argument("--sampling", choices=ORDERS, default=None,
+                   help="order of the surface sequence: farthest (U first, ties by V; the "
+                        "paper's results; paper mode's default), literal (V first, as the "
+                        "paper's steps read) or fps (U only, ties at random; hundreds of "
+                        "times faster; refined mode's default)")
     g.add_argument("--kicks", type=int, default=None,
-                   help="refined mode: iterated-local-search kicks (default 30; 0 = none)")
+                   help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
     g.add_argument("--units", choices=list(UNITS), default="m", help="mesh length unit (default m)")
     g.add_argument("--remesh", choices=REMESH_CHOICES, default="auto",
                    help="refine to near-equal triangle areas: auto (default), always, never")
@@ -80,7 +86,8 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
 def _plan_kwargs(a) -> dict:
     return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
-                sequence=a.sequence, units=a.units, remesh=a.remesh, kicks=a.kicks)
+                sequence=a.sequence,
+                sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks)
 
 
 def _print_plan(plan, out) -> None:
@@ -91,7 +98,8 @@ def _print_plan(plan, out) -> None:
     fc = "form closure" if plan.form_closure else "NOT form closure"
     print(f"quality   Q = {plan.quality:.6g}  Q_capped = {plan.quality_capped:.6g}  ({fc})", file=out)
     print(f"lam       {plan.lam:.6g} ({plan.lam_option}; rho = {plan.rho:.6g} m)", file=out)
-    print(f"search    {s.mode}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
+    order = f"{s.sampling} sampling" if s.sequence == "surface" else "random order"
+    print(f"search    {s.mode}, {order}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)
     if s.refine_passes:
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "

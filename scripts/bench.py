@@ -8,8 +8,11 @@
 2. Q evaluations per second on the same random 7-sets: our compiled exact evaluator (fresh
    factorisation per set), our rank-one swap evaluator (seven swaps of a sample at once, as
    the search uses it), and scipy's ConvexHull per set (how GraspIt and Dex-Net do it).
-3. The whole paper-mode run on cube meshes of 4,800, 20,172 and 80,688 triangles: the sampling
-   is one BFS per visit, so the run grows as F^2.
+3. The whole paper-mode run on cube meshes of 4,800, 20,172 and 80,688 triangles, for each
+   sampling order: the exact orders pay one BFS a visit (the run grows as F^2), fps does not.
+4. Process wall of a whole paper-mode cube run (`fixverify plan scenes/cube.stl --mode
+   paper`, every triangle visited), for each sampling order, against the plain
+   one-BFS-a-visit sampler (the literal order) timed in the same run.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -28,17 +32,31 @@ sys.path.insert(0, ROOT)
 from fixverify import load_part, plan  # noqa: E402
 from fixverify.geometry import wrench as wr  # noqa: E402
 from fixverify.geometry.mesh import part_from_arrays  # noqa: E402
+from fixverify.geometry.sampling import ORDERS  # noqa: E402
 from fixverify.shapes import cube  # noqa: E402
 
 
-def bench_run(part, mode: str, repeat: int):
-    plan(part, mode=mode, max_visits=50)  # warm-up: compiled kernels loaded
+def bench_run(part, mode: str, repeat: int, sampling=None):
+    plan(part, mode=mode, max_visits=50, sampling=sampling)  # warm-up: compiled kernels loaded
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        p = plan(part, mode=mode)
+        p = plan(part, mode=mode, sampling=sampling)
         times.append(time.perf_counter() - t)
     return statistics.median(times), min(times), max(times), p
+
+
+def bench_process(sampling: str, repeat: int) -> float:
+    """Median wall time of `fixverify plan scenes/cube.stl --mode paper` in a new process."""
+    cmd = [sys.executable, "-m", "fixverify.cli", "plan", os.path.join(ROOT, "scenes", "cube.stl"),
+           "--mode", "paper", "--sampling", sampling, "-q"]
+    subprocess.run(cmd, check=True, capture_output=True)  # warm numba's cache
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
 
 
 def fc_sets(n: int, seed: int = 0):
@@ -107,10 +125,16 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; BLAS {blas}")
     part = load_part(os.path.join(ROOT, "scenes", "cube.stl"))
     for mode in ("paper", "refined"):
-        med, lo, hi, p = bench_run(part, mode, a.repeat)
-        print(f"cube {part.triangle_count} triangles, {mode:7s}: whole run median {med:.3f} s "
-              f"(min {lo:.3f}, max {hi:.3f}, {a.repeat} runs) = {1e3 * med / p.search.visits:.4f} ms/visit"
-              f"; Q = {p.quality:.4f}")
+        for sampling in ORDERS:
+            med, lo, hi, p = bench_run(part, mode, a.repeat, sampling)
+            print(f"cube {part.triangle_count} triangles, {mode:7s} {sampling:8s}: whole run median "
+                  f"{med:.3f} s (min {lo:.3f}, max {hi:.3f}, {a.repeat} runs) = "
+                  f"{1e3 * med / p.search.visits:.4f} ms/visit; Q = {p.quality:.4f}")
+    plain = bench_process("literal", a.repeat)
+    for sampling in ORDERS:
+        wall = plain if sampling == "literal" else bench_process(sampling, a.repeat)
+        print(f"process wall, paper mode, cube, {sampling:8s}: {wall:.2f} s = {wall / plain:.2f} of the "
+              "plain one-BFS-a-visit sampler (literal)")
     ours, swaps, qhull, agree = bench_quality(200_000, 2_000)
     print(f"Q evaluations/s: ours (fresh, exact) {ours:,.0f}; ours (rank-one swaps) {swaps:,.0f}; "
           f"scipy ConvexHull per set {qhull:,.0f} -> {ours / qhull:,.0f}x and {swaps / qhull:,.0f}x "
@@ -119,12 +143,13 @@ def main(argv=None) -> int:
         for n in a.sizes:
             v, f = cube(n)
             pp = part_from_arrays(v, f, remesh="never")
-            plan(pp, mode="paper", max_visits=20)
-            t = time.perf_counter()
-            r = plan(pp, mode="paper")
-            dt = time.perf_counter() - t
-            print(f"size {pp.triangle_count:7d} triangles: paper-mode run {dt:7.2f} s "
-                  f"({1e3 * dt / r.search.visits:.3f} ms/visit)")
+            for sampling in ("farthest", "fps"):
+                plan(pp, mode="paper", max_visits=20, sampling=sampling)
+                t = time.perf_counter()
+                r = plan(pp, mode="paper", sampling=sampling, max_visits=pp.triangle_count)
+                dt = time.perf_counter() - t
+                print(f"size {pp.triangle_count:7d} triangles, {sampling:8s}: paper-mode run "
+                      f"{dt:7.2f} s ({1e3 * dt / r.search.visits:.3f} ms/visit)")
     return 0
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fixverify.geometry.mesh import part_from_arrays
-from fixverify.shapes import cube, stl_bytes
+from fixverify.shapes import cube, sausage, stl_bytes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
@@ -22,6 +22,12 @@ def small_cube():
     """Unit cube, 10 x 10 squares a face (1,200 triangles), not remeshed."""
     v, f = cube(10)
     return part_from_arrays(v, f, remesh="never")
+
+
+@pytest.fixture(scope="session")
+def small_sausage():
+    """Bent sausage, 24 x 24 (1,232 triangles), not remeshed: a curved, non-convex part."""
+    return part_from_arrays(*sausage(n_theta=24, n_phi=24), remesh="never")
 
 
 @pytest.fixture(scope="session")

@@ -2,11 +2,22 @@
 
 Distances are hop counts in the dual graph (triangles adjacent across an edge). For every
 triangle we keep V (sum of distances to every sampled triangle) and U (distance to the
-nearest sampled one). The next sample is the unvisited triangle of highest V, ties by
-highest U, remaining ties uniformly at random (seeded); the first is random (seeded).
+nearest sampled one). The first sample is random (seeded). Three orders:
 
-Each step is one breadth-first search from the newest sample over the whole mesh, fused
-with the V/U update and the arg-max scan into a single compiled pass.
+* ``"farthest"`` (default): the unvisited triangle of highest U, ties by highest V,
+  remaining ties uniformly at random. This is the paper's sentence ("the triangle of the
+  mesh that is the farthest from all the previous triangles") and its Fig. 2, and it
+  reproduces the paper's published cube results (DESIGN.md, "Sampling").
+* ``"literal"``: highest V first, ties by U, as the text's Steps 3-4 read. It piles samples
+  on edges and corners (V peaks where triangles are far from everything on average).
+* ``"fps"``: farthest-point sampling, highest U with ties at random (no V). U only ever
+  falls, so each step is a breadth-first search pruned where the new distance no longer
+  lowers U, and the arg-max is kept in a bucket queue: a shrinking part of the mesh is
+  touched as samples accumulate, instead of all of it.
+
+``farthest`` and ``literal`` need V, the sum of every distance, so each of their steps is
+one breadth-first search from the newest sample over the whole mesh, fused with the V/U
+update and the arg-max scan into a single compiled pass.
 """
 
 from __future__ import annotations
@@ -16,7 +27,10 @@ import numpy as np
 
 from ..errors import OptionError
 
-__all__ = ["SurfaceSampler", "random_sequence", "surface_sequence"]
+__all__ = ["ORDERS", "SurfaceSampler", "random_sequence", "surface_sequence"]
+
+#: Sampling orders (module doc); the first is the default.
+ORDERS = ("farthest", "literal", "fps")
 
 _U_INF = (1 << 21) - 1  # 'no sample yet': above any hop distance (U_BITS below)
 
@@ -57,22 +71,25 @@ def _bfs(neighbors, source, dist, queue):
     return tail
 
 
-#: (V, U) are packed into one int64 key, V above U: V < 2**41 and U < 2**21 hold for
-#: any mesh this tool accepts (U <= hop diameter, V <= samples x diameter).
+#: (V, U) are packed into one int64 key: V < 2**41 and U < 2**21 hold for any mesh this
+#: tool accepts (U <= hop diameter, V <= samples x diameter). ``literal`` puts V above U,
+#: ``farthest`` U above V.
 _U_BITS = 21
+_V_BITS = 41
 _VISITED = np.int64(1) << np.int64(62)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, out, count):
+def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, out, count,
+             u_first):
     """Append ``count`` samples to ``out``; ``current`` is the newest sample so far.
 
     All arrays are the sampler's state, updated in place; ``dist`` is all -1 between
     calls. Returns the newest sample. Per step: one BFS (the irregular part, kept tight),
     then one branch-free linear pass that folds the distances into V and U, resets
-    ``dist`` and builds the (V, U) key of every triangle (visited ones pushed far below
-    any other), then the largest key; ties are resolved uniformly at random by counting
-    them and drawing one.
+    ``dist`` and builds the key of every triangle ((U, V) when ``u_first``, else (V, U);
+    visited ones pushed far below any other), then the largest key; ties are resolved
+    uniformly at random by counting them and drawing one.
     """
     n = neighbors.shape[0]
     for step in range(count):
@@ -85,7 +102,10 @@ def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, o
             v_sum[i] = v
             u = min(u_min[i], d)
             u_min[i] = u
-            k = ((v << _U_BITS) | u) - visited[i] * _VISITED
+            if u_first:
+                k = ((u << _V_BITS) | v) - visited[i] * _VISITED
+            else:
+                k = ((v << _U_BITS) | u) - visited[i] * _VISITED
             key[i] = k
             best = max(best, k)
         if best < 0:
@@ -107,6 +127,83 @@ def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, o
     return current
 
 
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _fps_init(neighbors, first, u, order, pos, start, queue):
+    """State of the ``fps`` order after its first sample: U = hop distance from ``first``,
+    and the triangles counting-sorted by U into ``order`` (bucket k is
+    ``order[start[k]:start[k + 1]]``; ``pos`` inverts ``order``)."""
+    n = neighbors.shape[0]
+    for i in range(n):
+        u[i] = -1
+    _bfs(neighbors, first, u, queue)
+    for k in range(start.shape[0]):
+        start[k] = 0
+    for i in range(n):
+        start[u[i] + 1] += 1
+    for k in range(1, start.shape[0]):
+        start[k] += start[k - 1]
+    fill = start.copy()
+    for i in range(n):
+        k = u[i]
+        order[fill[k]] = i
+        pos[i] = fill[k]
+        fill[k] += 1
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _fps_lower(i, new, u, order, pos, start):
+    """Lower U of triangle ``i`` to ``new``, one bucket at a time: swap it with the first
+    member of its bucket and move that bucket's start past it (O(1) a bucket)."""
+    k = u[i]
+    while k > new:
+        j = start[k]
+        other = order[j]
+        pi = pos[i]
+        order[j] = i
+        order[pi] = other
+        pos[i] = j
+        pos[other] = pi
+        start[k] = j + 1
+        k -= 1
+    u[i] = new
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _fps_advance(neighbors, u, order, pos, start, queue, rng, out, count):
+    """Append ``count`` samples of the ``fps`` order to ``out``; returns how many.
+
+    The next sample is drawn uniformly from the highest non-empty bucket (samples sit in
+    bucket 0, so the highest is unvisited while any triangle is). Its BFS only continues
+    through triangles whose U it lowers: a triangle whose U does not fall is at least as
+    close to an older sample, and so is everything behind it.
+    """
+    n = neighbors.shape[0]
+    for step in range(count):
+        kmax = u[order[n - 1]]
+        if kmax == 0:
+            return step  # everything visited
+        lo = start[kmax]
+        ties = n - lo
+        pick = lo + (_below(rng, ties) if ties > 1 else 0)
+        chosen = order[pick]
+        out[step] = chosen
+        _fps_lower(chosen, 0, u, order, pos, start)
+        queue[0] = chosen
+        head = 0
+        tail = 1
+        while head < tail:
+            t = queue[head]
+            head += 1
+            d1 = u[t] + 1
+            for k in range(3):
+                s = neighbors[t, k]
+                if d1 < u[s]:
+                    _fps_lower(s, d1, u, order, pos, start)
+                    queue[tail] = s
+                    tail += 1
+    return count
+
+
 class SurfaceSampler:
     """Lazy producer of the surface sequence: ``take(k)`` returns the next k triangles.
 
@@ -116,23 +213,34 @@ class SurfaceSampler:
         Dual graph of a closed mesh (``Part.neighbors``).
     seed : int
         Seeds the first triangle and every tie-break.
+    order : {"farthest", "literal", "fps"}
+        Which triangle comes next (module doc).
     """
 
-    def __init__(self, neighbors, seed: int = 0):
+    def __init__(self, neighbors, seed: int = 0, order: str = "farthest"):
         nb = np.ascontiguousarray(neighbors, dtype=np.int32)
         if nb.ndim != 2 or nb.shape[1] != 3 or nb.shape[0] == 0:
             raise ValueError(f"neighbors must have shape (f, 3), got {nb.shape}")
+        if order not in ORDERS:
+            raise OptionError(f"order={order!r}: choose one of {', '.join(ORDERS)}")
         self._nb = nb
+        self.order = order
         n = nb.shape[0]
-        self._v = np.zeros(n, np.int64)
-        self._u = np.full(n, _U_INF, np.int64)
-        self._visited = np.zeros(n, np.int64)
-        self._key = np.empty(n, np.int64)
-        self._dist = np.full(n, -1, np.int32)
         self._queue = np.empty(n, np.int32)
         self._rng = np.array([np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
         self._current = -1
         self.produced = 0
+        if order == "fps":
+            self._u = np.empty(n, np.int32)
+            self._order = np.empty(n, np.int32)
+            self._pos = np.empty(n, np.int32)
+            self._start = np.zeros(n + 2, np.int32)
+        else:
+            self._v = np.zeros(n, np.int64)
+            self._u = np.full(n, _U_INF, np.int64)
+            self._visited = np.zeros(n, np.int64)
+            self._key = np.empty(n, np.int64)
+            self._dist = np.full(n, -1, np.int32)
 
     @property
     def size(self) -> int:
@@ -147,20 +255,30 @@ class SurfaceSampler:
         start = 0
         if self._current < 0:
             first = int(_below(self._rng, self.size))
-            self._visited[first] = 1
             self._current = first
             out[0] = first
             start = 1
+            if self.order == "fps":
+                _fps_init(self._nb, first, self._u, self._order, self._pos, self._start,
+                          self._queue)
+            else:
+                self._visited[first] = 1
         if k > start:
-            self._current = _advance(
-                self._nb, self._v, self._u, self._visited, self._dist, self._queue,
-                self._key, self._rng, self._current, out[start:], k - start,
-            )
+            if self.order == "fps":
+                _fps_advance(self._nb, self._u, self._order, self._pos, self._start,
+                             self._queue, self._rng, out[start:], k - start)
+            else:
+                self._current = _advance(
+                    self._nb, self._v, self._u, self._visited, self._dist, self._queue,
+                    self._key, self._rng, self._current, out[start:], k - start,
+                    self.order == "farthest",
+                )
         self.produced += k
         return out
 
 
-def surface_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarray:
+def surface_sequence(mesh, count: int | None = None, seed: int = 0,
+                     order: str = "farthest") -> np.ndarray:
     """The paper's deterministic sampling sequence of a mesh's triangles.
 
     Parameters
@@ -171,6 +289,9 @@ def surface_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarra
         How many triangles; default all.
     seed : int
         First triangle and tie-breaks.
+    order : {"farthest", "literal", "fps"}
+        ``farthest`` (U first, ties by V: the paper's published results), ``literal`` (V
+        first, as the text's Steps 3-4 read) or ``fps`` (U only, ties at random, pruned).
 
     Returns
     -------
@@ -183,7 +304,7 @@ def surface_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarra
         count = n
     if int(count) < 0:
         raise OptionError(f"count must be >= 0, got {count}")
-    return SurfaceSampler(nb, seed).take(min(int(count), n))
+    return SurfaceSampler(nb, seed, order).take(min(int(count), n))
 
 
 def random_sequence(mesh, count: int | None = None, seed: int = 0) -> np.ndarray:

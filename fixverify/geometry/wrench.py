@@ -333,6 +333,37 @@ def _quality7_s(w, ainv, a):
 
 
 @numba.njit(cache=True)
+def _objective7_s(w, ainv, a, big):
+    """The search's objective for the 7-set ``w`` (7, 6): Q, except that sets whose hull has
+    no interior in 6-D (Q <= 0 by definition, a plateau the search cannot leave) rank below
+    every full-rank set, by how far they are from full rank.
+
+    Full rank: Q itself, in [-big, Q_max] (``big`` >= every wrench norm of the part, so
+    -Q_max <= ... and any distance to the hull is <= big). Affine rank r < 7 of
+    [w^T; 1^T]: ``-big (8 - r) - d``, d the distance from the origin to the hull, so a swap
+    that raises the rank is a strict gain and, at equal rank, one that brings the hull
+    closer to the origin is too. ``ainv`` and ``a`` are (7, 7) scratch.
+    """
+    status = _simplex_state_s(w, ainv, a)
+    if status == 1:
+        return a[0, 0]
+    x = np.empty(6)
+    d = _min_norm_point(w, x)
+    if status == 0:
+        return -d
+    for k in range(7):
+        for r in range(6):
+            a[r, k] = w[k, r]
+        a[6, k] = 1.0
+    s = np.linalg.svd(a)[1]
+    rank = 0
+    for k in range(7):
+        if s[k] > AFFINE_RTOL * s[0]:
+            rank += 1
+    return -big * (8 - rank) - d
+
+
+@numba.njit(cache=True)
 def _quality7_batch(sets, out):
     """Q of many 7-sets: ``sets`` (m, 7, 6) -> ``out`` (m,)."""
     ainv = np.empty((7, 7))

@@ -75,6 +75,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "complete": s.complete,
             "accept": s.accept,
             "sequence": s.sequence,
+            "sampling": s.sampling,
             "refine_passes": s.refine_passes,
             "refine_changes": s.refine_changes,
             "quality_after_sweep": None
@@ -168,6 +169,7 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         stop=stop,
         accept=str(s.get("accept", "equal")),
         sequence=str(s.get("sequence", "surface")),
+        sampling=str(s.get("sampling", "literal")),  # files before the choice used literal
         refine_passes=int(s.get("refine_passes", 0)),
         refine_changes=int(s.get("refine_changes", 0)),
         quality_after_sweep=s.get("quality_after_sweep"),

@@ -2,10 +2,12 @@
 
 Two modes:
 
-* ``"paper"``: exactly the paper. The first seven samples of the surface sequence form the
-  initial set; each next sample replaces the contact whose wrench direction is closest to
+* ``"paper"``: exactly the paper. The surface sequence is the ``farthest`` order (U first,
+  ties by V: the order that reproduces the paper's results). The first seven samples form
+  the initial set; each next sample replaces the contact whose wrench direction is closest to
   its own (eq. 1) when the quality does not drop (configurable: ``accept="strict"``).
-* ``"refined"`` (the default, ours): the same sequence and budget, but each sample is tried
+* ``"refined"`` (the default, ours): the same budget over the ``fps`` order (farthest-point
+  sampling, a pruned search hundreds of times cheaper), but each sample is tried
   in place of *every* contact and the best swap is kept if the quality does not drop; once
   the sweep ends, a 1-swap local search over all triangles (every contact against every
   triangle, accepting strict improvements, repeated until a full pass changes nothing)
@@ -34,12 +36,12 @@ import numpy as np
 
 from ..errors import OptionError
 from ..geometry.mesh import Part, load_part
-from ..geometry.sampling import SurfaceSampler
+from ..geometry.sampling import ORDERS, SurfaceSampler
 from ..geometry.wrench import (
     _gram_rows,
     _interior_quality,
+    _objective7_s,
     _quality7,
-    _quality7_s,
     _simplex_state,
     _swap_qualities,
     assess,
@@ -68,16 +70,30 @@ REFINE_MAX_PASSES = 200
 #: BFS misses the cache at every step (~10x the cost, measured on 1-2M triangles), so the
 #: budget is ten times smaller there: a 1,000,000-triangle scan gets 250 visits, then (in
 #: the refined mode) 1-swap passes over all of its triangles. A count, not a time, so the
-#: plan stays deterministic. ``max_visits`` overrides it.
+#: plan stays deterministic. ``max_visits`` overrides it. It applies to the exact orders
+#: (farthest, literal) only: the fps order's pruned search visits a 1M-triangle mesh whole
+#: in seconds.
 VISIT_WORK_BUDGET = 2.5e9
 LARGE_MESH = 200_000
 
 #: Refined mode, after the 1-swap optimum: this many kicks (two contacts moved to random
 #: triangles that keep form closure, then 1-swap refinement; kept only when Q rises).
-#: Measured at lam = 100, 6 seeds: cube mean Q 0.327 -> 0.331, sausage 0.190 -> 0.301,
-#: for ~0.5 s. Each kick costs a few passes over all triangles, hence fewer on huge meshes.
-DEFAULT_KICKS = 30
+#: Measured at lam = 100, 10 seeds, fps sampling (scripts: see DEFAULT_SAMPLING): cube
+#: 0.3296 (30 kicks, 0.9 s), 0.3304 (60, 2.2 s), 0.3308 (100, 2.8 s); sausage 0.3068,
+#: 0.3086, 0.3105. 60 matches the literal order with 30 kicks (cube 0.3304 in 3.4 s,
+#: sausage 0.2992 in 2.8 s) in less time. Each kick costs a few passes over all
+#: triangles, hence fewer on huge meshes.
+DEFAULT_KICKS = 60
 DEFAULT_KICKS_LARGE = 5
+
+#: Sampling order by mode. The paper mode takes the order that reproduces the paper's
+#: published results (cube, lam = 100, 30 seeds: 0.286 +/- 0.011 farthest against the
+#: paper's 0.282 +/- 0.020; literal 0.242). The refined mode's 1-swap passes and kicks make
+#: the order matter little (30 kicks, 10 seeds: cube 0.3301 farthest, 0.3296 fps, 0.3304
+#: literal; sausage 0.3063, 0.3068, 0.2992), so it takes fps, whose pruned search costs
+#: milliseconds where the exact orders cost a full BFS a visit, and spends the time saved
+#: on kicks (DEFAULT_KICKS).
+DEFAULT_SAMPLING = {"paper": "farthest", "refined": "fps"}
 
 
 class StopReason(enum.Enum):
@@ -117,6 +133,7 @@ class SearchStats:
     stop: StopReason
     accept: str = "equal"
     sequence: str = "surface"
+    sampling: str = "farthest"
     refine_passes: int = 0
     refine_changes: int = 0
     quality_after_sweep: float | None = None
@@ -171,21 +188,23 @@ _FC, _CHANGES, _LAST_GAIN, _VISIT = 0, 1, 2, 3
 
 
 @numba.njit(cache=True)
-def _refactor(w, ainv, gram):
-    """Factor the current set; returns (status, Q)."""
+def _refactor(w, ainv, gram, big):
+    """Factor the current set; returns (status, objective) (objective = Q under form
+    closure; see ``_objective7_s`` otherwise)."""
     status = _simplex_state(w, ainv)
     if status == 1:
         _gram_rows(ainv, gram)
         return status, _interior_quality(ainv)
-    return status, _quality7(w)
+    return status, _objective7_s(w, np.empty((7, 7)), np.empty((7, 7)), big)
 
 
 @numba.njit(cache=True, nogil=True)
 def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, wn, ainv,
-           gram, qstate, istate, trace, target, patience):
+           gram, qstate, istate, trace, target, patience, big):
     """Visit the triangles ``cand`` in order, updating the current set in place.
 
-    ``qstate[0]`` is the current Q; ``istate`` holds (form-closure flag, changes, visit of
+    ``qstate[0]`` is the current objective (Q under form closure; below -``big`` for a set
+    whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag, changes, visit of
     the last gain, visit count). ``trace[t]`` receives Q after visit t. Stops early when
     Q >= target or the visits since the last gain reach ``patience`` (> 0). Returns the
     number of candidates processed.
@@ -215,7 +234,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                                 trial[k, r] = w[k, r]
                         for r in range(6):
                             trial[i, r] = wj[r]
-                        out[i] = _quality7_s(trial, s_inv, s_a)
+                        out[i] = _objective7_s(trial, s_inv, s_a, big)
                 bi = 0
                 for i in range(1, 7):
                     if out[i] > out[bi]:
@@ -240,7 +259,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                             trial[k, r] = w[k, r]
                     for r in range(6):
                         trial[bi, r] = wj[r]
-                    out[bi] = _quality7_s(trial, s_inv, s_a)
+                    out[bi] = _objective7_s(trial, s_inv, s_a, big)
             qn = out[bi]
             if qn > qcur + min_gain or (
                 accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)
@@ -249,7 +268,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                 for r in range(6):
                     w[bi, r] = wj[r]
                 wn[bi] = nj
-                status, q = _refactor(w, ainv, gram)
+                status, q = _refactor(w, ainv, gram, big)
                 istate[_FC] = 1 if status == 1 else 0
                 istate[_CHANGES] += 1
                 if q > qcur:
@@ -268,7 +287,7 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
 # --------------------------------------------------------------------------------------
 
 
-def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target):
+def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target, big):
     """1-swap local search over all triangles until a full pass changes nothing.
 
     Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it terminates.
@@ -281,7 +300,7 @@ def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target):
         before = int(istate[_CHANGES])
         gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
         _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv, gram,
-               qstate, istate, scratch, target, 0)
+               qstate, istate, scratch, target, 0, big)
         passes += 1
         made = int(istate[_CHANGES]) - before
         changes += made
@@ -329,6 +348,7 @@ def plan(
     time_budget: float | None = None,
     accept: str = "equal",
     sequence: str = "surface",
+    sampling: str | None = None,
     units: str = "m",
     remesh: str = "auto",
     progress: Callable[[int, int], None] | None = None,
@@ -353,10 +373,15 @@ def plan(
         Replace when Q does not drop (the paper's counts), or only when it rises.
     sequence : {"surface", "random"}
         The paper's uniform surface sequence, or a random order (the paper's baseline).
+    sampling : {"farthest", "literal", "fps"}, optional
+        Order of the surface sequence (:mod:`fixverify.geometry.sampling`): ``farthest``
+        (U first, ties by V; reproduces the paper's results), ``literal`` (V first, as the
+        paper's Steps 3-4 read) or ``fps`` (U only, ties at random; a pruned search that is
+        hundreds of times faster). Default: DEFAULT_SAMPLING of the mode.
     progress : callable(done, total), optional
         Called after every chunk of visits.
     kicks : int, optional
-        Refined mode: iterated-local-search kicks after the 1-swap optimum (default 30,
+        Refined mode: iterated-local-search kicks after the 1-swap optimum (default 60,
         5 above LARGE_MESH triangles); 0 turns them off.
 
     Returns
@@ -370,6 +395,10 @@ def plan(
         raise OptionError(f"accept={accept!r}: choose one of {', '.join(ACCEPT)}")
     if sequence not in SEQUENCES:
         raise OptionError(f"sequence={sequence!r}: choose one of {', '.join(SEQUENCES)}")
+    if sampling is None:
+        sampling = DEFAULT_SAMPLING[mode]
+    if sampling not in ORDERS:
+        raise OptionError(f"sampling={sampling!r}: choose one of {', '.join(ORDERS)}")
     patience = _check_positive("patience", patience)
     max_visits = _check_positive("max_visits", max_visits)
     time_budget = _check_positive("time_budget", time_budget, integer=False)
@@ -401,7 +430,9 @@ def plan(
     lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
     n = part.triangle_count
     budget = VISIT_WORK_BUDGET if n <= LARGE_MESH else VISIT_WORK_BUDGET / 10
-    capped_by_work = max_visits is None and n * n > budget
+    # only the exact orders pay a whole-mesh BFS a visit; fps and a random order do not
+    full_bfs = sequence == "surface" and sampling != "fps"
+    capped_by_work = full_bfs and max_visits is None and n * n > budget
     if capped_by_work:
         max_visits = max(7, int(budget // n))
     total = n if max_visits is None else min(n, max_visits)
@@ -413,7 +444,7 @@ def plan(
     )
     wall_norm = np.linalg.norm(wall, axis=1)
     if sequence == "surface":
-        sampler = SurfaceSampler(part.neighbors, seed)
+        sampler = SurfaceSampler(part.neighbors, seed, sampling)
         take = sampler.take
     else:
         order = np.random.default_rng(seed).permutation(n).astype(np.int64)
@@ -429,7 +460,9 @@ def plan(
     wn = wall_norm[cur].copy()
     ainv = np.empty((7, 7))
     gram = np.empty((7, 7))
-    status, q0 = _refactor(w, ainv, gram)
+    # above every wrench norm: degenerate sets rank below all full-rank ones
+    big = 2.0 * float(wall_norm.max())
+    status, q0 = _refactor(w, ainv, gram, big)
     qstate = np.array([q0])
     istate = np.array([1 if status == 1 else 0, 0, 7, 7], dtype=np.int64)
     trace = np.empty(total)
@@ -452,7 +485,7 @@ def plan(
                 cand = take(min(CHUNK, total - done))
                 k = _sweep(wall, wall_norm, cand, best_of_all, accept == "equal", 0.0, cur,
                            w, wn, ainv, gram, qstate, istate, trace[done: done + len(cand)],
-                           target, 0 if patience is None else patience)
+                           target, 0 if patience is None else patience, big)
                 done += k
                 if progress is not None:
                     progress(done, total)
@@ -469,13 +502,14 @@ def plan(
     ):
         try:
             refine_passes, refine_changes = _refine(wall, wall_norm, cur, w, wn, ainv, gram,
-                                                    qstate, istate, target)
+                                                    qstate, istate, target, big)
             krng = np.random.default_rng([seed, 7919])
             for _ in range(kicks):
                 if time_budget is not None and time.perf_counter() - t0 >= time_budget:
                     stop = StopReason.TIME_BUDGET
                     break
                 c2, w2, wn2 = cur.copy(), w.copy(), wn.copy()
+                closed = qstate[0] > 0  # from a form-closure set, kicks keep form closure
                 for _k in range(2):
                     i = int(krng.integers(7))
                     for _attempt in range(50):
@@ -484,15 +518,15 @@ def plan(
                             continue
                         trial = w2.copy()
                         trial[i] = wall[tri]
-                        if _quality7(trial) > 0:
+                        if not closed or _quality7(trial) > 0:
                             c2[i], w2[i], wn2[i] = tri, wall[tri], wall_norm[tri]
                             break
                 a2, g2 = np.empty((7, 7)), np.empty((7, 7))
-                st2, q2 = _refactor(w2, a2, g2)
+                st2, q2 = _refactor(w2, a2, g2, big)
                 qs2 = np.array([q2])
                 is2 = np.array([1 if st2 == 1 else 0, 0, 0, 0], dtype=np.int64)
-                _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target)
-                if qs2[0] > qstate[0] * (1 + REFINE_MIN_GAIN):
+                _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target, big)
+                if qs2[0] > qstate[0] + REFINE_MIN_GAIN * abs(qstate[0]):
                     cur[:], w[:], wn[:], ainv[:], gram[:] = c2, w2, wn2, a2, g2
                     qstate[0] = qs2[0]
                     istate[_FC] = is2[_FC]
@@ -502,13 +536,13 @@ def plan(
             stop = StopReason.INTERRUPTED
     istate[_VISIT] = visits
     return _make_plan(part, lam_v, lam_option, cur, trace[:visits], visits, istate,
-                      mode, seed, accept, sequence, stop, refine_passes, refine_changes,
+                      mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
                       ratio)
 
 
 def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
-               sequence, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
+               sequence, sampling, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
                kicks_kept, free_motion_ratio) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
@@ -540,6 +574,7 @@ def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, 
         stop=stop,
         accept=accept,
         sequence=sequence,
+        sampling=sampling,
         refine_passes=refine_passes,
         refine_changes=refine_changes,
         quality_after_sweep=q_sweep,

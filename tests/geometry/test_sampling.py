@@ -1,14 +1,22 @@
-"""The paper's surface sampling: hand-worked example, the V-then-U rule, a scalar reference."""
+"""The paper's surface sampling: hand-worked example, each order's rule, a scalar reference, coverage."""
 
 from __future__ import annotations
 
 from collections import deque
 
 import numpy as np
+import pytest
 
+from fixverify.errors import OptionError
 from fixverify.geometry.mesh import part_from_arrays
-from fixverify.geometry.sampling import SurfaceSampler, _below, random_sequence, surface_sequence
-from fixverify.shapes import octahedron
+from fixverify.geometry.sampling import (
+    ORDERS,
+    SurfaceSampler,
+    _below,
+    random_sequence,
+    surface_sequence,
+)
+from fixverify.shapes import cube, octahedron
 
 
 def bfs(neighbors, s):
@@ -24,8 +32,10 @@ def bfs(neighbors, s):
     return d
 
 
-def reference_sequence(neighbors, seed):
-    """Plain-Python transcription of the paper's steps 1-7, with the same random stream."""
+def reference_sequence(neighbors, seed, order="literal"):
+    """Plain-Python transcription of the paper's steps 1-7, with the same random stream.
+
+    ``literal``: highest V, then highest U; ``farthest``: highest U, then highest V."""
     n = len(neighbors)
     rng = np.array([np.uint64(seed)], dtype=np.uint64)
     v = np.zeros(n, np.int64)
@@ -39,10 +49,8 @@ def reference_sequence(neighbors, seed):
         v += d
         u = np.minimum(u, d)
         cand = np.nonzero(~visited)[0]
-        best_v = v[cand].max()
-        cand = cand[v[cand] == best_v]
-        best_u = u[cand].max()
-        cand = cand[u[cand] == best_u]
+        for key in ((v, u) if order == "literal" else (u, v)):
+            cand = cand[key[cand] == key[cand].max()]
         cur = int(cand[_below(rng, len(cand))]) if len(cand) > 1 else int(cand[0])
         visited[cur] = True
         out.append(cur)
@@ -57,7 +65,7 @@ def test_octahedron_worked_by_hand():
     v, f = octahedron()
     part = part_from_arrays(v, f, remesh="never")
     nb = part.neighbors
-    s = SurfaceSampler(nb, seed=3)
+    s = SurfaceSampler(nb, seed=3, order="literal")
     first = s.take(1)[0]
     d = bfs(nb, first)
     assert sorted(d.tolist()) == [0, 1, 1, 1, 2, 2, 2, 3]
@@ -74,45 +82,94 @@ def test_octahedron_worked_by_hand():
     assert bfs(nb, third)[fourth] == 3  # V = 6 only at the antipode of the third
 
 
-def test_sequence_matches_scalar_reference(small_cube):
+@pytest.mark.parametrize("order", ["literal", "farthest"])
+def test_sequence_matches_scalar_reference(small_cube, order):
     for seed in (0, 1, 7):
         np.testing.assert_array_equal(
-            surface_sequence(small_cube, seed=seed), reference_sequence(small_cube.neighbors, seed)
+            surface_sequence(small_cube, seed=seed, order=order),
+            reference_sequence(small_cube.neighbors, seed, order),
         )
 
 
-def test_v_then_u_rule_at_every_step(small_cube):
-    nb = small_cube.neighbors
-    seq = surface_sequence(small_cube, count=300, seed=5)
-    dist = np.array([bfs(nb, int(t)) for t in seq])
+def _distances(neighbors, seq):
+    return np.array([bfs(neighbors, int(t)) for t in seq])
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("mesh", ["cube", "sausage"])
+def test_order_rule_at_every_step(small_cube, small_sausage, order, mesh):
+    part = small_cube if mesh == "cube" else small_sausage
+    nb = part.neighbors
+    seq = surface_sequence(part, count=300, seed=5, order=order)
+    dist = _distances(nb, seq)
     visited = np.zeros(len(nb), bool)
     visited[seq[0]] = True
     for k in range(1, len(seq)):
         v = dist[:k].sum(axis=0)
         u = dist[:k].min(axis=0)
         cand = ~visited
-        assert v[seq[k]] == v[cand].max(), k
-        tied = cand & (v == v[seq[k]])
-        assert u[seq[k]] == u[tied].max(), k
+        first, second = (v, u) if order == "literal" else (u, v)
+        assert first[seq[k]] == first[cand].max(), (order, k)
+        if order != "fps":  # fps breaks U ties at random, without V
+            tied = cand & (first == first[seq[k]])
+            assert second[seq[k]] == second[tied].max(), (order, k)
         visited[seq[k]] = True
 
 
-def test_sequence_is_a_permutation_and_lazy_equals_whole(small_cube):
-    whole = surface_sequence(small_cube, seed=2)
+def _covering_radius(neighbors, seq, k):
+    """Largest hop distance from any triangle to its nearest of the first k samples."""
+    return int(_distances(neighbors, seq[:k]).min(axis=0).max())
+
+
+@pytest.mark.parametrize("mesh", ["cube", "sausage", "irregular"])
+def test_farthest_covers_no_worse_than_random(small_cube, small_sausage, mesh):
+    if mesh == "irregular":
+        part = part_from_arrays(*cube(10, diagonals="random", seed=2), remesh="never")
+    else:
+        part = small_cube if mesh == "cube" else small_sausage
+    nb = part.neighbors
+    for seed in (0, 1):
+        far = surface_sequence(part, count=200, seed=seed, order="farthest")
+        fps = surface_sequence(part, count=200, seed=seed, order="fps")
+        rnd = random_sequence(part, count=200, seed=seed)
+        for k in (10, 30, 100, 200):
+            r_rand = _covering_radius(nb, rnd, k)
+            assert _covering_radius(nb, far, k) <= r_rand, (mesh, seed, k)
+            assert _covering_radius(nb, fps, k) <= r_rand, (mesh, seed, k)
+
+
+def test_literal_covers_worse_than_farthest(small_cube):
+    # the reason the order matters: V first leaves triangles far from every sample
+    nb = small_cube.neighbors
+    lit = surface_sequence(small_cube, count=100, seed=0, order="literal")
+    far = surface_sequence(small_cube, count=100, seed=0, order="farthest")
+    assert _covering_radius(nb, lit, 100) > 2 * _covering_radius(nb, far, 100)
+
+
+def test_unknown_order_is_refused(small_cube):
+    with pytest.raises(OptionError, match="order"):
+        surface_sequence(small_cube, count=5, order="spiral")
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_sequence_is_a_permutation_and_lazy_equals_whole(small_cube, order):
+    whole = surface_sequence(small_cube, seed=2, order=order)
     assert sorted(whole.tolist()) == list(range(small_cube.triangle_count))
-    s = SurfaceSampler(small_cube.neighbors, seed=2)
+    s = SurfaceSampler(small_cube.neighbors, seed=2, order=order)
     parts = [s.take(1), s.take(6), s.take(500), s.take(10**6), s.take(5)]
     np.testing.assert_array_equal(np.concatenate(parts), whole)
 
 
-def test_seed_decides_sequence(small_cube):
-    a = surface_sequence(small_cube, count=50, seed=0)
-    np.testing.assert_array_equal(a, surface_sequence(small_cube, count=50, seed=0))
-    assert not np.array_equal(a, surface_sequence(small_cube, count=50, seed=1))
+@pytest.mark.parametrize("order", ORDERS)
+def test_seed_decides_sequence(small_cube, order):
+    a = surface_sequence(small_cube, count=50, seed=0, order=order)
+    np.testing.assert_array_equal(a, surface_sequence(small_cube, count=50, seed=0, order=order))
+    assert not np.array_equal(a, surface_sequence(small_cube, count=50, seed=1, order=order))
 
 
-def test_second_sample_is_farthest_from_first(small_cube):
-    seq = surface_sequence(small_cube, count=2, seed=4)
+@pytest.mark.parametrize("order", ORDERS)
+def test_second_sample_is_farthest_from_first(small_cube, order):
+    seq = surface_sequence(small_cube, count=2, seed=4, order=order)
     d = bfs(small_cube.neighbors, int(seq[0]))
     assert d[seq[1]] == d.max()
 

@@ -53,8 +53,10 @@ def test_refined_beats_paper_on_same_mesh_and_budget(small_cube):
 
 def test_paper_trace_is_non_decreasing_with_equal_accept(small_cube):
     p = plan(small_cube, mode="paper", lam=100.0, seed=1)
-    # "does not drop" allows rounding-level ties only
-    assert np.all(np.diff(p.trace_quality) >= -1e-12 * np.abs(p.trace_quality[1:]) - 1e-15)
+    # "does not drop" allows rounding-level ties only: relative to Q, and near Q = 0 (sets on
+    # the hull's boundary) relative to the wrench scale, where the min-norm point rounds
+    scale = np.max(np.linalg.norm(p.wrenches, axis=1))
+    assert np.all(np.diff(p.trace_quality) >= -1e-12 * np.abs(p.trace_quality[1:]) - 1e-12 * scale)
     assert p.search.stop is StopReason.ALL_VISITED
     assert p.search.visits == small_cube.triangle_count
 

@@ -73,7 +73,10 @@ def test_every_fixture_is_visible_in_the_picture(bracket_plan):
 
     part, p = bracket_plan
     assert visible_fixtures(p, part=part) == set(range(7))
-    # and the check can fail: one view never shows fixtures on opposite sides
-    (seg,) = _render_mujoco(part, p, np.array([[0.0, 0.0, 1.0]]), 320, 240, segmentation=True)
-    seen = {k for k in range(7) if (seg == 1 + 2 * k).any()}
-    assert len(seen) < 7
+    # and the check can fail: some camera on the far side of the part from a fixture
+    # (along its inward normal) does not see every fixture
+    fewest = 7
+    for n in p.normals:
+        (seg,) = _render_mujoco(part, p, n[None, :], 320, 240, segmentation=True)
+        fewest = min(fewest, len({k for k in range(7) if (seg == 1 + 2 * k).any()}))
+    assert fewest < 7

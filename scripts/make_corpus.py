@@ -1,0 +1,181 @@
+"""Build the real-part corpus in tests/data/corpus/ with build123d (OpenCASCADE).
+
+    pip install build123d && python scripts/make_corpus.py
+
+Machined parts as a CAD system exports them: STEP (B-rep, mm or inch) and STL (a coarse
+tessellation with the long slivers CAD exporters write). The files are committed, so tests
+and CI need neither build123d nor this script; it documents where they come from and
+rebuilds them (STEP files carry a fixed timestamp, so a rebuild with the same build123d and
+OCP versions gives the same bytes). Derived meshes (float32 jitter, a dense scan-like mesh)
+are made by the tests themselves from these files.
+
+Parts (mm unless named):
+  block_bores    80 x 50 x 30 block: through bore 10, blind bore 8 x 15 deep, a 30 x 20 x 10
+                 pocket, vertical edges filleted r 4, top edges chamfered 1
+  bracket_boss   L bracket 70 x 40 x 50, legs 8 thick, a boss 18 x 10 with an 8 mm bore,
+                 two 6 mm mounting holes
+  plate_holes    150 x 100 x 3 plate, a 4 x 3 pattern of 6 mm holes
+  engraved       60 x 30 x 15 block with "FIX" engraved 1 mm deep on top
+  housing        sensor housing 50 x 40 x 30, walls 2, open at the top, filleted outside r 3
+  ring_bracket   a bracket with a ring: 60 x 20 x 6 arm ending in a ring (outer 30, inner 18)
+  tray           thin tray 100 x 60 x 15, walls and floor 1.5
+  calib_cube     20 mm calibration cube with X, Y, Z embossed 0.6 mm
+  block_inch     3 x 2 x 1 in block with a 0.5 in bore and a 1 x 0.75 x 0.25 in pocket; STEP in
+                 inches, STL with coordinates in inches
+  shaft          a turned shaft (a body of revolution: every face is coaxial)
+  two_blocks     an assembly of two separate blocks (STEP only)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+OUT = os.path.join(ROOT, "tests", "data", "corpus")
+STAMP = "2026-12-14T00:00:00"
+#: a coarse CAD export: 0.05 mm chord, 0.5 rad angle (slivers along fillets and holes)
+STL_TOLERANCE, STL_ANGLE = 0.05, 0.5
+
+
+def parts():
+    from build123d import (
+        Axis,
+        Box,
+        BuildPart,
+        BuildSketch,
+        Circle,
+        Cylinder,
+        Hole,
+        Location,
+        Locations,
+        Mode,
+        Plane,
+        Rectangle,
+        Text,
+        chamfer,
+        extrude,
+        fillet,
+        offset,
+        revolve,
+    )
+
+    out = {}
+    with BuildPart() as p:
+        Box(80, 50, 30)
+        fillet(p.edges().filter_by(Axis.Z), radius=4)
+        chamfer(p.edges().group_by(Axis.Z)[-1], length=1)
+        with Locations((-20, 0, 0)):
+            Hole(5)
+        with Locations(Location((10, 10, 15))):
+            Cylinder(4, 15, mode=Mode.SUBTRACT)
+        with Locations((20, -8, 10)):
+            Box(30, 20, 10, mode=Mode.SUBTRACT)
+    out["block_bores"] = p.part
+
+    with BuildPart() as p:
+        Box(70, 40, 8)
+        with Locations((-31, 0, 25)):
+            Box(8, 40, 50)
+        with Locations((15, 0, 9)):
+            Cylinder(9, 10)
+        with Locations((15, 0, 14)):
+            Hole(4, 40)
+        with Locations((-10, 12, 4), (-10, -12, 4)):
+            Hole(3, 40)
+    out["bracket_boss"] = p.part
+
+    with BuildPart() as p:
+        Box(150, 100, 3)
+        with Locations(*[(x, y, 0) for x in (-60, -20, 20, 60) for y in (-35, 0, 35)]):
+            Hole(3)
+    out["plate_holes"] = p.part
+
+    with BuildPart() as p:
+        Box(60, 30, 15)
+        with BuildSketch(Plane.XY.offset(7.5)):
+            Text("FIX", 14)
+        extrude(amount=-1, mode=Mode.SUBTRACT)
+    out["engraved"] = p.part
+
+    with BuildPart() as p:
+        Box(50, 40, 30)
+        fillet(p.edges().filter_by(Axis.Z), radius=3)
+        offset(amount=-2, openings=p.faces().sort_by(Axis.Z)[-1])
+    out["housing"] = p.part
+
+    with BuildPart() as p:
+        with Locations((-20, 0, 0)):
+            Box(40, 20, 6)
+        with Locations((12, 0, 0)):
+            Cylinder(15, 6)
+        with Locations((12, 0, 0)):
+            Cylinder(9, 6, mode=Mode.SUBTRACT)
+        with Locations((-30, 0, 0)):
+            Hole(3)
+    out["ring_bracket"] = p.part
+
+    with BuildPart() as p:
+        Box(100, 60, 15)
+        offset(amount=-1.5, openings=p.faces().sort_by(Axis.Z)[-1])
+    out["tray"] = p.part
+
+    with BuildPart() as p:
+        Box(20, 20, 20)
+        for plane, letter in ((Plane.XZ.offset(10), "X"), (Plane.YZ.offset(10), "Y"),
+                              (Plane.XY.offset(10), "Z")):
+            with BuildSketch(plane):
+                Text(letter, 10)
+            extrude(amount=0.6)
+    out["calib_cube"] = p.part
+
+    inch = 25.4
+    with BuildPart() as p:
+        Box(3 * inch, 2 * inch, 1 * inch)
+        with Locations((-0.8 * inch, 0, 0)):
+            Hole(0.25 * inch)
+        with Locations((0.6 * inch, 0, 0.375 * inch)):
+            Box(1 * inch, 0.75 * inch, 0.25 * inch, mode=Mode.SUBTRACT)
+    out["block_inch"] = p.part
+
+    with BuildPart() as p:
+        with BuildSketch(Plane.XZ):
+            with Locations((6, 30)):
+                Rectangle(12, 60)
+            with Locations((9, 20)):
+                Rectangle(6, 20, mode=Mode.SUBTRACT)
+            with Locations((12, 45)):
+                Circle(1.5, mode=Mode.SUBTRACT)
+        revolve(axis=Axis.Z)
+    out["shaft"] = p.part
+
+    with BuildPart() as p:
+        Box(20, 20, 20)
+        with Locations((40, 0, 0)):
+            Box(10, 30, 20)
+    out["two_blocks"] = p.part
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--out", default=OUT)
+    a = ap.parse_args(argv)
+    from build123d import Unit, export_step, export_stl, scale
+
+    os.makedirs(a.out, exist_ok=True)
+    for name, shape in parts().items():
+        inch = name.endswith("_inch")
+        step = os.path.join(a.out, f"{name}.step")
+        export_step(shape, step, unit=Unit.IN if inch else Unit.MM, timestamp=STAMP)
+        if name != "two_blocks":
+            stl = os.path.join(a.out, f"{name}.stl")
+            export_stl(scale(shape, 1 / 25.4) if inch else shape, stl,
+                       tolerance=STL_TOLERANCE / (25.4 if inch else 1), angular_tolerance=STL_ANGLE)
+        print(f"{name}: volume {shape.volume:.1f} mm^3", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
