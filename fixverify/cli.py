@@ -78,7 +78,11 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "times faster; refined mode's default)")
     g.add_argument("--kicks", type=int, default=None,
                    help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
-    g.add_argument("--units", choices=list(UNITS), default="m", help="mesh length unit (default m)")
+    g.add_argument("--units", choices=list(UNITS), default=None,
+                   help="length unit of the file's numbers (default: m for meshes, the file's "
+                        "own unit for STEP; given, it overrides the STEP's)")
+    g.add_argument("--body", type=int, default=None,
+                   help="which body of a file that holds several (0 = largest)")
     g.add_argument("--remesh", choices=REMESH_CHOICES, default="auto",
                    help="refine to near-equal triangle areas: auto (default), always, never")
 
@@ -87,7 +91,8 @@ def _plan_kwargs(a) -> dict:
     return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
                 sequence=a.sequence,
-                sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks)
+                sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
+                body=a.body)
 
 
 def _print_plan(plan, out) -> None:
@@ -104,11 +109,14 @@ def _print_plan(plan, out) -> None:
     if s.refine_passes:
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
               f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g})", file=out)
-    print("contacts  triangle  point (m)                          inward normal", file=out)
+    cad = any(c.face is not None for c in plan.contacts)
+    print("contacts  triangle  point (m)                          inward normal"
+          + ("            CAD face" if cad else ""), file=out)
     for c in plan.contacts:
         p = " ".join(f"{v + 0.0:+.4f}" for v in c.point)
         n = " ".join(f"{v + 0.0:+.3f}" for v in c.normal)
-        print(f"          {c.triangle:8d}  {p:33s}  {n}", file=out)
+        face = f"  {c.face:4d} {c.surface}" if c.face is not None else ""
+        print(f"          {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
 
 
 def cmd_plan(a) -> int:

@@ -95,7 +95,7 @@ def register(sub, add_plan_options, plan_kwargs, progress, print_plan) -> None:
 
         path = a.mesh or BUNDLED_CUBE
         kw = plan_kwargs(a)
-        part = load_part(path, units=kw.pop("units"), remesh=kw.pop("remesh"))
+        part = load_part(path, units=kw.pop("units"), remesh=kw.pop("remesh"), body=kw.pop("body"))
         update, close = progress(not a.quiet, "planning")
         try:
             result = plan(part, progress=update, **kw)

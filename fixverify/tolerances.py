@@ -38,11 +38,17 @@ ZERO_AREA_RTOL = 1e-12
 #: the paper's hop distance assumes near-equal areas; 4 allows ordinary mesh grading.
 AREA_RATIO_LIMIT = 4.0
 
-#: Fewer triangles than this cannot sample a surface uniformly: such meshes are refined.
-MIN_SAMPLING_TRIANGLES = 2000
+#: Vertices closer than this fraction of the bounding-box diagonal are one vertex. CAD
+#: exporters write a shared vertex once per triangle and round it differently (measured:
+#: 1e-33 to 3e-16 apart; float32 STL of a part near the origin: at most one float32 ulp,
+#: ~6e-8 of the diagonal), so exact merging leaves false holes. Relative, so a 1e-9 m
+#: part and a 1e9 m part merge alike; 1e-7 is far below any real feature (a 100 mm part:
+#: 10 nm) and above float32 rounding.
+MERGE_RTOL = 1e-7
 
-#: Triangle count a refined mesh aims for (largest area <= surface area / this).
-REMESH_TARGET_TRIANGLES = 20000
+#: A part outside these sizes (bounding-box diagonal, metres) in the unit given is more
+#: likely read in the wrong unit than real: a warning names --units.
+SIZE_WARN_MIN, SIZE_WARN_MAX = 1e-3, 10.0
 
 #: The planner's claimed quality and a recomputation from the same contacts must agree to
 #: this relative amount (plus QUALITY_ATOL): both use the same exact formula.

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
@@ -158,6 +159,23 @@ def parts():
     return out
 
 
+def _to_inch(path: str) -> None:
+    """Relabel a STEP written in mm with inch-valued coordinates as an inch file, the way
+    CAD systems write one (CONVERSION_BASED_UNIT 'INCH' = 25.4 mm). build123d's own
+    unit=IN scales the coordinates but keeps the mm label."""
+    text = open(path, encoding="latin-1").read()
+    m = re.search(r"#(\d+) = \( LENGTH_UNIT\(\) NAMED_UNIT\(\*\) SI_UNIT\(\.MILLI\.,\.METRE\.\) \);", text)
+    if m is None:
+        raise SystemExit(f"{path}: no mm length unit to relabel")
+    uid = m.group(1)
+    inch = (f"#{uid} = ( CONVERSION_BASED_UNIT('INCH',#99991) LENGTH_UNIT() NAMED_UNIT(#99992) );\n"
+            "#99991 = LENGTH_MEASURE_WITH_UNIT(LENGTH_MEASURE(25.4),#99993);\n"
+            "#99992 = DIMENSIONAL_EXPONENTS(1.,0.,0.,0.,0.,0.,0.);\n"
+            "#99993 = ( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) );")
+    with open(path, "w", encoding="latin-1", newline="") as fh:
+        fh.write(text[: m.start()] + inch + text[m.end():])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", default=OUT)
@@ -168,7 +186,10 @@ def main(argv=None) -> int:
     for name, shape in parts().items():
         inch = name.endswith("_inch")
         step = os.path.join(a.out, f"{name}.step")
-        export_step(shape, step, unit=Unit.IN if inch else Unit.MM, timestamp=STAMP)
+        export_step(scale(shape, 1 / 25.4) if inch else shape, step, unit=Unit.MM,
+                    timestamp=STAMP)
+        if inch:
+            _to_inch(step)
         if name != "two_blocks":
             stl = os.path.join(a.out, f"{name}.stl")
             export_stl(scale(shape, 1 / 25.4) if inch else shape, stl,

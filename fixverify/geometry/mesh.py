@@ -1,7 +1,13 @@
-"""Mesh intake: load, check, orient, remesh to near-equal areas, and the dual graph.
+"""Mesh intake: load (meshes and STEP), merge, check, orient, remesh, and the dual graph.
 
 A part is one closed, edge-manifold, outward-oriented triangle surface bounding a volume.
-Everything that is not gets a :class:`MeshError` that says what is wrong and what to do.
+Everything that is not gets a :class:`MeshError` that names the file, says what is wrong
+and one thing to do.
+
+Every step before the final conversion to metres works on the file's own numbers with
+tolerances relative to the part (merging, remeshing), so the prepared mesh is the same, up
+to scale, whatever ``units`` says; the planner computes its wrenches from those numbers
+too (``Part.unit_centroids`` ...), so the plan is identical in m, cm, mm and in.
 """
 
 from __future__ import annotations
@@ -14,20 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MeshError, OptionError
-from ..tolerances import (
-    AREA_RATIO_LIMIT,
-    MIN_SAMPLING_TRIANGLES,
-    REMESH_TARGET_TRIANGLES,
-    VOLUME_RTOL,
-    ZERO_AREA_RTOL,
-)
+from ..tolerances import MERGE_RTOL, SIZE_WARN_MAX, SIZE_WARN_MIN, VOLUME_RTOL, ZERO_AREA_RTOL
+from .remesh import REMESH_CHOICES, _edge_ids, prepare_surface
 
-__all__ = ["UNITS", "Part", "dual_graph", "load_part", "part_from_arrays", "remesh_equal_area"]
+__all__ = ["UNITS", "Part", "dual_graph", "load_part", "merge_close", "part_from_arrays"]
 
 #: Length of one mesh unit in metres.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
-
-REMESH_CHOICES = ("auto", "always", "never")
 
 #: The fewest triangles a seven-contact search can use.
 MIN_TRIANGLES = 7
@@ -62,6 +61,20 @@ class Part:
     rho: float
     source: dict = field(default_factory=dict)
     inertia: np.ndarray | None = None  # (3, 3) about center_mass, unit density
+    #: metres per unit of the numbers below (the input's own unit)
+    scale: float = 1.0
+    #: (f, 3), (3,), float: centroids, centre of mass and rho in the input's own numbers;
+    #: the planner's wrenches come from these, so plans do not depend on ``units``
+    unit_centroids: np.ndarray | None = None
+    unit_center: np.ndarray | None = None
+    unit_rho: float | None = None
+    #: (f,) int: the CAD face of each triangle (STEP input), index into ``cad_faces``
+    face_ids: np.ndarray | None = None
+    #: the CAD faces: dicts with "index", "type" (plane, cylinder, cone, sphere, torus,
+    #: other) and the surface's parameters in metres
+    cad_faces: tuple | None = None
+    #: (point, direction) of an axis every CAD face is a surface of revolution about
+    revolution: tuple | None = None
 
     @property
     def triangle_count(self) -> int:
@@ -73,9 +86,17 @@ class Part:
         Returns (ratio, twist): the smallest over the largest singular value of the
         area-weighted matrix of every triangle's contact wrench (lam = 1/rho), and the
         (6,) direction of the smallest, in the wrench metric (force part, torque part).
-        Near 0 for bodies of revolution (see tolerances.FREE_MOTION_RTOL).
+        Near 0 for bodies of revolution (see tolerances.FREE_MOTION_RTOL); exactly 0, with
+        the spin about the axis, when the CAD faces say the part is one.
         """
         from .wrench import contact_wrenches
+
+        if self.revolution is not None:
+            point, axis = (np.asarray(x, dtype=np.float64) for x in self.revolution)
+            r = self.center_mass - point
+            r = r - (r @ axis) * axis  # the COM is on the axis for a body of revolution
+            twist = np.concatenate([np.cross(axis, r) / self.rho, axis])
+            return 0.0, twist / np.linalg.norm(twist)
 
         w = contact_wrenches(self.centroids, self.normals, 1.0 / self.rho, self.center_mass)
         w = w * np.sqrt(self.areas / self.areas.sum())[:, None]
@@ -87,16 +108,23 @@ class Part:
         """Diagonal of the axis-aligned bounding box, metres."""
         return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
 
+    def surface_of(self, triangle: int) -> tuple[int | None, str | None]:
+        """(CAD face index, surface type) of a triangle, or (None, None) without CAD faces."""
+        if self.face_ids is None or self.cad_faces is None:
+            return None, None
+        k = int(self.face_ids[triangle])
+        return k, str(self.cad_faces[k].get("type", "other"))
 
-def _edge_ids(faces: np.ndarray):
-    """Unique undirected edges and, per face, the id of edges (0-1, 1-2, 2-0)."""
-    e = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)  # (f,3,2)
-    e_sorted = np.sort(e.reshape(-1, 2), axis=1)
-    uniq, inv = np.unique(e_sorted, axis=0, return_inverse=True)
-    return uniq, inv.reshape(-1, 3)
+    def planning_frame(self, lam: float, lam_auto: bool):
+        """(centroids, normals, lam, reference) in the input's own numbers: wrenches from
+        these are the same for any ``units`` (bit for bit with ``lam="auto"``)."""
+        if self.unit_centroids is None:
+            return self.centroids, self.normals, lam, self.center_mass
+        lam_unit = 1.0 / self.unit_rho if lam_auto else lam * self.scale
+        return self.unit_centroids, self.normals, lam_unit, self.unit_center
 
 
-def dual_graph(faces) -> np.ndarray:
+def dual_graph(faces, name: str = "the mesh") -> np.ndarray:
     """Edge-adjacency of a closed, edge-manifold triangle mesh.
 
     Parameters
@@ -120,14 +148,15 @@ def dual_graph(faces) -> np.ndarray:
     counts = np.bincount(flat)
     if np.any(counts == 1):
         raise MeshError(
-            f"the mesh is not closed: {int(np.sum(counts == 1))} edges border a hole; "
-            "fill the holes (e.g. trimesh.repair.fill_holes) and export a watertight solid"
+            f"{name}: the mesh is not closed: {int(np.sum(counts == 1))} edges border a hole "
+            f"(vertices closer than {MERGE_RTOL:g} of the part's size were merged); export the "
+            "part from CAD as a closed solid body, or as STEP"
         )
     if np.any(counts > 2):
         raise MeshError(
-            f"the mesh has {int(np.sum(counts > 2))} non-manifold edges (shared by more than "
-            "two triangles), so the surface distance is undefined; split or repair the "
-            "mesh so every edge has exactly two triangles"
+            f"{name}: the mesh has {int(np.sum(counts > 2))} non-manifold edges (shared by "
+            "more than two triangles), so the surface distance is undefined; export each "
+            "solid body on its own, or the part as STEP"
         )
     order = np.argsort(flat, kind="stable")
     pairs = order.reshape(-1, 2)  # positions in flat of the two uses of each edge
@@ -137,94 +166,10 @@ def dual_graph(faces) -> np.ndarray:
     return nb.reshape(-1, 3).astype(np.int32)
 
 
-def _areas(vertices, faces):
-    tri = vertices[faces]
-    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-
-
-def remesh_equal_area(vertices, faces, target_area: float, max_rounds: int = 60):
-    """Conforming longest-edge bisection until no triangle is larger than ``target_area``.
-
-    Each round marks the longest edge of every too-large triangle, closes the marking so
-    that any triangle with a marked edge also has its longest edge marked (Rivara's rule,
-    which keeps the mesh conforming, hence watertight, and bounds the angles), and splits.
-
-    Parameters
-    ----------
-    vertices : (v, 3) float
-    faces : (f, 3) int
-    target_area : float
-
-    Returns
-    -------
-    vertices : (v', 3) float
-    faces : (f', 3) int
-        Same surface, same orientation, every area <= target_area (up to 1e-9 relative).
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    for _ in range(max_rounds):
-        areas = _areas(v, f)
-        big = areas > target_area * (1.0 + 1e-9)
-        if not np.any(big):
-            return v, f
-        edges, eid = _edge_ids(f)
-        lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
-        # longest edge per face (first of equals); the closure below makes the marking
-        # conforming whatever neighbours chose
-        longest_k = np.argmax(lengths[eid], axis=1)
-        longest = eid[np.arange(len(f)), longest_k]
-        marked = np.zeros(len(edges), bool)
-        marked[longest[big]] = True
-        while True:
-            has = marked[eid].any(axis=1)
-            need = has & ~marked[longest]
-            if not np.any(need):
-                break
-            marked[longest[need]] = True
-        mid_index = np.full(len(edges), -1, dtype=np.int64)
-        m_ids = np.nonzero(marked)[0]
-        mid_index[m_ids] = len(v) + np.arange(len(m_ids))
-        v = np.vstack([v, 0.5 * (v[edges[m_ids, 0]] + v[edges[m_ids, 1]])])
-        # rotate each face so its longest edge is edge 0 (a -> b), opposite vertex c
-        rot = longest_k
-        idx = (np.arange(3)[None, :] + rot[:, None]) % 3
-        fr = np.take_along_axis(f, idx, axis=1)
-        er = np.take_along_axis(eid, idx, axis=1)
-        split = marked[er[:, 0]]
-        a, b, c = fr[:, 0], fr[:, 1], fr[:, 2]
-        out = [np.stack([a, b, c], axis=1)[~split]]
-        s = split
-        m = mid_index[er[s, 0]]
-        mb = mid_index[er[s, 1]]  # on edge b-c
-        mc = mid_index[er[s, 2]]  # on edge c-a
-        a, b, c = a[s], b[s], c[s]
-        has_b = mb >= 0
-        has_c = mc >= 0
-        # half (m, b, c), split at mb when b-c is marked
-        out.append(np.stack([m, b, c], axis=1)[~has_b])
-        out.append(np.stack([m, b, mb], axis=1)[has_b])
-        out.append(np.stack([m, mb, c], axis=1)[has_b])
-        # half (a, m, c), split at mc when c-a is marked
-        out.append(np.stack([a, m, c], axis=1)[~has_c])
-        out.append(np.stack([a, m, mc], axis=1)[has_c])
-        out.append(np.stack([mc, m, c], axis=1)[has_c])
-        f = np.vstack(out)
-    raise MeshError(
-        f"remeshing did not reach triangles of area <= {target_area:.3g} in {max_rounds} "
-        "rounds; pass remesh='never' or a mesh with fewer extreme triangles"
-    )
-
-
 def _read_trimesh(path: str):
     import trimesh
 
-    if not os.path.exists(path):
-        raise MeshError(f"{path}: no such file; give the path of an STL, OBJ, PLY or OFF mesh")
-    if os.path.isdir(path):
-        raise MeshError(f"{path}: is a directory; give the path of a mesh file")
-    if os.path.getsize(path) == 0:
-        raise MeshError(f"{path}: the file is empty; export the part again")
+    _check_file(path)
     _check_binary_stl(path)
     try:
         with warnings.catch_warnings():
@@ -233,7 +178,8 @@ def _read_trimesh(path: str):
     except Exception as exc:  # trimesh raises many types on malformed files
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise MeshError(
-            f"{path}: cannot read it as a mesh ({msg[:160]}); export it as STL, OBJ, PLY or OFF"
+            f"{path}: cannot read it as a mesh ({msg[:160]}); export it as STL, OBJ, PLY, OFF "
+            "or STEP"
         ) from None
     if not isinstance(loaded, trimesh.Trimesh) or len(getattr(loaded, "faces", [])) == 0:
         raise MeshError(f"{path}: holds no triangles; export the part as a triangle mesh")
@@ -269,61 +215,112 @@ def _sha256(path: str) -> str:
 
 def load_part(
     path: str | os.PathLike,
-    units: str = "m",
+    units: str | None = None,
     remesh: str = "auto",
-    target_triangles: int = REMESH_TARGET_TRIANGLES,
+    body: int | None = None,
 ) -> Part:
-    """Read a mesh file and check it is a part fixverify can plan on.
+    """Read a mesh or STEP file and check it is a part fixverify can plan on.
 
     Parameters
     ----------
     path : str
-        Any format trimesh reads (STL, OBJ, PLY, OFF, GLB...).
-    units : {"m", "cm", "mm", "in"}
-        Length unit of the file; the part is converted to metres.
+        A mesh (STL, OBJ, PLY, OFF, GLB... anything trimesh reads) or a STEP file (.step,
+        .stp; through cascadio, with its CAD faces).
+    units : {"m", "cm", "mm", "in"}, optional
+        Length unit of the file's numbers. Default: metres for meshes, the file's own unit
+        for STEP (given, it overrides the STEP's).
     remesh : {"auto", "always", "never"}
-        "auto" refines when triangle areas vary more than AREA_RATIO_LIMIT or there are
-        fewer than MIN_SAMPLING_TRIANGLES triangles (the paper assumes near-equal areas).
-    target_triangles : int
-        Refinement aims for triangles of area <= surface area / target_triangles.
+        "auto" brings the mesh to 5,000-40,000 triangles of near-equal area when it is not
+        (:func:`fixverify.geometry.remesh.prepare_surface`).
+    body : int, optional
+        Which body of a file that holds several (largest first); by default such a file is
+        refused with the list of its bodies.
     """
+    from .cad import is_step, read_step
+
     path = os.fspath(path)
-    if units not in UNITS:
+    if units is not None and units not in UNITS:
         raise OptionError(f"units={units!r}: choose one of {', '.join(UNITS)}")
-    loaded = _read_trimesh(path)
-    part = part_from_arrays(
-        np.asarray(loaded.vertices, dtype=np.float64),
-        np.asarray(loaded.faces, dtype=np.int64),
-        units=units,
-        remesh=remesh,
-        target_triangles=target_triangles,
-        name=path,
-    )
+    labels = cad = None
+    if is_step(path):
+        _check_file(path)
+        mesh = read_step(path)
+        name, unit_m = mesh.unit
+        # cascadio gives metres; --units reinterprets the file's numbers
+        scale = 1.0 if units is None else UNITS[units] / unit_m
+        unit_name = name if units is None else units
+        v, f, labels, cad = mesh.vertices, mesh.faces, mesh.face_ids, mesh.cad_faces
+    else:
+        loaded = _read_trimesh(path)
+        unit_name = units or "m"
+        scale = UNITS[unit_name]
+        v = np.asarray(loaded.vertices, dtype=np.float64)
+        f = np.asarray(loaded.faces, dtype=np.int64)
+    part = _prepare(v, f, scale=scale, unit_name=unit_name, remesh=remesh, name=path,
+                    labels=labels, cad_faces=cad, body=body)
     source = dict(part.source)
     source["path"] = path
     source["sha256"] = _sha256(path)
+    source["body"] = body
     return Part(**{**part.__dict__, "source": source})
 
 
-def part_from_arrays(
-    vertices,
-    faces,
-    units: str = "m",
-    remesh: str = "auto",
-    target_triangles: int = REMESH_TARGET_TRIANGLES,
-    name: str = "mesh",
-) -> Part:
-    """Check and prepare a part given as arrays (see :func:`load_part`).
+def _check_file(path: str) -> None:
+    if not os.path.exists(path):
+        raise MeshError(f"{path}: no such file; give the path of an STL, OBJ, PLY, OFF or STEP file")
+    if os.path.isdir(path):
+        raise MeshError(f"{path}: is a directory; give the path of a mesh or STEP file")
+    if os.path.getsize(path) == 0:
+        raise MeshError(f"{path}: the file is empty; export the part again")
+
+
+def merge_close(vertices: np.ndarray, faces: np.ndarray, tol: float):
+    """Merge vertices closer than ``tol`` (each group takes its lowest-index member's
+    coordinates, so nothing moves); returns (vertices, faces, number merged)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    uniq, inverse = np.unique(vertices, axis=0, return_inverse=True)
+    faces = inverse.reshape(-1)[faces]
+    merged = 0
+    if tol > 0 and len(uniq) > 1:
+        pairs = cKDTree(uniq).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            n = len(uniq)
+            g = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+            count, label = connected_components(g, directed=False)
+            first = np.full(count, n, dtype=np.int64)
+            np.minimum.at(first, label, np.arange(n))
+            keep = np.sort(first)
+            new_index = np.empty(count, dtype=np.int64)
+            new_index[np.argsort(first)] = np.arange(count)
+            merged = n - count
+            faces = new_index[label][faces]
+            uniq = uniq[keep]
+    return uniq, faces, merged
+
+
+def part_from_arrays(vertices, faces, units: str = "m", remesh: str = "auto",
+                     name: str = "mesh", body: int | None = None) -> Part:
+    """Check and prepare a part given as arrays in ``units`` (see :func:`load_part`).
 
     Parameters
     ----------
     vertices : (v, 3) float
     faces : (f, 3) int
     """
-    import trimesh
-
     if units not in UNITS:
         raise OptionError(f"units={units!r}: choose one of {', '.join(UNITS)}")
+    return _prepare(vertices, faces, scale=UNITS[units], unit_name=units, remesh=remesh,
+                    name=name, body=body)
+
+
+def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name: str,
+             labels=None, cad_faces=None, body=None) -> Part:
+    """The intake pipeline on the file's own numbers; metres only at the end."""
+    import trimesh
+
     if remesh not in REMESH_CHOICES:
         raise OptionError(f"remesh={remesh!r}: choose one of {', '.join(REMESH_CHOICES)}")
     v = np.asarray(vertices, dtype=np.float64)
@@ -340,43 +337,40 @@ def part_from_arrays(
     f = f.astype(np.int64)
     if f.min() < 0 or f.max() >= len(v):
         raise MeshError(f"{name}: faces index vertices that do not exist; the file is corrupt")
+    lab = None if labels is None else np.asarray(labels, dtype=np.int64)
     steps: list[str] = []
-    scale = UNITS[units]
-    v = v * scale
-    # merge vertices with identical coordinates only: STL repeats shared vertices bit for
-    # bit, and a distance tolerance (trimesh's is 1e-8 absolute) would collapse tiny parts
-    uniq, inverse = np.unique(v, axis=0, return_inverse=True)
-    v, f = uniq, inverse.reshape(-1)[f]
-    mesh = trimesh.Trimesh(v, f, process=False)
-    areas = mesh.area_faces
+    used = np.unique(f)
+    diag = float(np.linalg.norm(np.ptp(v[used], axis=0)))
+    v, f, merged = merge_close(v, f, MERGE_RTOL * diag)
+    if merged:
+        steps.append(f"merged {merged} vertices closer than {MERGE_RTOL:g} of the size")
+    tri = v[f]
+    areas = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     med = float(np.median(areas)) if len(areas) else 0.0
     keep = areas > ZERO_AREA_RTOL * max(med, np.finfo(float).tiny)
     if med == 0.0 or not np.any(keep):
         raise MeshError(f"{name}: every triangle has zero area; the mesh is not a solid")
-    mesh.update_faces(keep)
     if not np.all(keep):
         steps.append(f"dropped {int(np.sum(~keep))} zero-area triangles")
-    _, first = np.unique(np.sort(mesh.faces, axis=1), axis=0, return_index=True)
-    if len(first) != len(mesh.faces):
-        dup = len(mesh.faces) - len(first)
-        mask = np.zeros(len(mesh.faces), bool)
-        mask[first] = True
-        mesh.update_faces(mask)
-        steps.append(f"dropped {dup} duplicate triangles")
-    mesh.remove_unreferenced_vertices()
-    if len(mesh.faces) < 4:
+    f, lab = f[keep], None if lab is None else lab[keep]
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    if len(first) != len(f):
+        steps.append(f"dropped {len(f) - len(first)} duplicate triangles")
+        first = np.sort(first)
+        f, lab = f[first], None if lab is None else lab[first]
+    if len(f) < 4:
         raise MeshError(
-            f"{name}: {len(mesh.faces)} triangle(s) cannot enclose a volume; "
+            f"{name}: {len(f)} triangle(s) cannot enclose a volume; "
             "give the closed surface of a solid part"
         )
-    faces_now = np.asarray(mesh.faces, dtype=np.int64)
-    neighbors = dual_graph(faces_now)  # raises on holes and non-manifold edges
-    n_comp = _components(neighbors)
-    if n_comp > 1:
-        raise MeshError(
-            f"{name}: the mesh has {n_comp} separate bodies; a fixture holds one rigid part, "
-            "so pass each body as its own file"
-        )
+    neighbors = dual_graph(f, name)  # raises on holes and non-manifold edges
+    count, comp = _components(neighbors)
+    if count > 1 or body is not None:
+        f, lab, picked = _pick_body(v, f, lab, comp, count, body, name, scale, unit_name)
+        if count > 1:
+            steps.append(f"kept body {body} of {count} ({picked})")
+    mesh = trimesh.Trimesh(v, f, process=False)
+    mesh.remove_unreferenced_vertices()
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
         steps.append("made triangle winding consistent")
@@ -390,70 +384,116 @@ def part_from_arrays(
     if vol < 0:
         mesh.invert()
         steps.append("inverted inside-out mesh (normals now point outward)")
-        warnings.warn(f"{name}: mesh was inside-out; inverted it", stacklevel=2)
-    areas = mesh.area_faces
-    ratio = float(areas.max() / np.median(areas))
-    do_remesh = remesh == "always" or (
-        remesh == "auto" and (ratio > AREA_RATIO_LIMIT or len(mesh.faces) < MIN_SAMPLING_TRIANGLES)
-    )
-    if do_remesh:
-        target = min(float(np.median(areas)), float(mesh.area) / target_triangles)
-        before = len(mesh.faces)
-        nv, nf = remesh_equal_area(mesh.vertices, mesh.faces, target)
-        mesh = trimesh.Trimesh(nv, nf, process=False)
-        a2 = mesh.area_faces
-        steps.append(
-            f"remeshed by longest-edge bisection to area <= {target:.4g} m^2 "
-            f"(rule: max/median area {ratio:.3g} > {AREA_RATIO_LIMIT:g} or fewer than "
-            f"{MIN_SAMPLING_TRIANGLES} triangles): {before} -> {len(nf)} triangles, "
-            f"max/median area now {a2.max() / np.median(a2):.3g}"
-        )
-    elif len(mesh.faces) < MIN_TRIANGLES:
+        warnings.warn(f"{name}: mesh was inside-out; inverted it", stacklevel=3)
+    size_m = float(np.linalg.norm(bbox)) * scale
+    if not SIZE_WARN_MIN <= size_m <= SIZE_WARN_MAX:
+        warnings.warn(
+            f"{name}: the part is {size_m:.4g} m across read in {unit_name}; if that is not "
+            "its real size, give its unit with --units (m, cm, mm, in)", stacklevel=3)
+    r = prepare_surface(mesh.vertices, mesh.faces, lab, remesh)
+    steps.extend(r.steps)
+    if r.steps:
+        faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
+        neighbors = dual_graph(faces_now, name)
+    else:
+        faces_now = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        neighbors = dual_graph(faces_now, name)
+    if len(faces_now) < MIN_TRIANGLES:
         raise MeshError(
-            f"{name}: {len(mesh.faces)} triangles, the search needs at least {MIN_TRIANGLES}; "
+            f"{name}: {len(faces_now)} triangles, the search needs at least {MIN_TRIANGLES}; "
             "allow remeshing (remesh='auto')"
         )
-    verts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
-    faces_now = np.ascontiguousarray(mesh.faces, dtype=np.int64)
-    neighbors = dual_graph(faces_now)
-    props = trimesh.Trimesh(verts, faces_now, process=False)
+    return _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
+                  r.labels, cad_faces, scale, unit_name, name, steps, remesh)
+
+
+def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
+    """The faces (and labels) of body ``body``, bodies ordered by volume, largest first."""
+    vols = np.zeros(count)
+    tri = v[f]
+    np.add.at(vols, comp, np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6)
+    order = np.argsort(-np.abs(vols), kind="stable")
+
+    def describe(k):
+        ext = np.ptp(v[np.unique(f[comp == order[k]])], axis=0) * scale / UNITS.get(unit_name, 1.0)
+        return f"{k}: {' x '.join(f'{e:.4g}' for e in ext)} {unit_name}"
+
+    if body is None:
+        listing = "; ".join(describe(k) for k in range(min(count, 8)))
+        raise MeshError(
+            f"{name}: the file holds {count} separate bodies ({listing}{'; ...' if count > 8 else ''}); "
+            "a fixture holds one rigid part: pick one with --body N"
+        )
+    if not 0 <= body < count:
+        raise OptionError(f"body={body}: {name} has bodies 0..{count - 1}")
+    sel = comp == order[body]
+    return f[sel], None if lab is None else lab[sel], describe(body)
+
+
+def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, remesh) -> Part:
+    """The Part: geometry from the input's numbers, then converted to metres."""
+    import trimesh
+
+    from .cad import exact_normals, revolution_axis
+
+    props = trimesh.Trimesh(v, f, process=False)
     com = np.asarray(props.center_mass, dtype=np.float64)
     inertia = np.asarray(props.moment_inertia, dtype=np.float64)  # unit density, about COM
-    tri = verts[faces_now]
+    tri = v[f]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     dbl = np.linalg.norm(cross, axis=1)
-    normals_in = -cross / dbl[:, None]
-    rho = float(np.max(np.linalg.norm(verts - com, axis=1)))
+    outward = cross / dbl[:, None]
+    centroids = tri.mean(axis=1)
+    revolution = None
+    analytic = 0
+    if cad_faces is not None and labels is not None:
+        outward, ok = exact_normals(centroids, outward, labels, cad_faces)
+        analytic = int(ok.sum())
+        revolution = revolution_axis(cad_faces, float(np.linalg.norm(np.ptp(v, axis=0))))
+        if revolution is not None:
+            revolution = (tuple(float(x) * scale for x in revolution[0]),
+                          tuple(float(x) for x in revolution[1]))
+        steps.append(f"{len(cad_faces)} CAD faces; exact normals on {analytic} of {len(f)} "
+                     "triangles (analytic faces)")
+    rho = float(np.max(np.linalg.norm(v - com, axis=1)))
     source = {
         "path": name,
         "sha256": None,
-        "triangles": int(len(faces_now)),
-        "units": units,
+        "triangles": int(len(f)),
+        "units": unit_name,
         "scale": scale,
         "preprocess": steps,
         "remesh": remesh,
     }
     return Part(
-        vertices=verts,
-        faces=faces_now,
-        centroids=tri.mean(axis=1),
-        normals=normals_in,
-        areas=0.5 * dbl,
+        vertices=v * scale,
+        faces=f,
+        centroids=centroids * scale,
+        normals=-outward,
+        areas=0.5 * dbl * scale**2,
         neighbors=neighbors,
-        center_mass=com,
-        volume=float(props.volume),
-        rho=rho,
+        center_mass=com * scale,
+        volume=float(props.volume) * scale**3,
+        rho=rho * scale,
         source=source,
-        inertia=inertia,
+        inertia=inertia * scale**5,
+        scale=float(scale),
+        unit_centroids=centroids,
+        unit_center=com,
+        unit_rho=rho,
+        face_ids=None if labels is None else np.asarray(labels, dtype=np.int64),
+        cad_faces=None if cad_faces is None else tuple(cad_faces),
+        revolution=revolution,
     )
 
 
-def _components(neighbors: np.ndarray) -> int:
+def _components(neighbors: np.ndarray):
+    """(count, label per triangle) of the edge-connected components."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     n = len(neighbors)
     rows = np.repeat(np.arange(n), 3)
     g = coo_matrix((np.ones(rows.size, np.int8), (rows, neighbors.ravel())), shape=(n, n))
-    count, _ = connected_components(g, directed=False)
-    return int(count)
+    count, label = connected_components(g, directed=False)
+    return int(count), label

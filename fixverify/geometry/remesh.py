@@ -251,17 +251,28 @@ def _closest_on_triangles(p, a, b, c):
     return out  # NaN rows only for degenerate triangles; callers also try the corners
 
 
-def surface_distance(points, vertices, faces, candidates: int = 48) -> np.ndarray:
-    """Distance from each point (m, 3) to the surface (vertices, faces): exact against the
-    ``candidates`` triangles whose centroids are nearest (an upper bound when the closest
-    triangle is not among them, so a bound it passes holds)."""
+def surface_distance(points, vertices, faces, candidates: int = 64) -> np.ndarray:
+    """Distance from each point (m, 3) to the surface (vertices, faces).
+
+    Exact against every triangle when there are at most 4096 (coarse CAD meshes); otherwise
+    against the triangles owning the ``candidates`` nearest of their corners, edge
+    midpoints and centroids (long slivers have far-away centroids but near corners). An
+    upper bound when the closest triangle is not among them, so a bound it passes holds.
+    """
     from scipy.spatial import cKDTree
 
+    points = np.asarray(points, dtype=np.float64)
     tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
-    tree = cKDTree(tri.mean(axis=1))
-    k = min(candidates, len(tri))
-    _, near = tree.query(points, k=k)
-    near = near.reshape(len(points), k)
+    if len(tri) <= 4096:
+        near = np.broadcast_to(np.arange(len(tri)), (len(points), len(tri)))
+    else:
+        marks = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2], 0.5 * (tri[:, 0] + tri[:, 1]),
+                                0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0]),
+                                tri.mean(axis=1)])
+        owner = np.tile(np.arange(len(tri)), 7)
+        _, idx = cKDTree(marks).query(points, k=candidates)
+        near = owner[idx.reshape(len(points), candidates)]
+    k = near.shape[1]
     best = np.full(len(points), np.inf)
     for j in range(k):
         t = tri[near[:, j]]
@@ -273,13 +284,20 @@ def surface_distance(points, vertices, faces, candidates: int = 48) -> np.ndarra
     return best
 
 
-def hausdorff(va, fa, vb, fb) -> float:
-    """Symmetric Hausdorff distance between two surfaces, measured at every vertex, edge
-    midpoint and centroid of each (see :func:`surface_distance`)."""
+def hausdorff(va, fa, vb, fb, max_points: int | None = 20_000, seed: int = 0) -> float:
+    """Symmetric Hausdorff distance between two surfaces, measured at the vertices, edge
+    midpoints and centroids of each (a seeded sample of ``max_points`` of them per side
+    when there are more; see :func:`surface_distance`)."""
+    rng = np.random.default_rng(seed)
+
     def samples(v, f):
         t = v[f]
-        return np.vstack([v, t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]),
-                          0.5 * (t[:, 2] + t[:, 0])])
+        s = np.vstack([v, t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]), 0.5 * (t[:, 1] + t[:, 2]),
+                       0.5 * (t[:, 2] + t[:, 0])])
+        if max_points is not None and len(s) > max_points:
+            s = s[rng.choice(len(s), max_points, replace=False)]
+        return s
+
     va, vb = np.asarray(va, float), np.asarray(vb, float)
     return float(max(surface_distance(samples(va, fa), vb, fb).max(),
                      surface_distance(samples(vb, fb), va, fa).max()))

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import PlanFileError
-from ..geometry.mesh import Part, load_part
+from ..geometry.mesh import UNITS, Part, load_part
 from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
@@ -46,6 +46,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "preprocess": list(plan.mesh.get("preprocess", [])),
             "remesh": plan.mesh.get("remesh", "auto"),
             "free_motion_ratio": plan.mesh.get("free_motion_ratio"),
+            "body": plan.mesh.get("body"),
         },
         "lam": _r(plan.lam),
         "lam_option": plan.lam_option,
@@ -54,14 +55,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "quality": _r(plan.quality),
         "quality_capped": _r(plan.quality_capped),
         "form_closure": bool(plan.form_closure),
-        "contacts": [
-            {
-                "triangle": int(c.triangle),
-                "point": [_r(v) for v in c.point],
-                "normal": [_r(v) for v in c.normal],
-            }
-            for c in plan.contacts
-        ],
+        "contacts": [_contact_dict(c) for c in plan.contacts],
         "search": {
             "mode": s.mode,
             "seed": s.seed,
@@ -90,6 +84,15 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "quality": [_r(q) for q in plan.trace_quality],
         },
     }
+
+
+def _contact_dict(c: Contact) -> dict[str, Any]:
+    d = {"triangle": int(c.triangle), "point": [_r(v) for v in c.point],
+         "normal": [_r(v) for v in c.normal]}
+    if c.face is not None:
+        d["face"] = int(c.face)
+        d["surface"] = c.surface
+    return d
 
 
 def _need(d: dict, key: str, kind, where: str):
@@ -151,7 +154,13 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         norm = float(np.linalg.norm(nv))
         if abs(norm - 1.0) > 1e-6:
             raise PlanFileError(f"{w}: normal must be a unit vector, has length {norm:.6g}")
-        contacts.append(Contact(tri, p, nv))
+        face = c.get("face")
+        if face is not None and (isinstance(face, bool) or not isinstance(face, int)):
+            raise PlanFileError(f"{w}: field 'face' must be an integer, got {face!r}")
+        surface = c.get("surface")
+        if surface is not None and not isinstance(surface, str):
+            raise PlanFileError(f"{w}: field 'surface' must be a string, got {surface!r}")
+        contacts.append(Contact(tri, p, nv, face, surface))
     s = _need(d, "search", dict, where)
     stop_name = s.get("stop", "all_visited")
     try:
@@ -207,7 +216,9 @@ def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
         path = mesh.get("path")
         if not path:
             raise PlanFileError("the plan names no mesh path; pass the part explicitly")
-        part = load_part(path, units=mesh.get("units") or "m", remesh=mesh.get("remesh") or "auto")
+        units = mesh.get("units")
+        part = load_part(path, units=units if units in UNITS else None,
+                         remesh=mesh.get("remesh") or "auto", body=mesh.get("body"))
         if mesh.get("sha256") and part.source.get("sha256") != mesh["sha256"]:
             raise PlanFileError(
                 f"{path}: the mesh file changed since it was planned (sha256 differs); re-plan it"

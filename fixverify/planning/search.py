@@ -114,11 +114,14 @@ class StopReason(enum.Enum):
 
 @dataclass(frozen=True)
 class Contact:
-    """One frictionless contact: a triangle's barycentre and its unit inward normal."""
+    """One frictionless contact: a triangle's barycentre and its unit inward normal (the
+    CAD surface's exact normal on an analytic face of a STEP part)."""
 
     triangle: int
     point: tuple[float, float, float]
     normal: tuple[float, float, float]
+    face: int | None = None  # CAD face index (STEP input)
+    surface: str | None = None  # its type: plane, cylinder, cone, sphere, torus, other
 
 
 @dataclass(frozen=True)
@@ -349,8 +352,9 @@ def plan(
     accept: str = "equal",
     sequence: str = "surface",
     sampling: str | None = None,
-    units: str = "m",
+    units: str | None = None,
     remesh: str = "auto",
+    body: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     kicks: int | None = None,
 ) -> Plan:
@@ -359,8 +363,8 @@ def plan(
     Parameters
     ----------
     mesh_or_path : Part or path
-        A part from :func:`fixverify.load_part`, or a mesh file (``units``, ``remesh``
-        apply to files).
+        A part from :func:`fixverify.load_part`, or a mesh or STEP file (``units``,
+        ``remesh`` and ``body`` apply to files, as in :func:`fixverify.load_part`).
     mode : {"refined", "paper"}
         "paper" is the paper's method exactly; "refined" (default) is ours, see module doc.
     lam : "auto" or float
@@ -411,7 +415,7 @@ def plan(
     except (TypeError, ValueError):
         raise OptionError(f"seed={seed!r}: give an integer") from None
     part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
-        mesh_or_path, units=units, remesh=remesh
+        mesh_or_path, units=units, remesh=remesh, body=body
     )
     if kicks is None:
         kicks = DEFAULT_KICKS if part.triangle_count <= LARGE_MESH else DEFAULT_KICKS_LARGE
@@ -419,7 +423,16 @@ def plan(
     if kicks < 0:
         raise OptionError(f"kicks={kicks}: give 0 or a positive count")
     ratio, _ = part.free_motion()
-    if ratio < FREE_MOTION_RTOL:
+    if part.revolution is not None:
+        point, axis = part.revolution
+        warnings.warn(
+            f"{part.source.get('path')}: every CAD face is a surface of revolution about the "
+            f"axis through ({', '.join(f'{x:.6g}' for x in point)}) m along "
+            f"({', '.join(f'{x:.6g}' for x in axis)}): no frictionless contact resists a spin "
+            "about it, so no fixture of this kind can hold the part",
+            stacklevel=2,
+        )
+    elif ratio < FREE_MOTION_RTOL:
         warnings.warn(
             f"{part.source.get('path')}: the surface nearly admits a free motion (ratio "
             f"{ratio:.3g} < {FREE_MOTION_RTOL:g}; a body of revolution?): frictionless "
@@ -439,9 +452,9 @@ def plan(
     if total < 7:
         raise OptionError(f"max_visits={max_visits}: the search needs at least 7 visits")
 
-    wall = np.ascontiguousarray(
-        contact_wrenches(part.centroids, part.normals, lam_v, part.center_mass)
-    )
+    # wrenches from the input's own numbers: the same plan in any unit (Part.planning_frame)
+    frame = part.planning_frame(lam_v, lam_option == "auto")
+    wall = np.ascontiguousarray(contact_wrenches(*frame))
     wall_norm = np.linalg.norm(wall, axis=1)
     if sequence == "surface":
         sampler = SurfaceSampler(part.neighbors, seed, sampling)
@@ -535,18 +548,19 @@ def plan(
         except KeyboardInterrupt:
             stop = StopReason.INTERRUPTED
     istate[_VISIT] = visits
-    return _make_plan(part, lam_v, lam_option, cur, trace[:visits], visits, istate,
+    return _make_plan(part, frame, lam_v, lam_option, cur, trace[:visits], visits, istate,
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
                       ratio)
 
 
-def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
+def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
                sequence, sampling, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
                kicks_kept, free_motion_ratio) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
-    wq = assess(pts, nrm, lam_v, part.center_mass)
+    centroids, normals, lam_frame, reference = frame
+    wq = assess(centroids[cur], normals[cur], lam_frame, reference)
     final_q = wq.quality
     tv = np.arange(1, visits + 1)
     valid = tv >= 7
@@ -582,7 +596,7 @@ def _make_plan(part, lam_v, lam_option, cur, trace, visits, istate, mode, seed, 
         kicks_kept=int(kicks_kept),
     )
     contacts = tuple(
-        Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)))
+        Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)), *part.surface_of(int(t)))
         for t, p, nv in zip(cur, pts, nrm)
     )
     mesh_info = dict(part.source)

@@ -7,7 +7,8 @@ import pytest
 import trimesh
 
 from fixverify.errors import MeshError, OptionError
-from fixverify.geometry.mesh import dual_graph, load_part, part_from_arrays, remesh_equal_area
+from fixverify.geometry.mesh import dual_graph, load_part, part_from_arrays
+from fixverify.geometry.remesh import bisect_to_area
 from fixverify.shapes import cube
 
 from ..conftest import write_stl
@@ -27,18 +28,18 @@ def test_dual_graph_edges_only():
 def test_box_is_remeshed_watertight_with_equal_areas():
     b = trimesh.creation.box((1.0, 2.0, 0.5))
     part = part_from_arrays(b.vertices, b.faces)
-    assert part.triangle_count >= 2000
-    assert any("remeshed" in s for s in part.source["preprocess"])
+    assert 5000 <= part.triangle_count <= 40000
+    assert any("bisection" in s for s in part.source["preprocess"])
     m = trimesh.Trimesh(part.vertices, part.faces, process=False)
     assert m.is_watertight and m.is_winding_consistent
     np.testing.assert_allclose(m.volume, 1.0, rtol=1e-9)
-    assert part.areas.max() / part.areas.min() <= 2.0 + 1e-9
+    assert part.areas.max() / np.median(part.areas) <= 4.0
 
 
 def test_remesh_bounds_area_and_keeps_surface():
     v, f = cube(2)
     target = 0.01
-    v2, f2 = remesh_equal_area(v, f, target)
+    v2, f2, _ = bisect_to_area(v, f, target)
     m = trimesh.Trimesh(v2, f2, process=False)
     assert m.area_faces.max() <= target * (1 + 1e-9)
     assert m.is_watertight

@@ -1,0 +1,214 @@
+"""Real parts in: the CAD corpus (STEP and STL from build123d), jittered and dense exports,
+bounded remeshing that keeps the shape, unit-free results, STEP faces and units."""
+
+from __future__ import annotations
+
+import glob
+import os
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from fixverify import load_part, plan
+from fixverify.errors import MeshError
+from fixverify.geometry.mesh import UNITS
+from fixverify.geometry.remesh import (
+    MAX_TRIANGLES,
+    MIN_TRIANGLES,
+    areas_of,
+    hausdorff,
+    prepare_surface,
+    surface_distance,
+)
+from fixverify.shapes import stl_bytes
+
+from ..conftest import ROOT
+
+CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+STL = sorted(glob.glob(os.path.join(CORPUS, "*.stl")))
+STEP = sorted(p for p in glob.glob(os.path.join(CORPUS, "*.step")) if "two_blocks" not in p)
+
+
+def _load(path, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the size warning for STL read in metres
+        return load_part(path, **kw)
+
+
+def _unit(path):
+    return "in" if "_inch" in path else "mm"
+
+
+@pytest.mark.parametrize("path", STL + STEP, ids=os.path.basename)
+def test_every_corpus_part_loads_bounded_and_near_equal_area(path):
+    part = _load(path, units=_unit(path) if path.endswith(".stl") else None)
+    assert MIN_TRIANGLES <= part.triangle_count <= MAX_TRIANGLES
+    assert part.areas.max() / np.median(part.areas) <= 4.0
+    m = trimesh.Trimesh(part.vertices, part.faces, process=False)
+    assert m.is_watertight and m.is_winding_consistent and m.volume > 0
+    np.testing.assert_allclose(part.size, np.linalg.norm(np.ptp(part.vertices, axis=0)))
+
+
+@pytest.mark.parametrize("path", STL, ids=os.path.basename)
+def test_remeshing_keeps_the_surface_and_flat_faces_exactly(path):
+    m = trimesh.load(path, force="mesh")  # trimesh's merge: the exporter's shared vertices
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    r = prepare_surface(v, f, labels=np.arange(len(f)))
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    assert hausdorff(r.vertices, r.faces, v, f, max_points=4000) <= 1e-4 * size
+    # exactly: every new vertex lies in its parent triangle, and the children of each
+    # parent cover its area, so the surface did not move at all
+    parent = v[f][r.labels]
+    for corner in range(3):
+        from fixverify.geometry.remesh import _closest_on_triangles
+
+        p = r.vertices[r.faces[:, corner]]
+        q = _closest_on_triangles(p, parent[:, 0], parent[:, 1], parent[:, 2])
+        assert np.linalg.norm(p - q, axis=1).max() <= 1e-10 * size  # rounding of slivers
+    covered = np.bincount(r.labels, weights=areas_of(r.vertices, r.faces), minlength=len(f))
+    np.testing.assert_allclose(covered, areas_of(v, f), rtol=1e-9)
+    # every new triangle lies on its parent's plane: normals unchanged to 1e-9
+    def normals(vv, ff):
+        c = np.cross(vv[ff][:, 1] - vv[ff][:, 0], vv[ff][:, 2] - vv[ff][:, 0])
+        return c / np.linalg.norm(c, axis=1, keepdims=True)
+    np.testing.assert_allclose(normals(r.vertices, r.faces), normals(v, f)[r.labels], atol=1e-9)
+
+
+@pytest.mark.parametrize("path", STL + STEP, ids=os.path.basename)
+def test_planning_inputs_identical_in_every_unit(path):
+    # the plan is a deterministic function of these arrays and the options: equal arrays,
+    # equal plans (test_plans_identical_across_units checks whole plans on two parts)
+    parts = [_load(path, units=u) for u in UNITS]
+    ref = parts[0]
+    for p in parts[1:]:
+        assert p.triangle_count == ref.triangle_count
+        np.testing.assert_array_equal(p.faces, ref.faces)
+        np.testing.assert_array_equal(p.neighbors, ref.neighbors)
+        np.testing.assert_array_equal(p.unit_centroids, ref.unit_centroids)
+        np.testing.assert_array_equal(p.normals, ref.normals)
+        np.testing.assert_array_equal(p.unit_center, ref.unit_center)
+        assert p.unit_rho == ref.unit_rho
+        np.testing.assert_allclose(p.vertices / p.scale, ref.vertices / ref.scale, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["bracket_boss.stl", "ring_bracket.step"])
+def test_plans_identical_across_units(name):
+    plans = [plan(_load(os.path.join(CORPUS, name), units=u), kicks=5) for u in UNITS]
+    for p in plans[1:]:
+        assert [c.triangle for c in p.contacts] == [c.triangle for c in plans[0].contacts]
+        np.testing.assert_allclose(p.quality, plans[0].quality, rtol=1e-9, atol=0)
+        np.testing.assert_allclose(p.quality_capped, plans[0].quality_capped, rtol=1e-9)
+
+
+def test_float32_jittered_duplicates_load_like_the_clean_export(tmp_path):
+    m = trimesh.load(os.path.join(CORPUS, "block_bores.stl"), force="mesh")
+    tri = m.vertices[m.faces].astype(np.float32)  # each triangle writes its own copies
+    rng = np.random.default_rng(0)
+    bump = rng.integers(0, 2, size=tri.shape).astype(bool)  # +1 ulp on half the copies
+    jittered = np.where(bump, np.nextafter(tri, np.float32(np.inf)), tri)
+    assert np.any(jittered != tri)
+    v = jittered.reshape(-1, 3).astype(np.float64)
+    f = np.arange(len(v)).reshape(-1, 3)
+    path = tmp_path / "jitter.stl"
+    path.write_bytes(stl_bytes(v, f))
+    clean = _load(os.path.join(CORPUS, "block_bores.stl"), units="mm", remesh="never")
+    part = _load(str(path), units="mm", remesh="never")
+    assert part.triangle_count == clean.triangle_count == len(m.faces)
+    assert any("merged" in s for s in part.source["preprocess"])
+    assert MIN_TRIANGLES <= _load(str(path), units="mm").triangle_count <= MAX_TRIANGLES
+
+
+def test_dense_scan_like_mesh_is_decimated_into_bounds():
+    # a 300k-triangle scan of the machined block: the CAD export bisected to ~300k
+    # triangles, vertices moved along their normals by seeded noise of 2e-5 of the size
+    from fixverify.geometry.remesh import bisect_to_area
+
+    m = trimesh.load(os.path.join(CORPUS, "block_bores.stl"), force="mesh")
+    v, f, _ = bisect_to_area(m.vertices, m.faces, m.area / 200_000)
+    assert len(f) > 300_000
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    normals = trimesh.Trimesh(v, f, process=False).vertex_normals
+    v = v + normals * np.random.default_rng(0).normal(scale=2e-5 * size, size=(len(v), 1))
+    r = prepare_surface(v, f)
+    assert MIN_TRIANGLES <= len(r.faces) <= MAX_TRIANGLES
+    a = areas_of(r.vertices, r.faces)
+    assert a.max() / np.median(a) <= 4.0
+    assert any("decimated" in s for s in r.steps)
+    # the decimated surface stays on the scan: its vertices within 2e-4 of the size; the
+    # scan's points within 3e-3 (quadric decimation cuts a few corners of the 1 mm
+    # chamfers; issue note: above the 1e-4 target)
+    assert surface_distance(r.vertices, v, f).max() <= 2e-4 * size
+    sample = np.random.default_rng(1).choice(len(v), 20_000, replace=False)
+    assert surface_distance(v[sample], r.vertices, r.faces).max() <= 3e-3 * size
+
+
+def test_step_faces_reach_the_contacts_with_exact_normals():
+    part = _load(os.path.join(CORPUS, "block_bores.step"))
+    assert part.face_ids is not None and len(part.face_ids) == part.triangle_count
+    types = {f["type"] for f in part.cad_faces}
+    assert {"plane", "cylinder"} <= types
+    outward = -part.normals
+    for k, face in enumerate(part.cad_faces):
+        sel = part.face_ids == k
+        if face["type"] == "plane":
+            np.testing.assert_allclose(np.abs(outward[sel] @ np.asarray(face["normal"])), 1.0,
+                                       atol=1e-12)
+        if face["type"] == "cylinder":
+            np.testing.assert_allclose(outward[sel] @ np.asarray(face["axis"]), 0.0, atol=1e-12)
+    p = plan(part, kicks=2, max_visits=3000)
+    for c in p.contacts:
+        face = part.cad_faces[c.face]
+        assert c.face == part.face_ids[c.triangle] and c.surface == face["type"]
+
+
+def test_step_unit_is_honoured_and_units_override_it():
+    inch = _load(os.path.join(CORPUS, "block_inch.step"))
+    assert inch.source["units"] == "in"
+    np.testing.assert_allclose(np.ptp(inch.vertices, axis=0), np.array([3, 2, 1]) * 0.0254,
+                               rtol=1e-6)
+    as_mm = _load(os.path.join(CORPUS, "block_inch.step"), units="mm")
+    np.testing.assert_allclose(as_mm.size, inch.size / 25.4, rtol=1e-9)
+    mm = _load(os.path.join(CORPUS, "block_bores.step"))
+    np.testing.assert_allclose(np.ptp(mm.vertices, axis=0), [0.08, 0.05, 0.03], rtol=1e-6)
+
+
+def test_assembly_lists_its_bodies_and_body_picks_one():
+    path = os.path.join(CORPUS, "two_blocks.step")
+    with pytest.raises(MeshError, match=r"2 separate bodies \(0: 20 x 20 x 20 mm; 1: 10 x 30 x 20 mm\).*--body"):
+        _load(path)
+    small = _load(path, body=1)
+    np.testing.assert_allclose(np.sort(np.ptp(small.vertices, axis=0)), [0.01, 0.02, 0.03],
+                               rtol=1e-6)
+
+
+def test_body_of_revolution_from_the_brep_is_stated_exactly():
+    part = _load(os.path.join(CORPUS, "shaft.step"))
+    point, axis = part.revolution
+    np.testing.assert_allclose(np.abs(axis), [0, 0, 1], atol=1e-12)
+    assert part.free_motion()[0] == 0.0
+    with pytest.warns(UserWarning, match="every CAD face is a surface of revolution"):
+        p = plan(part, kicks=0, max_visits=2000)
+    assert not p.form_closure  # exact normals all meet the axis: nothing resists the spin
+    assert _load(os.path.join(CORPUS, "block_bores.step")).revolution is None
+
+
+def test_units_sanity_warning_names_units():
+    path = os.path.join(CORPUS, "housing.stl")
+    with pytest.warns(UserWarning, match=r"70.71 m across read in m.*--units"):
+        load_part(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_part(path, units="mm")
+
+
+def test_hole_error_names_the_file_and_a_fix_that_works(tmp_path):
+    m = trimesh.load(os.path.join(CORPUS, "tray.stl"), force="mesh")
+    path = tmp_path / "open.stl"
+    path.write_bytes(stl_bytes(np.asarray(m.vertices), np.asarray(m.faces)[1:]))
+    with pytest.raises(MeshError) as err:
+        load_part(str(path), units="mm")
+    msg = str(err.value)
+    assert str(path) in msg and "not closed" in msg and "STEP" in msg
+    assert "fill_holes" not in msg and "\n" not in msg
