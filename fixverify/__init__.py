@@ -22,10 +22,20 @@ from .geometry.sampling import random_sequence, surface_sequence
 from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
 from .planning.files import read_plan, write_plan
 from .planning.search import Contact, Plan, SearchStats, StopReason, plan
-from .sim.scene import build_scene
-from .sim.verify import Reason, Report, Verdict, verify
 
 __version__ = "0.1.0"
+
+#: Imported on first use: they need MuJoCo, which planning alone does not (PEP 562).
+_LAZY = {"build_scene": ".sim.scene", "Reason": ".sim.verify", "Report": ".sim.verify",
+         "Verdict": ".sim.verify", "verify": ".sim.verify"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "BaselineError",

@@ -4,10 +4,13 @@
     python scripts/bench_huge.py --skip-100k
 
 The scan-like part is a cube grid of 289 x 289 squares a face (1,002,252 triangles) whose
-vertices are displaced by seeded noise of 10 % of an edge, written to a binary STL and
-planned from the file with default options (refined mode, lam auto, default visit cap).
-On the 100k case (92 x 92 a face, 101,568 triangles) the capped default is compared with
-visiting every triangle.
+vertices are displaced by seeded noise of 10 % of an edge, written to a binary STL.
+1. Loaded as a user would (default remeshing decimates it to the 5,000-40,000 range) and
+   planned with default options.
+2. Loaded with remesh="never" and planned whole: the refined mode's fps order visits every
+   one of the 1M triangles (no visit cap), then refines and kicks over all of them.
+On the 100k case (92 x 92 a face, 101,568 triangles, remesh="never") the exact farthest
+order under its default visit cap is compared with visiting every triangle, and with fps.
 """
 
 from __future__ import annotations
@@ -49,25 +52,36 @@ def main(argv=None) -> int:
             t_load = time.perf_counter() - t
             p = plan(part)
             total = time.perf_counter() - t
+            print(f"1M scan-like, default intake: {part.triangle_count} triangles after "
+                  f"preprocessing; load+check+remesh {t_load:.1f} s, plan {p.search.seconds:.1f} s, "
+                  f"total {total:.1f} s; Q = {p.quality:.4f}")
+            t = time.perf_counter()
+            part = load_part(path, remesh="never")
+            t_load = time.perf_counter() - t
+            p = plan(part)
+            total = time.perf_counter() - t
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-            print(f"1M scan-like: {part.triangle_count} triangles; load+check {t_load:.1f} s, plan "
-                  f"{p.search.seconds:.1f} s, total {total:.1f} s; peak RSS {peak:.2f} GiB; "
-                  f"visits {p.search.visits}, refine passes {p.search.refine_passes}; "
-                  f"Q = {p.quality:.4f} (after the sweep {p.search.quality_after_sweep:.4f}); "
-                  f"stop: {p.search.stop.message}")
+            print(f"1M scan-like, remesh never: {part.triangle_count} triangles; load+check "
+                  f"{t_load:.1f} s, plan {p.search.seconds:.1f} s, total {total:.1f} s; peak RSS "
+                  f"{peak:.2f} GiB; visits {p.search.visits}, refine passes {p.search.refine_passes}, "
+                  f"kicks {p.search.kicks}; Q = {p.quality:.4f} (after the sweep "
+                  f"{p.search.quality_after_sweep:.4f}); stop: {p.search.stop.message}")
         if not a.skip_100k:
             path = os.path.join(tmp, "scan100k.stl")
             with open(path, "wb") as fh:
                 fh.write(stl_bytes(*scan_like(92)))
-            part = load_part(path)
-            for label, kw in (("default (capped)", {}), ("all visited", {"max_visits": part.triangle_count})):
+            part = load_part(path, remesh="never")
+            runs = (("farthest, default cap", {"sampling": "farthest"}),
+                    ("farthest, all visited", {"sampling": "farthest", "max_visits": part.triangle_count}),
+                    ("fps, all visited", {"sampling": "fps"}))
+            for label, kw in runs:
                 qs, ts = [], []
                 for seed in range(3):
                     t = time.perf_counter()
                     p = plan(part, seed=seed, **kw)
                     ts.append(time.perf_counter() - t)
                     qs.append(p.quality)
-                print(f"100k ({part.triangle_count} triangles), {label:16s}: visits {p.search.visits}, "
+                print(f"100k ({part.triangle_count} triangles), {label:22s}: visits {p.search.visits}, "
                       f"Q seeds 0-2 = {', '.join(f'{q:.4f}' for q in qs)} (mean {np.mean(qs):.4f}), "
                       f"{np.mean(ts):.1f} s a run")
     return 0

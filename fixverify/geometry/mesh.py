@@ -166,11 +166,27 @@ def dual_graph(faces, name: str = "the mesh") -> np.ndarray:
     return nb.reshape(-1, 3).astype(np.int32)
 
 
+def _read_mesh(path: str):
+    """(vertices, faces) of a mesh file: binary STL directly, anything else through trimesh
+    (importing trimesh costs ~0.6 s, more than reading a 20,000-triangle STL)."""
+    _check_file(path)
+    if _check_binary_stl(path):  # raises on a truncated one
+        rec = np.fromfile(path, dtype=_STL_RECORD, offset=84)
+        if len(rec) == 0:
+            raise MeshError(f"{path}: holds no triangles; export the part as a triangle mesh")
+        v = rec["v"].reshape(-1, 3).astype(np.float64)
+        return v, np.arange(len(v), dtype=np.int64).reshape(-1, 3)
+    loaded = _read_trimesh(path)
+    return (np.asarray(loaded.vertices, dtype=np.float64),
+            np.asarray(loaded.faces, dtype=np.int64))
+
+
+_STL_RECORD = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+
+
 def _read_trimesh(path: str):
     import trimesh
 
-    _check_file(path)
-    _check_binary_stl(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -186,15 +202,16 @@ def _read_trimesh(path: str):
     return loaded
 
 
-def _check_binary_stl(path: str) -> None:
-    """A binary STL whose size disagrees with its triangle count is truncated or padded."""
+def _check_binary_stl(path: str) -> bool:
+    """True for a binary STL; one whose size disagrees with its triangle count is truncated
+    or padded (MeshError)."""
     if not path.lower().endswith(".stl"):
-        return
+        return False
     size = os.path.getsize(path)
     with open(path, "rb") as fh:
         head = fh.read(84)
     if head[:5].lower() == b"solid" and b"\0" not in head[:80]:
-        return  # ASCII STL
+        return False  # ASCII STL
     if len(head) < 84:
         raise MeshError(f"{path}: {size} bytes is too short for an STL file; export it again")
     count = int.from_bytes(head[80:84], "little")
@@ -203,6 +220,7 @@ def _check_binary_stl(path: str) -> None:
             f"{path}: binary STL header says {count} triangles ({84 + 50 * count} bytes) but "
             f"the file has {size} bytes: it is truncated or corrupt; export it again"
         )
+    return True
 
 
 def _sha256(path: str) -> str:
@@ -251,11 +269,9 @@ def load_part(
         unit_name = name if units is None else units
         v, f, labels, cad = mesh.vertices, mesh.faces, mesh.face_ids, mesh.cad_faces
     else:
-        loaded = _read_trimesh(path)
+        v, f = _read_mesh(path)
         unit_name = units or "m"
         scale = UNITS[unit_name]
-        v = np.asarray(loaded.vertices, dtype=np.float64)
-        f = np.asarray(loaded.faces, dtype=np.int64)
     part = _prepare(v, f, scale=scale, unit_name=unit_name, remesh=remesh, name=path,
                     labels=labels, cad_faces=cad, body=body)
     source = dict(part.source)
@@ -319,8 +335,6 @@ def part_from_arrays(vertices, faces, units: str = "m", remesh: str = "auto",
 def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name: str,
              labels=None, cad_faces=None, body=None) -> Part:
     """The intake pipeline on the file's own numbers; metres only at the end."""
-    import trimesh
-
     if remesh not in REMESH_CHOICES:
         raise OptionError(f"remesh={remesh!r}: choose one of {', '.join(REMESH_CHOICES)}")
     v = np.asarray(vertices, dtype=np.float64)
@@ -369,20 +383,24 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
         f, lab, picked = _pick_body(v, f, lab, comp, count, body, name, scale, unit_name)
         if count > 1:
             steps.append(f"kept body {body} of {count} ({picked})")
-    mesh = trimesh.Trimesh(v, f, process=False)
-    mesh.remove_unreferenced_vertices()
-    if not mesh.is_winding_consistent:
+    used, f = np.unique(f, return_inverse=True)  # drop unreferenced vertices
+    v, f = v[used], f.reshape(-1, 3)
+    if not _winding_consistent(f):
+        import trimesh  # rare: orient by trimesh's propagation over the face graph
+
+        mesh = trimesh.Trimesh(v, f, process=False)
         trimesh.repair.fix_winding(mesh)
+        f = np.asarray(mesh.faces, dtype=np.int64)
         steps.append("made triangle winding consistent")
-    bbox = np.ptp(mesh.vertices, axis=0)
-    vol = float(mesh.volume)
+    bbox = np.ptp(v, axis=0)
+    vol = mass_properties(v, f)[0]
     if not np.isfinite(vol) or abs(vol) <= VOLUME_RTOL * float(np.prod(bbox)) or np.any(bbox == 0):
         raise MeshError(
             f"{name}: the closed surface encloses no volume (volume {vol:.3g}); "
             "a fixture needs a solid part"
         )
     if vol < 0:
-        mesh.invert()
+        f = f[:, ::-1].copy()
         steps.append("inverted inside-out mesh (normals now point outward)")
         warnings.warn(f"{name}: mesh was inside-out; inverted it", stacklevel=3)
     size_m = float(np.linalg.norm(bbox)) * scale
@@ -390,14 +408,10 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
         warnings.warn(
             f"{name}: the part is {size_m:.4g} m across read in {unit_name}; if that is not "
             "its real size, give its unit with --units (m, cm, mm, in)", stacklevel=3)
-    r = prepare_surface(mesh.vertices, mesh.faces, lab, remesh)
+    r = prepare_surface(v, f, lab, remesh)
     steps.extend(r.steps)
-    if r.steps:
-        faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
-        neighbors = dual_graph(faces_now, name)
-    else:
-        faces_now = np.ascontiguousarray(mesh.faces, dtype=np.int64)
-        neighbors = dual_graph(faces_now, name)
+    faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
+    neighbors = dual_graph(faces_now, name)
     if len(faces_now) < MIN_TRIANGLES:
         raise MeshError(
             f"{name}: {len(faces_now)} triangles, the search needs at least {MIN_TRIANGLES}; "
@@ -432,13 +446,9 @@ def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
 
 def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, remesh) -> Part:
     """The Part: geometry from the input's numbers, then converted to metres."""
-    import trimesh
-
     from .cad import exact_normals, revolution_axis
 
-    props = trimesh.Trimesh(v, f, process=False)
-    com = np.asarray(props.center_mass, dtype=np.float64)
-    inertia = np.asarray(props.moment_inertia, dtype=np.float64)  # unit density, about COM
+    volume, com, inertia = mass_properties(v, f)  # unit density, inertia about the COM
     tri = v[f]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     dbl = np.linalg.norm(cross, axis=1)
@@ -473,7 +483,7 @@ def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, re
         areas=0.5 * dbl * scale**2,
         neighbors=neighbors,
         center_mass=com * scale,
-        volume=float(props.volume) * scale**3,
+        volume=volume * scale**3,
         rho=rho * scale,
         source=source,
         inertia=inertia * scale**5,
@@ -485,6 +495,35 @@ def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, re
         cad_faces=None if cad_faces is None else tuple(cad_faces),
         revolution=revolution,
     )
+
+
+def mass_properties(vertices: np.ndarray, faces: np.ndarray):
+    """(volume, centre of mass (3,), inertia (3, 3) about it) of the solid a closed outward
+    surface bounds, at unit density: a signed tetrahedron per triangle with the origin
+    (divergence theorem; the second moment of a tetrahedron (0, a, b, c) is
+    det/120 (a a^T + b b^T + c c^T + s s^T), s = a + b + c). The origin is moved to the
+    bounding-box centre first, so far-off parts lose no precision."""
+    origin = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    t = vertices[faces] - origin
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = float(det.sum() / 6.0)
+    if volume == 0.0 or not np.isfinite(volume):
+        return volume, origin.copy(), np.zeros((3, 3))
+    s = a + b + c
+    com = (det[:, None] * s).sum(axis=0) / (24.0 * volume)
+    second = np.einsum("i,ij,ik->jk", det, a, a) + np.einsum("i,ij,ik->jk", det, b, b) \
+        + np.einsum("i,ij,ik->jk", det, c, c) + np.einsum("i,ij,ik->jk", det, s, s)
+    cov = second / 120.0 - volume * np.outer(com, com)  # about the centre of mass
+    inertia = np.trace(cov) * np.eye(3) - cov
+    return volume, com + origin, inertia
+
+
+def _winding_consistent(faces: np.ndarray) -> bool:
+    """Every edge of a closed manifold mesh is used once in each direction."""
+    directed = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
+    key = directed[:, 0] * (int(faces.max()) + 1) + directed[:, 1]
+    return len(np.unique(key)) == len(key)
 
 
 def _components(neighbors: np.ndarray):

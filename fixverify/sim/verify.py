@@ -235,6 +235,18 @@ def _run_trial(scene: Scene, kind: str, direction: np.ndarray, magnitude: float,
                        max_r, max_f, int(np.sum(d.warning.number)))
 
 
+def _capped_holds(scene: Scene, lam: float, reference, weight: float) -> bool:
+    """Can force-capped fixtures (each push in [0, 1] F) balance the weight (``weight`` F
+    along -z) alone? An LP on MuJoCo's own contacts."""
+    from scipy.optimize import linprog
+
+    w = contact_wrenches(scene.sim_points, scene.sim_normals, lam, reference)
+    need = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])  # the contacts must push +z
+    res = linprog(np.zeros(len(w)), A_eq=w.T, b_eq=need, bounds=[(0.0, 1.0)] * len(w),
+                  method="highs")
+    return bool(res.status == 0)
+
+
 def _random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
     v = rng.normal(size=(n, 6))
     return v / np.linalg.norm(v, axis=1, keepdims=True)
@@ -331,10 +343,13 @@ def verify(
     qc_sim = None if wq_sim is None else wq_sim.quality_capped
     seconds["scene"] = time.perf_counter() - t
     if gravity and qc_sim is not None and 9.81 * mass / force > qc_sim:
+        holds = _capped_holds(rigid_scene, plan.lam, plan.reference_point, 9.81 * mass / force)
         notes.append(
             f"with gravity the weight alone ({9.81 * mass:.4g} N) is {9.81 * mass / force:.3g} F, "
-            f"beyond what force-capped fixtures resist in its weakest direction "
-            f"(Q_capped = {qc_sim:.3g}): expect capped slips; raise --force"
+            f"more than force-capped fixtures resist in their weakest direction (Q_capped = "
+            f"{qc_sim:.3g}); " + ("they can hold the weight itself, but perturbations on top of "
+                                  "it may slip" if holds else "they cannot hold even the weight: "
+                                  "expect capped slips") + "; raise --force"
         )
     if q_sim is not None and plan.quality > 0 and abs(q_sim - plan.quality) > QUALITY_SIM_RTOL * plan.quality:
         notes.append(

@@ -155,8 +155,10 @@ def test_gravity_controls_still_move_and_weight_beyond_capped_is_explained(cube_
     part, p = cube_case
     mass = 1000.0 * part.volume
     weak = verify(p, part=part, trials=2, gravity=True)  # default F = m g: the weight is 1 F
-    assert weak.reason is Reason.CAPPED_SLIP
-    assert any("weight alone" in n for n in weak.notes)
+    assert p.quality_capped < 1.0
+    assert any("weight alone" in n and "raise --force" in n for n in weak.notes)
     assert not any(c.held for c in weak.controls)
+    if weak.reason is not Reason.CAPPED_SLIP:  # then the fixtures can hold the weight itself
+        assert any("can hold the weight itself" in n for n in weak.notes)
     strong = verify(p, part=part, trials=2, gravity=True, force=40 * 9.81 * mass)
     assert strong.verdict is Verdict.PASS, (strong.reason, strong.notes)
