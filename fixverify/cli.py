@@ -76,6 +76,9 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "paper's results; paper mode's default), literal (V first, as the "
                         "paper's steps read) or fps (U only, ties at random; hundreds of "
                         "times faster; refined mode's default)")
+    g.add_argument("--pin-radius", type=float, default=None,
+                   help="locator pin radius in the part's unit (default 1.5 %% of its size, "
+                        "smaller for thin parts; 0 = point contacts, as in the paper)")
     g.add_argument("--kicks", type=int, default=None,
                    help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
     g.add_argument("--units", choices=list(UNITS), default=None,
@@ -92,7 +95,7 @@ def _plan_kwargs(a) -> dict:
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
                 sequence=a.sequence,
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
-                body=a.body)
+                body=a.body, pin_radius=a.pin_radius)
 
 
 def _print_plan(plan, out) -> None:
@@ -103,6 +106,19 @@ def _print_plan(plan, out) -> None:
     fc = "form closure" if plan.form_closure else "NOT form closure"
     print(f"quality   Q = {plan.quality:.6g}  Q_capped = {plan.quality_capped:.6g}  ({fc})", file=out)
     print(f"lam       {plan.lam:.6g} ({plan.lam_option}; rho = {plan.rho:.6g} m)", file=out)
+    pins = plan.pins
+    if pins:
+        unit = plan.mesh.get("units") or "m"
+        how = "default" if pins.get("default_radius") else "given"
+        smaller = ""
+        if len(pins.get("radii_tried", [])) > 1:
+            scale = plan.mesh.get("scale") or 1.0
+            tried = ", ".join(f"{r / scale:.4g}" for r in pins["radii_tried"])
+            smaller = f"; tried {tried} {unit}"
+        need = "; NO form closure even at the smallest: the part needs a smaller pin (--pin-radius)" \
+            if pins.get("needs_smaller_pin") else ""
+        print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin fits "
+              f"on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
     order = f"{s.sampling} sampling" if s.sequence == "surface" else "random order"
     print(f"search    {s.mode}, {order}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)

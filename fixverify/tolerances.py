@@ -67,3 +67,7 @@ EQUAL_Q_RTOL = 1e-12
 #: bracket 0.23, bent sausage 0.11; torus 0.009, capsule 0.012, cylinder (128 sides) 0.014,
 #: sphere 0.002. Below it the planner warns that any Q comes from the facets.
 FREE_MOTION_RTOL = 0.03
+
+#: A part whose volume is within this fraction of its convex hull's is convex: its hull is
+#: its collision model, no decomposition needed (a faceted cylinder is within 1e-4).
+CONVEX_RTOL = 0.005

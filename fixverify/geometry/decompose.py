@@ -19,8 +19,9 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import OptionError
+from ..tolerances import CONVEX_RTOL
 
-__all__ = ["CoacdOptions", "cache_dir", "decompose"]
+__all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part"]
 
 
 @dataclass(frozen=True)
@@ -127,3 +128,30 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
         except OSError:
             pass  # a read-only cache must not stop verification
     return pieces, {"pieces": len(pieces), "cached": False, "key": key}
+
+
+def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = True):
+    """Convex pieces of a Part: of its surface before remeshing (same shape, far fewer
+    triangles: CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), and
+    no CoACD at all for a convex part (volume within CONVEX_RTOL of its hull's): the hull.
+
+    Returns (pieces, info) as :func:`decompose`; ``info["convex"]`` says which.
+    """
+    from scipy.spatial import ConvexHull
+
+    # in the input's own numbers, so that the pieces are the same in any unit
+    if part.unit_original_vertices is not None:
+        v, f, scale = part.unit_original_vertices, part.original_faces, part.scale
+    else:
+        v, f, scale = part.vertices, part.faces, 1.0
+    hull = ConvexHull(v)
+    if hull.volume * scale**3 <= part.volume * (1.0 + CONVEX_RTOL):
+        used = np.unique(hull.simplices)
+        remap = np.full(len(v), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        pieces = [(np.asarray(v[used], dtype=np.float64), remap[hull.simplices])]
+        info = {"pieces": 1, "cached": False, "key": None, "convex": True}
+    else:
+        pieces, info = decompose(v, f, options, use_cache=use_cache)
+        info["convex"] = False
+    return [(pv * scale, pf) for pv, pf in pieces], info

@@ -75,6 +75,13 @@ class Part:
     cad_faces: tuple | None = None
     #: (point, direction) of an axis every CAD face is a surface of revolution about
     revolution: tuple | None = None
+    #: (v, 3) float metres and (f, 3) int: the checked surface before remeshing, which the
+    #: convex decomposition uses (the remeshed one only adds vertices on the same surface)
+    original_vertices: np.ndarray | None = None
+    original_faces: np.ndarray | None = None
+    #: (v, 3) float: ``vertices`` and ``original_vertices`` in the input's own numbers
+    unit_vertices: np.ndarray | None = None
+    unit_original_vertices: np.ndarray | None = None
 
     @property
     def triangle_count(self) -> int:
@@ -417,8 +424,10 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
             f"{name}: {len(faces_now)} triangles, the search needs at least {MIN_TRIANGLES}; "
             "allow remeshing (remesh='auto')"
         )
-    return _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
+    part = _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
                   r.labels, cad_faces, scale, unit_name, name, steps, remesh)
+    return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
+                   "unit_original_vertices": v})
 
 
 def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
@@ -489,6 +498,7 @@ def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, re
         inertia=inertia * scale**5,
         scale=float(scale),
         unit_centroids=centroids,
+        unit_vertices=v,
         unit_center=com,
         unit_rho=rho,
         face_ids=None if labels is None else np.asarray(labels, dtype=np.int64),

@@ -78,6 +78,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "kicks": s.kicks,
             "kicks_kept": s.kicks_kept,
         },
+        "pins": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.pins.items()},
         "trace": {
             "note": "step function: quality holds from each listed visit until the next",
             "visit": [int(v) for v in plan.trace_visit],
@@ -206,6 +207,7 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         search=stats,
         trace_visit=tv,
         trace_quality=tq,
+        pins=dict(d["pins"]) if isinstance(d.get("pins"), dict) else {},
     )
 
 

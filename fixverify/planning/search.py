@@ -48,6 +48,7 @@ from ..geometry.wrench import (
     contact_wrenches,
 )
 from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
+from .pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, contactable
 
 __all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
 
@@ -165,6 +166,8 @@ class Plan:
     search: SearchStats
     trace_visit: np.ndarray = field(repr=False)  # (m,) int, visits where Q changed
     trace_quality: np.ndarray = field(repr=False)  # (m,) float, Q from that visit on
+    #: the locator pins: pin_radius (m), contactable_share of the surface, radii_tried ...
+    pins: dict = field(default_factory=dict)
 
     @property
     def points(self) -> np.ndarray:
@@ -203,8 +206,13 @@ def _refactor(w, ainv, gram, big):
 
 @numba.njit(cache=True, nogil=True)
 def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, wn, ainv,
-           gram, qstate, istate, trace, target, patience, big):
+           gram, qstate, istate, trace, target, patience, big, allowed, cpts, sep2):
     """Visit the triangles ``cand`` in order, updating the current set in place.
+
+    Only triangles with ``allowed[j]`` may become contacts, and a contact may not come
+    closer than sqrt(``sep2``) to another (``cpts`` (f, 3): contact points; pins of radius
+    r keep 2 r apart): a candidate within that distance of one contact may only replace
+    that one, of two or more none.
 
     ``qstate[0]`` is the current objective (Q under form closure; below -``big`` for a set
     whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag, changes, visit of
@@ -224,7 +232,18 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
             if cur[k] == j:
                 member = True
         qcur = qstate[0]
-        if not member:
+        clash = -1
+        nclash = 0
+        if not member and allowed[j] and sep2 > 0.0:
+            for k in range(7):
+                d2 = 0.0
+                for r in range(3):
+                    e = cpts[j, r] - cpts[cur[k], r]
+                    d2 += e * e
+                if d2 < sep2:
+                    nclash += 1
+                    clash = k
+        if not member and allowed[j] and nclash <= 1:
             wj = wall[j]
             nj = wall_norm[j]
             if best_of_all:
@@ -238,6 +257,10 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                         for r in range(6):
                             trial[i, r] = wj[r]
                         out[i] = _objective7_s(trial, s_inv, s_a, big)
+                if nclash == 1:
+                    for i in range(7):
+                        if i != clash:
+                            out[i] = -np.inf
                 bi = 0
                 for i in range(1, 7):
                     if out[i] > out[bi]:
@@ -254,7 +277,9 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
                     if s > bc:
                         bc = s
                         bi = i
-                if istate[_FC] == 1:
+                if nclash == 1 and bi != clash:
+                    out[bi] = -np.inf  # the closest wrench's contact is not the clashing one
+                elif istate[_FC] == 1:
                     _swap_qualities(ainv, gram, wn, wj, nj, out)
                 else:
                     for k in range(7):
@@ -290,26 +315,53 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
 # --------------------------------------------------------------------------------------
 
 
-def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target, big):
-    """1-swap local search over all triangles until a full pass changes nothing.
+def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target, big, where, geo):
+    """1-swap local search over the triangles ``where`` until a full pass changes nothing.
 
     Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it terminates.
     """
-    n = wall.shape[0]
-    everything = np.arange(n, dtype=np.int64)
-    scratch = np.empty(n)
+    everything = where
+    scratch = np.empty(len(where))
     passes = changes = 0
     for _ in range(REFINE_MAX_PASSES):
         before = int(istate[_CHANGES])
         gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
         _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv, gram,
-               qstate, istate, scratch, target, 0, big)
+               qstate, istate, scratch, target, 0, big, *geo)
         passes += 1
         made = int(istate[_CHANGES]) - before
         changes += made
         if made == 0 or qstate[0] >= target:
             break
     return passes, changes
+
+
+def _separated(points, cur, i, tri, sep2) -> bool:
+    """Is ``tri`` at least sqrt(sep2) from every contact of ``cur`` but the i-th?"""
+    if sep2 <= 0.0:
+        return True
+    others = np.delete(cur, i)
+    d = points[others] - points[tri]
+    return bool(np.all(np.einsum("ij,ij->i", d, d) >= sep2))
+
+
+def _initial_set(take, allowed, points, sep2, total):
+    """The first seven samples that are allowed and pairwise sqrt(sep2) apart, and how many
+    samples that took; (None, taken) when the first ``total`` samples hold no seven."""
+    chosen: list[int] = []
+    taken = 0
+    while len(chosen) < 7 and taken < total:
+        batch = take(1)  # one at a time: what is not chosen here is still swept next
+        if len(batch) == 0:
+            break
+        taken += 1
+        j = int(batch[0])
+        if allowed[j] and all(float(np.sum((points[j] - points[c]) ** 2)) >= sep2
+                              for c in chosen):
+            chosen.append(j)
+    if len(chosen) < 7:
+        return None, taken
+    return np.array(chosen, dtype=np.int64), taken
 
 
 def resolve_lam(lam, part: Part) -> float:
@@ -352,6 +404,10 @@ def plan(
     accept: str = "equal",
     sequence: str = "surface",
     sampling: str | None = None,
+    pin_radius: float | None = None,
+    allowed=None,
+    coacd=None,
+    use_cache: bool = True,
     units: str | None = None,
     remesh: str = "auto",
     body: int | None = None,
@@ -382,6 +438,17 @@ def plan(
         (U first, ties by V; reproduces the paper's results), ``literal`` (V first, as the
         paper's Steps 3-4 read) or ``fps`` (U only, ties at random; a pruned search that is
         hundreds of times faster). Default: DEFAULT_SAMPLING of the mode.
+    pin_radius : float, optional
+        Radius of the locator pins, in the part's own unit (the file's numbers); every
+        contact is then a pin that fits (:mod:`fixverify.planning.pins`), pins keep 2 r
+        apart. Default PIN_RADIUS_FRACTION of the part's size, halved down to 1/8 of that
+        when no form closure exists (thin parts need thin pins). 0: point contacts, as in
+        the paper.
+    allowed : (f,) bool, optional
+        Triangles the user permits as contacts (default all).
+    coacd : CoacdOptions, optional
+        The convex decomposition that verification will use (default options; cached):
+        with pins, only triangles it reproduces are contactable.
     progress : callable(done, total), optional
         Called after every chunk of visits.
     kicks : int, optional
@@ -456,114 +523,164 @@ def plan(
     frame = part.planning_frame(lam_v, lam_option == "auto")
     wall = np.ascontiguousarray(contact_wrenches(*frame))
     wall_norm = np.linalg.norm(wall, axis=1)
-    if sequence == "surface":
-        sampler = SurfaceSampler(part.neighbors, seed, sampling)
-        take = sampler.take
-    else:
-        order = np.random.default_rng(seed).permutation(n).astype(np.int64)
-        pos = [0]
-
-        def take(k):
-            out = order[pos[0]: pos[0] + k]
-            pos[0] += len(out)
-            return out
-
-    cur = take(7).copy()
-    w = wall[cur].copy()
-    wn = wall_norm[cur].copy()
-    ainv = np.empty((7, 7))
-    gram = np.empty((7, 7))
+    cpts = np.ascontiguousarray(frame[0])
     # above every wrench norm: degenerate sets rank below all full-rank ones
     big = 2.0 * float(wall_norm.max())
-    status, q0 = _refactor(w, ainv, gram, big)
-    qstate = np.array([q0])
-    istate = np.array([1 if status == 1 else 0, 0, 7, 7], dtype=np.int64)
-    trace = np.empty(total)
-    trace[:7] = np.nan
-    trace[6] = q0
     target = np.inf if target_q is None else target_q
-    stop = StopReason.ALL_VISITED if total == n else (
-        StopReason.WORK_CAP if capped_by_work else StopReason.MAX_VISITS
-    )
     best_of_all = mode == "refined"
-    done = 7
-    if target_q is not None and q0 >= target:
-        stop = StopReason.TARGET
+
+    def attempt(allowed, sep2, last):
+        """One search over the ``allowed`` triangles, contacts sqrt(sep2) apart; None when
+        the sequence holds no seven such triangles. Unless ``last``, a search that ends the
+        1-swap refinement without form closure stops there (a smaller pin is tried next)."""
+        if sequence == "surface":
+            take = SurfaceSampler(part.neighbors, seed, sampling).take
+        else:
+            order = np.random.default_rng(seed).permutation(n).astype(np.int64)
+            pos = [0]
+
+            def take(k):
+                out = order[pos[0]: pos[0] + k]
+                pos[0] += len(out)
+                return out
+
+        cur, done = _initial_set(take, allowed, cpts, sep2, total)
+        if cur is None:
+            return None
+        w = wall[cur].copy()
+        wn = wall_norm[cur].copy()
+        ainv = np.empty((7, 7))
+        gram = np.empty((7, 7))
+        status, q0 = _refactor(w, ainv, gram, big)
+        qstate = np.array([q0])
+        istate = np.array([1 if status == 1 else 0, 0, done, done], dtype=np.int64)
+        trace = np.full(total, np.nan)
+        trace[done - 1] = q0
+        stop = StopReason.ALL_VISITED if total == n else (
+            StopReason.WORK_CAP if capped_by_work else StopReason.MAX_VISITS
+        )
+        geo = (allowed, cpts, sep2)
+        if target_q is not None and q0 >= target:
+            stop = StopReason.TARGET
+        else:
+            try:
+                while done < total:
+                    if time_budget is not None and time.perf_counter() - t0 >= time_budget:
+                        stop = StopReason.TIME_BUDGET
+                        break
+                    cand = take(min(CHUNK, total - done))
+                    k = _sweep(wall, wall_norm, cand, best_of_all, accept == "equal", 0.0, cur,
+                               w, wn, ainv, gram, qstate, istate, trace[done: done + len(cand)],
+                               target, 0 if patience is None else patience, big, *geo)
+                    done += k
+                    if progress is not None:
+                        progress(done, total)
+                    if k < len(cand):
+                        stop = StopReason.TARGET if qstate[0] >= target else StopReason.PATIENCE
+                        break
+            except KeyboardInterrupt:
+                stop = StopReason.INTERRUPTED
+        visits = done
+        q_sweep = float(qstate[0])
+        refine_passes = refine_changes = kicks_kept = 0
+        if best_of_all and stop not in (StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
+            target_q is None or qstate[0] < target
+        ):
+            where = np.nonzero(allowed)[0].astype(np.int64)
+            try:
+                refine_passes, refine_changes = _refine(wall, wall_norm, cur, w, wn, ainv, gram,
+                                                        qstate, istate, target, big, where, geo)
+                krng = np.random.default_rng([seed, 7919])
+                for _ in range(kicks if last or qstate[0] > 0 else 0):
+                    if time_budget is not None and time.perf_counter() - t0 >= time_budget:
+                        stop = StopReason.TIME_BUDGET
+                        break
+                    c2, w2, wn2 = cur.copy(), w.copy(), wn.copy()
+                    closed = qstate[0] > 0  # from a form-closure set, kicks keep form closure
+                    for _k in range(2):
+                        i = int(krng.integers(7))
+                        for _attempt in range(50):
+                            tri = int(where[krng.integers(len(where))])
+                            if tri in c2 or not _separated(cpts, c2, i, tri, sep2):
+                                continue
+                            trial = w2.copy()
+                            trial[i] = wall[tri]
+                            if not closed or _quality7(trial) > 0:
+                                c2[i], w2[i], wn2[i] = tri, wall[tri], wall_norm[tri]
+                                break
+                    a2, g2 = np.empty((7, 7)), np.empty((7, 7))
+                    st2, q2 = _refactor(w2, a2, g2, big)
+                    qs2 = np.array([q2])
+                    is2 = np.array([1 if st2 == 1 else 0, 0, 0, 0], dtype=np.int64)
+                    _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target, big, where, geo)
+                    if qs2[0] > qstate[0] + REFINE_MIN_GAIN * abs(qstate[0]):
+                        cur[:], w[:], wn[:], ainv[:], gram[:] = c2, w2, wn2, a2, g2
+                        qstate[0] = qs2[0]
+                        istate[_FC] = is2[_FC]
+                        refine_changes += int(is2[_CHANGES])
+                        kicks_kept += 1
+            except KeyboardInterrupt:
+                stop = StopReason.INTERRUPTED
+        istate[_VISIT] = visits
+        return (cur, trace[:visits], visits, istate, stop, refine_passes, refine_changes,
+                q_sweep, kicks_kept)
+
+    allowed_user = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
+    if allowed_user.shape != (n,):
+        raise OptionError(f"allowed must have one flag per triangle ({n}), got {allowed_user.shape}")
+    if pin_radius is None:
+        verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
+        radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))
+        radii = [radius_unit * PIN_RADIUS_FLOOR ** (k / 3.0) for k in range(4)]
     else:
-        try:
-            while done < total:
-                if time_budget is not None and time.perf_counter() - t0 >= time_budget:
-                    stop = StopReason.TIME_BUDGET
-                    break
-                cand = take(min(CHUNK, total - done))
-                k = _sweep(wall, wall_norm, cand, best_of_all, accept == "equal", 0.0, cur,
-                           w, wn, ainv, gram, qstate, istate, trace[done: done + len(cand)],
-                           target, 0 if patience is None else patience, big)
-                done += k
-                if progress is not None:
-                    progress(done, total)
-                if k < len(cand):
-                    stop = StopReason.TARGET if qstate[0] >= target else StopReason.PATIENCE
-                    break
-        except KeyboardInterrupt:
-            stop = StopReason.INTERRUPTED
-    visits = done
-    q_sweep = float(qstate[0])
-    refine_passes = refine_changes = kicks_kept = 0
-    if best_of_all and stop not in (StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
-        target_q is None or qstate[0] < target
-    ):
-        try:
-            refine_passes, refine_changes = _refine(wall, wall_norm, cur, w, wn, ainv, gram,
-                                                    qstate, istate, target, big)
-            krng = np.random.default_rng([seed, 7919])
-            for _ in range(kicks):
-                if time_budget is not None and time.perf_counter() - t0 >= time_budget:
-                    stop = StopReason.TIME_BUDGET
-                    break
-                c2, w2, wn2 = cur.copy(), w.copy(), wn.copy()
-                closed = qstate[0] > 0  # from a form-closure set, kicks keep form closure
-                for _k in range(2):
-                    i = int(krng.integers(7))
-                    for _attempt in range(50):
-                        tri = int(krng.integers(n))
-                        if tri in c2:
-                            continue
-                        trial = w2.copy()
-                        trial[i] = wall[tri]
-                        if not closed or _quality7(trial) > 0:
-                            c2[i], w2[i], wn2[i] = tri, wall[tri], wall_norm[tri]
-                            break
-                a2, g2 = np.empty((7, 7)), np.empty((7, 7))
-                st2, q2 = _refactor(w2, a2, g2, big)
-                qs2 = np.array([q2])
-                is2 = np.array([1 if st2 == 1 else 0, 0, 0, 0], dtype=np.int64)
-                _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target, big)
-                if qs2[0] > qstate[0] + REFINE_MIN_GAIN * abs(qstate[0]):
-                    cur[:], w[:], wn[:], ainv[:], gram[:] = c2, w2, wn2, a2, g2
-                    qstate[0] = qs2[0]
-                    istate[_FC] = is2[_FC]
-                    refine_changes += int(is2[_CHANGES])
-                    kicks_kept += 1
-        except KeyboardInterrupt:
-            stop = StopReason.INTERRUPTED
-    istate[_VISIT] = visits
-    return _make_plan(part, frame, lam_v, lam_option, cur, trace[:visits], visits, istate,
+        pin_radius = float(pin_radius)
+        if not (math.isfinite(pin_radius) and pin_radius >= 0):
+            raise OptionError(f"pin_radius={pin_radius!r}: give 0 (point contacts) or a "
+                              "positive radius in the part's unit")
+        radii = [pin_radius]
+    tried = []
+    result = cont = None
+    pieces = None
+    if radii[0] > 0:
+        from ..geometry.decompose import decompose_part
+
+        pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
+    for k, r_unit in enumerate(radii):
+        cont = contactable(part, r_unit * part.scale, allowed_user, pieces, unit_radius=r_unit)
+        res = attempt(cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
+        tried.append(r_unit * part.scale)
+        if res is not None:
+            result = res
+            if _quality7(wall[res[0]]) > 0:
+                break
+    if result is None:
+        raise OptionError(
+            f"{part.source.get('path')}: no seven contactable triangles {2 * tried[-1]:.3g} m "
+            f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
+            "surface takes it); give a smaller --pin-radius, or allow more of the surface"
+        )
+    cur, trace, visits, istate, stop, refine_passes, refine_changes, q_sweep, kicks_kept = result
+    pins = cont.summary(part.areas)
+    pins["pin_radius_units"] = tried[-1] / part.scale
+    pins["radii_tried"] = tried
+    pins["default_radius"] = pin_radius is None
+    pins["needs_smaller_pin"] = not bool(_quality7(wall[cur]) > 0) and len(tried) > 1
+    return _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate,
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
-                      ratio)
+                      ratio, pins)
 
 
 def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
                sequence, sampling, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
-               kicks_kept, free_motion_ratio) -> Plan:
+               kicks_kept, free_motion_ratio, pins) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
     centroids, normals, lam_frame, reference = frame
     wq = assess(centroids[cur], normals[cur], lam_frame, reference)
     final_q = wq.quality
     tv = np.arange(1, visits + 1)
-    valid = tv >= 7
+    valid = ~np.isnan(trace)  # before the first seven contactable samples: no set yet
     tq = trace[valid]
     tvis = tv[valid]
     change = np.ones(len(tq), bool)
@@ -575,7 +692,7 @@ def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode,
         v90 = int(hit[0] + 7) if hit.size else int(visits)
     q10 = None
     k10 = max(7, int(math.ceil(0.1 * visits)))
-    if k10 <= visits:
+    if k10 <= visits and not np.isnan(trace[k10 - 1]):
         q10 = float(trace[k10 - 1])
     stats = SearchStats(
         mode=mode,
@@ -614,4 +731,5 @@ def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode,
         search=stats,
         trace_visit=tvis[change].astype(np.int64),
         trace_quality=tq[change].astype(np.float64),
+        pins=pins,
     )

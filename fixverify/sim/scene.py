@@ -350,11 +350,11 @@ def build_scene(
     capped : bool
         Force-capped plungers instead of fixed fixtures.
     """
-    from ..geometry.decompose import decompose
+    from ..geometry.decompose import decompose_part
     from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
-    pieces, _ = decompose(part.vertices, part.faces, coacd, use_cache=use_cache)
+    pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
     if mass is None:
         mass = density * part.volume
     if force is None:

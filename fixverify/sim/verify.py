@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from ..errors import OptionError
-from ..geometry.decompose import CoacdOptions, decompose
+from ..geometry.decompose import CoacdOptions, decompose_part
 from ..geometry.mesh import Part
 from ..geometry.wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
 from ..planning.files import part_for_plan
@@ -329,7 +329,7 @@ def verify(
     seconds["load"] = time.perf_counter() - t0
 
     t = time.perf_counter()
-    pieces, dinfo = decompose(part.vertices, part.faces, coacd, use_cache=use_cache)
+    pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
     seconds["decompose"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -96,10 +96,10 @@ def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
     # Kicks compare many near-equal Q values of symmetric sets on a cube, where rounding
     # breaks exact ties differently, so they are off here (Q itself: test_wrench).
     v, f = cube(10)
-    base = plan(part_from_arrays(v, f, remesh="never"), seed=2, kicks=0)
+    base = plan(part_from_arrays(v, f, remesh="never"), seed=2, kicks=0, pin_radius=0)
     rot, t = _rot(1), np.array([3.0, -2.0, 7.0])
     for vv in (v @ rot.T + t, v * 0.02, (v * 40.0) @ rot.T):
-        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2, kicks=0)
+        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2, kicks=0, pin_radius=0)
         assert [c.triangle for c in p.contacts] == [c.triangle for c in base.contacts]
         np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
 

@@ -1,0 +1,253 @@
+"""Which triangles a locator pin can touch.
+
+A contact is a pin of radius r with a flat tip, approaching along the outward normal. A
+triangle is *contactable* when
+
+* **disc**: the disc of radius r around its barycentre lies on one smooth region: every
+  triangle of the surface patch within r of the barycentre (grown over the dual graph, so
+  the far side of a thin wall does not count) has its normal within PIN_NORMAL_DEG of the
+  contact's. A sharp edge (> 20 deg) or a fillet tighter than about 29 r within r fails it;
+* **approach**: the pin's body, a cylinder of radius r from just above the surface to
+  PIN_LENGTH r along the outward normal, holds no point of the part (vertices, edge
+  midpoints and barycentres: the mesh is finer than r after remeshing), so the pin can
+  reach the contact: not inside a bore, a pocket or an engraved letter narrower than it;
+* **collision**: the convex pieces MuJoCo collides with reproduce the surface there: the
+  barycentre lies on the boundary of a piece (within COLLISION_TOL of the size) whose facet
+  normal there is within PIN_NORMAL_DEG of the triangle's, and inside no other piece
+  (where CoACD bridges a cavity, the simulated fixture would touch the bridge instead);
+* **allowed**: the user has not forbidden it (a mask; regions come from the caller).
+
+Contacts of one plan also keep >= 2 r apart (the search enforces it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..geometry.mesh import Part
+
+__all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius"]
+
+#: Normals within the pin's disc may differ from the contact's by at most this (degrees).
+PIN_NORMAL_DEG = 2.0
+#: Length of the pin's body that must clear the part, in pin radii.
+PIN_LENGTH = 4.0
+#: The approach cylinder starts this many pin radii above the surface (the disc's own
+#: patch, and rounding, sit below it).
+APPROACH_START = 0.05
+#: A barycentre within this fraction of the part's size of a convex piece's boundary lies on
+#: the collision surface (the scene's gap bound is 1e-5; CoACD's hull vertices come from
+#: its own remeshing of the part, within ~1e-6 on flat faces).
+COLLISION_TOL = 1e-5
+#: Default pin radius as a fraction of the part's bounding-box diagonal.
+PIN_RADIUS_FRACTION = 0.015
+#: When no form closure exists at a radius, the planner halves it, down to this fraction
+#: of the default (then it says the part needs a smaller pin).
+PIN_RADIUS_FLOOR = 1.0 / 8.0
+
+
+def default_pin_radius(part: Part) -> float:
+    """The default pin radius (metres): PIN_RADIUS_FRACTION of the part's size."""
+    return PIN_RADIUS_FRACTION * part.size
+
+
+@dataclass(frozen=True)
+class Contactable:
+    """Which triangles a pin of ``radius`` can touch, and why the others cannot."""
+
+    radius: float
+    mask: np.ndarray  # (f,) bool
+    disc: np.ndarray  # (f,) bool: the disc lies on one smooth region
+    collision: np.ndarray  # (f,) bool: the convex pieces reproduce the surface there
+    approach: np.ndarray  # (f,) bool: the approach cylinder clears the part (tested where
+    #                       the disc fits and the user allows)
+    allowed: np.ndarray  # (f,) bool: not forbidden by the user
+    share: float  # contactable fraction of the surface area
+
+    def summary(self, areas: np.ndarray) -> dict:
+        total = float(areas.sum())
+
+        def frac(m):
+            return float(areas[m].sum() / total)
+
+        return {"pin_radius": self.radius, "contactable_share": self.share,
+                "disc_share": frac(self.disc), "collision_share": frac(self.collision),
+                "allowed_share": frac(self.allowed)}
+
+
+@numba.njit(cache=True)
+def _point_triangle_distance(p, a, b, c):
+    """Distance from point p to triangle (a, b, c) (Ericson, Real-Time Collision Detection)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = ab @ ap
+    d2 = ac @ ap
+    if d1 <= 0.0 and d2 <= 0.0:
+        return np.sqrt(ap @ ap)
+    bp = p - b
+    d3 = ab @ bp
+    d4 = ac @ bp
+    if d3 >= 0.0 and d4 <= d3:
+        return np.sqrt(bp @ bp)
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        q = p - (a + v * ab)
+        return np.sqrt(q @ q)
+    cp = p - c
+    d5 = ab @ cp
+    d6 = ac @ cp
+    if d6 >= 0.0 and d5 <= d6:
+        return np.sqrt(cp @ cp)
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        q = p - (a + w * ac)
+        return np.sqrt(q @ q)
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        q = p - (b + w * (c - b))
+        return np.sqrt(q @ q)
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    q = p - (a + ab * v + ac * w)
+    return np.sqrt(q @ q)
+
+
+@numba.njit(cache=True)
+def _disc_ok(tri, centroids, normals, neighbors, radius, cos_tol):
+    """(f,) bool: the patch within ``radius`` of each barycentre is smooth (module doc)."""
+    n = neighbors.shape[0]
+    ok = np.ones(n, np.bool_)
+    mark = np.full(n, -1, np.int64)
+    queue = np.empty(n, np.int64)
+    for t in range(n):
+        p = centroids[t]
+        nt = normals[t]
+        mark[t] = t
+        queue[0] = t
+        head, tail = 0, 1
+        good = True
+        while head < tail and good:
+            u = queue[head]
+            head += 1
+            for k in range(3):
+                s = neighbors[u, k]
+                if mark[s] == t:
+                    continue
+                mark[s] = t
+                if _point_triangle_distance(p, tri[s, 0], tri[s, 1], tri[s, 2]) > radius:
+                    continue
+                if normals[s] @ nt < cos_tol:
+                    good = False
+                    break
+                queue[tail] = s
+                tail += 1
+        ok[t] = good
+    return ok
+
+
+def _frame(part: Part):
+    """(vertices, centroids, scale): the input's own numbers, in which the plan is the same
+    for every unit (Part.planning_frame), or metres."""
+    if part.unit_vertices is not None:
+        return part.unit_vertices, part.unit_centroids, part.scale
+    return part.vertices, part.centroids, 1.0
+
+
+def _approach_ok(part: Part, radius: float, candidates: np.ndarray) -> np.ndarray:
+    """(f,) bool: the approach cylinder of each candidate triangle holds no surface point
+    (``radius`` in the input's own numbers)."""
+    from scipy.spatial import cKDTree
+
+    verts, centroids, _ = _frame(part)
+    tri = verts[part.faces]
+    points = np.vstack([verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                        0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
+    tree = cKDTree(points)
+    outward = -part.normals
+    half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
+    reach = math.hypot(radius, half)
+    ok = np.zeros(part.triangle_count, bool)
+    idx = np.nonzero(candidates)[0]
+    centres = centroids[idx] + outward[idx] * (APPROACH_START * radius + half)
+    near = tree.query_ball_point(centres, reach, return_sorted=False)
+    for t, pts in zip(idx, near):
+        if not pts:
+            ok[t] = True
+            continue
+        d = points[pts] - centroids[t]
+        h = d @ outward[t]
+        radial = np.linalg.norm(d - np.outer(h, outward[t]), axis=1)
+        inside = (h > APPROACH_START * radius) & (h < PIN_LENGTH * radius) & (radial < radius)
+        ok[t] = not inside.any()
+    return ok
+
+
+def on_collision_surface(part: Part, pieces) -> np.ndarray:
+    """(f,) bool: the convex pieces reproduce the surface at each barycentre (module doc)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    _, p, scale = _frame(part)
+    outward = -part.normals
+    tol = COLLISION_TOL * part.size / scale
+    cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
+    on = np.zeros(len(p), bool)
+    buried = np.zeros(len(p), bool)
+    for pv, _ in pieces:
+        try:
+            eq = ConvexHull(pv / scale).equations  # (m, 4): n . x + d <= 0 inside
+        except QhullError:
+            continue
+        for lo in range(0, len(p), 4096):
+            sd = p[lo:lo + 4096] @ eq[:, :3].T + eq[:, 3]  # (chunk, m)
+            j = np.argmax(sd, axis=1)
+            dist = sd[np.arange(len(j)), j]
+            facing = np.einsum("ij,ij->i", eq[j, :3], outward[lo:lo + 4096]) >= cos_tol
+            on[lo:lo + 4096] |= (np.abs(dist) <= tol) & facing
+            buried[lo:lo + 4096] |= dist < -tol
+    return on & ~buried
+
+
+def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
+                pieces=None, unit_radius: float | None = None) -> Contactable:
+    """The triangles a pin of ``radius`` (metres) can touch (module doc).
+
+    Parameters
+    ----------
+    part : Part
+    radius : float
+        Pin radius in metres; 0 gives point contacts, where every allowed triangle is
+        contactable.
+    allowed : (f,) bool, optional
+        Triangles the user permits (default all).
+    pieces : list of ((n, 3) float, (m, 3) int), optional
+        The convex decomposition the simulation will use; when given, only triangles the
+        pieces reproduce are contactable.
+    unit_radius : float, optional
+        The radius in the input's own numbers, when the caller has it exactly (the planner:
+        then the answer is the same in every unit, bit for bit).
+    """
+    n = part.triangle_count
+    allow = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
+    if radius <= 0:
+        every = np.ones(n, bool)
+        share = float(part.areas[allow].sum() / part.areas.sum())
+        return Contactable(0.0, allow.copy(), every, every, every, allow, share)
+    verts, centroids, scale = _frame(part)
+    r = float(radius) / scale if unit_radius is None else float(unit_radius)
+    tri = np.ascontiguousarray(verts[part.faces])
+    disc = _disc_ok(tri, np.ascontiguousarray(centroids), np.ascontiguousarray(part.normals),
+                    part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
+    collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
+    approach = _approach_ok(part, r, disc & allow & collision)
+    mask = disc & collision & approach & allow
+    share = float(part.areas[mask].sum() / part.areas.sum())
+    return Contactable(float(radius), mask, disc, collision, approach, allow, share)

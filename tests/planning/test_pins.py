@@ -1,0 +1,144 @@
+"""Locator pins: every contact takes the pin, clears its approach, keeps 2 r apart; thin and
+prismatic parts leave the Q = 0 plateau; point contacts stay the paper's."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from fixverify import load_part, plan
+from fixverify.geometry.mesh import part_from_arrays
+from fixverify.planning.pins import PIN_LENGTH, contactable
+
+from ..conftest import ROOT
+
+CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+
+
+def _load(path, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_part(path, **kw)
+
+
+def _feature_edges(part, degrees=20.0):
+    """(m, 2, 3) segments between triangles whose normals differ by more than ``degrees``."""
+    nb = part.neighbors
+    n = part.normals
+    segs = []
+    for k in range(3):
+        other = nb[:, k]
+        sharp = (np.einsum("ij,ij->i", n, n[other]) < np.cos(np.radians(degrees))) & (
+            np.arange(len(nb)) < other)
+        a = part.faces[sharp, k]
+        b = part.faces[sharp, (k + 1) % 3]
+        segs.append(np.stack([part.vertices[a], part.vertices[b]], axis=1))
+    return np.concatenate(segs)
+
+
+def _segment_distance(p, segs):
+    a, b = segs[:, 0], segs[:, 1]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+    return np.linalg.norm(p - (a + ab * t[:, None]), axis=1)
+
+
+def _ray_hits(part, origin, direction, length):
+    """Does the ray from ``origin`` along ``direction`` hit the part within ``length``?
+    (Moller-Trumbore against every triangle: an independent check of the approach.)"""
+    tri = part.vertices[part.faces]
+    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    h = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-15 * part.size**2
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - v0
+    u = inv * np.einsum("ij,ij->i", s, h)
+    q = np.cross(s, e1)
+    v = inv * (q @ direction)
+    t = inv * np.einsum("ij,ij->i", e2, q)
+    return bool(np.any(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < length)))
+
+
+def assert_buildable(part, p):
+    """The issue's test: every contact takes the pin, >= r from any feature edge in front of
+    its plane (an edge behind it, across a thin wall, cannot touch a disc lying on it),
+    clears its approach cylinder (rays on its axis and rim), and pairs keep >= 2 r apart."""
+    r = p.pins["pin_radius"]
+    assert r > 0
+    pts, outward = p.points, -p.normals
+    edges = _feature_edges(part)
+    for i, (c, o) in enumerate(zip(pts, outward)):
+        front = edges[np.einsum("ijk,k->ij", edges - c, o).max(axis=1) > -1e-6 * part.size]
+        if len(front):
+            assert _segment_distance(c, front).min() >= r * (1 - 1e-9), f"contact {i} near an edge"
+        side = np.cross(o, [1.0, 0, 0] if abs(o[0]) < 0.9 else [0, 1.0, 0])
+        side /= np.linalg.norm(side)
+        up = np.cross(o, side)
+        for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+            for rad in (0.0, 0.98 * r):
+                start = c + o * 0.06 * r + rad * (np.cos(ang) * side + np.sin(ang) * up)
+                assert not _ray_hits(part, start, o, (PIN_LENGTH - 0.06) * r), f"contact {i} blocked"
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(7) * 1e9
+    assert d.min() >= 2 * r * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("name", ["block_bores.step", "housing.stl", "engraved.step",
+                                  "bracket_boss.step", "tray.step"])
+def test_corpus_contacts_are_buildable(name):
+    part = _load(os.path.join(CORPUS, name), units="mm" if name.endswith(".stl") else None)
+    p = plan(part, kicks=10)
+    assert p.form_closure
+    assert 0 < p.pins["contactable_share"] < 1
+    assert_buildable(part, p)
+
+
+def test_point_contacts_are_the_papers():
+    part = _load(os.path.join(CORPUS, "block_bores.stl"), units="mm")
+    p = plan(part, pin_radius=0, kicks=0)
+    assert p.pins["pin_radius"] == 0 and p.pins["contactable_share"] == 1.0
+    # the point optimum sits on edges: some contact lies within the default pin radius of one
+    edges = _feature_edges(part)
+    r = 0.015 * part.size
+    assert min(_segment_distance(c, edges).min() for c in p.points) < r
+
+
+def test_contactable_excludes_bores_and_edges():
+    part = _load(os.path.join(CORPUS, "block_bores.step"))
+    r = 0.015 * part.size
+    c = contactable(part, r)
+    bore = np.array([part.cad_faces[k]["type"] == "cylinder" and part.cad_faces[k]["radius"] < 0.006
+                     for k in part.face_ids])
+    assert not np.any(c.mask & bore)  # no 3 mm pin on a 5 mm bore's wall
+    near = _segment_distance_all(part.centroids, _feature_edges(part)) < r
+    assert not np.any(c.mask & near)
+    assert c.share > 0.3
+
+
+def _segment_distance_all(points, segs):
+    return np.array([_segment_distance(p, segs).min() for p in points])
+
+
+@pytest.mark.parametrize("dims", [(100, 50, 30), (4572, 305, 2438), (355, 355, 3), (150, 100, 3)])
+@pytest.mark.parametrize("mode", ["refined", "paper"])
+def test_prismatic_parts_leave_the_plateau(dims, mode):
+    box = trimesh.creation.box(dims)  # 12 triangles, in mm
+    part = part_from_arrays(box.vertices, box.faces, units="mm")
+    for kw in ({}, {"max_visits": 4000}):
+        p = plan(part, mode=mode, pin_radius=0, **kw)
+        assert p.form_closure and p.quality > 0, (dims, mode, kw)
+    p = plan(part, mode=mode, **kw)  # with pins (thin plates take smaller ones)
+    assert p.form_closure, (dims, mode, p.pins)
+
+
+def test_too_large_pin_is_explained():
+    box = trimesh.creation.box((100, 50, 30))
+    part = part_from_arrays(box.vertices, box.faces, units="mm")
+    from fixverify.errors import OptionError
+
+    with pytest.raises(OptionError, match="smaller --pin-radius"):
+        plan(part, pin_radius=40.0)
