@@ -79,6 +79,15 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--pin-radius", type=float, default=None,
                    help="locator pin radius in the part's unit (default 1.5 %% of its size, "
                         "smaller for thin parts; 0 = point contacts, as in the paper)")
+    for verb in ("allow", "forbid"):
+        g.add_argument(f"--{verb}-face", action="append", default=None, metavar="K[,K...]",
+                       help=f"{verb} contacts on these CAD faces (STEP parts; repeatable)")
+        g.add_argument(f"--{verb}-box", action="append", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
+                       help=f"{verb} contacts in this box, in the part's unit (repeatable; write "
+                            f"--{verb}-box=-1,... when it starts with a minus)")
+        g.add_argument(f"--{verb}-normal", action="append", default=None, metavar="X,Y,Z[,DEG]",
+                       help=f"{verb} contacts whose outward normal is within DEG (default 10) of "
+                            "this direction (repeatable)")
     g.add_argument("--kicks", type=int, default=None,
                    help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
     g.add_argument("--units", choices=list(UNITS), default=None,
@@ -90,12 +99,39 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                    help="refine to near-equal triangle areas: auto (default), always, never")
 
 
+def _numbers(text: str, counts: tuple[int, ...], flag: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise OptionError(f"{flag} {text!r}: give comma-separated numbers") from None
+    if len(vals) not in counts:
+        raise OptionError(f"{flag} {text!r}: give {' or '.join(map(str, counts))} numbers")
+    return vals
+
+
+def _regions(a, verb: str):
+    out = []
+    for text in getattr(a, f"{verb}_face") or []:
+        try:
+            out.append({"face": [int(x) for x in text.split(",")]})
+        except ValueError:
+            raise OptionError(f"--{verb}-face {text!r}: give comma-separated face indices") from None
+    for text in getattr(a, f"{verb}_box") or []:
+        v = _numbers(text, (6,), f"--{verb}-box")
+        out.append({"box": [v[:3], v[3:]]})
+    for text in getattr(a, f"{verb}_normal") or []:
+        v = _numbers(text, (3, 4), f"--{verb}-normal")
+        out.append({"normal": v[:3], "angle": v[3] if len(v) == 4 else 10.0})
+    return out or None
+
+
 def _plan_kwargs(a) -> dict:
     return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
                 sequence=a.sequence,
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
-                body=a.body, pin_radius=a.pin_radius)
+                body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
+                forbid=_regions(a, "forbid"))
 
 
 def _print_plan(plan, out) -> None:

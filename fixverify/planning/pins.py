@@ -251,3 +251,53 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     mask = disc & collision & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
     return Contactable(float(radius), mask, disc, collision, approach, allow, share)
+
+
+def region_mask(part: Part, regions, where: str = "region") -> np.ndarray:
+    """(f,) bool: the triangles inside any of ``regions``.
+
+    Each region is a dict, one of
+      ``{"face": [k, ...]}``: CAD faces (STEP input) by index;
+      ``{"box": [[x0, y0, z0], [x1, y1, z1]]}``: barycentres in an axis-aligned box, in the
+      part's own unit (the file's numbers);
+      ``{"normal": [x, y, z], "angle": deg}``: outward normals within ``deg`` of the
+      direction (``"not on faces within 10 deg of +z"``: a machined top).
+    """
+    from ..errors import OptionError
+
+    n = part.triangle_count
+    inside = np.zeros(n, bool)
+    for i, reg in enumerate(regions or ()):
+        what = f"{where} {i}"
+        if not isinstance(reg, dict) or len(set(reg) & {"face", "box", "normal"}) != 1:
+            raise OptionError(f"{what}: give exactly one of face, box or normal, got {reg!r}")
+        if "face" in reg:
+            if part.face_ids is None:
+                raise OptionError(f"{what}: CAD faces need a STEP part; use box or normal")
+            faces = np.atleast_1d(np.asarray(reg["face"]))
+            if faces.dtype.kind not in "iu" or faces.min() < 0 or faces.max() >= len(part.cad_faces):
+                raise OptionError(f"{what}: face indices must be in 0..{len(part.cad_faces) - 1}")
+            inside |= np.isin(part.face_ids, faces)
+        elif "box" in reg:
+            box = np.asarray(reg["box"], dtype=np.float64)
+            if box.shape != (2, 3) or not np.all(np.isfinite(box)):
+                raise OptionError(f"{what}: box must be [[x0, y0, z0], [x1, y1, z1]]")
+            lo, hi = box.min(axis=0), box.max(axis=0)
+            c = part.unit_centroids if part.unit_centroids is not None else part.centroids
+            inside |= np.all((c >= lo) & (c <= hi), axis=1)
+        else:
+            d = np.asarray(reg["normal"], dtype=np.float64)
+            angle = reg.get("angle", 10.0)
+            if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
+                raise OptionError(f"{what}: normal must be a non-zero [x, y, z]")
+            if isinstance(angle, bool) or not isinstance(angle, (int, float)) or not 0 <= angle <= 180:
+                raise OptionError(f"{what}: angle must be a number of degrees in [0, 180]")
+            d = d / np.linalg.norm(d)
+            inside |= (-part.normals) @ d >= math.cos(math.radians(angle)) - 1e-12
+    return inside
+
+
+def allowed_mask(part: Part, allow=None, forbid=None) -> np.ndarray:
+    """(f,) bool: inside ``allow`` (everywhere when None) and outside ``forbid``."""
+    ok = np.ones(part.triangle_count, bool) if not allow else region_mask(part, allow, "allow")
+    return ok & ~region_mask(part, forbid, "forbid")

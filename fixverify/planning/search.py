@@ -48,7 +48,7 @@ from ..geometry.wrench import (
     contact_wrenches,
 )
 from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
-from .pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, contactable
+from .pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, allowed_mask, contactable
 
 __all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
 
@@ -405,6 +405,8 @@ def plan(
     sequence: str = "surface",
     sampling: str | None = None,
     pin_radius: float | None = None,
+    allow=None,
+    forbid=None,
     allowed=None,
     coacd=None,
     use_cache: bool = True,
@@ -444,8 +446,11 @@ def plan(
         apart. Default PIN_RADIUS_FRACTION of the part's size, halved down to 1/8 of that
         when no form closure exists (thin parts need thin pins). 0: point contacts, as in
         the paper.
+    allow, forbid : list of dict, optional
+        Regions where contacts may (only) go, and where they may not: CAD faces, boxes in
+        the part's unit, normal cones (:func:`fixverify.planning.pins.region_mask`).
     allowed : (f,) bool, optional
-        Triangles the user permits as contacts (default all).
+        Triangles the user permits as contacts (default all), combined with the regions.
     coacd : CoacdOptions, optional
         The convex decomposition that verification will use (default options; cached):
         with pins, only triangles it reproduces are contactable.
@@ -628,6 +633,7 @@ def plan(
     allowed_user = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
     if allowed_user.shape != (n,):
         raise OptionError(f"allowed must have one flag per triangle ({n}), got {allowed_user.shape}")
+    allowed_user = allowed_user & allowed_mask(part, allow, forbid)
     if pin_radius is None:
         verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
         radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))

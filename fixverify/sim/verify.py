@@ -55,6 +55,9 @@ QUALITY_SIM_RTOL = 0.05
 MOVED_STOP = 0.02
 #: Ramp and hold durations in time scales T.
 RAMP_T, HOLD_T, THRESHOLD_HOLD_T = 0.25, 2.0, 3.0
+#: A drift bound above this fraction of the part's size cannot tell held from moved: the
+#: verdict says the settings cannot judge the part instead of counting such trials as held.
+BOUND_LIMIT = 0.01
 #: Threshold factors on Q_capped F.
 HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
 
@@ -80,6 +83,8 @@ class Reason(enum.Enum):
     CAPPED_SLIP = "under force-capped plungers a wrench that must hold (within Q*F, or 0.95 Q_capped*F along the weakest direction) moved the part beyond the drift bound"
     THRESHOLD = "along the weakest capped direction the part did not slip at 1.05 Q_capped*F: the simulation does not show the force limit, so its evidence is not trustworthy"
     CONTROL_NOT_CAUGHT = "a control that must move did not: the verifier cannot be trusted on this part"
+    BOUND_TOO_LOOSE = "a drift bound exceeds 1 % of the part's size (Q_capped from MuJoCo's contacts is tiny): these settings cannot judge whether the part stays put"
+    FREE_MOTION = "the surface admits a motion no frictionless contact resists (a body of revolution): no fixture of this kind holds the real part"
     SIM_WARNING = "MuJoCo raised a warning during a trial"
 
     @property
@@ -453,7 +458,7 @@ def verify(
     if mismatch:
         reason = Reason.QUALITY_MISMATCH
     elif not plan.form_closure:
-        reason = Reason.NOT_FORM_CLOSURE
+        reason = Reason.FREE_MOTION if ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
     elif any(tr.held for tr in controls):
         reason = Reason.CONTROL_NOT_CAUGHT
     elif warned:
@@ -461,7 +466,10 @@ def verify(
     elif gap_max > gap_bound:
         reason = Reason.PLACEMENT
     elif q_sim is None or q_sim <= 0:
-        reason = Reason.QUALITY_SIM
+        reason = Reason.FREE_MOTION if ratio < FREE_MOTION_RTOL else Reason.QUALITY_SIM
+    elif max(rigid.drift_bound if rigid else 0.0, capped.drift_bound if capped else 0.0) \
+            > BOUND_LIMIT * s.size:
+        reason = Reason.BOUND_TOO_LOOSE
     elif rigid is not None and rigid.held < len(rigid.trials):
         reason = Reason.RIGID_DRIFT
     elif (capped is not None and capped.held < len(capped.trials)) or (

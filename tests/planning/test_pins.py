@@ -142,3 +142,41 @@ def test_too_large_pin_is_explained():
 
     with pytest.raises(OptionError, match="smaller --pin-radius"):
         plan(part, pin_radius=40.0)
+
+
+def test_forbidden_regions_keep_contacts_out():
+    part = _load(os.path.join(CORPUS, "block_bores.step"))
+    top = {"normal": [0, 0, 1], "angle": 10}
+    p = plan(part, kicks=5, forbid=[top])
+    assert p.form_closure
+    assert np.all((-p.normals) @ [0, 0, 1] < np.cos(np.radians(10)))
+    face = part.face_ids[p.contacts[0].triangle]
+    q = plan(part, kicks=5, forbid=[top, {"face": [int(face)]}])
+    assert all(part.face_ids[c.triangle] != face for c in q.contacts)
+    box = {"box": [[-40, -25, -15], [0, 25, 15]]}  # mm: the block's -x half
+    r = plan(part, kicks=5, allow=[box])
+    assert np.all(r.points[:, 0] * 1000 <= 0 + 1e-9)
+    from fixverify.errors import OptionError
+
+    with pytest.raises(OptionError, match="forbid 0: give exactly one"):
+        plan(part, forbid=[{"face": [1], "box": [[0, 0, 0], [1, 1, 1]]}])
+    with pytest.raises(OptionError, match="CAD faces need a STEP part"):
+        plan(_load(os.path.join(CORPUS, "tray.stl"), units="mm"), forbid=[{"face": [0]}])
+
+
+def test_region_flags_on_the_command_line(tmp_path, capsys):
+    import json
+
+    from fixverify.cli import main
+
+    out = tmp_path / "p.json"
+    assert main(["plan", os.path.join(CORPUS, "tray.step"), "-q", "--kicks", "2",
+                 "--forbid-normal", "0,0,1,10", "--forbid-box=-50,-30,-8,50,30,-6",
+                 "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "pins      radius" in printed and "% of the surface" in printed
+    d = json.loads(out.read_text())
+    assert d["pins"]["pin_radius"] > 0 and 0 < d["pins"]["contactable_share"] < 1
+    for c in d["contacts"]:
+        assert c["normal"][2] > -np.cos(np.radians(10))  # inward normal: not pushing down
+    assert main(["plan", os.path.join(CORPUS, "tray.step"), "--forbid-box", "1,2,3"]) == 2

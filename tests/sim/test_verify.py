@@ -162,3 +162,26 @@ def test_gravity_controls_still_move_and_weight_beyond_capped_is_explained(cube_
         assert any("can hold the weight itself" in n for n in weak.notes)
     strong = verify(p, part=part, trials=2, gravity=True, force=40 * 9.81 * mass)
     assert strong.verdict is Verdict.PASS, (strong.reason, strong.notes)
+
+
+def test_reasons_name_the_real_cause():
+    # a turned shaft (every CAD face coaxial) is not holdable: the reason says so, not
+    # "lower --coacd-threshold"; a 3 mm plate's Q_capped is so small that the capped drift
+    # bound exceeds 1 % of its size: the settings cannot judge it, so nothing "held"
+    import os
+    import warnings
+
+    from ..conftest import ROOT
+
+    corpus = os.path.join(ROOT, "tests", "data", "corpus")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        shaft = load_part(os.path.join(corpus, "shaft.step"))
+        p = plan(shaft, kicks=0, max_visits=3000)
+    r = verify(p, part=shaft, trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.FREE_MOTION
+    plate = load_part(os.path.join(corpus, "plate_holes.step"))
+    p = plan(plate, kicks=5)
+    r = verify(p, part=plate, trials=2)
+    assert r.capped.drift_bound > 0.01 * r.settings["size"]
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.BOUND_TOO_LOOSE
