@@ -174,6 +174,24 @@ def decimate(vertices, faces, target_count: int, labels=None):
     return v2, f2, lab
 
 
+def _decimate_closed(v, f, labels):
+    """Decimate to DECIMATE_TARGET, and when the result is not a closed manifold (quadric
+    collapses can fold a noisy surface), retry with more triangles left."""
+    for target in (DECIMATE_TARGET, int(1.4 * DECIMATE_TARGET), int(1.9 * DECIMATE_TARGET)):
+        v2, f2, lab2 = decimate(v, f, target, labels)
+        a = areas_of(v2, f2)
+        keep = a > 1e-12 * np.median(a)
+        f2, lab2 = f2[keep], None if lab2 is None else lab2[keep]
+        _, eid = _edge_ids(f2)
+        counts = np.bincount(eid.ravel())
+        if len(f2) and np.all(counts == 2):
+            return v2, f2, lab2
+    raise MeshError(
+        f"decimating {len(f)} triangles did not give a closed surface; pass remesh='never' "
+        "(--remesh never) to plan on the mesh as it is"
+    )
+
+
 def _ratio(areas: np.ndarray) -> float:
     return float(areas.max() / np.median(areas))
 
@@ -196,7 +214,7 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
     steps = []
     n0, ratio0 = len(f), _ratio(areas)
     if len(f) > MAX_TRIANGLES:
-        v, f, labels = decimate(v, f, DECIMATE_TARGET, labels)
+        v, f, labels = _decimate_closed(v, f, labels)
         steps.append(f"decimated (quadric error) {n0} -> {len(f)} triangles")
     total = float(areas_of(v, f).sum())
     best = None

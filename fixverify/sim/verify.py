@@ -380,8 +380,9 @@ def verify(
 
     if plan.form_closure and q_sim is not None and q_sim > 0:
         t = time.perf_counter()
-        # a wrench within Q needs a total contact force <= F * scale (sum-limited polytope)
-        a_max = force * scale / mass
+        # a wrench within Q needs a total contact force <= F * scale (sum-limited polytope);
+        # with gravity the fixtures carry the weight on top of it
+        a_max = (force * scale + (9.81 * mass if gravity else 0.0)) / mass
         rigid_bound = RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max
         def random_trials(scene: Scene, mode: str, bound: float) -> ModeResult:
             """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
