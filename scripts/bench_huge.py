@@ -7,8 +7,10 @@ The scan-like part is a cube grid of 289 x 289 squares a face (1,002,252 triangl
 vertices are displaced by seeded noise of 10 % of an edge, written to a binary STL.
 1. Loaded as a user would (default remeshing decimates it to the 5,000-40,000 range) and
    planned with default options.
-2. Loaded with remesh="never" and planned whole: the refined mode's fps order visits every
-   one of the 1M triangles (no visit cap), then refines and kicks over all of them.
+2. Loaded with remesh="never" and planned whole with point contacts (pin_radius=0: the
+   sampling and the search, without the pin tests and the decomposition they need): the
+   refined mode's fps order visits every one of the 1M triangles (no visit cap), then
+   refines and kicks over all of them.
 On the 100k case (92 x 92 a face, 101,568 triangles, remesh="never") the exact farthest
 order under its default visit cap is compared with visiting every triangle, and with fps.
 """
@@ -58,7 +60,7 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             part = load_part(path, remesh="never")
             t_load = time.perf_counter() - t
-            p = plan(part)
+            p = plan(part, pin_radius=0)
             total = time.perf_counter() - t
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
             print(f"1M scan-like, remesh never: {part.triangle_count} triangles; load+check "
@@ -71,9 +73,10 @@ def main(argv=None) -> int:
             with open(path, "wb") as fh:
                 fh.write(stl_bytes(*scan_like(92)))
             part = load_part(path, remesh="never")
-            runs = (("farthest, default cap", {"sampling": "farthest"}),
-                    ("farthest, all visited", {"sampling": "farthest", "max_visits": part.triangle_count}),
-                    ("fps, all visited", {"sampling": "fps"}))
+            runs = (("farthest, default cap", {"sampling": "farthest", "pin_radius": 0}),
+                    ("farthest, all visited", {"sampling": "farthest", "pin_radius": 0,
+                                               "max_visits": part.triangle_count}),
+                    ("fps, all visited", {"sampling": "fps", "pin_radius": 0}))
             for label, kw in runs:
                 qs, ts = [], []
                 for seed in range(3):

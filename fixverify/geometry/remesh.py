@@ -181,6 +181,11 @@ def _decimate_closed(v, f, labels):
         v2, f2, lab2 = decimate(v, f, target, labels)
         a = areas_of(v2, f2)
         keep = a > 1e-12 * np.median(a)
+        # a collapse can leave a folded pair: the same triangle twice, back to back;
+        # dropping both copies closes the surface again
+        _, inverse, counts = np.unique(np.sort(f2, axis=1), axis=0, return_inverse=True,
+                                       return_counts=True)
+        keep &= counts[inverse.reshape(-1)] == 1
         f2, lab2 = f2[keep], None if lab2 is None else lab2[keep]
         _, eid = _edge_ids(f2)
         counts = np.bincount(eid.ravel())

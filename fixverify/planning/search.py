@@ -659,6 +659,16 @@ def plan(
             result = res
             if _quality7(wall[res[0]]) > 0:
                 break
+    if result is None and pin_radius is None:
+        # a scan is rough at every pin's scale (facet normals scatter by more than the
+        # disc allows): plan point contacts rather than nothing, and say so
+        warnings.warn(
+            f"{part.source.get('path')}: no pin of radius {tried[-1]:.3g} m or more fits on "
+            f"seven separated places ({100 * cont.share:.3g} % of the surface takes it; a rough "
+            "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=2)
+        cont = contactable(part, 0.0, allowed_user)
+        result = attempt(cont.mask, 0.0, True)
+        tried.append(0.0)
     if result is None:
         raise OptionError(
             f"{part.source.get('path')}: no seven contactable triangles {2 * tried[-1]:.3g} m "
@@ -667,7 +677,7 @@ def plan(
         )
     cur, trace, visits, istate, stop, refine_passes, refine_changes, q_sweep, kicks_kept = result
     pins = cont.summary(part.areas)
-    pins["pin_radius_units"] = tried[-1] / part.scale
+    pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
     pins["default_radius"] = pin_radius is None
     pins["needs_smaller_pin"] = not bool(_quality7(wall[cur]) > 0) and len(tried) > 1

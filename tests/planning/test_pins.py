@@ -180,3 +180,18 @@ def test_region_flags_on_the_command_line(tmp_path, capsys):
     for c in d["contacts"]:
         assert c["normal"][2] > -np.cos(np.radians(10))  # inward normal: not pushing down
     assert main(["plan", os.path.join(CORPUS, "tray.step"), "--forbid-box", "1,2,3"]) == 2
+
+
+def test_scalar_point_triangle_distance_matches_the_vectorised_one():
+    # two implementations of Ericson's closest point (numba for the disc, numpy for the
+    # Hausdorff measure): they must agree on points in every Voronoi region
+    from fixverify.geometry.remesh import _closest_on_triangles
+    from fixverify.planning.pins import _point_triangle_distance
+
+    rng = np.random.default_rng(3)
+    tri = rng.normal(size=(2000, 3, 3))
+    p = rng.normal(size=(2000, 3)) * 2
+    q = _closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+    vec = np.linalg.norm(p - q, axis=1)
+    scalar = np.array([_point_triangle_distance(p[i], *tri[i]) for i in range(len(p))])
+    np.testing.assert_allclose(scalar, vec, rtol=1e-9, atol=1e-12)
