@@ -49,10 +49,13 @@ class CadMesh:
     bodies: tuple  # names of the GLB meshes (STEP solids or assembly components)
 
 
-def step_unit(path: str) -> tuple[str, float]:
-    """The STEP file's length unit as (name, metres per unit); (m, 1) if none is named."""
-    with open(path, "rb") as fh:
-        text = fh.read().decode("latin-1", errors="replace")
+def step_unit(path: str, data: bytes | None = None) -> tuple[str, float]:
+    """The STEP file's length unit as (name, metres per unit); (m, 1) if none is named.
+    ``data``: the file's bytes when the caller has read them already."""
+    if data is None:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    text = data.decode("latin-1", errors="replace")
     m = re.search(r"CONVERSION_BASED_UNIT\s*\(\s*'([^']+)'", text)
     if m and "LENGTH_UNIT" in text[max(0, m.start() - 200): m.end() + 200]:
         name = m.group(1).strip().upper()
@@ -170,7 +173,7 @@ def read_step(path: str) -> CadMesh:
         raise MeshError(f"{path}: the STEP file holds no solid to tessellate; export the part "
                         "as a solid body")
     return CadMesh(np.vstack(verts), np.vstack(faces), np.concatenate(ids), tuple(cad),
-                   step_unit(path), tuple(names))
+                   step_unit(path, data), tuple(names))
 
 
 def _transform_face(d: dict, mat: np.ndarray) -> dict:

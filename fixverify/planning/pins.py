@@ -217,7 +217,8 @@ def on_collision_surface(part: Part, pieces) -> np.ndarray:
 
 
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
-                pieces=None, unit_radius: float | None = None) -> Contactable:
+                pieces=None, unit_radius: float | None = None,
+                collision: np.ndarray | None = None) -> Contactable:
     """The triangles a pin of ``radius`` (metres) can touch (module doc).
 
     Parameters
@@ -231,6 +232,9 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     pieces : list of ((n, 3) float, (m, 3) int), optional
         The convex decomposition the simulation will use; when given, only triangles the
         pieces reproduce are contactable.
+    collision : (f,) bool, optional
+        :func:`on_collision_surface` of ``pieces`` when the caller already has it (it does
+        not depend on the radius).
     unit_radius : float, optional
         The radius in the input's own numbers, when the caller has it exactly (the planner:
         then the answer is the same in every unit, bit for bit).
@@ -246,7 +250,8 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     tri = np.ascontiguousarray(verts[part.faces])
     disc = _disc_ok(tri, np.ascontiguousarray(centroids), np.ascontiguousarray(part.normals),
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
-    collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
+    if collision is None:
+        collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
     approach = _approach_ok(part, r, disc & allow & collision)
     mask = disc & collision & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())

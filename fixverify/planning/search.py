@@ -48,7 +48,13 @@ from ..geometry.wrench import (
     contact_wrenches,
 )
 from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
-from .pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, allowed_mask, contactable
+from .pins import (
+    PIN_RADIUS_FLOOR,
+    PIN_RADIUS_FRACTION,
+    allowed_mask,
+    contactable,
+    on_collision_surface,
+)
 
 __all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
 
@@ -646,13 +652,15 @@ def plan(
         radii = [pin_radius]
     tried = []
     result = cont = None
-    pieces = None
+    collision = None  # where the collision model reproduces the surface: once, any radius
     if radii[0] > 0:
         from ..geometry.decompose import decompose_part
 
         pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
+        collision = on_collision_surface(part, pieces)
     for k, r_unit in enumerate(radii):
-        cont = contactable(part, r_unit * part.scale, allowed_user, pieces, unit_radius=r_unit)
+        cont = contactable(part, r_unit * part.scale, allowed_user, unit_radius=r_unit,
+                           collision=collision)
         res = attempt(cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
         tried.append(r_unit * part.scale)
         if res is not None:
