@@ -14,6 +14,11 @@ from __future__ import annotations
 #: never that thin (its Q would be < 1e-9 anyway).
 AFFINE_RTOL = 1e-9
 
+#: A signed Q within this fraction of the largest wrench norm of zero is zero: the origin is
+#: on the hull, up to rounding (measured: sets built with the origin exactly on a facet give
+#: |Q| up to 6e-17 of the norm). Without it such a set could claim form closure at 1e-17.
+QUALITY_ZERO_RTOL = 1e-12
+
 #: Wolfe's min-norm-point algorithm stops when no point improves x.x by more than this
 #: fraction of the largest squared norm. At 1e-12 the distance is exact to ~1e-12 relative,
 #: well inside the 1e-9 agreement the tests require against an independent solver.

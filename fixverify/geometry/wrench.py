@@ -28,6 +28,7 @@ from ..tolerances import (
     AFFINE_RTOL,
     MIN_NORM_RTOL,
     MIN_NORM_WEIGHT_TOL,
+    QUALITY_ZERO_RTOL,
     ZONOTOPE_RANK_RTOL,
 )
 
@@ -559,11 +560,16 @@ def quality_of_wrenches(wrenches) -> float:
     if w.shape[0] == 0:
         raise ValueError("wrenches must contain at least one wrench, got shape (0, 6)")
     w = np.ascontiguousarray(w)
+    scale = float(np.max(np.linalg.norm(w, axis=1)))
+    q = _signed_quality(w, scale)
+    return 0.0 if abs(q) <= QUALITY_ZERO_RTOL * scale else q
+
+
+def _signed_quality(w: np.ndarray, scale: float) -> float:
     if w.shape[0] == 7:
         return float(_quality7(w))
     x = np.empty(6)
     d = float(_min_norm_point(w, x))
-    scale = float(np.max(np.linalg.norm(w, axis=1)))
     if d > AFFINE_RTOL * scale:
         return -d
     if w.shape[0] > 7 and _rank6(w):
@@ -587,7 +593,7 @@ def escape_wrench(wrenches) -> np.ndarray | None:
         the hull; from the null space or a supporting facet when it is on it.
     """
     w = np.ascontiguousarray(_as_array(wrenches, (6,), "wrenches"))
-    if w.shape[0] == 7 and _simplex_state(w, np.empty((7, 7))) == 1:
+    if quality_of_wrenches(w) > 0:
         return None
     x = np.empty(6)
     d = float(_min_norm_point(w, x))
@@ -599,8 +605,6 @@ def escape_wrench(wrenches) -> np.ndarray | None:
     if rank < 6:
         u = vt[-1]
         return u if np.sum(w @ u) >= 0 else -u
-    if w.shape[0] > 7 and quality_of_wrenches(w) > 0:
-        return None
     from scipy.spatial import ConvexHull
 
     hull = ConvexHull(w)
