@@ -2,6 +2,8 @@
 
 Exit codes: 0 passed, 1 verification failed or quality regressed, 2 bad input or usage.
 """
+# Every subcommand is a Command in COMMANDS (at the end): its name, help, the function that
+# declares its arguments and the function that runs it.
 
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ import json
 import os
 import sys
 import warnings
+from dataclasses import dataclass
+from typing import Callable
 
 from .errors import FixverifyError, OptionError
 
@@ -171,6 +175,75 @@ def _print_plan(plan, out) -> None:
         print(f"          {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
 
 
+def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
+    g = p.add_argument_group("verification")
+    g.add_argument("--force", type=float, default=None,
+                   help="fixture force budget F in newtons (default: the part's weight m g)")
+    g.add_argument("--mass", type=float, default=None, help="part mass in kg")
+    g.add_argument("--density", type=float, default=1000.0,
+                   help="part density in kg/m^3 when --mass is not given (default 1000)")
+    g.add_argument("--trials", type=int, default=12, help="random trials per mode (default 12)")
+    g.add_argument(*seed_flags, dest="verify_seed", type=int, default=0,
+                   help="seed of the trial directions (default 0)")
+    g.add_argument("--scale", type=float, default=1.0,
+                   help="multiply every perturbation magnitude (probe the margin)")
+    g.add_argument("--gravity", action="store_true", help="gravity on (off by default)")
+    g.add_argument("--coacd-threshold", type=float, default=0.05,
+                   help="CoACD concavity threshold (default 0.05; lower follows the mesh closer)")
+    g.add_argument("--coacd-seed", type=int, default=0, help="CoACD seed")
+    g.add_argument("--no-cache", action="store_true", help="do not use the decomposition cache")
+    g.add_argument("--locator-tolerance", type=float, default=None, metavar="T",
+                   help="locator position tolerance in the part's unit: also report the part "
+                        "displacement it causes")
+    g.add_argument("--prove-accuracy", action="store_true",
+                   help="displace each locator in MuJoCo and compare the part's motion with the "
+                        "locating-accuracy prediction (about 16 settles)")
+
+
+def _verify_kwargs(a) -> dict:
+    from .geometry.decompose import CoacdOptions
+
+    return dict(force=a.force, mass=a.mass, density=a.density, trials=a.trials,
+                seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
+                coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed),
+                use_cache=not a.no_cache, locator_tolerance=a.locator_tolerance,
+                prove_accuracy=a.prove_accuracy)
+
+
+def print_report(r, out=sys.stdout) -> None:
+    """The report as a table: one line per check, then the notes and the verdict."""
+    for c in r.checks:
+        mark = {"pass": "", "fail": "  << FAIL", "skip": ""}[c.status]
+        print(f"{c.name:10s}{c.line}{mark}", file=out)
+    for note in r.notes:
+        print(f"note      {note}", file=out)
+    print(f"verdict   {r.verdict.name}  ({r.reason.message})   {r.seconds.get('total', 0):.1f} s",
+          file=out)
+
+
+def _verify_target(a):
+    """What verify was given: a plan file, or --fixture (with an optional mesh override)."""
+    if a.fixture:
+        from .planning.fixture import read_fixture
+
+        return read_fixture(a.fixture, a.plan)  # the positional is then the part's mesh
+    if not a.plan:
+        raise OptionError("give a plan file, or --fixture FILE for a fixture you designed")
+    from .planning.files import read_plan
+
+    return read_plan(a.plan)
+
+
+def _report_out(a, report, doc) -> None:
+    from .planning.files import write_json_atomic
+
+    if a.output:
+        write_json_atomic(a.output, doc)
+    if a.json:
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+
+
 def cmd_plan(a) -> int:
     from .planning.files import plan_to_dict, write_plan
     from .planning.search import plan
@@ -182,14 +255,251 @@ def cmd_plan(a) -> int:
         close()
     if a.output:
         write_plan(result, a.output)
+    if a.fixture_out:
+        _write_plan_fixture(result, a.fixture_out)
     if a.json:
         json.dump(plan_to_dict(result), sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         _print_plan(result, sys.stdout)
-        if a.output:
-            print(f"wrote     {a.output}", file=sys.stdout)
+        for path in (a.output, a.fixture_out):
+            if path:
+                print(f"wrote     {path}", file=sys.stdout)
     return 0
+
+
+def _write_plan_fixture(result, path) -> None:
+    from .planning.files import part_for_plan
+    from .planning.fixture import fixture_from_plan, write_fixture
+
+    write_fixture(fixture_from_plan(result, part_for_plan(result)), path)
+
+
+def cmd_verify(a) -> int:
+    from .sim.verify import verify
+
+    target = _verify_target(a)
+    update, close = _progress(not a.quiet, "trials", "trial")
+    try:
+        report = verify(target, progress=update, **_verify_kwargs(a))
+    finally:
+        close()
+    _report_out(a, report, report.as_dict())
+    if not a.json:
+        print_report(report)
+    return 0 if report.passed else 1
+
+
+def cmd_run(a) -> int:
+    from .geometry.mesh import load_part
+    from .planning.files import plan_to_dict, write_plan
+    from .planning.search import plan
+    from .sim.verify import verify
+
+    kw = _plan_kwargs(a)
+    part = load_part(a.mesh or BUNDLED_CUBE, units=kw.pop("units"), remesh=kw.pop("remesh"),
+                     body=kw.pop("body"))
+    update, close = _progress(not a.quiet, "planning")
+    try:
+        result = plan(part, progress=update, **kw)
+    finally:
+        close()
+    if a.plan_output:
+        write_plan(result, a.plan_output)
+    if a.fixture_out:
+        _write_plan_fixture(result, a.fixture_out)
+    update, close = _progress(not a.quiet, "trials", "trial")
+    try:
+        report = verify(result, part=part, progress=update, **_verify_kwargs(a))
+    finally:
+        close()
+    _report_out(a, report, {"plan": plan_to_dict(result), "report": report.as_dict()})
+    if a.html:
+        from .report.pictures import write_html
+
+        write_html(a.html, result, report, part)
+    if not a.json:
+        _print_plan(result, sys.stdout)
+        print_report(report)
+    return 0 if report.passed else 1
+
+
+def cmd_scene(a) -> int:
+    from .geometry.decompose import CoacdOptions
+    from .planning.files import read_plan
+    from .sim.scene import build_scene, write_scene
+
+    scene = build_scene(read_plan(a.plan), mass=a.mass, density=a.density, force=a.force,
+                        capped=a.capped,
+                        coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed))
+    path = write_scene(scene, a.output)
+    print(f"wrote {path}  (open: python -m mujoco.viewer --mjcf {path})")
+    return 0
+
+
+def cmd_render(a) -> int:
+    from .planning.files import part_for_plan, read_plan
+    from .report.pictures import choose_views, render_plan, visible_fixtures
+
+    plan = read_plan(a.plan)
+    part = part_for_plan(plan)  # load and choose views once, for the picture and its check
+    views = choose_views(plan.normals, part=part, points=plan.points)
+    _, used = render_plan(plan, a.output, part=part, backend=a.backend, views=views)
+    seen = ""
+    if used.startswith("mujoco"):
+        hidden = sorted(set(range(len(plan.contacts))) - visible_fixtures(plan, part=part, views=views))
+        seen = "; all fixtures visible" if not hidden else f"; fixtures {hidden} hidden"
+    print(f"wrote {a.output} (rendered with {used}{seen})")
+    return 0
+
+
+def cmd_plot(a) -> int:
+    from .planning.files import read_plan
+    from .report.pictures import plot_trace
+
+    plot_trace(read_plan(a.plan), a.output)
+    print(f"wrote {a.output}")
+    return 0
+
+
+def cmd_check(a) -> int:
+    from .gate.check import read_baseline, run_check, update_baseline, write_junit
+
+    parts = read_baseline(a.baseline)
+    jobs = a.jobs if a.jobs > 0 else (os.cpu_count() or 1)
+    results = run_check(parts, jobs=jobs)
+    if a.junit:
+        write_junit(a.junit, results)
+    if a.update:
+        update_baseline(a.baseline, results)
+    if a.json:
+        json.dump([{"part": r.part.name, "baseline": r.part.quality, "quality": r.quality,
+                    "delta": r.delta, "tolerance": r.part.tolerance, "verify": r.verdict,
+                    "ok": r.ok, "message": r.message, "seconds": round(r.seconds, 3)}
+                   for r in results], sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(f"{'part':12s} {'baseline Q':>11s} {'Q now':>11s} {'delta':>10s}  verdict")
+        for r in results:
+            q = "-" if r.quality is None else f"{r.quality:.6g}"
+            dq = "-" if r.delta is None else f"{r.delta:+.2e}"
+            v = "ok" if r.ok else "FAIL"
+            extra = f" (verify {r.verdict})" if r.verdict else ""
+            print(f"{r.part.name:12s} {r.part.quality:11.6g} {q:>11s} {dq:>10s}  {v}{extra}"
+                  + ("" if r.ok else f": {r.message}"))
+        if a.update:
+            print(f"updated {a.baseline}")
+    if a.update:
+        return 0
+    return 0 if all(r.ok for r in results) else 1
+
+
+# --------------------------------------------------------------------------------------
+# Arguments of each subcommand
+# --------------------------------------------------------------------------------------
+
+
+def _output_args(p, what: str) -> None:
+    p.add_argument("-o", "--output", help=f"write {what}")
+    p.add_argument("--json", action="store_true", help="print it as JSON on stdout instead of the table")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _fixture_out_arg(p) -> None:
+    p.add_argument("--fixture-out", metavar="FILE",
+                   help="also write the plan as a fixture file (fixverify.fixture/1 TOML) to edit "
+                        "and verify with verify --fixture")
+
+
+def plan_args(p) -> None:
+    p.add_argument("mesh", help="part mesh or CAD file (STL, OBJ, PLY, OFF, STEP, ...)")
+    _output_args(p, "the plan file (fixverify.plan/1 JSON)")
+    _fixture_out_arg(p)
+    _add_plan_options(p)
+
+
+def verify_args(p) -> None:
+    p.add_argument("plan", nargs="?",
+                   help="plan file (fixverify.plan/1); with --fixture, the part's mesh (overrides "
+                        "the one the fixture file names)")
+    p.add_argument("--fixture", metavar="FILE",
+                   help="verify a fixture you designed (fixverify.fixture/1 TOML; README, "
+                        "\"Verify your own fixture\")")
+    _output_args(p, "the report (fixverify.report/1 JSON)")
+    _add_verify_options(p, seed_flags=("--seed", "--verify-seed"))
+
+
+def run_args(p) -> None:
+    p.add_argument("mesh", nargs="?", help="part mesh (default: the bundled cube)")
+    _output_args(p, "plan and report as one JSON file")
+    p.add_argument("--plan-output", help="also write the plan file")
+    _fixture_out_arg(p)
+    p.add_argument("--html", help="write a self-contained HTML report")
+    _add_plan_options(p)
+    _add_verify_options(p)
+
+
+def scene_args(p) -> None:
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("--capped", action="store_true", help="plungers instead of fixed fixtures")
+    p.add_argument("--mass", type=float, default=None)
+    p.add_argument("--density", type=float, default=1000.0)
+    p.add_argument("--force", type=float, default=None)
+    p.add_argument("--coacd-threshold", type=float, default=0.05)
+    p.add_argument("--coacd-seed", type=int, default=0)
+
+
+def render_args(p) -> None:
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="PNG file")
+    p.add_argument("--backend", choices=["auto", "mujoco", "matplotlib"], default="auto",
+                   help="auto: MuJoCo's renderer (headless EGL), matplotlib if no GL")
+
+
+def plot_args(p) -> None:
+    p.add_argument("plan", help="plan file")
+    p.add_argument("-o", "--output", required=True, help="PNG file")
+
+
+def check_args(p) -> None:
+    p.add_argument("baseline", help="baseline TOML (see fixverify.check)")
+    p.add_argument("--junit", help="write JUnit XML")
+    p.add_argument("--update", action="store_true", help="rewrite the baseline with today's Q")
+    p.add_argument("-j", "--jobs", type=int, default=0, help="parallel parts (default: cores)")
+    p.add_argument("--json", action="store_true", help="results as JSON on stdout")
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: its name, one-line help, description, arguments and action."""
+
+    name: str
+    help: str
+    description: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+COMMANDS = (
+    Command("plan", "plan seven contacts on a mesh",
+            "Plan seven frictionless contacts (form closure) on a mesh.", plan_args, cmd_plan),
+    Command("verify", "verify a plan or your own fixture in MuJoCo physics",
+            "Does this fixture hold the part, and how precisely does it locate it? Rigid and "
+            "force-capped trials, controls that must fail, locating accuracy. Exit 0 PASS, "
+            "1 FAIL.", verify_args, cmd_verify),
+    Command("run", "plan and verify in one go (default part: scenes/cube.stl)",
+            "Plan seven contacts and verify them in MuJoCo.", run_args, cmd_run),
+    Command("scene", "write the MuJoCo scene of a plan",
+            "Write DIR/scene.xml and its meshes for the MuJoCo viewer.", scene_args, cmd_scene),
+    Command("render", "picture of the part and its fixtures (PNG)",
+            "Render the part and its fixtures.", render_args, cmd_render),
+    Command("plot", "Q against visits (PNG), like the paper's Fig. 6",
+            "Plot the search trace.", plot_args, cmd_plot),
+    Command("check", "CI gate: re-plan parts, fail when Q regresses",
+            "Re-plan (and verify) every part of a baseline TOML; exit 1 when a Q falls below "
+            "its baseline by more than its tolerance.", check_args, cmd_check),
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,19 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="store_true", help="print the version and exit")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
-
-    p = sub.add_parser("plan", help="plan seven contacts on a mesh",
-                       description="Plan seven frictionless contacts (form closure) on a mesh.")
-    p.add_argument("mesh", help="part mesh (STL, OBJ, PLY, OFF, ...)")
-    p.add_argument("-o", "--output", help="write the plan file (fixverify.plan/1 JSON)")
-    p.add_argument("--json", action="store_true", help="print the plan as JSON on stdout")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    _add_plan_options(p)
-    p.set_defaults(func=cmd_plan)
-
-    from . import commands
-
-    commands.register(sub, _add_plan_options, _plan_kwargs, _progress, _print_plan)
+    for c in COMMANDS:
+        p = sub.add_parser(c.name, help=c.help, description=c.description)
+        c.arguments(p)
+        p.set_defaults(func=c.run)
     return ap
 
 
@@ -231,7 +532,7 @@ def main(argv=None) -> int:
     old = warnings.showwarning
     warnings.showwarning = _warn_line
     try:
-        for name in ("output", "plan_output", "html", "junit"):
+        for name in ("output", "plan_output", "html", "junit", "fixture_out"):
             path = getattr(a, name, None)
             if path:
                 folder = os.path.dirname(os.path.abspath(path))

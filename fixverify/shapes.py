@@ -183,6 +183,25 @@ def bracket():
     return _recentre(v, f), f
 
 
+def chamfered_block():
+    """A 100 x 60 x 30 block in millimetres, corner (0, 0, 0) at the origin, with the
+    corner at (100, 60, 30) chamfered by the plane x + y + z = 165 (legs of 25): the
+    oblique face takes the clamp of a 3-2-1 fixture, pushing the part into all three
+    datum faces at once. Coarse (a convex polyhedron's few triangles): planning remeshes."""
+    from scipy.spatial import ConvexHull
+
+    corners = [(x, y, z) for x in (0, 100) for y in (0, 60) for z in (0, 30)
+               if (x, y, z) != (100, 60, 30)]
+    v = np.array(corners + [(75, 60, 30), (100, 35, 30), (100, 60, 5)], float)
+    hull = ConvexHull(v)
+    f = hull.simplices.astype(np.int64)
+    tri = v[f]
+    flip = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                     hull.equations[:, :3]) < 0
+    f[flip] = f[flip][:, ::-1]  # each triangle wound outward, as the hull's facet normal
+    return v, f[np.lexsort(f.T[::-1])]  # a fixed order, for byte-identical files
+
+
 def octahedron():
     """Regular octahedron: 8 triangles whose dual graph is the 3-cube."""
     v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)

@@ -1,6 +1,6 @@
 """Build the bundled parts in scenes/ byte for byte.
 
-    python scripts/make_scenes.py            # writes scenes/cube.stl, sausage.stl, bracket.stl
+    python scripts/make_scenes.py            # writes scenes/cube.stl, sausage.stl, bracket.stl, block.stl
     python scripts/make_scenes.py --check    # rebuilds in memory, exit 1 if a file differs
 
 * cube.stl: side 1 centred at the origin, each face a 42 x 42 grid of squares split in two
@@ -12,6 +12,8 @@
   area; the caps use latitude rings with vertex counts proportional to their circumference.
 * bracket.stl: an L-shaped bracket (80 x 60 x 40 mm legs 12 mm thick), deliberately coarse
   (a few dozen triangles) so that it exercises remeshing; non-convex, for verification.
+* block.stl: a 100 x 60 x 30 mm block (numbers in mm) with one corner chamfered, for the
+  3-2-1-plus-clamp fixture files block_fixture.toml and block_fixture_misplaced.toml.
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from fixverify.shapes import bracket, cube, sausage, stl_bytes  # noqa: E402
+from fixverify.shapes import bracket, chamfered_block, cube, sausage, stl_bytes  # noqa: E402
 
 SCENES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes")
 
-PARTS = {"cube.stl": cube, "sausage.stl": sausage, "bracket.stl": bracket}
+PARTS = {"cube.stl": cube, "sausage.stl": sausage, "bracket.stl": bracket,
+         "block.stl": chamfered_block}
 
 
 def main(argv=None) -> int:

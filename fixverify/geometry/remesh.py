@@ -274,17 +274,18 @@ def _closest_on_triangles(p, a, b, c):
     return out  # NaN rows only for degenerate triangles; callers also try the corners
 
 
-def surface_distance(points, vertices, faces, candidates: int = 64) -> np.ndarray:
-    """Distance from each point (m, 3) to the surface (vertices, faces).
+def closest_points(points, vertices, faces, candidates: int = 64):
+    """Closest surface points of ``points`` (m, 3) on the surface (vertices, faces).
 
-    Exact against every triangle when there are at most 4096 (coarse CAD meshes); otherwise
-    against the triangles owning the ``candidates`` nearest of their corners, edge
-    midpoints and centroids (long slivers have far-away centroids but near corners). An
-    upper bound when the closest triangle is not among them, so a bound it passes holds.
+    Returns (closest (m, 3), triangle (m,) int, distance (m,)). Exact against every
+    triangle when there are at most 4096 (coarse CAD meshes); otherwise against the
+    triangles owning the ``candidates`` nearest of their corners, edge midpoints and
+    centroids (long slivers have far-away centroids but near corners). An upper bound when
+    the closest triangle is not among them, so a bound it passes holds.
     """
     from scipy.spatial import cKDTree
 
-    points = np.asarray(points, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
     if len(tri) <= 4096:
         near = np.broadcast_to(np.arange(len(tri)), (len(points), len(tri)))
@@ -295,16 +296,25 @@ def surface_distance(points, vertices, faces, candidates: int = 64) -> np.ndarra
         owner = np.tile(np.arange(len(tri)), 7)
         _, idx = cKDTree(marks).query(points, k=candidates)
         near = owner[idx.reshape(len(points), candidates)]
-    k = near.shape[1]
     best = np.full(len(points), np.inf)
-    for j in range(k):
+    where = np.zeros((len(points), 3))
+    which = np.zeros(len(points), dtype=np.int64)
+    for j in range(near.shape[1]):
         t = tri[near[:, j]]
-        q = _closest_on_triangles(points, t[:, 0], t[:, 1], t[:, 2])
-        d = np.linalg.norm(points - q, axis=1)
-        for corner in range(3):  # degenerate (zero-area) triangles: their corners
-            d = np.fmin(d, np.linalg.norm(points - t[:, corner], axis=1))
-        best = np.fmin(best, d)
-    return best
+        cands = [_closest_on_triangles(points, t[:, 0], t[:, 1], t[:, 2])]
+        cands += [t[:, corner] for corner in range(3)]  # degenerate triangles: their corners
+        for q in cands:
+            d = np.linalg.norm(points - q, axis=1)
+            better = d < best  # NaN rows (degenerate triangles) never win
+            best[better] = d[better]
+            where[better] = q[better]
+            which[better] = near[better, j]
+    return where, which, best
+
+
+def surface_distance(points, vertices, faces, candidates: int = 64) -> np.ndarray:
+    """Distance from each point (m, 3) to the surface (see :func:`closest_points`)."""
+    return closest_points(points, vertices, faces, candidates)[2]
 
 
 def hausdorff(va, fa, vb, fb, max_points: int | None = 20_000, seed: int = 0) -> float:

@@ -30,7 +30,8 @@ import numpy as np
 
 from ..geometry.mesh import Part
 
-__all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius"]
+__all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
+           "pin_faults"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -122,27 +123,30 @@ def _point_triangle_distance(p, a, b, c):
 
 
 @numba.njit(cache=True)
-def _disc_ok(tri, centroids, normals, neighbors, radius, cos_tol):
-    """(f,) bool: the patch within ``radius`` of each barycentre is smooth (module doc)."""
+def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, cos_tol):
+    """(q,) bool: the patch within ``radius`` of each centre (on triangle ``start``, with
+    normal ``centre_normals``) is smooth (module doc)."""
     n = neighbors.shape[0]
-    ok = np.ones(n, np.bool_)
+    q = centres.shape[0]
+    ok = np.ones(q, np.bool_)
     mark = np.full(n, -1, np.int64)
     queue = np.empty(n, np.int64)
-    for t in range(n):
-        p = centroids[t]
-        nt = normals[t]
-        mark[t] = t
+    for j in range(q):
+        t = start[j]
+        p = centres[j]
+        nt = centre_normals[j]
+        mark[t] = j
         queue[0] = t
         head, tail = 0, 1
-        good = True
+        good = normals[t] @ nt >= cos_tol
         while head < tail and good:
             u = queue[head]
             head += 1
             for k in range(3):
                 s = neighbors[u, k]
-                if mark[s] == t:
+                if mark[s] == j:
                     continue
-                mark[s] = t
+                mark[s] = j
                 if _point_triangle_distance(p, tri[s, 0], tri[s, 1], tri[s, 2]) > radius:
                     continue
                 if normals[s] @ nt < cos_tol:
@@ -150,7 +154,7 @@ def _disc_ok(tri, centroids, normals, neighbors, radius, cos_tol):
                     break
                 queue[tail] = s
                 tail += 1
-        ok[t] = good
+        ok[j] = good
     return ok
 
 
@@ -165,38 +169,49 @@ def _frame(part: Part):
 def _approach_ok(part: Part, radius: float, candidates: np.ndarray) -> np.ndarray:
     """(f,) bool: the approach cylinder of each candidate triangle holds no surface point
     (``radius`` in the input's own numbers)."""
+    _, centroids, _ = _frame(part)
+    ok = np.zeros(part.triangle_count, bool)
+    idx = np.nonzero(candidates)[0]
+    ok[idx] = _approach_clear(part, radius, centroids[idx], -part.normals[idx])
+    return ok
+
+
+def _approach_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
+    """(q,) bool: the pin's body above each centre (input's own numbers) along ``outward``
+    holds no surface point."""
     from scipy.spatial import cKDTree
 
-    verts, centroids, _ = _frame(part)
+    verts, _, _ = _frame(part)
     tri = verts[part.faces]
     points = np.vstack([verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
                         0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
     tree = cKDTree(points)
-    outward = -part.normals
     half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
     reach = math.hypot(radius, half)
-    ok = np.zeros(part.triangle_count, bool)
-    idx = np.nonzero(candidates)[0]
-    centres = centroids[idx] + outward[idx] * (APPROACH_START * radius + half)
-    near = tree.query_ball_point(centres, reach, return_sorted=False)
-    for t, pts in zip(idx, near):
+    ok = np.zeros(len(centres), bool)
+    near = tree.query_ball_point(centres + outward * (APPROACH_START * radius + half), reach,
+                                 return_sorted=False)
+    for j, pts in enumerate(near):
         if not pts:
-            ok[t] = True
+            ok[j] = True
             continue
-        d = points[pts] - centroids[t]
-        h = d @ outward[t]
-        radial = np.linalg.norm(d - np.outer(h, outward[t]), axis=1)
+        d = points[pts] - centres[j]
+        h = d @ outward[j]
+        radial = np.linalg.norm(d - np.outer(h, outward[j]), axis=1)
         inside = (h > APPROACH_START * radius) & (h < PIN_LENGTH * radius) & (radial < radius)
-        ok[t] = not inside.any()
+        ok[j] = not inside.any()
     return ok
 
 
-def on_collision_surface(part: Part, pieces) -> np.ndarray:
-    """(f,) bool: the convex pieces reproduce the surface at each barycentre (module doc)."""
+def on_collision_surface(part: Part, pieces, points=None, normals=None) -> np.ndarray:
+    """(f,) bool: the convex pieces reproduce the surface at each barycentre (module doc);
+    or at ``points`` (q, 3) metres with inward ``normals``, when given."""
     from scipy.spatial import ConvexHull, QhullError
 
     _, p, scale = _frame(part)
     outward = -part.normals
+    if points is not None:
+        p, outward = np.asarray(points) / scale, -np.asarray(normals)
     tol = COLLISION_TOL * part.size / scale
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     on = np.zeros(len(p), bool)
@@ -248,7 +263,8 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     verts, centroids, scale = _frame(part)
     r = float(radius) / scale if unit_radius is None else float(unit_radius)
     tri = np.ascontiguousarray(verts[part.faces])
-    disc = _disc_ok(tri, np.ascontiguousarray(centroids), np.ascontiguousarray(part.normals),
+    nrm = np.ascontiguousarray(part.normals)
+    disc = _disc_ok(tri, np.ascontiguousarray(centroids), nrm, np.arange(n), nrm,
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
     if collision is None:
         collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
@@ -256,6 +272,39 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     mask = disc & collision & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
     return Contactable(float(radius), mask, disc, collision, approach, allow, share)
+
+
+def pin_faults(part: Part, points, normals, triangles, radii, pieces=None) -> list[str | None]:
+    """Why a pin of radius ``radii[k]`` (metres) at each contact (points, inward normals,
+    the triangles they lie on) cannot be built as the simulation models it; None where it
+    can. The checks of :func:`contactable`, at the given points instead of barycentres."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    verts, _, scale = _frame(part)
+    faults: list[str | None] = [None] * len(points)
+    if pieces is not None:
+        on = on_collision_surface(part, pieces, points, normals)
+        for k in np.nonzero(~on)[0]:
+            faults[k] = ("the convex pieces MuJoCo collides with do not reproduce the surface "
+                         "there (a bridged hole or pocket?)")
+    cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
+    tri = np.ascontiguousarray(verts[part.faces])
+    for r in sorted(set(float(x) for x in radii if x > 0)):
+        ks = np.array([k for k in range(len(points)) if radii[k] == r])
+        c = np.ascontiguousarray(points[ks] / scale)
+        disc = _disc_ok(tri, c, np.ascontiguousarray(normals[ks]),
+                        np.asarray(triangles, dtype=np.int64)[ks],
+                        np.ascontiguousarray(part.normals), part.neighbors.astype(np.int64),
+                        r / scale, cos_tol)
+        clear = _approach_clear(part, r / scale, c, -normals[ks])
+        for k, d_ok, a_ok in zip(ks, disc, clear):
+            if not d_ok:
+                faults[k] = (f"the pin's disc (radius {r / part.scale:.4g} {part.source.get('units') or 'm'}) "
+                             f"crosses an edge or a fillet: the surface within it is not flat to {PIN_NORMAL_DEG:g} deg")
+            elif not a_ok:
+                faults[k] = (f"the pin's body ({PIN_LENGTH:g} radii along the normal) runs into "
+                             "the part: the contact is inside a bore, pocket or recess narrower than the pin")
+    return faults
 
 
 def region_mask(part: Part, regions, where: str = "region") -> np.ndarray:

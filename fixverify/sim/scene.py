@@ -135,7 +135,7 @@ class Scene:
 
 
 def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
-         gravity: bool, inertia: np.ndarray) -> tuple[str, dict]:
+         gravity: bool, inertia: np.ndarray, clamps=()) -> tuple[str, dict]:
     s = settings
     c = part.center_mass
     assets = {}
@@ -159,7 +159,16 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
         f'margin="0" gap="{s.margin:.17g}" rgba="0.85 0.2 0.15 1"'
     )
     for k, (pc, n) in enumerate(zip(centres, normals)):
-        if capped:
+        if k in clamps:  # a clamp: a plunger on a slide, pushed by a preload (qfrc_applied)
+            mp = PLUNGER_MASS * s.mass
+            fx.append(
+                f'    <body name="clamp{k}" pos="{_vec(pc)}">\n'
+                f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
+                f'      <inertial pos="0 0 0" mass="{mp:.17g}" diaginertia="{mp * r * r:.17g} {mp * r * r:.17g} {mp * r * r:.17g}"/>\n'
+                f'      <geom name="fixture{k}" {fixture_geom}/>\n'
+                f"    </body>"
+            )
+        elif capped:
             mp = PLUNGER_MASS * s.mass
             fx.append(
                 f'    <body name="plunger{k}" pos="{_vec(pc)}">\n'
@@ -285,6 +294,7 @@ def assemble_scene(
     capped: bool = False,
     gravity: bool = False,
     centres: np.ndarray | None = None,
+    clamps=(),
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -301,6 +311,9 @@ def assemble_scene(
         Plungers with force capped at F instead of fixed fixtures.
     centres : (k, 3) float, optional
         Fixture centres already placed (skips placement).
+    clamps : sequence of int
+        Fixtures that are clamps: plungers on a slide along their normal with no actuator,
+        for a preload through ``data.qfrc_applied`` (the others stay fixed).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -310,7 +323,8 @@ def assemble_scene(
         centres, gaps = _place(part, pieces, s, points, normals, inertia)
     else:
         gaps = np.zeros(len(points))
-    xml, assets = _xml(part, pieces, s, centres, normals, capped, gravity, inertia)
+    xml, assets = _xml(part, pieces, s, centres, normals, capped, gravity, inertia,
+                       clamps=tuple(int(k) for k in clamps))
     m = _compile(xml, assets)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

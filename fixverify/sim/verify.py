@@ -1,4 +1,9 @@
-"""Perturbation trials in MuJoCo: does this fixture hold the part?
+"""Verification in MuJoCo: does this fixture hold the part, and how precisely?
+
+A verification is the sequence of named checks in :data:`fixverify.sim.checks.CHECKS`
+(claimed, closure, buildable, placement, rigid, capped, threshold, controls, accuracy);
+``verify`` builds their shared context, runs them, and takes the verdict's reason from the
+first failure in precedence order (:data:`fixverify.sim.reasons.REASON_ORDER`).
 
 Modes (DESIGN.md, "Verification in MuJoCo"):
 
@@ -24,7 +29,7 @@ of the centre of mass and as ``rho * angle`` (the displacement of the farthest v
 
 from __future__ import annotations
 
-import enum
+import os
 import platform
 import time
 from dataclasses import dataclass, field
@@ -36,84 +41,14 @@ import numpy as np
 from ..errors import OptionError
 from ..geometry.decompose import CoacdOptions, decompose_part
 from ..geometry.mesh import Part
-from ..geometry.wrench import _quality7_batch, contact_wrenches, escape_wrench, quality
-from ..planning.files import part_for_plan
+from ..planning.files import part_for_plan, read_plan
+from ..planning.fixture import Fixture, fixture_from_plan, read_fixture
 from ..planning.search import Plan
-from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
-from .scene import Scene, assemble_scene, quality_sim
+from .checks import CHECKS, HOLD_T, RAMP_T, THRESHOLD_HOLD_T, CheckResult, Context, TrialResult
+from .reasons import REASON_ORDER, Reason, Verdict
+from .scene import assemble_scene, quality_sim
 
 __all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
-
-#: Safety factor on the rigid steady-state penetration.
-RIGID_SAFETY = 10.0
-#: Plunger deflections at the cap allowed (over Q_capped) in capped mode.
-CAPPED_SAFETY = 5.0
-#: Q from MuJoCo's contacts may differ from the plan's by this fraction before the report
-#: notes that the collision surface departs from the mesh at the fixtures.
-QUALITY_SIM_RTOL = 0.05
-#: A control push is stopped once the part has moved this fraction of its size.
-MOVED_STOP = 0.02
-#: Ramp and hold durations in time scales T.
-RAMP_T, HOLD_T, THRESHOLD_HOLD_T = 0.25, 2.0, 3.0
-#: A drift bound above this fraction of the part's size cannot tell held from moved: the
-#: verdict says the settings cannot judge the part instead of counting such trials as held.
-BOUND_LIMIT = 0.01
-#: Threshold factors on Q_capped F.
-HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
-
-
-class Verdict(enum.Enum):
-    PASS = "the fixture holds the part"
-    FAIL = "the fixture does not hold the part, or the evidence is not trustworthy"
-
-    @property
-    def message(self) -> str:
-        return self.value
-
-
-class Reason(enum.Enum):
-    """Why the verdict is what it is; each value is its message."""
-
-    OK = "every trial held and every control moved"
-    NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
-    QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
-    PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
-    QUALITY_SIM = "MuJoCo's contacts on the collision surface are not form closure (lower --coacd-threshold)"
-    RIGID_DRIFT = "under rigid fixtures a wrench within Q moved the part beyond the drift bound"
-    CAPPED_SLIP = "under force-capped plungers a wrench that must hold (within Q*F, or 0.95 Q_capped*F along the weakest direction) moved the part beyond the drift bound"
-    THRESHOLD = "along the weakest capped direction the part did not slip at 1.05 Q_capped*F: the simulation does not show the force limit, so its evidence is not trustworthy"
-    CONTROL_NOT_CAUGHT = "a control that must move did not: the verifier cannot be trusted on this part"
-    BOUND_TOO_LOOSE = "a drift bound exceeds 1 % of the part's size (Q_capped from MuJoCo's contacts is tiny): these settings cannot judge whether the part stays put"
-    FREE_MOTION = "the surface admits a motion no frictionless contact resists (a body of revolution): no fixture of this kind holds the real part"
-    SIM_WARNING = "MuJoCo raised a warning during a trial"
-
-    @property
-    def message(self) -> str:
-        return self.value
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    kind: str
-    direction: tuple[float, ...]  # (6,) unit wrench, lam metric
-    magnitude: float  # in units of F (lam metric)
-    held: bool
-    max_translation: float  # m
-    max_rotation: float  # rad
-    max_fixture_force: float  # N
-    warnings: int
-
-    def as_dict(self) -> dict:
-        return {
-            "kind": self.kind,
-            "direction": list(self.direction),
-            "magnitude": self.magnitude,
-            "held": self.held,
-            "max_translation": self.max_translation,
-            "max_rotation": self.max_rotation,
-            "max_fixture_force": self.max_fixture_force,
-            "warnings": self.warnings,
-        }
 
 
 @dataclass(frozen=True)
@@ -126,42 +61,17 @@ class ModeResult:
     def held(self) -> int:
         return sum(t.held for t in self.trials)
 
-    def summary(self, size: float) -> dict:
-        tr = self.trials
-        return {
-            "mode": self.mode,
-            "trials": len(tr),
-            "held": self.held,
-            "drift_bound": self.drift_bound,
-            "drift_bound_fraction": self.drift_bound / size,
-            "max_translation": max((t.max_translation for t in tr), default=0.0),
-            "max_translation_fraction": max((t.max_translation for t in tr), default=0.0) / size,
-            "max_rotation": max((t.max_rotation for t in tr), default=0.0),
-            "max_fixture_force": max((t.max_fixture_force for t in tr), default=0.0),
-            "details": [t.as_dict() for t in tr],
-        }
-
 
 @dataclass(frozen=True)
 class Report:
-    """Verdict of one verification, and all the evidence behind it."""
+    """Verdict of one verification, and all the evidence behind it (one CheckResult a check)."""
 
     verdict: Verdict
     reason: Reason
-    notes: tuple[str, ...]
-    quality: float
-    quality_recomputed: float
-    quality_sim: float | None
-    quality_capped_sim: float | None
-    gap_max: float
-    gap_bound: float
-    normal_deviation_deg: float
-    rigid: ModeResult | None
-    capped: ModeResult | None
-    threshold: tuple[TrialResult, ...]
-    controls: tuple[TrialResult, ...]
+    checks: tuple[CheckResult, ...]
     settings: dict
     part: dict
+    contacts: dict  # names, roles, points (part unit), the fixture file
     seconds: dict
     seed: int
     scale: float
@@ -171,25 +81,64 @@ class Report:
     def passed(self) -> bool:
         return self.verdict is Verdict.PASS
 
+    def check(self, name: str) -> CheckResult:
+        return next(c for c in self.checks if c.name == name)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        return tuple(n for c in self.checks for n in c.notes)
+
+    def _mode(self, name: str) -> ModeResult | None:
+        c = self.check(name)
+        return None if c.status == "skip" else ModeResult(name, c.data["drift_bound"], c.trials)
+
+    @property
+    def rigid(self) -> ModeResult | None:
+        return self._mode("rigid")
+
+    @property
+    def capped(self) -> ModeResult | None:
+        return self._mode("capped")
+
+    @property
+    def threshold(self) -> tuple[TrialResult, ...]:
+        return self.check("threshold").trials
+
+    @property
+    def controls(self) -> tuple[TrialResult, ...]:
+        return self.check("controls").trials
+
+    @property
+    def accuracy(self) -> dict | None:
+        return self.check("accuracy").data.get("accuracy")
+
     def as_dict(self) -> dict:
-        size = self.settings.get("size", 1.0)
+        place, closure = self.check("placement").data, self.check("closure").data
+
+        def mode(name):
+            c = self.check(name)
+            return None if c.status == "skip" else {**c.data, "details": [t.as_dict() for t in c.trials]}
+
         return {
             "format": "fixverify.report/1",
             "verdict": self.verdict.name,
             "reason": self.reason.name.lower(),
             "reason_message": self.reason.message,
             "notes": list(self.notes),
-            "quality": self.quality,
-            "quality_recomputed": self.quality_recomputed,
-            "quality_sim": self.quality_sim,
-            "quality_capped_sim": self.quality_capped_sim,
-            "gap_max": self.gap_max,
-            "gap_bound": self.gap_bound,
-            "normal_deviation_deg": self.normal_deviation_deg,
-            "rigid": None if self.rigid is None else self.rigid.summary(size),
-            "capped": None if self.capped is None else self.capped.summary(size),
+            "checks": [c.as_dict() for c in self.checks],
+            "quality": self.check("claimed").data["quality_claimed"] or closure["quality"],
+            "quality_recomputed": closure["quality"],
+            "quality_sim": place["quality_sim"],
+            "quality_capped_sim": place["quality_capped_sim"],
+            "gap_max": place["gap_max"],
+            "gap_bound": place["gap_bound"],
+            "normal_deviation_deg": place["normal_deviation_deg"],
+            "rigid": mode("rigid"),
+            "capped": mode("capped"),
             "threshold": [t.as_dict() for t in self.threshold],
             "controls": [t.as_dict() for t in self.controls],
+            "accuracy": self.accuracy,
+            "contacts": self.contacts,
             "settings": self.settings,
             "part": self.part,
             "mujoco_version": self.mujoco_version,
@@ -200,80 +149,56 @@ class Report:
         }
 
 
-def _run_trial(scene: Scene, kind: str, direction: np.ndarray, magnitude: float, lam: float,
-               bound: float, rho: float, hold_t: float = HOLD_T, stop_when_moved: bool = False
-               ) -> TrialResult:
-    """Push the part with ``magnitude * F`` along the unit wrench ``direction``."""
-    m, d, s = scene.model, scene.data, scene.settings
-    mujoco.mj_resetData(m, d)
-    mujoco.mj_forward(m, d)
-    u = np.asarray(direction, dtype=np.float64)
-    wrench = np.concatenate([s.force * magnitude * u[:3], s.force * magnitude * u[3:] / lam])
-    n_ramp = max(1, int(round(RAMP_T * s.time_scale / s.timestep)))
-    n_total = n_ramp + int(round(hold_t * s.time_scale / s.timestep))
-    x0 = d.qpos[:3].copy()
-    q0 = d.qpos[3:7].copy()
-    max_t = max_r = max_f = 0.0
-    qrel = np.empty(4)
-    q0inv = np.empty(4)
-    mujoco.mju_negQuat(q0inv, q0)
-    force6 = np.empty(6)
-    stop_at = MOVED_STOP * s.size
-    for i in range(n_total):
-        d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
-        mujoco.mj_step(m, d)
-        max_t = max(max_t, float(np.linalg.norm(d.qpos[:3] - x0)))
-        mujoco.mju_mulQuat(qrel, q0inv, d.qpos[3:7])
-        max_r = max(max_r, 2.0 * float(np.arccos(min(1.0, abs(qrel[0])))))
-        if scene.capped:
-            if m.nu:
-                max_f = max(max_f, float(np.max(d.actuator_force)))
-        else:
-            for c in range(d.ncon):
-                if d.contact[c].efc_address >= 0:
-                    mujoco.mj_contactForce(m, d, c, force6)
-                    max_f = max(max_f, float(force6[0]))
-        if stop_when_moved and max(max_t, rho * max_r) > stop_at:
-            break
-    held = max_t <= bound and rho * max_r <= bound
-    return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
-                       max_r, max_f, int(np.sum(d.warning.number)))
+def _as_fixture(target, part: Part | None) -> Fixture:
+    """A Plan, a Fixture, or the path of a plan (.json) or fixture (.toml) file."""
+    if isinstance(target, (str, os.PathLike)):
+        path = os.fspath(target)
+        target = read_fixture(path, part) if path.endswith(".toml") else read_plan(path)
+    if isinstance(target, Plan):
+        return fixture_from_plan(target, part_for_plan(target, part))
+    if isinstance(target, Fixture):
+        return target
+    raise OptionError(f"verify needs a Plan, a Fixture or a file path, got {type(target).__name__}")
 
 
-def _capped_holds(scene: Scene, lam: float, reference, weight: float) -> bool:
-    """Can force-capped fixtures (each push in [0, 1] F) balance the weight (``weight`` F
-    along -z) alone? An LP on MuJoCo's own contacts."""
-    from scipy.optimize import linprog
-
-    w = contact_wrenches(scene.sim_points, scene.sim_normals, lam, reference)
-    need = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])  # the contacts must push +z
-    res = linprog(np.zeros(len(w)), A_eq=w.T, b_eq=need, bounds=[(0.0, 1.0)] * len(w),
-                  method="highs")
-    return bool(res.status == 0)
+def _check_options(trials, scale, density, mass) -> None:
+    if trials < 1:
+        raise OptionError(f"trials={trials}: give at least 1")
+    if not (scale > 0 and np.isfinite(scale)):
+        raise OptionError(f"scale={scale}: give a positive number")
+    if mass is None and not (density > 0 and np.isfinite(density)):
+        raise OptionError(f"density={density}: give a positive number of kg/m^3")
 
 
-def _random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
-    v = rng.normal(size=(n, 6))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gravity, coacd,
+             use_cache, locator_tolerance, prove_accuracy, progress) -> Context:
+    part = fixture.part
+    ratio = fixture.mesh.get("free_motion_ratio")
+    if not isinstance(ratio, (int, float)):  # fixture files, and plans from before the ratio
+        ratio, _ = part.free_motion()
+    mass = density * part.volume if mass is None else mass
+    force = mass * 9.81 if force is None else force
+    pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
+    scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
+                           gravity=gravity)
+    total = 2 * trials + 3 + fixture.count + (6 * 2 + 4 if prove_accuracy else 0)
+    done = [0]
 
+    def tick():
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], total), total)
 
-def _moved_contact_set(plan: Plan, part: Part, rng: np.random.Generator):
-    """(index, triangle) of a swap that makes the set clearly not form closure."""
-    cand = rng.choice(part.triangle_count, size=min(2000, part.triangle_count), replace=False)
-    wall = contact_wrenches(part.centroids[cand], part.normals[cand], plan.lam, plan.reference_point)
-    base = plan.wrenches
-    sets = np.repeat(base[None, None], len(cand), axis=0).repeat(7, axis=1)  # (c, 7, 7, 6)
-    for i in range(7):
-        sets[:, i, i] = wall
-    flat = np.ascontiguousarray(sets.reshape(-1, 7, 6))
-    q = np.empty(len(flat))
-    _quality7_batch(flat, q)
-    k = int(np.argmin(q))
-    return k % 7, int(cand[k // 7]), float(q[k])
+    ctx = Context(fixture, part, pieces, mass, force, gravity, scale, trials,
+                  np.random.default_rng(seed), scene,
+                  quality_sim(scene, fixture.lam, fixture.reference_point), float(ratio),
+                  locator_tolerance, prove_accuracy, tick)
+    ctx.results["coacd"] = dinfo
+    return ctx
 
 
 def verify(
-    plan: Plan,
+    target,
     *,
     part: Part | None = None,
     force: float | None = None,
@@ -285,15 +210,19 @@ def verify(
     gravity: bool = False,
     coacd: CoacdOptions | None = None,
     use_cache: bool = True,
+    locator_tolerance: float | None = None,
+    prove_accuracy: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> Report:
-    """Verify a plan in MuJoCo physics (see module doc).
+    """Verify a plan or a designer's fixture in MuJoCo physics (see module doc).
 
     Parameters
     ----------
-    plan : Plan
+    target : Plan, Fixture, or path
+        A plan, a fixture (``fixverify.planning.fixture.read_fixture``), or the path of a
+        plan file (.json) or fixture file (.toml).
     part : Part, optional
-        The planned part; loaded from ``plan.mesh.path`` when omitted.
+        The part; loaded from the plan's or fixture file's mesh when omitted.
     force : float, optional
         Fixture force budget F in newtons; default the part's weight m g.
     mass, density : float
@@ -304,206 +233,60 @@ def verify(
         Multiplies every perturbation magnitude (probe the margin).
     gravity : bool
         Gravity on (off by default: Q says nothing of the part's weight).
+    locator_tolerance : float, optional
+        Locator position tolerance in the part's unit: the accuracy check also reports the
+        displacement it causes.
+    prove_accuracy : bool
+        Also displace each locator in MuJoCo and compare the part's motion with G^-1 dh.
     """
-    if trials < 1:
-        raise OptionError(f"trials={trials}: give at least 1")
-    if not (scale > 0 and np.isfinite(scale)):
-        raise OptionError(f"scale={scale}: give a positive number")
-    seconds: dict[str, float] = {}
+    _check_options(trials, scale, density, mass)
     t0 = time.perf_counter()
-    notes: list[str] = []
-    q_re = quality(plan.points, plan.normals, plan.lam, plan.reference_point)
-    mismatch = abs(q_re - plan.quality) > QUALITY_ATOL + QUALITY_RTOL * abs(q_re)
-    if mismatch:
-        notes.append(f"claimed Q {plan.quality:.6g}, recomputed from the contacts {q_re:.6g}")
-    part = part_for_plan(plan, part)
-    ratio = plan.mesh.get("free_motion_ratio")
-    if not isinstance(ratio, (int, float)):  # plans written before the ratio was recorded
-        ratio, _ = part.free_motion()
-    if ratio < FREE_MOTION_RTOL:
-        notes.append(
-            f"the surface nearly admits a free motion (ratio {ratio:.3g}; a body of "
-            "revolution?): no frictionless fixture holds the real part"
-        )
-    if mass is None:
-        if not (density > 0 and np.isfinite(density)):
-            raise OptionError(f"density={density}: give a positive number of kg/m^3")
-        mass = density * part.volume
-    if force is None:
-        force = mass * 9.81
-    seconds["load"] = time.perf_counter() - t0
-
-    t = time.perf_counter()
-    pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
-    seconds["decompose"] = time.perf_counter() - t
-
-    t = time.perf_counter()
-    rigid_scene = assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                              gravity=gravity)
-    s = rigid_scene.settings
-    gap_bound = 1e-5 * s.size
-    gap_max = float(np.max(np.abs(rigid_scene.gaps))) if len(rigid_scene.gaps) else 0.0
-    wq_sim = quality_sim(rigid_scene, plan.lam, plan.reference_point)
-    q_sim = None if wq_sim is None else wq_sim.quality
-    qc_sim = None if wq_sim is None else wq_sim.quality_capped
-    seconds["scene"] = time.perf_counter() - t
-    if gravity and qc_sim is not None and 9.81 * mass / force > qc_sim:
-        holds = _capped_holds(rigid_scene, plan.lam, plan.reference_point, 9.81 * mass / force)
-        notes.append(
-            f"with gravity the weight alone ({9.81 * mass:.4g} N) is {9.81 * mass / force:.3g} F, "
-            f"more than force-capped fixtures resist in their weakest direction (Q_capped = "
-            f"{qc_sim:.3g}); " + ("they can hold the weight itself, but perturbations on top of "
-                                  "it may slip" if holds else "they cannot hold even the weight: "
-                                  "expect capped slips") + "; raise --force"
-        )
-    if q_sim is not None and plan.quality > 0 and abs(q_sim - plan.quality) > QUALITY_SIM_RTOL * plan.quality:
-        notes.append(
-            f"Q from MuJoCo's contacts is {q_sim:.4g} against {plan.quality:.4g} planned: the convex "
-            f"pieces tilt the contact normals by up to {rigid_scene.normal_deviation_deg:.2g} deg; "
-            "a lower --coacd-threshold follows the mesh more closely"
-        )
-    rng = np.random.default_rng(seed)
-    rho = part.rho
-    total_steps = (2 * trials + 2 + 8) if plan.form_closure else 8
-    done = [0]
-
-    def tick():
-        done[0] += 1
-        if progress is not None:
-            progress(done[0], total_steps)
-
-    rigid = capped = None
-    threshold: list[TrialResult] = []
-    controls: list[TrialResult] = []
-    base = q_sim if (q_sim is not None and q_sim > 0) else max(plan.quality, 0.0)
-    push = max(base, 0.05) * scale  # control pushes: at least 5 % of F
-
-    if plan.form_closure and q_sim is not None and q_sim > 0:
+    fixture = _as_fixture(target, part)
+    ctx = _context(fixture, force=force, mass=mass, density=density, trials=trials, seed=seed,
+                   scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
+                   locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,
+                   progress=progress)
+    seconds = {"setup": time.perf_counter() - t0}
+    results = []
+    for check in CHECKS:
         t = time.perf_counter()
-        # a wrench within Q needs a total contact force <= F * scale (sum-limited polytope);
-        # with gravity the fixtures carry the weight on top of it
-        a_max = (force * scale + (9.81 * mass if gravity else 0.0)) / mass
-        rigid_bound = RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max
-        def random_trials(scene: Scene, mode: str, bound: float) -> ModeResult:
-            """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
-            dirs = _random_directions(rng, trials)
-            mags = plan.quality * scale * np.concatenate([[1.0], rng.uniform(0.5, 1.0, trials - 1)])
-            res = []
-            for u, mg in zip(dirs, mags):
-                res.append(_run_trial(scene, mode, u, mg, plan.lam, bound, rho))
-                tick()
-            return ModeResult(mode, bound, tuple(res))
-
-        rigid = random_trials(rigid_scene, "rigid", rigid_bound)
-        seconds["rigid"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        cap_scene = assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                                capped=True, gravity=gravity, centres=rigid_scene.fixture_centres)
-        cs = cap_scene.settings
-        capped_bound = CAPPED_SAFETY * (cs.force / cs.plunger_kp) / qc_sim
-        capped = random_trials(cap_scene, "capped", capped_bound)
-        for kind, factor in (("hold_0.95", HOLD_FACTOR), ("slip_1.05", SLIP_FACTOR)):
-            threshold.append(_run_trial(cap_scene, kind, wq_sim.weakest_capped,
-                                        factor * qc_sim * scale, plan.lam, capped_bound, rho,
-                                        hold_t=THRESHOLD_HOLD_T))
-            tick()
-        seconds["capped"] = time.perf_counter() - t
-
-    t = time.perf_counter()
-    pts, nrm = plan.points, plan.normals
-    if plan.form_closure:
-        for k in range(7):
-            keep = [i for i in range(7) if i != k]
-            sc = assemble_scene(part, pieces, pts[keep], nrm[keep], mass=mass, force=force,
-                                centres=rigid_scene.fixture_centres[keep])
-            e = escape_wrench(contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam,
-                                               plan.reference_point)) if len(sc.sim_points) else None
-            if e is None:
-                e = escape_wrench(contact_wrenches(pts[keep], nrm[keep], plan.lam, plan.reference_point))
-            controls.append(_run_trial(sc, f"removed_{k}", e, push, plan.lam,
-                                       rigid.drift_bound if rigid else gap_bound, rho,
-                                       stop_when_moved=True))
-            tick()
-        i, tri, qbad = _moved_contact_set(plan, part, rng)
-        pts2, nrm2 = pts.copy(), nrm.copy()
-        pts2[i], nrm2[i] = part.centroids[tri], part.normals[tri]
-        sc = assemble_scene(part, pieces, pts2, nrm2, mass=mass, force=force)
-        w2 = contact_wrenches(sc.sim_points, sc.sim_normals, plan.lam, plan.reference_point) \
-            if len(sc.sim_points) >= 7 else contact_wrenches(pts2, nrm2, plan.lam, plan.reference_point)
-        e = escape_wrench(w2)
-        if e is None:
-            e = escape_wrench(contact_wrenches(pts2, nrm2, plan.lam, plan.reference_point))
-        controls.append(_run_trial(sc, f"moved_{i}_to_{tri}", e, push, plan.lam,
-                                   rigid.drift_bound if rigid else gap_bound, rho,
-                                   stop_when_moved=True))
-        tick()
-    else:
-        e = escape_wrench(plan.wrenches)
-        a_max = force * push / mass
-        bound = RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max
-        free = rigid_scene if not gravity else assemble_scene(
-            part, pieces, plan.points, plan.normals, mass=mass, force=force,
-            centres=rigid_scene.fixture_centres)
-        controls.append(_run_trial(free, "escape", e, push, plan.lam, bound, rho,
-                                   stop_when_moved=True))
-        tick()
-    seconds["controls"] = time.perf_counter() - t
+        results.append(check(ctx))
+        ctx.results[results[-1].name] = results[-1]
+        seconds[results[-1].name] = time.perf_counter() - t
     seconds["total"] = time.perf_counter() - t0
-
-    # verdict, in order of what undermines the evidence most
-    all_trials = list(rigid.trials if rigid else ()) + list(capped.trials if capped else ()) \
-        + threshold + controls
-    warned = sum(tr.warnings for tr in all_trials)
-    reason = Reason.OK
-    if mismatch:
-        reason = Reason.QUALITY_MISMATCH
-    elif not plan.form_closure:
-        reason = Reason.FREE_MOTION if ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
-    elif any(tr.held for tr in controls):
-        reason = Reason.CONTROL_NOT_CAUGHT
-    elif warned:
-        reason = Reason.SIM_WARNING
-    elif gap_max > gap_bound:
-        reason = Reason.PLACEMENT
-    elif q_sim is None or q_sim <= 0:
-        reason = Reason.FREE_MOTION if ratio < FREE_MOTION_RTOL else Reason.QUALITY_SIM
-    elif max(rigid.drift_bound if rigid else 0.0, capped.drift_bound if capped else 0.0) \
-            > BOUND_LIMIT * s.size:
-        reason = Reason.BOUND_TOO_LOOSE
-    elif rigid is not None and rigid.held < len(rigid.trials):
-        reason = Reason.RIGID_DRIFT
-    elif (capped is not None and capped.held < len(capped.trials)) or (
-        threshold and not threshold[0].held
-    ):
-        reason = Reason.CAPPED_SLIP
-    elif threshold and threshold[1].held:
-        reason = Reason.THRESHOLD
-    if any(tr.held for tr in controls) and reason is not Reason.CONTROL_NOT_CAUGHT:
-        notes.append("a control did not move: " + ", ".join(tr.kind for tr in controls if tr.held))
-    settings = s.as_dict()
-    settings.update({"density": mass / part.volume, "gravity": bool(gravity),
-                     "coacd": dinfo, "ramp_T": RAMP_T, "hold_T": HOLD_T,
-                     "threshold_hold_T": THRESHOLD_HOLD_T})
+    found = {r for c in results for r in c.reasons}
+    if any(t.warnings for c in results for t in c.trials):
+        found.add(Reason.SIM_WARNING)
+    reason = next((r for r in REASON_ORDER if r in found), Reason.OK)
     return Report(
         verdict=Verdict.PASS if reason is Reason.OK else Verdict.FAIL,
         reason=reason,
-        notes=tuple(notes),
-        quality=float(plan.quality),
-        quality_recomputed=float(q_re),
-        quality_sim=q_sim,
-        quality_capped_sim=qc_sim,
-        gap_max=gap_max,
-        gap_bound=gap_bound,
-        normal_deviation_deg=rigid_scene.normal_deviation_deg,
-        rigid=rigid,
-        capped=capped,
-        threshold=tuple(threshold),
-        controls=tuple(controls),
-        settings=settings,
-        part={"path": plan.mesh.get("path"), "triangles": part.triangle_count,
-              "size": s.size, "mass": mass, "rho": rho, "pieces": dinfo["pieces"]},
+        checks=tuple(results),
+        settings=_settings(ctx),
+        part=_part_info(ctx),
+        contacts=_contacts_info(fixture),
         seconds={k: round(v, 3) for k, v in seconds.items()},
         seed=int(seed),
         scale=float(scale),
     )
+
+
+def _settings(ctx: Context) -> dict:
+    s = ctx.settings.as_dict()
+    s.update({"density": ctx.mass / ctx.part.volume, "gravity": bool(ctx.gravity),
+              "coacd": ctx.results["coacd"], "ramp_T": RAMP_T, "hold_T": HOLD_T,
+              "threshold_hold_T": THRESHOLD_HOLD_T, "lam": ctx.fixture.lam})
+    return s
+
+
+def _part_info(ctx: Context) -> dict:
+    return {"path": ctx.fixture.mesh.get("path"), "triangles": ctx.part.triangle_count,
+            "size": ctx.settings.size, "mass": ctx.mass, "rho": ctx.part.rho,
+            "pieces": ctx.results["coacd"]["pieces"], "unit": ctx.fixture.unit}
+
+
+def _contacts_info(f: Fixture) -> dict:
+    scale = f.part.scale
+    return {"fixture_file": f.source, "names": list(f.names),
+            "roles": [r for r in f.roles], "points": (f.points / scale).tolist(),
+            "normals": f.normals.tolist(), "offsets": (f.offsets / scale).tolist()}

@@ -1,0 +1,496 @@
+"""The named checks of a verification, one function each, run in the order of CHECKS.
+
+Each check takes the shared :class:`Context` (the fixture, the part, its convex pieces, the
+rigid scene, the settings) and returns a :class:`CheckResult`: pass, fail or skip, the
+reasons for a failure, one line for the table, and its evidence. ``verify`` runs them in
+order and the verdict's reason is the first failure in REASON_ORDER. Adding a check is one
+function here and one line in CHECKS.
+
+Conventions of the trials (module doc of :mod:`fixverify.sim.verify`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from ..geometry.mesh import Part
+from ..geometry.wrench import (
+    WrenchQuality,
+    _quality7_batch,
+    contact_wrenches,
+    escape_wrench,
+    quality,
+)
+from ..planning.fixture import Fixture
+from ..planning.pins import pin_faults
+from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
+from .reasons import Reason
+from .scene import Scene, SimSettings, assemble_scene
+
+__all__ = ["CHECKS", "CheckResult", "Context", "TrialResult"]
+
+#: Safety factor on the rigid steady-state penetration.
+RIGID_SAFETY = 10.0
+#: Plunger deflections at the cap allowed (over Q_capped) in capped mode.
+CAPPED_SAFETY = 5.0
+#: Q from MuJoCo's contacts may differ from the plan's by this fraction before the report
+#: notes that the collision surface departs from the mesh at the fixtures.
+QUALITY_SIM_RTOL = 0.05
+#: A control push is stopped once the part has moved this fraction of its size.
+MOVED_STOP = 0.02
+#: Ramp and hold durations in time scales T.
+RAMP_T, HOLD_T, THRESHOLD_HOLD_T = 0.25, 2.0, 3.0
+#: A drift bound above this fraction of the part's size cannot tell held from moved: the
+#: verdict says the settings cannot judge the part instead of counting such trials as held.
+BOUND_LIMIT = 0.01
+#: Threshold factors on Q_capped F.
+HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    kind: str
+    direction: tuple[float, ...]  # (6,) unit wrench, lam metric
+    magnitude: float  # in units of F (lam metric)
+    held: bool
+    max_translation: float  # m
+    max_rotation: float  # rad
+    max_fixture_force: float  # N
+    warnings: int
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "direction": list(self.direction),
+                "magnitude": self.magnitude, "held": self.held,
+                "max_translation": self.max_translation, "max_rotation": self.max_rotation,
+                "max_fixture_force": self.max_fixture_force, "warnings": self.warnings}
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """What one check found."""
+
+    name: str
+    status: str  # "pass", "fail" or "skip"
+    line: str  # one line for the CLI table
+    reasons: tuple[Reason, ...] = ()
+    data: dict = field(default_factory=dict)
+    trials: tuple[TrialResult, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "status": self.status, "line": self.line,
+                "reasons": [r.name.lower() for r in self.reasons], **self.data}
+
+
+@dataclass
+class Context:
+    """What every check may read: built once by ``verify``."""
+
+    fixture: Fixture
+    part: Part
+    pieces: list
+    mass: float
+    force: float
+    gravity: bool
+    scale: float
+    trials: int
+    rng: np.random.Generator
+    scene: Scene  # rigid fixtures, placed on the collision surface
+    wq_sim: WrenchQuality | None  # from MuJoCo's contacts
+    free_ratio: float
+    locator_tolerance: float | None = None
+    prove_accuracy: bool = False
+    progress: Callable[[], None] = lambda: None
+    results: dict = field(default_factory=dict)  # name -> CheckResult, of earlier checks
+
+    @property
+    def settings(self) -> SimSettings:
+        return self.scene.settings
+
+    @property
+    def q_sim(self) -> float | None:
+        return None if self.wq_sim is None else self.wq_sim.quality
+
+    @property
+    def quality(self) -> float:
+        return self.fixture.wrench_quality.quality
+
+    @property
+    def simulable(self) -> bool:
+        """Form closure on the mesh and on MuJoCo's contacts: the trials can run."""
+        return self.quality > 0 and self.q_sim is not None and self.q_sim > 0
+
+    @property
+    def push(self) -> float:
+        """Magnitude of the control pushes: Q (at least 5 % of F)."""
+        base = self.q_sim if (self.q_sim is not None and self.q_sim > 0) else max(self.quality, 0.0)
+        return max(base, 0.05) * self.scale
+
+    def a_max(self, magnitude: float) -> float:
+        """Largest acceleration the fixtures must stop: a push of ``magnitude`` F (needing a
+        total contact force of at most that), plus the weight under gravity."""
+        return (self.force * magnitude + (9.81 * self.mass if self.gravity else 0.0)) / self.mass
+
+    def rigid_bound(self, magnitude: float) -> float:
+        s = self.settings
+        return RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * self.a_max(magnitude)
+
+    def wrenches(self, points, normals) -> np.ndarray:
+        f = self.fixture
+        return contact_wrenches(points, normals, f.lam, f.reference_point)
+
+    def subscene(self, keep) -> Scene:
+        """Rigid scene with only the contacts ``keep``, at their placed centres."""
+        f = self.fixture
+        return assemble_scene(self.part, self.pieces, f.points[keep], f.normals[keep],
+                              mass=self.mass, force=self.force,
+                              centres=self.scene.fixture_centres[keep])
+
+
+def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float, bound: float,
+              hold_t: float = HOLD_T, stop_when_moved: bool = False) -> TrialResult:
+    """Push the part with ``magnitude * F`` along the unit wrench ``direction``."""
+    m, d, s = scene.model, scene.data, scene.settings
+    lam, rho = ctx.fixture.lam, ctx.part.rho
+    mujoco.mj_resetData(m, d)
+    mujoco.mj_forward(m, d)
+    u = np.asarray(direction, dtype=np.float64)
+    wrench = np.concatenate([s.force * magnitude * u[:3], s.force * magnitude * u[3:] / lam])
+    n_ramp = max(1, int(round(RAMP_T * s.time_scale / s.timestep)))
+    n_total = n_ramp + int(round(hold_t * s.time_scale / s.timestep))
+    x0 = d.qpos[:3].copy()
+    q0inv = np.empty(4)
+    mujoco.mju_negQuat(q0inv, d.qpos[3:7].copy())
+    max_t = max_r = max_f = 0.0
+    qrel = np.empty(4)
+    force6 = np.empty(6)
+    stop_at = MOVED_STOP * s.size
+    for i in range(n_total):
+        d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
+        mujoco.mj_step(m, d)
+        max_t = max(max_t, float(np.linalg.norm(d.qpos[:3] - x0)))
+        mujoco.mju_mulQuat(qrel, q0inv, d.qpos[3:7])
+        max_r = max(max_r, 2.0 * float(np.arccos(min(1.0, abs(qrel[0])))))
+        if scene.capped:
+            if m.nu:
+                max_f = max(max_f, float(np.max(d.actuator_force)))
+        else:
+            for c in range(d.ncon):
+                if d.contact[c].efc_address >= 0:
+                    mujoco.mj_contactForce(m, d, c, force6)
+                    max_f = max(max_f, float(force6[0]))
+        if stop_when_moved and max(max_t, rho * max_r) > stop_at:
+            break
+    held = max_t <= bound and rho * max_r <= bound
+    return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
+                       max_r, max_f, int(np.sum(d.warning.number)))
+
+
+# --------------------------------------------------------------------------------------
+# The checks, in order
+# --------------------------------------------------------------------------------------
+
+
+def claimed(ctx: Context) -> CheckResult:
+    """A plan's claimed Q equals the Q of its contacts."""
+    q_claim = ctx.fixture.claimed_quality
+    q = ctx.quality
+    data = {"quality": q, "quality_claimed": q_claim}
+    if q_claim is None:
+        return CheckResult("claimed", "skip", "fixture file: no claimed Q", data=data)
+    if abs(q - q_claim) > QUALITY_ATOL + QUALITY_RTOL * abs(q):
+        return CheckResult("claimed", "fail", f"claimed Q {q_claim:.6g}, the contacts give {q:.6g}",
+                           (Reason.QUALITY_MISMATCH,), data,
+                           notes=(f"claimed Q {q_claim:.6g}, recomputed from the contacts {q:.6g}",))
+    return CheckResult("claimed", "pass", f"Q = {q:.6g} as claimed", data=data)
+
+
+def closure(ctx: Context) -> CheckResult:
+    """The contacts are form closure on the part's surface."""
+    wq = ctx.fixture.wrench_quality
+    data = {"quality": wq.quality, "quality_capped": wq.quality_capped,
+            "free_motion_ratio": ctx.free_ratio, "contacts": ctx.fixture.count}
+    notes = ()
+    if ctx.free_ratio < FREE_MOTION_RTOL:
+        notes = (f"the surface nearly admits a free motion (ratio {ctx.free_ratio:.3g}; a body of "
+                 "revolution?): no frictionless fixture holds the real part",)
+    line = f"{ctx.fixture.count} contacts: Q = {wq.quality:.4g}, Q_capped = {wq.quality_capped:.4g}"
+    if wq.form_closure:
+        return CheckResult("closure", "pass", line, data=data, notes=notes)
+    reason = Reason.FREE_MOTION if ctx.free_ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
+    return CheckResult("closure", "fail", line + " (NOT form closure)", (reason,), data, notes=notes)
+
+
+def buildable(ctx: Context) -> CheckResult:
+    """Every locator pin fits where it is (the planner's pin checks, at the given points),
+    its given axis agrees with the surface normal, and it is no farther off the surface than
+    its radius (the fixture reader already refused worse)."""
+    f = ctx.fixture
+    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces)
+    unit, scale = f.unit, ctx.part.scale
+    for k, err in enumerate(f.normal_errors_deg):
+        if err is not None and err > 5.0 and faults[k] is None:
+            faults[k] = (f"its axis is {err:.1f} deg from the surface normal: a frictionless "
+                         "pin pushes along the normal, not its axis")
+    rows = [{"name": f.names[k], "offset": float(f.offsets[k] / scale),
+             "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k]}
+            for k in range(f.count)]
+    bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
+    data = {"locators": rows, "unit": unit}
+    if bad:
+        notes = tuple(f"locator {n!r} cannot be built as simulated: {why}" for n, why in bad)
+        return CheckResult("buildable", "fail", f"{len(bad)} of {f.count} locators cannot be "
+                           f"built: {', '.join(n for n, _ in bad)}", (Reason.NOT_BUILDABLE,),
+                           data, notes=notes)
+    worst = float(np.max(f.offsets)) / scale
+    return CheckResult("buildable", "pass", f"every pin fits; largest snap offset {worst:.3g} {unit}",
+                       data=data)
+
+
+def placement(ctx: Context) -> CheckResult:
+    """The fixtures touch the collision surface, and MuJoCo's contacts are form closure."""
+    sc = ctx.scene
+    bound = 1e-5 * ctx.settings.size
+    gap = float(np.max(np.abs(sc.gaps))) if len(sc.gaps) else 0.0
+    q_sim = ctx.q_sim
+    qc_sim = None if ctx.wq_sim is None else ctx.wq_sim.quality_capped
+    data = {"gap_max": gap, "gap_bound": bound, "quality_sim": q_sim, "quality_capped_sim": qc_sim,
+            "normal_deviation_deg": sc.normal_deviation_deg, "pieces": len(ctx.pieces)}
+    notes = []
+    q = ctx.quality
+    if q_sim is not None and q > 0 and abs(q_sim - q) > QUALITY_SIM_RTOL * q:
+        notes.append(f"Q from MuJoCo's contacts is {q_sim:.4g} against {q:.4g} planned: the convex "
+                     f"pieces tilt the contact normals by up to {sc.normal_deviation_deg:.2g} deg; "
+                     "a lower --coacd-threshold follows the mesh more closely")
+    if ctx.gravity and qc_sim is not None and 9.81 * ctx.mass / ctx.force > qc_sim:
+        w = 9.81 * ctx.mass / ctx.force
+        holds = _capped_holds(ctx, w)
+        notes.append(
+            f"with gravity the weight alone ({9.81 * ctx.mass:.4g} N) is {w:.3g} F, more than "
+            f"force-capped fixtures resist in their weakest direction (Q_capped = {qc_sim:.3g}); "
+            + ("they can hold the weight itself, but perturbations on top of it may slip" if holds
+               else "they cannot hold even the weight: expect capped slips") + "; raise --force")
+    line = (f"Q_sim {'-' if q_sim is None else format(q_sim, '.4g')}  Q_capped_sim "
+            f"{'-' if qc_sim is None else format(qc_sim, '.4g')}  gap {gap:.2g} m (bound {bound:.2g})"
+            f"  normal deviation {sc.normal_deviation_deg:.2g} deg  ({len(ctx.pieces)} convex pieces)")
+    reasons = []
+    if gap > bound:
+        reasons.append(Reason.PLACEMENT)
+    if q > 0 and (q_sim is None or q_sim <= 0):
+        reasons.append(Reason.FREE_MOTION if ctx.free_ratio < FREE_MOTION_RTOL else Reason.QUALITY_SIM)
+    return CheckResult("placement", "fail" if reasons else "pass", line, tuple(reasons), data,
+                       notes=tuple(notes))
+
+
+def _capped_holds(ctx: Context, weight: float) -> bool:
+    """Can force-capped fixtures (each push in [0, 1] F) balance the weight (``weight`` F
+    along -z) alone? An LP on MuJoCo's own contacts."""
+    from scipy.optimize import linprog
+
+    w = ctx.wrenches(ctx.scene.sim_points, ctx.scene.sim_normals)
+    need = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])  # the contacts must push +z
+    res = linprog(np.zeros(len(w)), A_eq=w.T, b_eq=need, bounds=[(0.0, 1.0)] * len(w),
+                  method="highs")
+    return bool(res.status == 0)
+
+
+def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
+    """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
+    dirs = ctx.rng.normal(size=(ctx.trials, 6))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    mags = ctx.quality * ctx.scale * np.concatenate([[1.0], ctx.rng.uniform(0.5, 1.0, ctx.trials - 1)])
+    out = []
+    for u, mg in zip(dirs, mags):
+        out.append(run_trial(ctx, scene, mode, u, mg, bound))
+        ctx.progress()
+    return tuple(out)
+
+
+def _mode_result(ctx: Context, name: str, trials, bound: float, fail_reason: Reason,
+                 extra_fail: bool = False) -> CheckResult:
+    size = ctx.settings.size
+    held = sum(t.held for t in trials)
+    max_t = max((t.max_translation for t in trials), default=0.0)
+    data = {"mode": name, "trials": len(trials), "held": held, "drift_bound": bound,
+            "drift_bound_fraction": bound / size, "max_translation": max_t,
+            "max_translation_fraction": max_t / size,
+            "max_rotation": max((t.max_rotation for t in trials), default=0.0),
+            "max_fixture_force": max((t.max_fixture_force for t in trials), default=0.0)}
+    line = (f"{held}/{len(trials)} held   max drift {max_t / size:.2g} L, rotation "
+            f"{data['max_rotation']:.2g} rad   (bound {bound / size:.2g} L)   max fixture force "
+            f"{data['max_fixture_force']:.3g} N")
+    reasons = []
+    if bound > BOUND_LIMIT * size:
+        reasons.append(Reason.BOUND_TOO_LOOSE)
+    if held < len(trials) or extra_fail:
+        reasons.append(fail_reason)
+    return CheckResult(name, "fail" if reasons else "pass", line, tuple(reasons), data, tuple(trials))
+
+
+def _skipped(name: str, why: str = "needs form closure on the mesh and on MuJoCo's contacts"):
+    return CheckResult(name, "skip", f"skipped: {why}")
+
+
+def rigid(ctx: Context) -> CheckResult:
+    """Random wrenches within Q against fixed fixtures: the part stays within the bound."""
+    if not ctx.simulable:
+        return _skipped("rigid")
+    bound = ctx.rigid_bound(ctx.scale)
+    return _mode_result(ctx, "rigid", _random_trials(ctx, ctx.scene, "rigid", bound), bound,
+                        Reason.RIGID_DRIFT)
+
+
+def _capped_scene(ctx: Context) -> Scene:
+    if "capped_scene" not in ctx.results:
+        f = ctx.fixture
+        ctx.results["capped_scene"] = assemble_scene(
+            ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
+            capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres)
+    return ctx.results["capped_scene"]
+
+
+def _capped_bound(ctx: Context) -> float:
+    cs = _capped_scene(ctx).settings
+    return CAPPED_SAFETY * (cs.force / cs.plunger_kp) / ctx.wq_sim.quality_capped
+
+
+def capped(ctx: Context) -> CheckResult:
+    """Random wrenches within Q against plungers capped at F: the part stays put."""
+    if not ctx.simulable:
+        return _skipped("capped")
+    bound = _capped_bound(ctx)
+    trials = _random_trials(ctx, _capped_scene(ctx), "capped", bound)
+    return _mode_result(ctx, "capped", trials, bound, Reason.CAPPED_SLIP)
+
+
+def threshold(ctx: Context) -> CheckResult:
+    """Along the weakest capped direction: holds at 0.95 Q_capped F, slips at 1.05."""
+    if not ctx.simulable:
+        return _skipped("threshold")
+    bound = _capped_bound(ctx)
+    qc = ctx.wq_sim.quality_capped
+    trials = []
+    for kind, factor in (("hold_0.95", HOLD_FACTOR), ("slip_1.05", SLIP_FACTOR)):
+        trials.append(run_trial(ctx, _capped_scene(ctx), kind, ctx.wq_sim.weakest_capped,
+                                factor * qc * ctx.scale, bound, hold_t=THRESHOLD_HOLD_T))
+        ctx.progress()
+    hold, slip = trials
+    reasons = ((Reason.CAPPED_SLIP,) if not hold.held else ()) + ((Reason.THRESHOLD,) if slip.held else ())
+    line = (f"holds at 0.95 Q_capped F: {'yes' if hold.held else 'NO'}   slips at 1.05: "
+            f"{'yes' if not slip.held else 'NO'}")
+    return CheckResult("threshold", "fail" if reasons else "pass", line, reasons,
+                       {"quality_capped_sim": qc}, tuple(trials))
+
+
+def _moved_contact_set(ctx: Context):
+    """(index, triangle) of a swap that makes a 7-set clearly not form closure."""
+    part, f = ctx.part, ctx.fixture
+    cand = ctx.rng.choice(part.triangle_count, size=min(2000, part.triangle_count), replace=False)
+    wall = ctx.wrenches(part.centroids[cand], part.normals[cand])
+    base = ctx.wrenches(f.points, f.normals)
+    sets = np.repeat(base[None, None], len(cand), axis=0).repeat(7, axis=1)  # (c, 7, 7, 6)
+    for i in range(7):
+        sets[:, i, i] = wall
+    flat = np.ascontiguousarray(sets.reshape(-1, 7, 6))
+    q = np.empty(len(flat))
+    _quality7_batch(flat, q)
+    k = int(np.argmin(q))
+    return k % 7, int(cand[k // 7])
+
+
+def _control(ctx: Context, scene: Scene, kind: str, points, normals) -> TrialResult:
+    """Push a set that is not form closure along its escape wrench (from MuJoCo's contacts
+    when it has them): the part must move."""
+    e = escape_wrench(ctx.wrenches(scene.sim_points, scene.sim_normals)) if len(scene.sim_points) else None
+    if e is None:
+        e = escape_wrench(ctx.wrenches(points, normals))
+    res = ctx.results.get("rigid")
+    bound = res.data["drift_bound"] if res is not None and res.status != "skip" else ctx.rigid_bound(ctx.push)
+    tr = run_trial(ctx, scene, kind, e, ctx.push, bound, stop_when_moved=True)
+    ctx.progress()
+    return tr
+
+
+def controls(ctx: Context) -> CheckResult:
+    """Sets that are not form closure must move: each contact removed in turn (those whose
+    removal leaves form closure are redundant and skipped), one contact moved (seven-contact
+    sets), or, for a set that is not form closure, the set itself. Without gravity: the
+    weight could press the part into the remaining fixtures and hide the motion."""
+    f = ctx.fixture
+    trials, redundant = [], []
+    if ctx.quality > 0:
+        for k in range(f.count):
+            keep = [i for i in range(f.count) if i != k]
+            if quality(f.points[keep], f.normals[keep], f.lam, f.reference_point) > 0:
+                redundant.append(f.names[k])
+                continue
+            trials.append(_control(ctx, ctx.subscene(keep), f"removed_{f.names[k]}",
+                                   f.points[keep], f.normals[keep]))
+        if f.count == 7:
+            i, tri = _moved_contact_set(ctx)
+            pts, nrm = f.points.copy(), f.normals.copy()
+            pts[i], nrm[i] = ctx.part.centroids[tri], ctx.part.normals[tri]
+            sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force)
+            trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
+    else:
+        trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))
+    held = [t.kind for t in trials if t.held]
+    line = f"{len(trials) - len(held)}/{len(trials)} moved ({', '.join(t.kind for t in trials)})"
+    if redundant:
+        line += f"; redundant contacts (removing one leaves form closure): {', '.join(redundant)}"
+    data = {"redundant": redundant}
+    if held:
+        return CheckResult("controls", "fail", line, (Reason.CONTROL_NOT_CAUGHT,), data,
+                           tuple(trials), notes=("a control did not move: " + ", ".join(held),))
+    return CheckResult("controls", "pass", line, data=data, trials=tuple(trials))
+
+
+def accuracy(ctx: Context) -> CheckResult:
+    """Locating accuracy of the six locators (fixverify.geometry.locating) and, asked for,
+    its proof in MuJoCo (fixverify.sim.accuracy)."""
+    from ..geometry.locating import accuracy as locating_accuracy
+
+    f = ctx.fixture
+    loc, clamps = f.locators_and_clamps()
+    acc = locating_accuracy(f.points, f.normals, f.reference_point, ctx.part.vertices,
+                            ctx.part.rho, locators=loc)
+    tol = ctx.locator_tolerance
+    data = {"accuracy": acc.as_dict(f.names, None if tol is None else tol * ctx.part.scale)}
+    if tol is not None and data["accuracy"].get("worst_displacement") is not None:
+        for key in ("locator_tolerance", "worst_displacement", "rms_displacement"):
+            data["accuracy"][key] /= ctx.part.scale  # in the part's unit
+    if not np.isfinite(acc.worst_displacement_per_unit):
+        line = (f"locators {', '.join(f.names[i] for i in loc)} leave a motion free: they do "
+                "not determine the part's pose")
+        return CheckResult("accuracy", "fail", line, (Reason.NOT_LOCATED,), data)
+    line = (f"locators {', '.join(f.names[i] for i in loc)}; clamps "
+            f"{', '.join(f.names[i] for i in clamps) or '-'}: worst {acc.worst_displacement_per_unit:.3g}, "
+            f"RMS {acc.rms_displacement_per_unit:.3g} per unit of locator error; D-opt "
+            f"{acc.d_optimality:.3g}")
+    if tol is not None:
+        line += f"; at +/-{tol:g} {f.unit}: worst {data['accuracy']['worst_displacement']:.3g} {f.unit}"
+    if not ctx.prove_accuracy:
+        return CheckResult("accuracy", "pass", line, data=data)
+    if not ctx.simulable or not clamps:
+        return CheckResult("accuracy", "pass", line + " (no MuJoCo proof: " + (
+            "needs a clamp)" if not clamps else "needs form closure)"), data=data)
+    from .accuracy import prove_accuracy
+
+    proof = prove_accuracy(ctx, loc, clamps, acc.matrix)
+    data["accuracy"]["simulation"] = proof
+    line += (f"\n          MuJoCo: worst disagreement {100 * proof['worst_error']:.2g} % over "
+             f"{proof['cases']} displaced-locator cases; swapped-G control "
+             f"{'caught' if proof['control_caught'] else 'NOT caught'}")
+    ok = proof["worst_error"] <= proof["tolerance"] and proof["control_caught"]
+    return CheckResult("accuracy", "pass" if ok else "fail", line,
+                       () if ok else (Reason.ACCURACY_MISMATCH,), data)
+
+
+#: The checks, in the order they run; each a function of the Context.
+CHECKS: tuple[Callable[[Context], CheckResult], ...] = (
+    claimed, closure, buildable, placement, rigid, capped, threshold, controls, accuracy,
+)

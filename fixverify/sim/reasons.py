@@ -1,0 +1,50 @@
+"""The verdict of a verification and the reasons behind it, in order of precedence."""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["REASON_ORDER", "Reason", "Verdict"]
+
+
+class Verdict(enum.Enum):
+    PASS = "the fixture holds the part"
+    FAIL = "the fixture does not hold the part, or the evidence is not trustworthy"
+
+    @property
+    def message(self) -> str:
+        return self.value
+
+
+class Reason(enum.Enum):
+    """Why the verdict is what it is; each value is its message."""
+
+    OK = "every trial held and every control moved"
+    NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
+    QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
+    NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a bridged pocket, or its axis off the normal): see the buildable check"
+    NOT_LOCATED = "the six locators leave a motion free: they do not determine the part's pose"
+    PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
+    QUALITY_SIM = "MuJoCo's contacts on the collision surface are not form closure (lower --coacd-threshold)"
+    RIGID_DRIFT = "under rigid fixtures a wrench within Q moved the part beyond the drift bound"
+    CAPPED_SLIP = "under force-capped plungers a wrench that must hold (within Q*F, or 0.95 Q_capped*F along the weakest direction) moved the part beyond the drift bound"
+    THRESHOLD = "along the weakest capped direction the part did not slip at 1.05 Q_capped*F: the simulation does not show the force limit, so its evidence is not trustworthy"
+    CONTROL_NOT_CAUGHT = "a control that must move did not: the verifier cannot be trusted on this part"
+    BOUND_TOO_LOOSE = "a drift bound exceeds 1 % of the part's size (Q_capped from MuJoCo's contacts is tiny): these settings cannot judge whether the part stays put"
+    FREE_MOTION = "the surface admits a motion no frictionless contact resists (a body of revolution): no fixture of this kind holds the real part"
+    SIM_WARNING = "MuJoCo raised a warning during a trial"
+    ACCURACY_MISMATCH = "displacing the locators in MuJoCo moved the part differently from G^-1 dh (or the swapped-G control was not caught): the accuracy figures are not confirmed"
+
+    @property
+    def message(self) -> str:
+        return self.value
+
+
+#: The verdict's reason is the first of these that a check reports: what undermines the
+#: evidence most comes first.
+REASON_ORDER = (
+    Reason.QUALITY_MISMATCH, Reason.NOT_FORM_CLOSURE, Reason.FREE_MOTION,
+    Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
+    Reason.NOT_BUILDABLE, Reason.NOT_LOCATED, Reason.BOUND_TOO_LOOSE, Reason.RIGID_DRIFT,
+    Reason.CAPPED_SLIP, Reason.THRESHOLD, Reason.ACCURACY_MISMATCH,
+)
