@@ -4,8 +4,12 @@ Library use::
 
     import fixverify
     plan = fixverify.plan("part.stl")          # Plan: contacts, Q, search trace
-    report = fixverify.verify(plan)            # Report: verdict, reason, trials, controls
+    report = fixverify.verify(plan)            # Report: verdict, reason, one result a check
     print(plan.quality, report.verdict)
+
+    fixture = fixverify.read_fixture("fixture.toml")   # your own locators and clamps
+    report = fixverify.verify(fixture, locator_tolerance=0.01)
+    print(report.accuracy["worst_displacement"])
 """
 
 from __future__ import annotations
@@ -20,7 +24,9 @@ from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanF
 from .geometry.mesh import Part, load_part
 from .geometry.sampling import random_sequence, surface_sequence
 from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
+from .geometry.locating import Accuracy, accuracy
 from .planning.files import read_plan, write_plan
+from .planning.fixture import Fixture, read_fixture, write_fixture
 from .planning.search import Contact, Plan, SearchStats, StopReason, plan
 
 __version__ = "0.1.0"
@@ -38,8 +44,10 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
+    "Accuracy",
     "BaselineError",
     "Contact",
+    "Fixture",
     "FixverifyError",
     "MeshError",
     "OptionError",
@@ -52,6 +60,7 @@ __all__ = [
     "StopReason",
     "Verdict",
     "__version__",
+    "accuracy",
     "assess",
     "build_scene",
     "contact_wrenches",
@@ -61,8 +70,10 @@ __all__ = [
     "quality",
     "quality_capped",
     "random_sequence",
+    "read_fixture",
     "read_plan",
     "surface_sequence",
     "verify",
+    "write_fixture",
     "write_plan",
 ]

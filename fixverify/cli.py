@@ -92,6 +92,13 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
         g.add_argument(f"--{verb}-normal", action="append", default=None, metavar="X,Y,Z[,DEG]",
                        help=f"{verb} contacts whose outward normal is within DEG (default 10) of "
                             "this direction (repeatable)")
+    g.add_argument("--objective", choices=["quality", "accuracy", "bounded"], default="quality",
+                   help="what to optimise: quality (Q, default), accuracy (worst part "
+                        "displacement per unit of locator error) or bounded (Q with that "
+                        "displacement at most --max-displacement)")
+    g.add_argument("--max-displacement", type=float, default=None, metavar="D",
+                   help="--objective bounded: the largest worst-case displacement of the part "
+                        "per unit of locator error (e.g. 5)")
     g.add_argument("--kicks", type=int, default=None,
                    help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
     g.add_argument("--units", choices=list(UNITS), default=None,
@@ -135,7 +142,8 @@ def _plan_kwargs(a) -> dict:
                 sequence=a.sequence,
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
-                forbid=_regions(a, "forbid"))
+                forbid=_regions(a, "forbid"), objective=a.objective,
+                max_displacement=a.max_displacement)
 
 
 def _print_plan(plan, out) -> None:
@@ -159,6 +167,15 @@ def _print_plan(plan, out) -> None:
             if pins.get("needs_smaller_pin") else ""
         print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin fits "
               f"on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
+    goal = plan.objective
+    if goal.get("objective", "quality") != "quality":
+        bound = goal.get("max_displacement")
+        print(f"objective {goal['objective']}"
+              + (f" (worst displacement <= {bound:g} per unit error"
+                 + ("" if goal.get("bound_met") else ": NOT met") + ")" if bound else "")
+              + f": worst displacement {goal['worst_displacement_per_unit_before']:.4g} -> "
+              f"{goal['worst_displacement_per_unit']:.4g} per unit of locator error, Q "
+              f"{goal['quality_before']:.4g} -> {goal['quality']:.4g}", file=out)
     order = f"{s.sampling} sampling" if s.sequence == "surface" else "random order"
     print(f"search    {s.mode}, {order}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)

@@ -76,3 +76,55 @@ def test_plan_file_finds_its_mesh_from_any_folder(small_cube_stl, tmp_path, monk
     monkeypatch.chdir(tmp_path)
     p = read_plan("plans/p.json")
     assert os.path.samefile(p.mesh["path"], small_cube_stl)
+
+
+BLOCK_FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                             "scenes", "block_fixture.toml")
+
+
+def test_verify_fixture_exit_codes_and_json(tmp_path):
+    out = tmp_path / "r.json"
+    r = run_cli("verify", "--fixture", BLOCK_FIXTURE, "--trials", "2", "-q", "--locator-tolerance",
+                "0.05", "-o", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in ("closure", "buildable", "rigid", "controls", "accuracy"):
+        assert any(line.startswith(name) for line in r.stdout.splitlines()), name
+    doc = json.loads(out.read_text())
+    assert doc["verdict"] == "PASS" and doc["accuracy"]["locators"][0] == "A1"
+    assert doc["accuracy"]["worst_displacement"] == pytest.approx(
+        0.05 * doc["accuracy"]["worst_displacement_per_unit"])
+    r = run_cli("verify", "--fixture", BLOCK_FIXTURE.replace(".toml", "_misplaced.toml"),
+                "--trials", "1", "-q")
+    assert r.returncode == 1 and "'B2'" in r.stdout
+
+
+def test_verify_fixture_bad_input_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(open(BLOCK_FIXTURE).read().replace("point = [38.0, 0.0, 8.0]",
+                                                      "point = [38.0, -9.0, 8.0]"))
+    r = run_cli("verify", "--fixture", str(bad), "-q")  # its mesh, block.stl, is not beside it
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    scenes = os.path.dirname(BLOCK_FIXTURE)
+    r = run_cli("verify", "--fixture", str(bad), os.path.join(scenes, "block.stl"), "-q")
+    assert r.returncode == 2 and "locator 'B1' is 9 mm from the part's surface" in r.stderr
+    assert "Traceback" not in r.stderr
+    r = run_cli("verify", "-q")
+    assert r.returncode == 2 and "--fixture" in r.stderr
+
+
+def test_plan_fixture_out_then_verify_it(small_cube_stl, tmp_path):
+    fx = tmp_path / "fx.toml"
+    assert main(["plan", small_cube_stl, "-q", "--max-visits", "2000", "--fixture-out", str(fx)]) == 0
+    text = fx.read_text()
+    assert text.startswith('format = "fixverify.fixture/1"') and text.count("[[locator]]") == 7
+    assert text.count('role = "clamp"') == 1
+    r = run_cli("verify", "--fixture", str(fx), "--trials", "2", "-q", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["verdict"] == "PASS"
+
+
+def test_plan_objective_options(small_cube_stl):
+    r = run_cli("plan", small_cube_stl, "--objective", "bounded", "-q")
+    assert r.returncode == 2 and "max_displacement" in r.stderr
+    r = run_cli("plan", small_cube_stl, "--objective", "bounded", "--max-displacement", "-1", "-q")
+    assert r.returncode == 2 and "positive" in r.stderr

@@ -46,7 +46,8 @@ __all__ = ["BaselinePart", "CheckResult", "read_baseline", "run_check", "write_j
 PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (float, int),
              "patience": int, "max_visits": int, "time_budget": (float, int), "accept": str,
              "sequence": str, "sampling": str, "units": str, "remesh": str, "kicks": int, "body": int,
-             "pin_radius": (float, int), "allow": list, "forbid": list}
+             "pin_radius": (float, int), "allow": list, "forbid": list, "objective": str,
+             "max_displacement": (float, int)}
 
 
 @dataclass(frozen=True)

@@ -79,6 +79,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "kicks_kept": s.kicks_kept,
         },
         "pins": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.pins.items()},
+        "objective": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.objective.items()},
         "trace": {
             "note": "step function: quality holds from each listed visit until the next",
             "visit": [int(v) for v in plan.trace_visit],
@@ -208,6 +209,8 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         trace_visit=tv,
         trace_quality=tq,
         pins=dict(d["pins"]) if isinstance(d.get("pins"), dict) else {},
+        objective=dict(d["objective"]) if isinstance(d.get("objective"), dict)
+        else {"objective": "quality"},
     )
 
 

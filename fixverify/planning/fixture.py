@@ -51,6 +51,9 @@ POINT_SNAP_RTOL = 1e-3
 #: A given normal more than this many degrees from the surface normal is reported.
 NORMAL_WARN_DEG = 5.0
 MIN_CONTACTS = 7
+#: A point within this fraction of the size of the surface is on it (rounding of the
+#: closest-point computation); it is kept exactly, so a file read and written is unchanged.
+SNAP_EXACT_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,8 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     given = np.array(given)
     radii = np.array(radii)
     snapped, tri, off = closest_points(given, part.vertices, part.faces)
+    on = off <= SNAP_EXACT_RTOL * part.size
+    snapped[on], off[on] = given[on], 0.0  # on the surface already: keep the numbers as given
     for k, name in enumerate(names):
         allowed = radii[k] if radii[k] > 0 else POINT_SNAP_RTOL * part.size
         if not off[k] <= allowed:

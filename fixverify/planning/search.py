@@ -174,6 +174,8 @@ class Plan:
     trace_quality: np.ndarray = field(repr=False)  # (m,) float, Q from that visit on
     #: the locator pins: pin_radius (m), contactable_share of the surface, radii_tried ...
     pins: dict = field(default_factory=dict)
+    #: what was optimised (fixverify.planning.objective) and the accuracy before and after
+    objective: dict = field(default_factory=lambda: {"objective": "quality"})
 
     @property
     def points(self) -> np.ndarray:
@@ -421,6 +423,8 @@ def plan(
     body: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     kicks: int | None = None,
+    objective: str = "quality",
+    max_displacement: float | None = None,
 ) -> Plan:
     """Plan seven frictionless contacts that immobilise a part.
 
@@ -465,12 +469,17 @@ def plan(
     kicks : int, optional
         Refined mode: iterated-local-search kicks after the 1-swap optimum (default 60,
         5 above LARGE_MESH triangles); 0 turns them off.
+    objective : {"quality", "accuracy", "bounded"}
+        What to optimise (:mod:`fixverify.planning.objective`): Q (default, the paper),
+        the locating accuracy (worst part displacement per unit of locator error), or Q
+        among sets whose worst displacement per unit error is at most ``max_displacement``.
 
     Returns
     -------
     Plan
     """
     t0 = time.perf_counter()
+    _check_objective(objective, max_displacement)
     if mode not in MODES:
         raise OptionError(f"mode={mode!r}: choose one of {', '.join(MODES)}")
     if accept not in ACCEPT:
@@ -684,6 +693,22 @@ def plan(
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
     cur, trace, visits, istate, stop, refine_passes, refine_changes, q_sweep, kicks_kept = result
+    goal = {"objective": "quality"}
+    if objective != "quality" and _quality7(wall[cur]) > 0:
+        from .objective import improve
+
+        cur, goal = improve(cur, objective=objective, max_displacement=max_displacement,
+                            points=cpts, normals=part.normals, wall=wall, reference=frame[3],
+                            vertices=part.unit_vertices if part.unit_vertices is not None
+                            else part.vertices,
+                            rho=part.unit_rho if part.unit_rho is not None else part.rho,
+                            allowed=cont.mask, sep2=(2.0 * cont.radius / part.scale) ** 2,
+                            seed=seed)
+        if not goal["bound_met"]:
+            warnings.warn(
+                f"{part.source.get('path')}: no contact set found with a worst displacement of "
+                f"at most {max_displacement:g} per unit of locator error; the best has "
+                f"{goal['worst_displacement_per_unit']:.4g}", stacklevel=2)
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
@@ -692,12 +717,25 @@ def plan(
     return _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate,
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
-                      ratio, pins)
+                      ratio, pins, goal)
+
+
+def _check_objective(objective, max_displacement) -> None:
+    from .objective import OBJECTIVES
+
+    if objective not in OBJECTIVES:
+        raise OptionError(f"objective={objective!r}: choose one of {', '.join(OBJECTIVES)}")
+    if objective == "bounded":
+        if max_displacement is None:
+            raise OptionError("objective='bounded' needs max_displacement (worst part "
+                              "displacement per unit of locator error, e.g. 5)")
+        if not (math.isfinite(float(max_displacement)) and float(max_displacement) > 0):
+            raise OptionError(f"max_displacement={max_displacement!r}: give a positive number")
 
 
 def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
                sequence, sampling, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
-               kicks_kept, free_motion_ratio, pins) -> Plan:
+               kicks_kept, free_motion_ratio, pins, goal=None) -> Plan:
     pts = part.centroids[cur]
     nrm = part.normals[cur]
     centroids, normals, lam_frame, reference = frame
@@ -756,4 +794,5 @@ def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode,
         trace_visit=tvis[change].astype(np.int64),
         trace_quality=tq[change].astype(np.float64),
         pins=pins,
+        objective=dict(goal or {"objective": "quality"}),
     )

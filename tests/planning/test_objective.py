@@ -1,0 +1,64 @@
+"""The planner's objectives: Q, locating accuracy, Q under an accuracy bound."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from fixverify import plan
+from fixverify.geometry.locating import accuracy
+from fixverify.geometry.mesh import load_part
+from fixverify.planning.fixture import fixture_from_plan
+from fixverify.planning.pins import contactable
+
+from ..conftest import SCENES
+
+
+@pytest.fixture(scope="module")
+def bracket():
+    part = load_part(os.path.join(SCENES, "bracket.stl"))
+    return part, {o: plan(part, objective=o, max_displacement=6.0 if o == "bounded" else None)
+                  for o in ("quality", "accuracy", "bounded")}
+
+
+def _worst(p, part):
+    f = fixture_from_plan(p, part)
+    loc, _ = f.locators_and_clamps()
+    return accuracy(f.points, f.normals, f.reference_point, part.vertices, part.rho,
+                    locators=loc).worst_displacement_per_unit
+
+
+def test_accuracy_objective_trades_q_for_accuracy(bracket):
+    part, plans = bracket
+    q, a, b = plans["quality"], plans["accuracy"], plans["bounded"]
+    wq, wa, wb = (_worst(p, part) for p in (q, a, b))
+    # what the planner optimised is what the report measures
+    assert a.objective["worst_displacement_per_unit"] == pytest.approx(wa, rel=1e-9)
+    assert a.objective["worst_displacement_per_unit_before"] == pytest.approx(wq, rel=1e-9)
+    assert wa < 0.6 * wq and a.form_closure and a.quality < q.quality
+    # bounded: within the bound, and more Q than accuracy alone
+    assert b.objective["bound_met"] and wb <= 6.0 + 1e-9
+    assert a.quality < b.quality <= q.quality and b.form_closure
+    assert q.objective == {"objective": "quality"}
+
+
+def test_objective_keeps_pins_buildable_and_apart(bracket):
+    part, plans = bracket
+    for name in ("accuracy", "bounded"):
+        p = plans[name]
+        r = p.pins["pin_radius"]
+        mask = contactable(part, r, unit_radius=p.pins["pin_radius_units"]).mask
+        tris = [c.triangle for c in p.contacts]
+        assert mask[tris].all(), name
+        pts = p.points
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(7) * 1e9
+        assert d.min() >= 2 * r * (1 - 1e-9), name
+
+
+def test_unreachable_bound_warns_and_says_so():
+    part = load_part(os.path.join(SCENES, "bracket.stl"))
+    with pytest.warns(UserWarning, match="no contact set found with a worst displacement"):
+        p = plan(part, objective="bounded", max_displacement=0.5)
+    assert not p.objective["bound_met"] and p.form_closure

@@ -1,0 +1,105 @@
+"""Verifying a designer's fixture: N contacts, buildability by name, locating accuracy
+proven in MuJoCo, and the plan -> fixture file -> verify round trip."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from fixverify import plan
+from fixverify.planning.files import part_for_plan
+from fixverify.planning.fixture import fixture_from_plan, read_fixture, write_fixture
+from fixverify.sim.accuracy import TOLERANCE, prove_accuracy
+from fixverify.sim.verify import Reason, Verdict, _as_fixture, _context, verify
+
+from ..conftest import SCENES
+
+BLOCK = os.path.join(SCENES, "block_fixture.toml")
+TWO_TOP_CLAMPS = """
+[[locator]]
+name = "K2"
+point = [30.0, 30.0, 30.0]
+role = "clamp"
+
+[[locator]]
+name = "K3"
+point = [60.0, 20.0, 30.0]
+role = "clamp"
+"""
+
+
+@pytest.fixture(scope="module")
+def block_report():
+    return verify(BLOCK, trials=4, prove_accuracy=True, locator_tolerance=0.02)
+
+
+def test_block_fixture_passes_and_its_accuracy_is_proven(block_report):
+    r = block_report
+    assert r.verdict is Verdict.PASS, [c.line for c in r.checks]
+    assert [c.name for c in r.checks] == ["claimed", "closure", "buildable", "placement", "rigid",
+                                          "capped", "threshold", "controls", "accuracy"]
+    acc = r.accuracy
+    assert acc["locators"] == ["A1", "A2", "A3", "B1", "B2", "C1"] and acc["clamps"] == ["K1"]
+    assert acc["worst_displacement"] == pytest.approx(0.02 * acc["worst_displacement_per_unit"])
+    assert acc["rms_displacement_per_unit"] < acc["worst_displacement_per_unit"]
+    sim = acc["simulation"]
+    assert sim["cases"] == 16 and sim["worst_error"] < TOLERANCE
+    assert sim["control_caught"] and min(sim["control_errors"]) > TOLERANCE
+    d = r.as_dict()
+    assert d["contacts"]["names"][6] == "K1" and d["accuracy"] == acc
+
+
+def test_misplaced_locator_fails_by_name():
+    r = verify(os.path.join(SCENES, "block_fixture_misplaced.toml"), trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_BUILDABLE
+    rows = {row["name"]: row["fault"] for row in r.check("buildable").data["locators"]}
+    assert rows["B2"] and "edge" in rows["B2"]
+    assert all(rows[n] is None for n in rows if n != "B2")
+    assert any("'B2'" in n for n in r.notes)
+
+
+def test_nine_contacts_verify_and_redundant_clamps_are_not_controls(tmp_path):
+    shutil.copy(os.path.join(SCENES, "block.stl"), tmp_path / "block.stl")
+    path = tmp_path / "nine.toml"
+    path.write_text(open(BLOCK).read() + TWO_TOP_CLAMPS)
+    r = verify(str(path), trials=3)
+    assert r.verdict is Verdict.PASS, [c.line for c in r.checks]
+    ctl = r.check("controls")
+    assert set(ctl.data["redundant"]) >= {"K2", "K3"}
+    assert len(ctl.trials) == 9 - len(ctl.data["redundant"]) and not any(t.held for t in ctl.trials)
+    assert r.check("closure").data["contacts"] == 9
+    assert r.accuracy["clamps"] == ["K1", "K2", "K3"]
+
+
+def test_accuracy_proof_catches_a_wrong_matrix():
+    f = read_fixture(BLOCK)
+    ctx = _context(f, force=None, mass=None, density=1000.0, trials=1, seed=0, scale=1.0,
+                   gravity=False, coacd=None, use_cache=True, locator_tolerance=None,
+                   prove_accuracy=True, progress=None)
+    loc, clamps = f.locators_and_clamps()
+    from fixverify.geometry.locating import locator_matrix
+
+    g = locator_matrix(f.points[list(loc)], f.normals[list(loc)], f.reference_point)
+    assert prove_accuracy(ctx, loc, clamps, g)["worst_error"] < TOLERANCE
+    wrong = g.copy()
+    wrong[[0, 3]] = wrong[[3, 0]]
+    assert prove_accuracy(ctx, loc, clamps, wrong)["worst_error"] > 10 * TOLERANCE
+
+
+def test_plan_fixture_file_verify_round_trip(small_cube_stl, tmp_path):
+    p = plan(small_cube_stl, seed=2, max_visits=3000)
+    part = part_for_plan(p)
+    out = tmp_path / "fixture.toml"
+    write_fixture(fixture_from_plan(p, part), out)
+    a = verify(p, part=part, trials=3)
+    b = verify(str(out), trials=3)
+    assert a.verdict is b.verdict is Verdict.PASS
+    assert b.check("closure").data["quality"] == pytest.approx(p.quality, rel=1e-12)
+    for name in ("placement", "rigid", "capped", "threshold"):
+        assert a.check(name).line == b.check(name).line, name
+    assert a.accuracy == b.accuracy
+    assert _as_fixture(str(out), None).count == 7
+    assert np.isfinite(b.accuracy["worst_displacement_per_unit"])
