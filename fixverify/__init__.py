@@ -21,10 +21,10 @@ import os as _os
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
+from .geometry.locating import Accuracy, accuracy
 from .geometry.mesh import Part, load_part
 from .geometry.sampling import random_sequence, surface_sequence
 from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
-from .geometry.locating import Accuracy, accuracy
 from .planning.files import read_plan, write_plan
 from .planning.fixture import Fixture, read_fixture, write_fixture
 from .planning.search import Contact, Plan, SearchStats, StopReason, plan

@@ -88,7 +88,8 @@ def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, 
 
     q_cur, w_cur = q0, w0
     passes = 0
-    for passes in range(1, MAX_PASSES + 1):
+    while passes < MAX_PASSES:
+        passes += 1
         changed = False
         for i in range(7):
             others = np.delete(cur, i)

@@ -214,30 +214,14 @@ def verify(
     prove_accuracy: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> Report:
-    """Verify a plan or a designer's fixture in MuJoCo physics (see module doc).
+    """Verify a plan or a designer's fixture in MuJoCo physics (module doc).
 
-    Parameters
-    ----------
-    target : Plan, Fixture, or path
-        A plan, a fixture (``fixverify.planning.fixture.read_fixture``), or the path of a
-        plan file (.json) or fixture file (.toml).
-    part : Part, optional
-        The part; loaded from the plan's or fixture file's mesh when omitted.
-    force : float, optional
-        Fixture force budget F in newtons; default the part's weight m g.
-    mass, density : float
-        Part mass in kg, or density in kg/m^3 (default 1000) when mass is not given.
-    trials : int
-        Random-direction trials per mode.
-    scale : float
-        Multiplies every perturbation magnitude (probe the margin).
-    gravity : bool
-        Gravity on (off by default: Q says nothing of the part's weight).
-    locator_tolerance : float, optional
-        Locator position tolerance in the part's unit: the accuracy check also reports the
-        displacement it causes.
-    prove_accuracy : bool
-        Also displace each locator in MuJoCo and compare the part's motion with G^-1 dh.
+    ``target`` is a Plan, a Fixture, or the path of a plan (.json) or fixture (.toml) file;
+    ``part`` the part when already loaded. F = ``force`` N (default the weight m g, m from
+    ``mass`` or ``density`` kg/m^3); ``trials`` random directions per mode; ``scale``
+    multiplies every perturbation; ``gravity`` adds the weight; ``locator_tolerance`` (part
+    unit) adds the displacement it causes to the accuracy check; ``prove_accuracy``
+    displaces each locator in MuJoCo and compares the part's motion with G^-1 dh.
     """
     _check_options(trials, scale, density, mass)
     t0 = time.perf_counter()
