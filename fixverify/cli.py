@@ -379,12 +379,54 @@ def cmd_plot(a) -> int:
     return 0
 
 
-def cmd_check(a) -> int:
-    from .gate.check import read_baseline, run_check, update_baseline, write_junit
+def _run_gate(a, parts):
+    """Results of the gate, serial, in processes or on a Dask cluster; a progress bar on
+    stderr, and on a cluster one line on stderr about the decomposition cache."""
+    from .gate.check import run_check
 
-    parts = read_baseline(a.baseline)
     jobs = a.jobs if a.jobs > 0 else (os.cpu_count() or 1)
-    results = run_check(parts, jobs=jobs)
+    update, close = _progress(not a.quiet, "parts", "part")
+    try:
+        if a.scheduler is None:
+            return run_check(parts, jobs=jobs, progress=update)
+        from .gate.cluster import cache_sharing, connect, describe_sharing, run_on_cluster
+
+        client = connect(a.scheduler, jobs)
+        try:
+            print(f"fixverify: {describe_sharing(cache_sharing(client))}", file=sys.stderr)
+            retried: list[str] = []
+            results = run_on_cluster(parts, a.scheduler, jobs=jobs, progress=update,
+                                     client=client, retried_out=retried)
+            for name in retried:
+                print(f"fixverify: {name}: its worker died; ran it again on another",
+                      file=sys.stderr)
+            return results
+        finally:
+            cluster = client.cluster
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    finally:
+        close()
+
+
+def _gate_exit(results) -> int:
+    """0 every part passed, 1 a regression or a FAIL, 2 a part that errored."""
+    if any(r.error for r in results):
+        return 2
+    return 0 if all(r.ok for r in results) else 1
+
+
+def cmd_check(a) -> int:
+    from .gate.check import read_baseline, update_baseline, write_junit
+
+    if a.init:
+        return _init_baseline(a)
+    if a.output:
+        raise OptionError("-o/--output goes with --init (the baseline to write)")
+    if not a.baseline:
+        raise OptionError("give a baseline TOML, or --init DIR -o baseline.toml to write one")
+    results = _run_gate(a, read_baseline(a.baseline))
     if a.junit:
         write_junit(a.junit, results)
     if a.update:
@@ -392,23 +434,46 @@ def cmd_check(a) -> int:
     if a.json:
         json.dump([{"part": r.part.name, "baseline": r.part.quality, "quality": r.quality,
                     "delta": r.delta, "tolerance": r.part.tolerance, "verify": r.verdict,
-                    "ok": r.ok, "message": r.message, "seconds": round(r.seconds, 3)}
-                   for r in results], sys.stdout, indent=1)
+                    "ok": r.ok, "error": r.error, "message": r.message,
+                    "seconds": round(r.seconds, 3)} for r in results], sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         print(f"{'part':12s} {'baseline Q':>11s} {'Q now':>11s} {'delta':>10s}  verdict")
         for r in results:
             q = "-" if r.quality is None else f"{r.quality:.6g}"
             dq = "-" if r.delta is None else f"{r.delta:+.2e}"
-            v = "ok" if r.ok else "FAIL"
+            v = "ERROR" if r.error else ("ok" if r.ok else "FAIL")
             extra = f" (verify {r.verdict})" if r.verdict else ""
             print(f"{r.part.name:12s} {r.part.quality:11.6g} {q:>11s} {dq:>10s}  {v}{extra}"
                   + ("" if r.ok else f": {r.message}"))
         if a.update:
             print(f"updated {a.baseline}")
-    if a.update:
+    if a.update and not any(r.error for r in results):
         return 0
-    return 0 if all(r.ok for r in results) else 1
+    return _gate_exit(results)
+
+
+def _init_baseline(a) -> int:
+    from .atomic import write_atomic
+    from .gate.check import baseline_text, parts_in_folder
+
+    if not a.output:
+        raise OptionError("--init DIR needs -o baseline.toml (the file to write)")
+    parts = parts_in_folder(a.init, verify=not a.no_verify, units=a.units)
+    results = _run_gate(a, parts)
+    text, left_out = baseline_text(results, a.output, verify=not a.no_verify)
+    written = len(results) - len(left_out)
+    if written:
+        write_atomic(a.output, text)
+    for r in results:
+        if r.quality is not None:
+            state = "" if a.no_verify else f"  verify {r.verdict}"
+            print(f"{r.part.name:24s} Q = {r.quality:.6g}{state}")
+    for line in left_out:
+        print(f"left out: {line}")
+    print(f"wrote {a.output} ({written} of {len(results)} parts)" if written
+          else "no part could be planned: nothing written")
+    return 2 if left_out else 0
 
 
 # --------------------------------------------------------------------------------------
@@ -480,11 +545,24 @@ def plot_args(p) -> None:
 
 
 def check_args(p) -> None:
-    p.add_argument("baseline", help="baseline TOML (see fixverify.check)")
+    p.add_argument("baseline", nargs="?", help="baseline TOML (see fixverify.check)")
     p.add_argument("--junit", help="write JUnit XML")
     p.add_argument("--update", action="store_true", help="rewrite the baseline with today's Q")
-    p.add_argument("-j", "--jobs", type=int, default=0, help="parallel parts (default: cores)")
+    p.add_argument("-j", "--jobs", type=int, default=0,
+                   help="parallel parts, or workers of --scheduler local (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run each part as a task on a Dask cluster: tcp://host:8786, a scheduler "
+                        "file, or local (a LocalCluster of -j workers); pip install "
+                        "'fixverify[cluster]'")
     p.add_argument("--json", action="store_true", help="results as JSON on stdout")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    g = p.add_argument_group("a baseline from a folder of parts")
+    g.add_argument("--init", metavar="DIR",
+                   help="plan (and verify) every mesh and STEP file in DIR and write a baseline")
+    g.add_argument("-o", "--output", metavar="FILE", help="with --init: the baseline to write")
+    g.add_argument("--no-verify", action="store_true", help="with --init: plan only")
+    g.add_argument("--units", choices=["m", "cm", "mm", "in"], default=None,
+                   help="with --init: unit of the meshes' numbers (STEP files carry their own)")
 
 
 @dataclass(frozen=True)

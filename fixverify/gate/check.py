@@ -41,7 +41,8 @@ else:  # pragma: no cover
 from ..atomic import write_atomic
 from ..errors import BaselineError
 
-__all__ = ["BaselinePart", "CheckResult", "read_baseline", "run_check", "write_junit"]
+__all__ = ["BaselinePart", "CheckResult", "check_part", "read_baseline", "run_check",
+           "write_junit"]
 
 PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (float, int),
              "patience": int, "max_visits": int, "time_budget": (float, int), "accept": str,
@@ -68,6 +69,7 @@ class CheckResult:
     ok: bool
     message: str
     seconds: float
+    error: bool = False  # the check itself raised: a JUnit error, exit code 2
 
     @property
     def delta(self) -> float | None:
@@ -138,6 +140,26 @@ def read_baseline(path: str) -> list[BaselinePart]:
     return out
 
 
+def errored(bp: BaselinePart, message: str, seconds: float = 0.0) -> CheckResult:
+    """The result of a part whose check raised (or whose worker died)."""
+    return CheckResult(bp, None, None, False, "error: " + " ".join(message.split()), seconds,
+                       error=True)
+
+
+def check_part(bp: BaselinePart) -> CheckResult:
+    """Plan (and verify where asked) one part; any exception becomes that part's error, so
+    one bad part never stops the gate (one task on a cluster)."""
+    import warnings
+
+    t = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a worker's warnings would interleave
+            return _check_one(bp)
+    except Exception as exc:  # noqa: BLE001 - reported as the part's error
+        return errored(bp, f"{exc.__class__.__name__}: {exc}", time.perf_counter() - t)
+
+
 def _check_one(bp: BaselinePart) -> CheckResult:
     from ..errors import FixverifyError
     from ..planning.search import plan
@@ -161,22 +183,37 @@ def _check_one(bp: BaselinePart) -> CheckResult:
     return CheckResult(bp, p.quality, verdict, ok, msg, time.perf_counter() - t)
 
 
-def run_check(parts: list[BaselinePart], jobs: int = 1) -> list[CheckResult]:
-    """Plan (and verify where asked) every part, ``jobs`` at a time."""
+def run_check(parts: list[BaselinePart], jobs: int = 1, progress=None) -> list[CheckResult]:
+    """Plan (and verify where asked) every part, ``jobs`` at a time in processes; results
+    in the order of ``parts`` (on a Dask cluster: :mod:`fixverify.gate.cluster`)."""
     if jobs <= 1 or len(parts) == 1:
-        return [_check_one(p) for p in parts]
+        out = []
+        for p in parts:
+            out.append(check_part(p))
+            if progress is not None:
+                progress(len(out), len(parts))
+        return out
     with ProcessPoolExecutor(max_workers=min(jobs, len(parts))) as ex:
-        return list(ex.map(_check_one, parts))
+        out = []
+        for r in ex.map(check_part, parts):
+            out.append(r)
+            if progress is not None:
+                progress(len(out), len(parts))
+        return out
 
 
 def write_junit(path: str, results: list[CheckResult]) -> None:
     suite = ET.Element("testsuite", name="fixverify.check", tests=str(len(results)),
-                       failures=str(sum(not r.ok for r in results)),
+                       failures=str(sum(not r.ok and not r.error for r in results)),
+                       errors=str(sum(r.error for r in results)),
                        time=f"{sum(r.seconds for r in results):.3f}")
     for r in results:
         case = ET.SubElement(suite, "testcase", classname="fixverify", name=r.part.name,
                              time=f"{r.seconds:.3f}")
-        if not r.ok:
+        if r.error:
+            e = ET.SubElement(case, "error", message=r.message)
+            e.text = f"part {r.part.name}: the check did not complete; {r.message}"
+        elif not r.ok:
             f = ET.SubElement(case, "failure", message=r.message)
             f.text = (f"part {r.part.name}: baseline Q {r.part.quality:.6g}, "
                       f"now {r.quality if r.quality is None else format(r.quality, '.6g')}; {r.message}")
@@ -197,3 +234,62 @@ def update_baseline(path: str, results: list[CheckResult]) -> None:
             line = f"{indent}quality = {by_name[current]!r}\n"
         out.append(line)
     write_atomic(path, "".join(out))
+
+
+#: File types ``--init`` collects from a folder.
+PART_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".step", ".stp")
+
+
+def parts_in_folder(folder: str, verify: bool = True, units: str | None = None) -> list[BaselinePart]:
+    """A baseline entry for every mesh or STEP file under ``folder`` (sorted by path), with
+    a placeholder quality; ``units`` applies to meshes (STEP files carry their own)."""
+    if not os.path.isdir(folder):
+        raise BaselineError(f"{folder}: not a folder; give the folder of parts for --init")
+    found = []
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        for name in sorted(files):
+            if name.lower().endswith(PART_SUFFIXES) and not name.startswith("."):
+                found.append(os.path.join(root, name))
+    if not found:
+        raise BaselineError(f"{folder}: holds no part files ({', '.join(PART_SUFFIXES)})")
+    out = []
+    for path in found:
+        opts = {}
+        if units and not path.lower().endswith((".step", ".stp")):
+            opts["units"] = units
+        name = os.path.relpath(path, folder).replace(os.sep, "/")
+        out.append(BaselinePart(name, os.path.abspath(path), 0.0, 0.002, verify, opts))
+    return out
+
+
+def baseline_text(results: list[CheckResult], output: str, verify: bool) -> tuple[str, list[str]]:
+    """The baseline TOML for the parts that planned, and the one-line reasons of those left
+    out."""
+    base = os.path.dirname(os.path.abspath(output))
+    lines = ["# fixverify check baseline, written by `fixverify check --init`.",
+             "# Paths are relative to this file; `fixverify check --update` rewrites the qualities.",
+             "[defaults]", "tolerance = 0.002   # a drop of Q larger than this fails the build",
+             f"verify = {'true' if verify else 'false'}"]
+    left_out = []
+    for r in results:
+        if r.quality is None:
+            left_out.append(f"{r.part.name}: {r.message}")
+            continue
+        mesh = os.path.relpath(r.part.mesh, base).replace(os.sep, "/")
+        lines += ["", "[[part]]", f"name = {_toml_str(r.part.name)}", f"mesh = {_toml_str(mesh)}",
+                  f"quality = {r.quality!r}"]
+        if verify and r.verdict != "PASS":
+            lines.append(f"verify = false   # {' '.join(r.message.split())[:240]}")
+        if r.part.plan:
+            lines.append("[part.plan]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in r.part.plan.items()]
+    return "\n".join(lines) + "\n", left_out
+
+
+def _toml_value(v) -> str:
+    return _toml_str(v) if isinstance(v, str) else repr(v)
+
+
+def _toml_str(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'

@@ -83,10 +83,12 @@ def test_accuracy_proof_catches_a_wrong_matrix():
     from fixverify.geometry.locating import locator_matrix
 
     g = locator_matrix(f.points[list(loc)], f.normals[list(loc)], f.reference_point)
-    assert prove_accuracy(ctx, loc, clamps, g)["worst_error"] < TOLERANCE
+    right = prove_accuracy(ctx, loc, clamps, g)
+    assert right["worst_error"] < TOLERANCE and right["worst_error_planned_matrix"] < TOLERANCE
+    assert right["matrix"] == "MuJoCo's contacts"
     wrong = g.copy()
-    wrong[[0, 3]] = wrong[[3, 0]]
-    assert prove_accuracy(ctx, loc, clamps, wrong)["worst_error"] > 10 * TOLERANCE
+    wrong[[0, 3]] = wrong[[3, 0]]  # the motion MuJoCo shows is not this matrix's prediction
+    assert prove_accuracy(ctx, loc, clamps, wrong)["worst_error_planned_matrix"] > 10 * TOLERANCE
 
 
 def test_plan_fixture_file_verify_round_trip(small_cube_stl, tmp_path):

@@ -1,0 +1,74 @@
+"""The gate serial against a Dask LocalCluster of 2 workers, on 8 parts.
+
+    python scripts/bench_check.py            # warm decomposition cache (the usual CI case)
+    python scripts/bench_check.py --cold     # a fresh FIXVERIFY_CACHE for every run
+
+Each run is the command line a CI job would run, timed as a whole process (imports, the
+cluster's start-up and shutdown included): `fixverify check B -j 1` against
+`fixverify check B --scheduler local -j 2`. The parts: the three bundled ones and five
+corpus STEP files, all verified (verify = true), a baseline written to a temporary folder.
+Both runs must print the same table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+PARTS = ["scenes/cube.stl", "scenes/sausage.stl", "scenes/bracket.stl"] + [
+    f"tests/data/corpus/{n}.step" for n in ("block_bores", "housing", "tray", "engraved", "calib_cube")]
+
+
+def _baseline(folder: str) -> str:
+    sys.path.insert(0, ROOT)
+    from fixverify.gate.check import check_part, BaselinePart  # noqa: F401 - warms imports
+
+    lines = ["[defaults]", "tolerance = 1.0", "verify = true"]
+    for p in PARTS:
+        name = os.path.basename(p)
+        lines += ["", "[[part]]", f'name = "{name}"', f'mesh = "{os.path.join(ROOT, p)}"',
+                  "quality = 0.0"]
+    path = os.path.join(folder, "baseline.toml")
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    return path
+
+
+def _run(args, env) -> tuple[float, str]:
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "fixverify.cli", "check", *args, "-q"], env=env,
+                       capture_output=True, text=True, cwd=ROOT)
+    if r.returncode != 0:
+        raise SystemExit(f"fixverify check failed ({r.returncode}): {r.stderr.strip()[-400:]}")
+    return time.perf_counter() - t, r.stdout
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--cold", action="store_true")
+    a = ap.parse_args(argv)
+    folder = tempfile.mkdtemp(prefix="fixverify-bench-check-")
+    baseline = _baseline(folder)
+    env = dict(os.environ)
+    runs = {}
+    for label, args in (("serial -j 1", [baseline, "-j", "1"]),
+                        ("--scheduler local -j 2", [baseline, "--scheduler", "local", "-j", "2"])):
+        if a.cold:
+            env["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
+        else:
+            _run([baseline, "-j", "2"], env)  # warm the cache (and numba's) first
+        runs[label] = _run(args, env)
+        print(f"{label:24s} {runs[label][0]:6.1f} s", flush=True)
+    (ts, out_s), (tc, out_c) = runs.values()
+    print(f"speed-up {ts / tc:.2f}x on {len(PARTS)} parts ({'cold' if a.cold else 'warm'} cache); "
+          f"tables {'identical' if out_s == out_c else 'DIFFER'}")
+    return 0 if out_s == out_c else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

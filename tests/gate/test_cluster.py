@@ -1,0 +1,142 @@
+"""The gate on a real Dask cluster: a scheduler and two worker processes on this machine."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from fixverify.gate.check import check_part, read_baseline, run_check  # noqa: E402
+from fixverify.gate.cluster import cache_sharing, run_on_cluster  # noqa: E402
+
+from ..conftest import SCENES  # noqa: E402
+
+BASELINE = os.path.join(SCENES, "baseline.toml")
+
+
+def _same(a, b):
+    """Results equal in everything but the time they took."""
+    return [(r.part.name, r.quality, r.verdict, r.ok, r.message, r.error) for r in a] == \
+        [(r.part.name, r.quality, r.verdict, r.ok, r.message, r.error) for r in b]
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return run_check(read_baseline(BASELINE), jobs=1)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """`dask scheduler` and two `dask worker` processes (nannies restart killed workers);
+    the scheduler gives up on a task after its first dead worker, so the retry is ours."""
+    folder = tmp_path_factory.mktemp("dask")
+    sfile = str(folder / "scheduler.json")
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen(dask + ["--scheduler-file", sfile, "--port", "0", "--no-dashboard"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    for _ in range(2):
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", sfile,
+             "--nthreads", "1", "--no-dashboard"], env=env,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    try:
+        deadline = time.time() + 60
+        while not os.path.exists(sfile) and time.time() < deadline:
+            time.sleep(0.2)
+        client = distributed.Client(scheduler_file=sfile, timeout="30s")
+        client.wait_for_workers(2, timeout=60)
+        yield sfile, client
+        client.close()
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_gate_on_scheduler_and_two_workers_equals_serial(cluster, serial):
+    sfile, client = cluster
+    parts = read_baseline(BASELINE)
+    got = run_on_cluster(parts, sfile, client=client)
+    assert _same(got, serial) and all(r.ok for r in got)
+    info = cache_sharing(client)
+    assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
+
+
+def test_killed_worker_loses_no_part(cluster, serial):
+    sfile, client = cluster
+    parts = read_baseline(BASELINE)
+    pids = client.run(os.getpid)
+    out, retried = {}, []
+
+    def gate():
+        out["results"] = run_on_cluster(parts, sfile, client=client, retried_out=retried)
+
+    t = threading.Thread(target=gate)
+    t.start()
+    victim = None
+    deadline = time.time() + 60
+    while victim is None and time.time() < deadline:
+        for worker, keys in client.processing().items():
+            if keys:
+                victim = pids[worker]
+                break
+        time.sleep(0.05)
+    assert victim is not None, "no task started"
+    time.sleep(0.5)  # mid-task: planning a part takes seconds
+    os.kill(victim, signal.SIGKILL)
+    t.join(timeout=300)
+    assert len(retried) == 1  # the part on the killed worker ran again
+    assert _same(out["results"], serial)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted it
+
+
+def _strip_times(text: str) -> str:
+    return re.sub(r' time="[0-9.]+"', "", text)
+
+
+def test_cli_cluster_and_serial_outputs_identical(cluster, tmp_path):
+    sfile, _ = cluster
+    cli = [sys.executable, "-m", "fixverify.cli", "check", BASELINE, "-q"]
+    a = subprocess.run(cli + ["--scheduler", sfile, "--junit", str(tmp_path / "a.xml")],
+                       capture_output=True, text=True, timeout=600)
+    b = subprocess.run(cli + ["-j", "1", "--junit", str(tmp_path / "b.xml")],
+                       capture_output=True, text=True, timeout=600)
+    assert a.returncode == b.returncode == 0, a.stderr + b.stderr
+    assert a.stdout == b.stdout
+    assert _strip_times((tmp_path / "a.xml").read_text()) == _strip_times((tmp_path / "b.xml").read_text())
+    assert "decomposition cache: shared by all 2 workers" in a.stderr
+
+
+def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path):
+    import fixverify.gate.check as check
+
+    parts = read_baseline(BASELINE)[:2]
+    real = check._check_one
+
+    def flaky(bp):
+        if bp.name == "cube":
+            raise RuntimeError("simulated crash\nwith a second line")
+        return real(bp)
+
+    monkeypatch.setattr(check, "_check_one", flaky)
+    results = run_check(parts, jobs=1)
+    assert results[0].error and results[0].message == "error: RuntimeError: simulated crash with a second line"
+    assert results[1].ok and not results[1].error
+    out = tmp_path / "j.xml"
+    check.write_junit(str(out), results)
+    text = out.read_text()
+    assert 'errors="1"' in text and 'failures="0"' in text and "<error " in text
+    assert check_part(parts[1]).ok

@@ -1,0 +1,104 @@
+"""The staged layout of ARCHITECTURE.md: every module imports only from its own stage and
+the stages below, and no modules import each other in a circle (lazy imports included)."""
+
+from __future__ import annotations
+
+import ast
+import os
+
+PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixverify")
+
+#: stage -> the stages it may import (besides itself)
+MAY_IMPORT = {
+    "root": set(),
+    "geometry": {"root"},
+    "planning": {"geometry", "root"},
+    "sim": {"planning", "geometry", "root"},
+    "report": {"sim", "planning", "geometry", "root"},
+    "gate": {"report", "sim", "planning", "geometry", "root"},
+    "cli": {"gate", "report", "sim", "planning", "geometry", "root"},
+}
+
+
+def _modules():
+    for folder, _, files in os.walk(PACKAGE):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                rel = os.path.relpath(path, PACKAGE)[:-3].replace(os.sep, ".")
+                yield "fixverify." + rel.removesuffix(".__init__").removesuffix("__init__"), path
+
+
+def _stage(module: str) -> str:
+    parts = module.split(".")
+    if module == "fixverify.cli":
+        return "cli"
+    return parts[1] if len(parts) > 2 else "root"
+
+
+def _imports(module: str, path: str) -> set[str]:
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    pkg = module if path.endswith("__init__.py") else module.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")
+                base = base[: len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            names = [target + "." + a.name for a in node.names]
+            out.update(n for n in names if n in MODULES)  # from package import module
+            if target in MODULES:
+                out.add(target)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name in MODULES)
+    out.discard(module)
+    return {m for m in out if m.startswith("fixverify")}
+
+
+MODULES = dict(_modules())
+MODULES.pop("fixverify.", None)
+
+
+def test_every_module_imports_only_its_stage_and_below():
+    bad = []
+    for module, path in MODULES.items():
+        if module in ("fixverify", "fixverify.__main__"):
+            continue  # the curated API and the entry point see everything
+        me = _stage(module)
+        for target in _imports(module, path):
+            if target == "fixverify":
+                bad.append(f"{module} imports the package root (import the module instead)")
+                continue
+            them = _stage(target)
+            if them != me and them not in MAY_IMPORT[me]:
+                bad.append(f"{module} ({me}) imports {target} ({them})")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycles():
+    graph = {m: _imports(m, p) - {"fixverify"} for m, p in MODULES.items() if m != "fixverify"}
+    seen, stack, cycles = set(), [], []
+
+    def visit(m):
+        if m in stack:
+            cycles.append(stack[stack.index(m):] + [m])
+            return
+        if m in seen:
+            return
+        seen.add(m)
+        stack.append(m)
+        for t in sorted(graph.get(m, ())):
+            if not t.endswith("__init__") and t in graph:
+                visit(t)
+        stack.pop()
+
+    for m in sorted(graph):
+        visit(m)
+    # a folder's __init__ imports nothing of its modules, so folder names are not edges
+    cycles = [c for c in cycles if not any(x.count(".") == 1 and x in ("fixverify.geometry",
+              "fixverify.planning", "fixverify.sim", "fixverify.report", "fixverify.gate")
+              for x in c)]
+    assert not cycles, cycles
