@@ -1,13 +1,14 @@
-"""The gate serial against a Dask LocalCluster of 2 workers, on 8 parts.
+"""The gate serial against a Dask LocalCluster of 2 workers, on 22 parts.
 
     python scripts/bench_check.py            # warm decomposition cache (the usual CI case)
     python scripts/bench_check.py --cold     # a fresh FIXVERIFY_CACHE for every run
 
 Each run is the command line a CI job would run, timed as a whole process (imports, the
 cluster's start-up and shutdown included): `fixverify check B -j 1` against
-`fixverify check B --scheduler local -j 2`. The parts: the three bundled ones and five
-corpus STEP files, all verified (verify = true), a baseline written to a temporary folder.
-Both runs must print the same table.
+`fixverify check B --scheduler local -j 2`. The parts: the three bundled ones and every
+corpus file but the assembly (STEP and STL; the plate and the shaft FAIL verification, as
+they must), all verified (verify = true), a baseline written to a temporary folder. Both
+runs must print the same table (and exit alike).
 """
 
 from __future__ import annotations
@@ -20,19 +21,23 @@ import tempfile
 import time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+CORPUS = ("block_bores", "bracket_boss", "calib_cube", "engraved", "housing", "plate_holes",
+          "ring_bracket", "shaft", "tray", "block_inch")
 PARTS = ["scenes/cube.stl", "scenes/sausage.stl", "scenes/bracket.stl"] + [
-    f"tests/data/corpus/{n}.step" for n in ("block_bores", "housing", "tray", "engraved", "calib_cube")]
+    f"tests/data/corpus/{n}.{ext}" for n in CORPUS for ext in ("step", "stl")]
 
 
 def _baseline(folder: str) -> str:
     sys.path.insert(0, ROOT)
-    from fixverify.gate.check import check_part, BaselinePart  # noqa: F401 - warms imports
+    from fixverify.gate.check import BaselinePart, check_part  # noqa: F401 - warms imports
 
     lines = ["[defaults]", "tolerance = 1.0", "verify = true"]
     for p in PARTS:
         name = os.path.basename(p)
         lines += ["", "[[part]]", f'name = "{name}"', f'mesh = "{os.path.join(ROOT, p)}"',
                   "quality = 0.0"]
+        if "corpus" in p and p.endswith(".stl"):  # CAD STL: mm, the inch block in inches
+            lines += ["[part.plan]", f'units = "{"in" if "inch" in p else "mm"}"']
     path = os.path.join(folder, "baseline.toml")
     with open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
@@ -43,9 +48,9 @@ def _run(args, env) -> tuple[float, str]:
     t = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "fixverify.cli", "check", *args, "-q"], env=env,
                        capture_output=True, text=True, cwd=ROOT)
-    if r.returncode != 0:
+    if r.returncode not in (0, 1):  # 1: a part FAILs verification, as some must
         raise SystemExit(f"fixverify check failed ({r.returncode}): {r.stderr.strip()[-400:]}")
-    return time.perf_counter() - t, r.stdout
+    return time.perf_counter() - t, r.stdout + f"exit {r.returncode}\n"
 
 
 def main(argv=None) -> int:

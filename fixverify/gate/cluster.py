@@ -38,6 +38,15 @@ from .check import BaselinePart, CheckResult, check_part, errored
 __all__ = ["cache_sharing", "connect", "run_on_cluster"]
 
 
+#: LocalCluster settings: give up on a task after its first dead worker (the gate's own
+#: retry is the one), and no statistical profiler or GIL monitor in the workers (they
+#: sample the running task every few ms; the gate reads neither; measured: no change in
+#: wall time on 8 parts, so this is only to keep the workers quiet).
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0,
+                "distributed.worker.profile.enabled": False,
+                "distributed.admin.system-monitor.gil.enabled": False}
+
+
 def _distributed():
     try:
         import distributed
@@ -53,10 +62,10 @@ def connect(scheduler: str, jobs: int):
     import dask
 
     if scheduler == "local":
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with dask.config.set(LOCAL_CONFIG):
             cluster = distributed.LocalCluster(
                 n_workers=max(1, jobs), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR)
+                dashboard_address=None, silence_logs=logging.CRITICAL)
         return distributed.Client(cluster)
     try:
         if os.path.isfile(scheduler):

@@ -271,10 +271,13 @@ def load_part(
         _check_file(path)
         mesh = read_step(path)
         name, unit_m = mesh.unit
-        # cascadio gives metres; --units reinterprets the file's numbers
-        scale = 1.0 if units is None else UNITS[units] / unit_m
+        # cascadio gives metres: back to the file's own numbers, so that "the part's unit"
+        # (pin radius, boxes, fixture files) is the unit the designer drew in; --units
+        # reinterprets those numbers
+        scale = unit_m if units is None else UNITS[units]
         unit_name = name if units is None else units
-        v, f, labels, cad = mesh.vertices, mesh.faces, mesh.face_ids, mesh.cad_faces
+        v, f, labels = mesh.vertices / unit_m, mesh.faces, mesh.face_ids
+        cad = scale_faces(mesh.cad_faces, 1.0 / unit_m)
     else:
         v, f = _read_mesh(path)
         unit_name = units or "m"
@@ -286,6 +289,21 @@ def load_part(
     source["sha256"] = _sha256(path)
     source["body"] = body
     return Part(**{**part.__dict__, "source": source})
+
+
+def scale_faces(cad_faces, factor: float) -> tuple:
+    """CAD faces' parameters with every length multiplied by ``factor``."""
+    from .cad import _transform_face
+
+    mat = np.diag([factor, factor, factor, 1.0])
+    out = []
+    for d in cad_faces:
+        d = _transform_face(d, mat)
+        for key in ("extent_x", "extent_y"):  # in the face's own plane coordinates
+            if key in d:
+                d[key] = [float(x) * factor for x in d[key]]
+        out.append(d)
+    return tuple(out)
 
 
 def _check_file(path: str) -> None:
@@ -502,7 +520,7 @@ def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, re
         unit_center=com,
         unit_rho=rho,
         face_ids=None if labels is None else np.asarray(labels, dtype=np.int64),
-        cad_faces=None if cad_faces is None else tuple(cad_faces),
+        cad_faces=None if cad_faces is None else scale_faces(cad_faces, scale),
         revolution=revolution,
     )
 

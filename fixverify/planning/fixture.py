@@ -154,7 +154,7 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     if len(entries) < MIN_CONTACTS:
         raise PlanFileError(f"{path}: {len(entries)} contacts; frictionless form closure needs "
                             f"at least {MIN_CONTACTS}")
-    scale = UNITS[units]
+    scale = part.scale  # metres per unit of the part's numbers
     default_r = _number(d.get("pin_radius", 0.0), f"{path}: pin_radius")
     names, roles, given, radii, given_normals = [], [], [], [], []
     for k, e in enumerate(entries):
@@ -236,7 +236,7 @@ def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
     unit, the mesh path relative to the file, roles from conditioning when not given."""
     path = os.fspath(path)
     units = fixture.unit
-    scale = UNITS[units]
+    scale = fixture.part.scale
     mesh_path = fixture.mesh.get("path")
     if not mesh_path:
         raise PlanFileError("the fixture names no mesh path; cannot write a fixture file")

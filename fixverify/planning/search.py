@@ -653,6 +653,8 @@ def plan(
         verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
         radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))
         radii = [radius_unit * PIN_RADIUS_FLOOR ** (k / 3.0) for k in range(4)]
+        if part.revolution is not None:
+            radii = radii[:1]  # a body of revolution: no pin, however thin, holds it
     else:
         pin_radius = float(pin_radius)
         if not (math.isfinite(pin_radius) and pin_radius >= 0):
@@ -713,7 +715,8 @@ def plan(
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
     pins["default_radius"] = pin_radius is None
-    pins["needs_smaller_pin"] = not bool(_quality7(wall[cur]) > 0) and len(tried) > 1
+    pins["needs_smaller_pin"] = (not bool(_quality7(wall[cur]) > 0) and len(tried) > 1
+                                 and part.revolution is None)
     return _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate,
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,

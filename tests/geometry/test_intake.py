@@ -174,6 +174,23 @@ def test_step_unit_is_honoured_and_units_override_it():
     np.testing.assert_allclose(np.ptp(mm.vertices, axis=0), [0.08, 0.05, 0.03], rtol=1e-6)
 
 
+def test_step_part_unit_is_the_files_own_for_pins_boxes_and_fixtures():
+    """A STEP drawn in mm: the part's unit is mm (as for its STL export read --units mm),
+    so a 2 mm pin is 2 mm, not 2 m, and a fixture file in mm lands on the surface."""
+    step = _load(os.path.join(CORPUS, "housing.step"))
+    stl = _load(os.path.join(CORPUS, "housing.stl"), units="mm")
+    assert step.scale == stl.scale == 0.001 and step.source["units"] == "mm"
+    np.testing.assert_allclose(np.ptp(step.unit_vertices, axis=0), np.ptp(stl.unit_vertices, axis=0),
+                               rtol=1e-6)
+    # CAD faces in metres in the Part, as documented
+    plane = next(f for f in step.cad_faces if f["type"] == "plane")
+    assert np.max(np.abs(plane["origin"])) < 0.1
+    p = plan(step, pin_radius=2.0, kicks=0, max_visits=2000)
+    assert p.pins["pin_radius"] == pytest.approx(0.002) and p.pins["pin_radius_units"] == 2.0
+    inch = _load(os.path.join(CORPUS, "block_inch.step"))
+    assert inch.scale == 0.0254 and np.ptp(inch.unit_vertices[:, 0]) == pytest.approx(3.0)
+
+
 def test_assembly_lists_its_bodies_and_body_picks_one():
     path = os.path.join(CORPUS, "two_blocks.step")
     with pytest.raises(MeshError, match=r"2 separate bodies \(0: 20 x 20 x 20 mm; 1: 10 x 30 x 20 mm\).*--body"):
