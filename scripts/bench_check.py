@@ -2,6 +2,7 @@
 
     python scripts/bench_check.py            # warm decomposition cache (the usual CI case)
     python scripts/bench_check.py --cold     # a fresh FIXVERIFY_CACHE for every run
+    python scripts/bench_check.py --small    # 8 parts: the bundled three, five corpus STEP
 
 Each run is the command line a CI job would run, timed as a whole process (imports, the
 cluster's start-up and shutdown included): `fixverify check B -j 1` against
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -25,14 +27,16 @@ CORPUS = ("block_bores", "bracket_boss", "calib_cube", "engraved", "housing", "p
           "ring_bracket", "shaft", "tray", "block_inch")
 PARTS = ["scenes/cube.stl", "scenes/sausage.stl", "scenes/bracket.stl"] + [
     f"tests/data/corpus/{n}.{ext}" for n in CORPUS for ext in ("step", "stl")]
+SMALL = PARTS[:3] + [f"tests/data/corpus/{n}.step"
+                     for n in ("block_bores", "housing", "tray", "engraved", "calib_cube")]
 
 
-def _baseline(folder: str) -> str:
+def _baseline(folder: str, parts) -> str:
     sys.path.insert(0, ROOT)
     from fixverify.gate.check import BaselinePart, check_part  # noqa: F401 - warms imports
 
     lines = ["[defaults]", "tolerance = 1.0", "verify = true"]
-    for p in PARTS:
+    for p in parts:
         name = os.path.basename(p)
         lines += ["", "[[part]]", f'name = "{name}"', f'mesh = "{os.path.join(ROOT, p)}"',
                   "quality = 0.0"]
@@ -56,23 +60,36 @@ def _run(args, env) -> tuple[float, str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--cold", action="store_true")
+    ap.add_argument("--small", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each, alternating; medians")
     a = ap.parse_args(argv)
+    parts = SMALL if a.small else PARTS
     folder = tempfile.mkdtemp(prefix="fixverify-bench-check-")
-    baseline = _baseline(folder)
+    baseline = _baseline(folder, parts)
     env = dict(os.environ)
-    runs = {}
-    for label, args in (("serial -j 1", [baseline, "-j", "1"]),
-                        ("--scheduler local -j 2", [baseline, "--scheduler", "local", "-j", "2"])):
-        if a.cold:
-            env["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
-        else:
-            _run([baseline, "-j", "2"], env)  # warm the cache (and numba's) first
-        runs[label] = _run(args, env)
-        print(f"{label:24s} {runs[label][0]:6.1f} s", flush=True)
-    (ts, out_s), (tc, out_c) = runs.values()
-    print(f"speed-up {ts / tc:.2f}x on {len(PARTS)} parts ({'cold' if a.cold else 'warm'} cache); "
-          f"tables {'identical' if out_s == out_c else 'DIFFER'}")
-    return 0 if out_s == out_c else 1
+    modes = (("serial -j 1", [baseline, "-j", "1"]),
+             ("--scheduler local -j 2", [baseline, "--scheduler", "local", "-j", "2"]))
+    if not a.cold:
+        _run([baseline, "-j", "2"], env)  # warm the cache (and numba's) first
+    times = {label: [] for label, _ in modes}
+    outs = {}
+    for _ in range(a.repeat):  # alternate, so a noisy neighbour hits both alike
+        for label, args in modes:
+            if a.cold:
+                env["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
+            t, out = _run(args, env)
+            times[label].append(t)
+            outs.setdefault(label, out)
+            if out != outs[label]:
+                raise SystemExit(f"{label}: the table changed between runs")
+    med = {k: statistics.median(v) for k, v in times.items()}
+    for label, v in times.items():
+        print(f"{label:24s} median {med[label]:6.1f} s  ({', '.join(f'{x:.1f}' for x in v)})")
+    ts, tc = med.values()
+    same = len(set(outs.values())) == 1
+    print(f"speed-up {ts / tc:.2f}x on {len(parts)} parts ({'cold' if a.cold else 'warm'} cache); "
+          f"tables {'identical' if same else 'DIFFER'}")
+    return 0 if same else 1
 
 
 if __name__ == "__main__":
