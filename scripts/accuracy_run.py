@@ -1,7 +1,7 @@
 """Locating accuracy on the bundled and corpus parts: MuJoCo against G^-1 dh, and the
 planner's objectives traded against each other.
 
-    python scripts/accuracy_run.py              # proof: bundled parts + three corpus parts
+    python scripts/accuracy_run.py              # proof: bundled parts + six corpus parts
     python scripts/accuracy_run.py --tradeoff   # Q and worst displacement per objective
 
 Proof: each part's default plan (and the block's fixture file) verified with
@@ -24,7 +24,9 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
 BUNDLED = [("scenes/cube.stl", None), ("scenes/sausage.stl", None), ("scenes/bracket.stl", None)]
-CORPUS = [(f"tests/data/corpus/{n}", None) for n in ("block_bores.step", "housing.step", "tray.step")]
+CORPUS = [(f"tests/data/corpus/{n}", None) for n in ("block_bores.step", "housing.step", "tray.step",
+                                                    "engraved.step", "calib_cube.step",
+                                                    "ring_bracket.step")]
 
 
 def proof() -> None:

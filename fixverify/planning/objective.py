@@ -22,6 +22,7 @@ import numpy as np
 
 from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, worst_and_rms
 from ..geometry.wrench import _quality7_batch
+from ..tolerances import QUALITY_ZERO_RTOL
 
 __all__ = ["OBJECTIVES", "improve"]
 
@@ -49,7 +50,10 @@ class _Evaluator:
         """sets (m, 7) int -> (Q (m,), worst (m,)); worst is inf where Q <= 0."""
         m = len(sets)
         q = np.empty(m)
-        _quality7_batch(np.ascontiguousarray(self.wall[sets]), q)
+        w = np.ascontiguousarray(self.wall[sets])
+        _quality7_batch(w, q)
+        # Q within rounding of zero is zero (as fixverify.quality reports it): not closure
+        q[q <= QUALITY_ZERO_RTOL * np.max(np.linalg.norm(w, axis=2), axis=1)] = 0.0
         worst = np.full(m, np.inf)
         ok = np.nonzero(q > 0)[0]
         for lo in range(0, len(ok), 64):

@@ -41,6 +41,13 @@ TOLERANCE = 0.05
 #: chunk moves little is not enough: a fixture's soft modes creep, and measured on
 #: block_bores the disagreement fell from 2.8 % to 1.2 % between 20 T and 100 T.)
 SETTLE_CHUNK_T, SETTLE_MIN_T, SETTLE_MAX_T, SETTLE_RTOL = 0.5, 5.0, 200.0, 1e-3
+#: Clamp plunger mass over the part's. MuJoCo's soft contact penetrates by the force over
+#: the contact's effective mass: a light plunger (the capped scene's 1 %) sinks ~400 times
+#: deeper than a locator under the same force, and on a curved part's faceted convex
+#: pieces the deep sphere rides over facet edges (measured on the sausage: the clamp at
+#: 8e-4 L deep, contact forces doubling between settles, 20 % disagreement). Statics do
+#: not depend on the mass.
+CLAMP_MASS = 1.0
 #: Random combinations of all six locators' displacements.
 RANDOM_CASES = 4
 
@@ -125,7 +132,8 @@ def prove_accuracy(ctx, locators, clamps, g: np.ndarray) -> dict:
 
     f, part = ctx.fixture, ctx.part
     scene = assemble_scene(part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
-                           centres=ctx.scene.fixture_centres, clamps=clamps)
+                           centres=ctx.scene.fixture_centres, clamps=clamps,
+                           clamp_mass=CLAMP_MASS * ctx.mass)
     m = scene.model
     clamp_dofs = [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"slide{k}")]
                   for k in clamps]

@@ -135,7 +135,8 @@ class Scene:
 
 
 def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
-         gravity: bool, inertia: np.ndarray, clamps=()) -> tuple[str, dict]:
+         gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None
+         ) -> tuple[str, dict]:
     s = settings
     c = part.center_mass
     assets = {}
@@ -160,7 +161,7 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
     )
     for k, (pc, n) in enumerate(zip(centres, normals)):
         if k in clamps:  # a clamp: a plunger on a slide, pushed by a preload (qfrc_applied)
-            mp = PLUNGER_MASS * s.mass
+            mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
             fx.append(
                 f'    <body name="clamp{k}" pos="{_vec(pc)}">\n'
                 f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
@@ -295,6 +296,7 @@ def assemble_scene(
     gravity: bool = False,
     centres: np.ndarray | None = None,
     clamps=(),
+    clamp_mass: float | None = None,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -314,6 +316,8 @@ def assemble_scene(
     clamps : sequence of int
         Fixtures that are clamps: plungers on a slide along their normal with no actuator,
         for a preload through ``data.qfrc_applied`` (the others stay fixed).
+    clamp_mass : float, optional
+        Mass of each clamp's plunger (default PLUNGER_MASS of the part's).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -324,7 +328,7 @@ def assemble_scene(
     else:
         gaps = np.zeros(len(points))
     xml, assets = _xml(part, pieces, s, centres, normals, capped, gravity, inertia,
-                       clamps=tuple(int(k) for k in clamps))
+                       clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass)
     m = _compile(xml, assets)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

@@ -62,3 +62,12 @@ def test_unreachable_bound_warns_and_says_so():
     with pytest.warns(UserWarning, match="no contact set found with a worst displacement"):
         p = plan(part, objective="bounded", max_displacement=0.5)
     assert not p.objective["bound_met"] and p.form_closure
+
+
+def test_accuracy_objective_never_ends_on_the_hull():
+    """engraved.step: the accuracy descent once ended at Q ~ 1e-17, which fixverify.quality
+    reports as 0 (not form closure); a set within rounding of zero is not a candidate."""
+    from ..geometry.test_intake import CORPUS
+
+    p = plan(os.path.join(CORPUS, "engraved.step"), objective="accuracy")
+    assert p.form_closure and p.quality > 1e-6
