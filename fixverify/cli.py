@@ -205,9 +205,7 @@ def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
     g.add_argument("--scale", type=float, default=1.0,
                    help="multiply every perturbation magnitude (probe the margin)")
     g.add_argument("--gravity", action="store_true", help="gravity on (off by default)")
-    g.add_argument("--coacd-threshold", type=float, default=0.05,
-                   help="CoACD concavity threshold (default 0.05; lower follows the mesh closer)")
-    g.add_argument("--coacd-seed", type=int, default=0, help="CoACD seed")
+    _coacd_args(g)
     g.add_argument("--no-cache", action="store_true", help="do not use the decomposition cache")
     g.add_argument("--locator-tolerance", type=float, default=None, metavar="T",
                    help="locator position tolerance in the part's unit: also report the part "
@@ -217,12 +215,28 @@ def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
                         "locating-accuracy prediction (about 16 settles)")
 
 
-def _verify_kwargs(a) -> dict:
+def _coacd(a):
+    """CoacdOptions from --coacd-threshold / --coacd-seed, or None when neither is given (a
+    plan then verifies on the decomposition it was planned on; otherwise the defaults)."""
+    if a.coacd_threshold is None and a.coacd_seed is None:
+        return None
     from .geometry.decompose import CoacdOptions
 
+    return CoacdOptions(threshold=0.05 if a.coacd_threshold is None else a.coacd_threshold,
+                        seed=0 if a.coacd_seed is None else a.coacd_seed).check()
+
+
+def _coacd_args(g) -> None:
+    g.add_argument("--coacd-threshold", type=float, default=None,
+                   help="CoACD concavity threshold (default: the plan's, else 0.05; lower "
+                        "follows the mesh closer)")
+    g.add_argument("--coacd-seed", type=int, default=None, help="CoACD seed (default 0)")
+
+
+def _verify_kwargs(a) -> dict:
     return dict(force=a.force, mass=a.mass, density=a.density, trials=a.trials,
                 seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
-                coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed),
+                coacd=_coacd(a),
                 use_cache=not a.no_cache, locator_tolerance=a.locator_tolerance,
                 prove_accuracy=a.prove_accuracy)
 
@@ -267,7 +281,7 @@ def cmd_plan(a) -> int:
 
     update, close = _progress(not a.quiet, "planning")
     try:
-        result = plan(a.mesh, progress=update, **_plan_kwargs(a))
+        result = plan(a.mesh, progress=update, coacd=_coacd(a), **_plan_kwargs(a))
     finally:
         close()
     if a.output:
@@ -318,7 +332,7 @@ def cmd_run(a) -> int:
                      body=kw.pop("body"))
     update, close = _progress(not a.quiet, "planning")
     try:
-        result = plan(part, progress=update, **kw)
+        result = plan(part, progress=update, coacd=_coacd(a), **kw)
     finally:
         close()
     if a.plan_output:
@@ -342,13 +356,11 @@ def cmd_run(a) -> int:
 
 
 def cmd_scene(a) -> int:
-    from .geometry.decompose import CoacdOptions
     from .planning.files import read_plan
     from .sim.scene import build_scene, write_scene
 
     scene = build_scene(read_plan(a.plan), mass=a.mass, density=a.density, force=a.force,
-                        capped=a.capped,
-                        coacd=CoacdOptions(threshold=a.coacd_threshold, seed=a.coacd_seed))
+                        capped=a.capped, coacd=_coacd(a))
     path = write_scene(scene, a.output)
     print(f"wrote {path}  (open: python -m mujoco.viewer --mjcf {path})")
     return 0
@@ -498,6 +510,7 @@ def plan_args(p) -> None:
     _output_args(p, "the plan file (fixverify.plan/1 JSON)")
     _fixture_out_arg(p)
     _add_plan_options(p)
+    _coacd_args(p.add_argument_group("collision model (pins must land where it reproduces the surface)"))
 
 
 def verify_args(p) -> None:
@@ -528,8 +541,7 @@ def scene_args(p) -> None:
     p.add_argument("--mass", type=float, default=None)
     p.add_argument("--density", type=float, default=1000.0)
     p.add_argument("--force", type=float, default=None)
-    p.add_argument("--coacd-threshold", type=float, default=0.05)
-    p.add_argument("--coacd-seed", type=int, default=0)
+    _coacd_args(p)
 
 
 def render_args(p) -> None:

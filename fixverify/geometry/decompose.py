@@ -36,6 +36,11 @@ class CoacdOptions:
     max_ch_vertex: int = 256
     seed: int = 0
 
+    @classmethod
+    def from_dict(cls, d: dict) -> CoacdOptions:
+        """The options a plan recorded (keys this version does not know are ignored)."""
+        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
+
     def check(self) -> CoacdOptions:
         if not (0.01 <= self.threshold <= 1.0):
             raise OptionError(f"coacd threshold={self.threshold}: choose a value in [0.01, 1]")

@@ -75,6 +75,7 @@ class Fixture:
     part: Part = field(repr=False)
     source: str | None = None  # the fixture file
     claimed_quality: float | None = None  # a plan's Q, checked against the contacts
+    coacd: dict | None = None  # a plan's CoACD options (its contacts were chosen on them)
 
     @property
     def count(self) -> int:
@@ -224,7 +225,8 @@ def fixture_from_plan(plan, part: Part) -> Fixture:
                    pin_radii=np.full(k, r), offsets=np.zeros(k), normal_errors_deg=(None,) * k,
                    lam=plan.lam, lam_option=plan.lam_option,
                    reference_point=tuple(plan.reference_point), part=part,
-                   claimed_quality=float(plan.quality))
+                   claimed_quality=float(plan.quality),
+                   coacd=plan.pins.get("coacd") if isinstance(plan.pins.get("coacd"), dict) else None)
 
 
 def _num(x: float) -> str:

@@ -715,6 +715,12 @@ def plan(
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
     pins["default_radius"] = pin_radius is None
+    if collision is not None:  # the decomposition the contactable surface came from
+        from dataclasses import asdict
+
+        from ..geometry.decompose import CoacdOptions
+
+        pins["coacd"] = asdict(coacd or CoacdOptions())
     pins["needs_smaller_pin"] = (not bool(_quality7(wall[cur]) > 0) and len(tried) > 1
                                  and part.revolution is None)
     return _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate,

@@ -372,6 +372,10 @@ def build_scene(
     from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
+    if coacd is None and isinstance(plan.pins.get("coacd"), dict):  # the plan's own pieces
+        from ..geometry.decompose import CoacdOptions
+
+        coacd = CoacdOptions.from_dict(plan.pins["coacd"])
     pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
     if mass is None:
         mass = density * part.volume

@@ -178,6 +178,8 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
         ratio, _ = part.free_motion()
     mass = density * part.volume if mass is None else mass
     force = mass * 9.81 if force is None else force
+    if coacd is None and fixture.coacd:  # a plan verifies on the pieces it was planned on
+        coacd = CoacdOptions.from_dict(fixture.coacd)
     pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
                            gravity=gravity)

@@ -105,3 +105,22 @@ def test_plan_fixture_file_verify_round_trip(small_cube_stl, tmp_path):
     assert a.accuracy == b.accuracy
     assert _as_fixture(str(out), None).count == 7
     assert np.isfinite(b.accuracy["worst_displacement_per_unit"])
+
+
+def test_plan_records_its_decomposition_and_verify_uses_it(tmp_path):
+    """Pins are placed where the collision model reproduces the surface: verifying on
+    another decomposition would judge other pieces. The plan file carries the options."""
+    from fixverify.geometry.decompose import CoacdOptions, decompose_part
+    from fixverify.geometry.mesh import load_part
+    from fixverify.planning.files import read_plan, write_plan
+
+    part = load_part(os.path.join(SCENES, "bracket.stl"))
+    opts = CoacdOptions(threshold=0.1)
+    p = plan(part, coacd=opts, max_visits=3000, kicks=0)
+    assert p.pins["coacd"]["threshold"] == 0.1
+    write_plan(p, tmp_path / "p.json")
+    again = read_plan(tmp_path / "p.json")
+    assert again.pins["coacd"] == p.pins["coacd"]
+    r = verify(again, part=part, trials=1)
+    assert r.settings["coacd"]["key"] == decompose_part(part, opts)[1]["key"]
+    assert r.settings["coacd"]["key"] != decompose_part(part)[1]["key"]
