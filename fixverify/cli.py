@@ -44,6 +44,15 @@ def _progress(enabled: bool, desc: str, unit: str = "visit"):
     return update, bar.close
 
 
+def _with_progress(a, desc: str, unit: str, fn, *args, **kwargs):
+    """``fn(*args, progress=..., **kwargs)`` behind a progress bar (unless --quiet)."""
+    update, close = _progress(not a.quiet, desc, unit)
+    try:
+        return fn(*args, progress=update, **kwargs)
+    finally:
+        close()
+
+
 def _lam_arg(text: str):
     if text == "auto":
         return "auto"
@@ -279,11 +288,8 @@ def cmd_plan(a) -> int:
     from .planning.files import plan_to_dict, write_plan
     from .planning.search import plan
 
-    update, close = _progress(not a.quiet, "planning")
-    try:
-        result = plan(a.mesh, progress=update, coacd=_coacd(a), **_plan_kwargs(a))
-    finally:
-        close()
+    result = _with_progress(a, "planning", "visit", plan, a.mesh, coacd=_coacd(a),
+                            **_plan_kwargs(a))
     if a.output:
         write_plan(result, a.output)
     if a.fixture_out:
@@ -310,11 +316,7 @@ def cmd_verify(a) -> int:
     from .sim.verify import verify
 
     target = _verify_target(a)
-    update, close = _progress(not a.quiet, "trials", "trial")
-    try:
-        report = verify(target, progress=update, **_verify_kwargs(a))
-    finally:
-        close()
+    report = _with_progress(a, "trials", "trial", verify, target, **_verify_kwargs(a))
     _report_out(a, report, report.as_dict())
     if not a.json:
         print_report(report)
@@ -330,20 +332,12 @@ def cmd_run(a) -> int:
     kw = _plan_kwargs(a)
     part = load_part(a.mesh or BUNDLED_CUBE, units=kw.pop("units"), remesh=kw.pop("remesh"),
                      body=kw.pop("body"))
-    update, close = _progress(not a.quiet, "planning")
-    try:
-        result = plan(part, progress=update, coacd=_coacd(a), **kw)
-    finally:
-        close()
+    result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a), **kw)
     if a.plan_output:
         write_plan(result, a.plan_output)
     if a.fixture_out:
         _write_plan_fixture(result, a.fixture_out)
-    update, close = _progress(not a.quiet, "trials", "trial")
-    try:
-        report = verify(result, part=part, progress=update, **_verify_kwargs(a))
-    finally:
-        close()
+    report = _with_progress(a, "trials", "trial", verify, result, part=part, **_verify_kwargs(a))
     _report_out(a, report, {"plan": plan_to_dict(result), "report": report.as_dict()})
     if a.html:
         from .report.pictures import write_html
@@ -402,6 +396,7 @@ def _run_gate(a, parts):
         if a.scheduler is None:
             return run_check(parts, jobs=jobs, progress=update)
         from .gate.cluster import cache_sharing, connect, describe_sharing, run_on_cluster
+        from .gate.cluster import close as close_client
 
         client = connect(a.scheduler, jobs)
         try:
@@ -414,10 +409,7 @@ def _run_gate(a, parts):
                       file=sys.stderr)
             return results
         finally:
-            cluster = client.cluster
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
     finally:
         close()
 

@@ -25,6 +25,7 @@ not PASS. ``--update`` rewrites every ``quality`` with today's value (atomically
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
@@ -277,7 +278,7 @@ def baseline_text(results: list[CheckResult], output: str, verify: bool) -> tupl
             left_out.append(f"{r.part.name}: {r.message}")
             continue
         mesh = os.path.relpath(r.part.mesh, base).replace(os.sep, "/")
-        lines += ["", "[[part]]", f"name = {_toml_str(r.part.name)}", f"mesh = {_toml_str(mesh)}",
+        lines += ["", "[[part]]", f"name = {json.dumps(r.part.name)}", f"mesh = {json.dumps(mesh)}",
                   f"quality = {r.quality!r}"]
         if verify and r.verdict != "PASS":
             lines.append(f"verify = false   # {' '.join(r.message.split())[:240]}")
@@ -288,8 +289,5 @@ def baseline_text(results: list[CheckResult], output: str, verify: bool) -> tupl
 
 
 def _toml_value(v) -> str:
-    return _toml_str(v) if isinstance(v, str) else repr(v)
-
-
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """A TOML value: a JSON string is a TOML basic string (the same escapes)."""
+    return json.dumps(v) if isinstance(v, str) else repr(v)

@@ -35,7 +35,7 @@ from typing import Callable
 from ..errors import OptionError
 from .check import BaselinePart, CheckResult, check_part, errored
 
-__all__ = ["cache_sharing", "connect", "run_on_cluster"]
+__all__ = ["cache_sharing", "close", "connect", "run_on_cluster"]
 
 
 #: LocalCluster settings: give up on a task after its first dead worker (the gate's own
@@ -77,7 +77,8 @@ def connect(scheduler: str, jobs: int):
                           "with `dask scheduler`, or give --scheduler local") from None
 
 
-def _close(client) -> None:
+def close(client) -> None:
+    """Close a client from :func:`connect`, and the LocalCluster it started, if any."""
     cluster = client.cluster
     client.close()
     if cluster is not None:
@@ -140,7 +141,7 @@ def run_on_cluster(parts: list[BaselinePart], scheduler: str, jobs: int = 2,
         return results  # type: ignore[return-value]
     finally:
         if own:
-            _close(client)
+            close(client)
 
 
 def _threads(client) -> int:

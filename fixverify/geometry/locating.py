@@ -84,14 +84,19 @@ def _hull_vertices(vertices: np.ndarray) -> np.ndarray:
         return vertices
 
 
-def worst_and_rms(ginv: np.ndarray, arms: np.ndarray, all_arms: np.ndarray):
-    """Worst (over ``arms`` (h, 3), the hull vertices minus c, and the error box) and RMS
-    (over ``all_arms``) displacement per unit locator error, for ``ginv`` (..., 6, 6)."""
+def worst_displacement(ginv: np.ndarray, arms: np.ndarray) -> np.ndarray:
+    """Worst displacement per unit locator error over ``arms`` (h, 3), the hull vertices
+    minus c, and the corners of the error box, for ``ginv`` (..., 6, 6)."""
     dq = ginv @ _SIGNS.T  # (..., 6, 32): twists of the box corners
     dx, dt = dq[..., :3, :], dq[..., 3:, :]
     # displacement of arm a under twist j: dx_j + dt_j x a  -> (..., h, 3, 32)
     disp = dx[..., None, :, :] + np.cross(dt[..., None, :, :], arms[:, :, None], axis=-2)
-    worst = np.sqrt(np.max(np.einsum("...hij,...hij->...hj", disp, disp), axis=(-1, -2)))
+    return np.sqrt(np.max(np.einsum("...hij,...hij->...hj", disp, disp), axis=(-1, -2)))
+
+
+def rms_displacement(ginv: np.ndarray, all_arms: np.ndarray) -> np.ndarray:
+    """RMS displacement over ``all_arms`` (v, 3), the vertices minus c, for independent
+    locator errors of unit variance, for ``ginv`` (..., 6, 6)."""
     # ||J_v G^-1||_F^2 over the error columns j, with d_j = gx_j + gt_j x a:
     # |gx_j|^2 + |gt_j|^2 |a|^2 - (gt_j . a)^2 + 2 a . (gx_j x gt_j)
     gx, gt = ginv[..., :3, :], ginv[..., 3:, :]  # (..., 3, 6)
@@ -100,9 +105,8 @@ def worst_and_rms(ginv: np.ndarray, arms: np.ndarray, all_arms: np.ndarray):
     a2 = np.sum(all_arms ** 2, axis=1)
     quad = np.einsum("hi,...ij,hj->...h", all_arms, gtt, all_arms)
     mixed = 2.0 * np.einsum("hi,...i->...h", all_arms, np.cross(gx, gt, axis=-2).sum(axis=-1))
-    rms = np.sqrt(np.mean(fx + np.trace(gtt, axis1=-2, axis2=-1)[..., None] * a2 - quad + mixed,
-                          axis=-1))
-    return worst, rms
+    return np.sqrt(np.mean(fx + np.trace(gtt, axis1=-2, axis2=-1)[..., None] * a2 - quad + mixed,
+                           axis=-1))
 
 
 @dataclass(frozen=True)
@@ -171,5 +175,6 @@ def accuracy(points, normals, reference, vertices, rho: float, locators=None,
         return Accuracy(locators, clamps, np.inf, np.inf, d_opt, np.inf, g)
     c = np.asarray(reference, dtype=np.float64)
     v = np.asarray(vertices, dtype=np.float64)
-    worst, rms = worst_and_rms(np.linalg.inv(g), _hull_vertices(v) - c, v - c)
+    ginv = np.linalg.inv(g)
+    worst, rms = worst_displacement(ginv, _hull_vertices(v) - c), rms_displacement(ginv, v - c)
     return Accuracy(locators, clamps, float(worst), float(rms), d_opt, cond, g)

@@ -24,9 +24,11 @@ is an error naming the locator.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -81,8 +83,9 @@ class Fixture:
     def count(self) -> int:
         return len(self.names)
 
-    @property
+    @cached_property
     def wrench_quality(self):
+        """Q, Q_capped and friends of the contacts (computed once: every check reads it)."""
         return assess(self.points, self.normals, self.lam, self.reference_point)
 
     @property
@@ -244,7 +247,7 @@ def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
         raise PlanFileError("the fixture names no mesh path; cannot write a fixture file")
     rel = os.path.relpath(os.path.abspath(mesh_path), os.path.dirname(os.path.abspath(path)))
     loc, _ = fixture.locators_and_clamps()
-    lines = [f'format = "{FORMAT}"', f"mesh = {_toml_str(rel)}", f'units = "{units}"']
+    lines = [f'format = "{FORMAT}"', f"mesh = {json.dumps(rel)}", f'units = "{units}"']
     if fixture.mesh.get("body") is not None:
         lines.append(f"body = {int(fixture.mesh['body'])}")
     lines.append('lam = "auto"' if fixture.lam_option == "auto" else f"lam = {_num(fixture.lam * scale)}")
@@ -252,11 +255,8 @@ def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
         role = fixture.roles[k] or ("locator" if k in loc else "clamp")
         p = ", ".join(_num(x / scale) for x in fixture.points[k])
         n = ", ".join(_num(x) for x in fixture.normals[k])
-        lines += ["", "[[locator]]", f"name = {_toml_str(name)}", f"point = [{p}]",
+        lines += ["", "[[locator]]", f"name = {json.dumps(name)}", f"point = [{p}]",
                   f"normal = [{n}]", f"pin_radius = {_num(fixture.pin_radii[k] / scale)}",
                   f'role = "{role}"']
     write_atomic(path, "\n".join(lines) + "\n")
 
-
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'

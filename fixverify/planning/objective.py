@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, worst_and_rms
+from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, worst_displacement
 from ..geometry.wrench import _quality7_batch
 from ..tolerances import QUALITY_ZERO_RTOL
 
@@ -42,9 +42,7 @@ class _Evaluator:
     def __init__(self, points, normals, wall, reference, vertices, rho):
         self.points, self.normals, self.wall = points, normals, wall
         self.reference, self.rho = reference, rho
-        arms = _hull_vertices(vertices) - reference
-        self.arms = arms
-        self.all_arms = arms[:1]  # RMS is not needed here
+        self.arms = _hull_vertices(vertices) - reference
 
     def __call__(self, sets: np.ndarray):
         """sets (m, 7) int -> (Q (m,), worst (m,)); worst is inf where Q <= 0."""
@@ -65,8 +63,7 @@ class _Evaluator:
             s = np.linalg.svd(_unit_free(g6, self.rho), compute_uv=False)
             best = np.argmin(s[..., 0] / s[..., -1], axis=1)  # best-conditioned six
             g = g6[np.arange(len(idx)), best]
-            w, _ = worst_and_rms(np.linalg.inv(g), self.arms, self.all_arms)
-            worst[idx] = w
+            worst[idx] = worst_displacement(np.linalg.inv(g), self.arms)
         return q, worst
 
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..geometry.locating import _hull_vertices, locator_matrix, worst_and_rms
+from ..geometry.locating import _hull_vertices, locator_matrix, worst_displacement
 
 #: Largest predicted displacement of the part, as a fraction of its size: each locator is
 #: displaced by this over the worst displacement per unit error.
@@ -141,9 +141,8 @@ def prove_accuracy(ctx, locators, clamps, g: np.ndarray) -> dict:
     base = [m.geom_pos[gid].copy() for gid in geoms]
     # the part moves by up to worst x d: keep that at DISPLACEMENT L, so an ill-conditioned
     # fixture is probed as gently (in its motion) as a well-conditioned one
-    worst, _ = worst_and_rms(np.linalg.inv(g), _hull_vertices(part.vertices) - part.center_mass,
-                             np.zeros((1, 3)))
-    d = DISPLACEMENT * part.size / max(1.0, float(worst))
+    arms = _hull_vertices(part.vertices) - part.center_mass
+    d = DISPLACEMENT * part.size / max(1.0, float(worst_displacement(np.linalg.inv(g), arms)))
     normals = f.normals[list(locators)]
     preload = ctx.force
 
@@ -163,7 +162,6 @@ def prove_accuracy(ctx, locators, clamps, g: np.ndarray) -> dict:
     for gid, b in zip(geoms, base):
         m.geom_pos[gid] = b
     sim = np.array(sim)
-    arms = _hull_vertices(part.vertices) - part.center_mass
 
     def disagreement(matrix, lift=None):
         """Worst vertex displacement error of each case over the largest predicted."""

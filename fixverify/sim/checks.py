@@ -105,7 +105,9 @@ class Context:
     locator_tolerance: float | None = None
     prove_accuracy: bool = False
     progress: Callable[[], None] = lambda: None
+    coacd_info: dict = field(default_factory=dict)  # what decompose_part said
     results: dict = field(default_factory=dict)  # name -> CheckResult, of earlier checks
+    capped_scene: Scene | None = None  # built by the first capped check that needs it
 
     @property
     def settings(self) -> SimSettings:
@@ -345,12 +347,12 @@ def rigid(ctx: Context) -> CheckResult:
 
 
 def _capped_scene(ctx: Context) -> Scene:
-    if "capped_scene" not in ctx.results:
+    if ctx.capped_scene is None:
         f = ctx.fixture
-        ctx.results["capped_scene"] = assemble_scene(
+        ctx.capped_scene = assemble_scene(
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
             capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres)
-    return ctx.results["capped_scene"]
+    return ctx.capped_scene
 
 
 def _capped_bound(ctx: Context) -> float:

@@ -126,7 +126,8 @@ class Report:
             "reason_message": self.reason.message,
             "notes": list(self.notes),
             "checks": [c.as_dict() for c in self.checks],
-            "quality": self.check("claimed").data["quality_claimed"] or closure["quality"],
+            "quality": (closure["quality"] if self.check("claimed").data["quality_claimed"] is None
+                        else self.check("claimed").data["quality_claimed"]),
             "quality_recomputed": closure["quality"],
             "quality_sim": place["quality_sim"],
             "quality_capped_sim": place["quality_capped_sim"],
@@ -194,8 +195,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
     ctx = Context(fixture, part, pieces, mass, force, gravity, scale, trials,
                   np.random.default_rng(seed), scene,
                   quality_sim(scene, fixture.lam, fixture.reference_point), float(ratio),
-                  locator_tolerance, prove_accuracy, tick)
-    ctx.results["coacd"] = dinfo
+                  locator_tolerance, prove_accuracy, tick, dinfo)
     return ctx
 
 
@@ -260,7 +260,7 @@ def verify(
 def _settings(ctx: Context) -> dict:
     s = ctx.settings.as_dict()
     s.update({"density": ctx.mass / ctx.part.volume, "gravity": bool(ctx.gravity),
-              "coacd": ctx.results["coacd"], "ramp_T": RAMP_T, "hold_T": HOLD_T,
+              "coacd": ctx.coacd_info, "ramp_T": RAMP_T, "hold_T": HOLD_T,
               "threshold_hold_T": THRESHOLD_HOLD_T, "lam": ctx.fixture.lam})
     return s
 
@@ -268,7 +268,7 @@ def _settings(ctx: Context) -> dict:
 def _part_info(ctx: Context) -> dict:
     return {"path": ctx.fixture.mesh.get("path"), "triangles": ctx.part.triangle_count,
             "size": ctx.settings.size, "mass": ctx.mass, "rho": ctx.part.rho,
-            "pieces": ctx.results["coacd"]["pieces"], "unit": ctx.fixture.unit}
+            "pieces": ctx.coacd_info["pieces"], "unit": ctx.fixture.unit}
 
 
 def _contacts_info(f: Fixture) -> dict:
