@@ -216,19 +216,42 @@ def on_collision_surface(part: Part, pieces, points=None, normals=None) -> np.nd
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     on = np.zeros(len(p), bool)
     buried = np.zeros(len(p), bool)
+    p = np.ascontiguousarray(p, dtype=np.float64)
+    outward = np.ascontiguousarray(outward, dtype=np.float64)
     for pv, _ in pieces:
         try:
             eq = ConvexHull(pv / scale).equations  # (m, 4): n . x + d <= 0 inside
         except QhullError:
             continue
-        for lo in range(0, len(p), 4096):
-            sd = p[lo:lo + 4096] @ eq[:, :3].T + eq[:, 3]  # (chunk, m)
-            j = np.argmax(sd, axis=1)
-            dist = sd[np.arange(len(j)), j]
-            facing = np.einsum("ij,ij->i", eq[j, :3], outward[lo:lo + 4096]) >= cos_tol
-            on[lo:lo + 4096] |= (np.abs(dist) <= tol) & facing
-            buried[lo:lo + 4096] |= dist < -tol
+        _mark_piece(p, outward, np.ascontiguousarray(eq), tol, cos_tol, on, buried)
     return on & ~buried
+
+
+@numba.njit(cache=True, nogil=True)
+def _mark_piece(p, outward, eq, tol, cos_tol, on, buried):
+    """One convex piece (facet planes ``eq``): ``on`` where a point's signed distance
+    (the largest over the facets) is within ``tol`` and that facet faces along
+    ``outward``; ``buried`` where it is below ``-tol``. A point is left as soon as one
+    facet puts it more than ``tol`` outside (the largest can only be larger), which is
+    most points for most pieces: no (points x facets) matrix is ever formed."""
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        best = -np.inf
+        jb = 0
+        for k in range(eq.shape[0]):
+            s = x * eq[k, 0] + y * eq[k, 1] + z * eq[k, 2] + eq[k, 3]
+            if s > best:
+                best = s
+                jb = k
+                if s > tol:
+                    break
+        if best > tol:
+            continue
+        if best < -tol:
+            buried[i] = True
+        elif (eq[jb, 0] * outward[i, 0] + eq[jb, 1] * outward[i, 1]
+              + eq[jb, 2] * outward[i, 2]) >= cos_tol:
+            on[i] = True
 
 
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,

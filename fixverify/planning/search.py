@@ -468,7 +468,9 @@ def plan(
         Called after every chunk of visits.
     kicks : int, optional
         Refined mode: iterated-local-search kicks after the 1-swap optimum (default 60,
-        5 above LARGE_MESH triangles); 0 turns them off.
+        5 above LARGE_MESH triangles, none for a body of revolution from the B-rep, where
+        no set has Q > 0 and kicks only search a plateau: 8.1 s against 0.5 s on the
+        corpus shaft); 0 turns them off.
     objective : {"quality", "accuracy", "bounded"}
         What to optimise (:mod:`fixverify.planning.objective`): Q (default, the paper),
         the locating accuracy (worst part displacement per unit of locator error), or Q
@@ -506,6 +508,8 @@ def plan(
     )
     if kicks is None:
         kicks = DEFAULT_KICKS if part.triangle_count <= LARGE_MESH else DEFAULT_KICKS_LARGE
+        if part.revolution is not None:
+            kicks = 0
     kicks = int(kicks)
     if kicks < 0:
         raise OptionError(f"kicks={kicks}: give 0 or a positive count")

@@ -206,8 +206,9 @@ def test_body_of_revolution_from_the_brep_is_stated_exactly():
     np.testing.assert_allclose(np.abs(axis), [0, 0, 1], atol=1e-12)
     assert part.free_motion()[0] == 0.0
     with pytest.warns(UserWarning, match="every CAD face is a surface of revolution"):
-        p = plan(part, kicks=0, max_visits=2000)
+        p = plan(part, max_visits=2000)
     assert not p.form_closure  # exact normals all meet the axis: nothing resists the spin
+    assert p.search.kicks == 0  # by default no kicks search the Q <= 0 plateau
     assert _load(os.path.join(CORPUS, "block_bores.step")).revolution is None
 
 

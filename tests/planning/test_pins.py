@@ -195,3 +195,37 @@ def test_scalar_point_triangle_distance_matches_the_vectorised_one():
     vec = np.linalg.norm(p - q, axis=1)
     scalar = np.array([_point_triangle_distance(p[i], *tri[i]) for i in range(len(p))])
     np.testing.assert_allclose(scalar, vec, rtol=1e-9, atol=1e-12)
+
+
+def test_collision_surface_kernel_matches_the_dense_formulation():
+    # the numba kernel leaves a point at the first facet that puts it outside; the dense
+    # (points x facets) formulation takes the largest plane distance of every point: same
+    # answer on points spread around the boundary (on it, just inside, just outside, deep)
+    from scipy.spatial import ConvexHull
+
+    from fixverify.planning.pins import _mark_piece
+
+    rng = np.random.default_rng(11)
+    hull = ConvexHull(rng.normal(size=(60, 3)))
+    eq = np.ascontiguousarray(hull.equations)
+    tol, cos_tol = 1e-3, np.cos(np.radians(2.0))
+    faces = rng.integers(0, len(eq), 3000)
+    # points on facet planes (projected from random points), then moved along the normal
+    base = rng.normal(size=(3000, 3)) * 0.3
+    on_plane = base - (np.einsum("ij,ij->i", base, eq[faces, :3]) + eq[faces, 3])[:, None] * eq[faces, :3]
+    shift = rng.choice([0.0, 0.5e-3, -0.5e-3, 2e-3, -2e-3, -0.5], size=3000)
+    p = np.ascontiguousarray(on_plane + shift[:, None] * eq[faces, :3])
+    tilt = rng.normal(size=(3000, 3)) * rng.choice([0.0, 0.01, 0.5], size=3000)[:, None]
+    outward = eq[faces, :3] + tilt
+    outward = np.ascontiguousarray(outward / np.linalg.norm(outward, axis=1, keepdims=True))
+    on = np.zeros(3000, bool)
+    buried = np.zeros(3000, bool)
+    _mark_piece(p, outward, eq, tol, cos_tol, on, buried)
+
+    sd = p @ eq[:, :3].T + eq[:, 3]
+    j = np.argmax(sd, axis=1)
+    dist = sd[np.arange(3000), j]
+    facing = np.einsum("ij,ij->i", eq[j, :3], outward) >= cos_tol
+    np.testing.assert_array_equal(on, (np.abs(dist) <= tol) & facing)
+    np.testing.assert_array_equal(buried, dist < -tol)
+    assert 100 < on.sum() < 2900 and buried.sum() > 100  # every branch is taken
