@@ -192,13 +192,13 @@ def _print_plan(plan, out) -> None:
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
               f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g})", file=out)
     cad = any(c.face is not None for c in plan.contacts)
-    print("contacts  triangle  point (m)                          inward normal"
+    print("contacts  name  triangle  point (m)                          inward normal"
           + ("            CAD face" if cad else ""), file=out)
-    for c in plan.contacts:
+    for k, c in enumerate(plan.contacts):  # names as in the picture and a fixture file
         p = " ".join(f"{v + 0.0:+.4f}" for v in c.point)
         n = " ".join(f"{v + 0.0:+.3f}" for v in c.normal)
         face = f"  {c.face:4d} {c.surface}" if c.face is not None else ""
-        print(f"          {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
+        print(f"          c{k + 1:<3d} {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
 
 
 def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
@@ -361,18 +361,19 @@ def cmd_scene(a) -> int:
 
 
 def cmd_render(a) -> int:
-    from .planning.files import part_for_plan, read_plan
-    from .report.pictures import choose_views, render_plan, visible_fixtures
+    from .atomic import write_atomic
+    from .planning.files import read_plan
+    from .report.pictures import draw_plan, fixture_names
 
     plan = read_plan(a.plan)
-    part = part_for_plan(plan)  # load and choose views once, for the picture and its check
-    views = choose_views(plan.normals, part=part, points=plan.points)
-    _, used = render_plan(plan, a.output, part=part, backend=a.backend, views=views)
+    pic = draw_plan(plan, backend=a.backend)
+    write_atomic(a.output, pic.png)
     seen = ""
-    if used.startswith("mujoco"):
-        hidden = sorted(set(range(len(plan.contacts))) - visible_fixtures(plan, part=part, views=views))
-        seen = "; all fixtures visible" if not hidden else f"; fixtures {hidden} hidden"
-    print(f"wrote {a.output} (rendered with {used}{seen})")
+    if pic.hidden is not None:
+        names = fixture_names(plan)
+        seen = ("; every fixture visible" if not pic.hidden else
+                f"; {', '.join(names[k] for k in pic.hidden)} hidden in every view")
+    print(f"wrote {a.output} (rendered with {pic.backend}, {len(pic.views)} views{seen})")
     return 0
 
 

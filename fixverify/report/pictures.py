@@ -12,13 +12,14 @@ import base64
 import html
 import io
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..atomic import write_atomic
 from ..geometry.mesh import Part
 
-__all__ = ["plot_trace", "render_plan", "write_html"]
+__all__ = ["Picture", "cover_views", "draw_plan", "plot_trace", "render_plan", "write_html"]
 
 _VIEW_DIRS = np.array(
     [d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], dtype=float
@@ -102,67 +103,229 @@ def _png(rgb: np.ndarray) -> bytes:
 
 _GL_FAILED = []  # set once a GL context could not be made: never retry in this process
 
+#: Pins are drawn at least this thick (fraction of the part's size) so that a thin pin
+#: still shows at 640 px; the title then says they are drawn enlarged.
+MIN_DRAWN_RADIUS = 0.006
+#: Drawn pin length: at least this fraction of the part's size (the approach length, 4 r,
+#: is too short to read on a small pin).
+MIN_DRAWN_LENGTH = 0.07
+#: A fixture is visible in a view when it owns at least this many pixels of the
+#: segmentation image (at the picture's resolution; scaled for the small cover renders).
+MIN_PIXELS = 25
+#: Resolution of the renders that choose the views.
+_COVER_SIZE = (200, 150)
+_LOCATOR_RGBA = (0.85, 0.12, 0.08, 1.0)
+_CLAMP_RGBA = (0.95, 0.55, 0.05, 1.0)
 
-def _render_mujoco(part: Part, plan, views, width: int, height: int,
-                   segmentation: bool = False) -> list[np.ndarray]:
-    """RGB images (or, with ``segmentation``, per-pixel geom ids: -1 background,
-    0 the part, 1..7 the fixture spheres, larger ids the push arrows) for each view."""
-    import mujoco
 
+def fixture_names(plan) -> list[str]:
+    """Names of the fixtures, as a fixture file written from the plan calls them."""
+    return [f"c{k + 1}" for k in range(len(plan.contacts))]
+
+
+def _roles(plan) -> tuple[set[int], set[int]]:
+    """(locators, clamps): the six best-conditioned contacts locate, the rest clamp."""
+    from ..geometry.locating import choose_locators
+
+    k = len(plan.contacts)
+    if k < 6:
+        return set(range(k)), set()
+    loc = set(choose_locators(plan.points, plan.normals, np.asarray(plan.reference_point),
+                              plan.rho))
+    return loc, set(range(k)) - loc
+
+
+def _pin_geometry(part: Part, plan) -> tuple[float, float, float]:
+    """(real radius, drawn radius, drawn length), metres."""
+    r = float((plan.pins or {}).get("pin_radius", 0.0) or 0.0)
+    drawn = max(r, MIN_DRAWN_RADIUS * part.size)
+    return r, drawn, max(4.0 * drawn, MIN_DRAWN_LENGTH * part.size)
+
+
+class _View:
+    """A camera of the picture: MuJoCo's free camera, framed on the part, and its
+    projection of world points to pixels (read back from the scene MuJoCo rendered)."""
+
+    def __init__(self, direction, width: int, height: int):
+        self.direction = np.asarray(direction, dtype=float)
+        self.width, self.height = width, height
+        self.gl = None
+
+    def camera(self, lookat, distance):
+        import mujoco
+
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = lookat
+        cam.distance = float(distance)
+        v = self.direction  # from the part towards the camera: MuJoCo looks along -v
+        cam.azimuth = float(np.degrees(np.arctan2(-v[1], -v[0])))
+        cam.elevation = float(-np.degrees(np.arcsin(np.clip(v[2], -1, 1))))
+        return cam
+
+    def read(self, scene) -> None:
+        import mujoco
+
+        # the two stereo eyes sit ipd apart; a mono render uses their average
+        g = mujoco.mjv_averageCamera(scene.camera[0], scene.camera[1])
+        self.pos = np.array(g.pos, dtype=float)
+        self.forward = np.array(g.forward, dtype=float)
+        self.up = np.array(g.up, dtype=float)
+        self.right = np.cross(self.forward, self.up)
+        self.near = float(g.frustum_near)
+        self.bottom, self.top = float(g.frustum_bottom), float(g.frustum_top)
+        self.center = float(g.frustum_center)
+
+    def project(self, points) -> np.ndarray:
+        """(n, 2) pixel coordinates (column, row) of world points (n, 3)."""
+        rel = np.atleast_2d(points) - self.pos
+        depth = rel @ self.forward
+        x = self.near * (rel @ self.right) / depth
+        y = self.near * (rel @ self.up) / depth
+        half_h = 0.5 * (self.top - self.bottom)
+        half_w = half_h * self.width / self.height
+        col = (x - (self.center - half_w)) / (2 * half_w) * self.width
+        row = (1.0 - (y - self.bottom) / (self.top - self.bottom)) * self.height
+        return np.stack([col, row], axis=1)
+
+    def pixels_per_metre(self, at) -> float:
+        """Image scale at the depth of the world point ``at``."""
+        depth = float((np.asarray(at) - self.pos) @ self.forward)
+        return self.near / depth / (self.top - self.bottom) * self.height
+
+
+def _fit(points: np.ndarray, view: _View, fovy_deg: float, margin: float = 1.08):
+    """(lookat, distance) framing ``points`` (n, 3) in the view (a little margin): centred
+    on their extent across the view, far enough for the larger of its two spans."""
+    v = view.direction
+    up0 = np.array([0.0, 0.0, 1.0]) if abs(v[2]) < 0.999 else np.array([0.0, 1.0, 0.0])
+    right = np.cross(-v, up0)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -v)
+    x, y, z = points @ right, points @ up, points @ v
+    cx, cy = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+    half_y = 0.5 * (y.max() - y.min())
+    half_x = 0.5 * (x.max() - x.min())
+    t = np.tan(np.radians(fovy_deg) / 2)
+    aspect = view.width / view.height
+    c = cx * right + cy * up
+    front = float((z - c @ v).max())
+    distance = front + margin * max(half_y / t, half_x / (t * aspect))
+    return c, distance
+
+
+def _scene_xml(part: Part, plan, width: int, height: int) -> tuple[str, dict]:
     from ..sim.scene import _stl, _vec
 
     c = part.center_mass
-    size = part.size
-    r = 0.02 * size
+    _, r, length = _pin_geometry(part, plan)
+    loc, _ = _roles(plan)
     fx = []
     for k, (p, n) in enumerate(zip(plan.points, plan.normals)):
-        tail = p - n * 0.12 * size
-        fx.append(f'<geom name="f{k}" type="sphere" size="{r:.6g}" pos="{_vec(p - n * r - c)}" rgba="0.9 0.15 0.1 1"/>')
-        fx.append(f'<geom type="capsule" size="{0.35 * r:.6g}" fromto="{_vec(tail - c)} {_vec(p - n * 2 * r - c)}" rgba="0.95 0.6 0.1 1"/>')
+        rgba = " ".join(f"{x:g}" for x in (_LOCATOR_RGBA if k in loc else _CLAMP_RGBA))
+        fx.append(f'<geom name="f{k}" type="cylinder" size="{r:.6g}" '
+                  f'fromto="{_vec(p - c)} {_vec(p - n * length - c)}" rgba="{rgba}"/>')
     xml = f"""<mujoco><visual><global offwidth="{width}" offheight="{height}"/>
-<headlight ambient="0.25 0.25 0.25" diffuse="0.3 0.3 0.3"/></visual>
-<asset><mesh name="part" file="part.stl"/></asset>
+<headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35"/><quality shadowsize="0"/></visual>
+<asset><mesh name="part" file="part.stl"/>
+<texture type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.86 0.88 0.91" width="64" height="64"/></asset>
 <worldbody>
-<light directional="true" dir="-0.35 -0.55 -0.76" diffuse="0.55 0.55 0.55" castshadow="false"/>
-<light directional="true" dir="0.6 0.3 0.74" diffuse="0.25 0.25 0.25" castshadow="false"/>
-<geom type="mesh" mesh="part" rgba="0.62 0.68 0.78 1" contype="0" conaffinity="0"/>
+<light directional="true" dir="-0.35 -0.55 -0.76" diffuse="0.45 0.45 0.45" castshadow="false"/>
+<light directional="true" dir="0.6 0.3 0.74" diffuse="0.3 0.3 0.3" castshadow="false"/>
+<light directional="true" dir="0.1 0.7 -0.3" diffuse="0.15 0.15 0.15" castshadow="false"/>
+<geom type="mesh" mesh="part" rgba="0.66 0.71 0.78 1" contype="0" conaffinity="0"/>
 {''.join(fx)}</worldbody></mujoco>"""
-    m = mujoco.MjModel.from_xml_string(xml, {"part.stl": _stl(part.vertices - c, part.faces)})
+    return xml, {"part.stl": _stl(part.vertices - c, part.faces)}
+
+
+def _render_mujoco(part: Part, plan, views, width: int, height: int,
+                   segmentation: bool = False, cameras: list | None = None) -> list[np.ndarray]:
+    """RGB images (or, with ``segmentation``, per-pixel geom ids: -1 background, 0 the
+    part, 1 + k fixture k's pin) for each view direction; ``cameras`` receives each
+    view's :class:`_View` (its projection)."""
+    import mujoco
+
+    xml, assets = _scene_xml(part, plan, width, height)
+    m = mujoco.MjModel.from_xml_string(xml, assets)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
+    c = part.center_mass
+    _, _, length = _pin_geometry(part, plan)
+    ends = np.concatenate([part.vertices - c, plan.points - c,
+                           plan.points - plan.normals * length - c])
     images = []
     with mujoco.Renderer(m, height, width) as renderer:
         if segmentation:
             renderer.enable_segmentation_rendering()
         for v in views:
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            cam.lookat[:] = 0.0
-            cam.distance = 1.9 * size
-            cam.azimuth = float(np.degrees(np.arctan2(v[1], v[0])))
-            cam.elevation = float(-np.degrees(np.arcsin(np.clip(v[2], -1, 1))))
-            renderer.update_scene(d, camera=cam)
+            view = _View(v, width, height)
+            lookat, distance = _fit(ends, view, float(m.vis.global_.fovy))
+            renderer.update_scene(d, camera=view.camera(lookat, distance))
+            view.read(renderer.scene)
             img = renderer.render().copy()
             if segmentation:
                 geom = mujoco.mjtObj.mjOBJ_GEOM
                 img = np.where(img[..., 1] == geom, img[..., 0], -1)
             images.append(img)
+            if cameras is not None:
+                view.offset = c
+                cameras.append(view)
     return images
+
+
+def _visibility(part: Part, plan, views, width: int, height: int) -> np.ndarray:
+    """(k, views) pixel counts of each fixture in each view's segmentation render."""
+    seg = _render_mujoco(part, plan, views, width, height, segmentation=True)
+    k = len(plan.contacts)
+    return np.array([[int((s == 1 + i).sum()) for s in seg] for i in range(k)])
+
+
+def cover_views(plan, part: Part, most: int = 4, least: int = 2) -> np.ndarray:
+    """View directions in which MuJoCo's own renders show every fixture: a greedy cover
+    over 26 directions of what segmentation renders measure (so a pocket or a boss that
+    hides a pin is seen, not guessed); ties go to views where the fixtures are larger,
+    then to views from above. At least ``least`` views (one view of a 3-D part reads
+    flat: the next shows the most fixtures from at least 90 deg away), at most ``most``,
+    or 6 when ``most`` cannot cover every fixture. Fixtures no direction shows are left
+    out (the picture's note names them)."""
+    w, h = _COVER_SIZE
+    need = max(4, MIN_PIXELS * (w * h) // (640 * 480))
+    px = _visibility(part, plan, _VIEW_DIRS, w, h)
+    seen = px >= need
+    left = seen.any(axis=1)
+    size = np.where(seen, px, 0)
+    views: list[int] = []
+    while len(views) < 6:
+        if left.any():
+            gain = seen[left].sum(axis=0)
+            j = int(np.lexsort((_VIEW_DIRS[:, 2], size[left].sum(axis=0), gain))[-1])
+            if gain[j] == 0:
+                break
+        elif len(views) < least:
+            apart = np.all(_VIEW_DIRS @ _VIEW_DIRS[views].T <= 1e-9, axis=1)
+            if not apart.any():
+                break
+            score = np.where(apart, seen.sum(axis=0), -1)
+            j = int(np.lexsort((_VIEW_DIRS[:, 2], size.sum(axis=0), score))[-1])
+        else:
+            break
+        views.append(j)
+        left &= ~seen[:, j]
+    views.sort(key=lambda j: -_VIEW_DIRS[j, 2])  # from above first, as a designer looks
+    return _VIEW_DIRS[views] if views else _VIEW_DIRS[:1]
 
 
 def visible_fixtures(plan, part: Part | None = None, width: int = 640,
                      height: int = 480, views: np.ndarray | None = None) -> set[int]:
-    """Indices of the fixtures that own pixels in the picture's views (MuJoCo
-    segmentation rendering: an independent check of the view choice)."""
+    """Indices of the fixtures that own at least MIN_PIXELS pixels in some view of the
+    picture (MuJoCo segmentation rendering at the picture's size)."""
     from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
     if views is None:
-        views = choose_views(plan.normals, part=part, points=plan.points)
-    seg = _render_mujoco(part, plan, views, width, height, segmentation=True)
-    ids = set(np.unique(np.concatenate([s.ravel() for s in seg])).tolist())
-    # geom ids: 0 is the part; fixture k is a sphere (1 + 2k) followed by its arrow
-    return {k for k in range(len(plan.contacts)) if 1 + 2 * k in ids}
+        views = cover_views(plan, part)
+    px = _visibility(part, plan, views, width, height)
+    return {k for k in range(len(plan.contacts)) if (px[k] >= MIN_PIXELS).any()}
 
 
 def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list[np.ndarray]:
@@ -175,18 +338,22 @@ def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list
     c = part.center_mass
     tri = part.vertices[part.faces] - c
     step = max(1, len(tri) // 40000)  # every triangle up to 40k: subsampling leaves holes
+    loc, _ = _roles(plan)
+    names = fixture_names(plan)
+    _, _, length = _pin_geometry(part, plan)
     images = []
     for v in views:
         fig = plt.figure(figsize=(width / 100, height / 100), dpi=100)
-        ax = fig.add_subplot(projection="3d")
+        ax = fig.add_axes((0, 0, 1, 1), projection="3d")
         light = np.clip(-part.normals[::step] @ v, 0.15, 1.0)
         poly = Poly3DCollection(tri[::step], facecolors=plt.cm.Blues(0.3 + 0.5 * light), linewidths=0)
         ax.add_collection3d(poly)
-        p = plan.points - c
-        n = plan.normals
-        ax.scatter(*(p - n * 0.02 * part.size).T, color="red", s=40, depthshade=False)
-        ax.quiver(*(p - n * 0.12 * part.size).T, *(n * 0.1 * part.size).T, color="orange")
-        lim = 0.4 * part.size
+        for k, (p, n) in enumerate(zip(plan.points - c, plan.normals)):
+            colour = _LOCATOR_RGBA[:3] if k in loc else _CLAMP_RGBA[:3]
+            end = p - n * length
+            ax.plot(*np.stack([p, end]).T, color=colour, lw=4, solid_capstyle="butt")
+            ax.text(*end, names[k], color="black", fontsize=9)
+        lim = 0.55 * np.abs(tri).max()
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
         ax.set_zlim(-lim, lim)
@@ -198,43 +365,186 @@ def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list
     return images
 
 
-def render_plan(plan, path: str | None = None, part: Part | None = None, backend: str = "auto",
-                width: int = 640, height: int = 480,
-                views: np.ndarray | None = None) -> tuple[bytes, str]:
-    """Picture of the part with its seven fixtures and push directions.
+def _round_length(target: float) -> float:
+    """The largest 1, 2 or 5 times a power of ten not above ``target`` (> 0)."""
+    e = 10.0 ** np.floor(np.log10(target))
+    return float(max(m * e for m in (1.0, 2.0, 5.0) if m * e <= target * (1 + 1e-9)))
 
-    Returns (PNG bytes, backend used: "mujoco-egl" or "matplotlib"); writes ``path`` when
-    given (atomically).
-    """
+
+def _direction_label(v) -> str:
+    axes = [f"{'+' if x > 0 else '-'}{n}" for x, n in zip(v, "xyz") if abs(x) > 1e-9]
+    return "view from " + " ".join(axes)
+
+
+def _triad(ax, view: _View, origin: np.ndarray) -> None:
+    """The world axes as ``view`` sees them, at ``origin`` (pixels): solid when an axis
+    points out of the picture towards the viewer, dashed when into it; a label pushed
+    aside when two axes project onto one line."""
+    placed = []
+    for axis, colour in zip(np.eye(3), ("#c62828", "#2e7d32", "#1565c0")):
+        d = np.array([axis @ view.right, -(axis @ view.up)]) * 26
+        away = float(axis @ view.forward) > 0.3
+        if np.hypot(*d) < 3:
+            ax.plot(*origin, "o" if not away else "x", color=colour, ms=4)
+            label = origin + np.array([7.0, -7.0])
+        else:
+            ax.annotate("", origin + d, origin, arrowprops=dict(
+                arrowstyle="-|>", color=colour, lw=1.5, ls="--" if away else "-"))
+            label = origin + d * 1.35
+        for other in placed:
+            if np.hypot(*(label - other)) < 9:
+                label = label + np.array([10.0, 0.0])
+        placed.append(label)
+        ax.text(*label, "xyz"[int(np.argmax(axis))], color=colour, fontsize=8, ha="center",
+                va="center")
+
+
+def _title(part: Part, plan, verdict: str | None, visible: np.ndarray | None) -> tuple[str, str]:
+    """(title, note) of the picture."""
+    name = os.path.basename(str(plan.mesh.get("path") or "part"))
+    unit = plan.mesh.get("units") or "m"
+    real, drawn, _ = _pin_geometry(part, plan)
+    closure = "" if plan.form_closure else " (NOT form closure)"
+    title = f"{name}: Q = {plan.quality:.4g}{closure}"
+    if verdict:
+        title += f", verify {verdict}"
+    if real > 0:
+        pin = f"pins r = {real / part.scale:.3g} {unit}"
+        if drawn > real * (1 + 1e-9):
+            pin += f" (drawn {drawn / real:.2g}x thicker)"
+    else:
+        pin = f"point contacts (drawn r = {drawn / part.scale:.3g} {unit})"
+    note = f"{pin}; part {part.size / part.scale:.4g} {unit} across"
+    if visible is not None:
+        hidden = [fixture_names(plan)[k] for k in range(len(visible)) if not visible[k].any()]
+        if hidden:
+            note += f"; {', '.join(hidden)} hidden in every view"
+    return title, note
+
+
+def _sheet(images, views, cameras, part: Part, plan, verdict: str | None,
+           visible: np.ndarray | None) -> bytes:
+    """The picture: one tile per view with fixture names (where the view shows them), an
+    axis triad and a scale bar; the title above and the legend below (matplotlib)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    n = len(images)
+    cols = n if n <= 3 else (2 if n == 4 else 3)
+    rows = int(np.ceil(n / cols))
+    h, w = images[0].shape[:2]
+    dpi = 100
+    top, bottom = 0.55, 0.45  # inches for the title and the legend
+    fig = plt.figure(figsize=(cols * w / dpi, rows * h / dpi + top + bottom), dpi=dpi)
+    fig.patch.set_facecolor("white")
+    H = rows * h / dpi + top + bottom
+    names = fixture_names(plan)
+    loc, _ = _roles(plan)
+    unit = plan.mesh.get("units") or "m"
+    scale = part.scale
+    _, _, length = _pin_geometry(part, plan)
+    for i, im in enumerate(images):
+        rr, cc = divmod(i, cols)
+        ax = fig.add_axes((cc / cols, (bottom + (rows - 1 - rr) * h / dpi) / H, 1 / cols, h / dpi / H))
+        ax.imshow(im, interpolation="nearest")
+        ax.set_xlim(0, w)
+        ax.set_ylim(h, 0)
+        ax.set_axis_off()
+        ax.add_patch(plt.Rectangle((0, 0), w - 1, h - 1, fill=False, ec="#b0b4ba", lw=1))
+        view = cameras[i] if cameras else None
+        ax.text(8, 18, _direction_label(views[i]), fontsize=9, color="#333")
+        if view is None:
+            continue
+        tips = view.project(plan.points - view.offset)
+        ends = view.project(plan.points - plan.normals * length - view.offset)
+        for k in range(len(ends)):
+            if visible is not None and not visible[k, i]:
+                continue
+            colour = _LOCATOR_RGBA[:3] if k in loc else _CLAMP_RGBA[:3]
+            along = ends[k] - tips[k]
+            reach = float(np.hypot(*along))
+            # beyond the pin's outer end, so that the name never covers the pin
+            at = ends[k] + (along / reach * 13 if reach > 4 else np.array([11.0, -11.0]))
+            ax.annotate(names[k], at, ha="center", va="center", fontsize=9, fontweight="bold",
+                        color="black", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=colour,
+                                                 lw=1.5, alpha=0.9))
+        _triad(ax, view, np.array([42.0, h - 38.0]))
+        # scale bar, bottom right, true at the depth of the part's centre
+        ppm = view.pixels_per_metre(np.zeros(3))
+        bar = _round_length(0.22 * w / ppm / scale)
+        px = bar * scale * ppm
+        x1, y1 = w - 16, h - 22
+        ax.plot([x1 - px, x1], [y1, y1], color="#222", lw=3, solid_capstyle="butt")
+        ax.text(x1 - px / 2, y1 - 8, f"{bar:g} {unit}", ha="center", va="bottom", fontsize=8,
+                color="#222")
+    title, note = _title(part, plan, verdict, visible)
+    fig.text(0.5, 1 - 0.30 / H, title, ha="center", va="center", fontsize=11, fontweight="bold")
+    handles = [Line2D([], [], color=_LOCATOR_RGBA[:3], lw=6, label="locator pin"),
+               Line2D([], [], color=_CLAMP_RGBA[:3], lw=6, label="clamp pin")]
+    fig.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.01, 0.04 / H * 0), ncol=2,
+               frameon=False, fontsize=9)
+    fig.text(0.99, 0.22 / H, note, ha="right", va="center", fontsize=8.5, color="#333")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+@dataclass(frozen=True)
+class Picture:
+    """A rendered fixture picture."""
+
+    png: bytes
+    backend: str  # "mujoco-egl" (or another MUJOCO_GL) or "matplotlib"
+    views: np.ndarray  # (v, 3) float, unit directions from the part towards each camera
+    hidden: tuple[int, ...] | None  # fixtures no view shows (None: not measured, matplotlib)
+
+
+def draw_plan(plan, part: Part | None = None, backend: str = "auto", width: int = 640,
+              height: int = 480, views: np.ndarray | None = None,
+              verdict: str | None = None) -> Picture:
+    """The part with its fixtures as pins: one tile per view (chosen by :func:`cover_views`
+    so that every fixture shows in some tile), each fixture named where its tile shows it
+    (c1..c7, as in a fixture file written from the plan), an axis triad and a scale bar per
+    tile, Q (and ``verdict`` when given) in the title."""
     from ..planning.files import part_for_plan
 
     part = part_for_plan(plan, part)
-    if views is None:
-        views = choose_views(plan.normals, part=part, points=plan.points)
-    images, used = None, backend
+    images, used, cameras, visible = None, backend, [], None
     if backend == "mujoco" or (backend == "auto" and not _GL_FAILED):
         try:
-            images = _render_mujoco(part, plan, views, width, height)
+            if views is None:
+                views = cover_views(plan, part)
+            images = _render_mujoco(part, plan, views, width, height, cameras=cameras)
+            visible = _visibility(part, plan, views, width, height) >= MIN_PIXELS
             used = "mujoco-" + os.environ.get("MUJOCO_GL", "default")
         except Exception:  # no GL context on this machine: fall back
             _GL_FAILED.append(True)
             if backend == "mujoco":
                 raise
-            images = None
+            images, cameras, visible = None, [], None
     if images is None:
+        if views is None:
+            views = choose_views(plan.normals, part=part, points=plan.points)
         images = _render_matplotlib(part, plan, views, width, height)
         used = "matplotlib"
-    cols = 2 if len(images) > 1 else 1
-    rows = int(np.ceil(len(images) / cols))
-    h, w = images[0].shape[:2]
-    sheet = np.full((rows * h, cols * w, 3), 255, np.uint8)
-    for i, im in enumerate(images):
-        rr, cc = divmod(i, cols)
-        sheet[rr * h:(rr + 1) * h, cc * w:(cc + 1) * w] = im[:h, :w]
-    data = _png(sheet)
+    png = _sheet(images, views, cameras, part, plan, verdict, visible)
+    hidden = None if visible is None else tuple(int(k) for k in np.flatnonzero(~visible.any(axis=1)))
+    return Picture(png, used, np.asarray(views), hidden)
+
+
+def render_plan(plan, path: str | None = None, part: Part | None = None, backend: str = "auto",
+                width: int = 640, height: int = 480, views: np.ndarray | None = None,
+                verdict: str | None = None) -> tuple[bytes, str]:
+    """:func:`draw_plan`, written to ``path`` when given (atomically); returns (PNG bytes,
+    backend used)."""
+    pic = draw_plan(plan, part, backend, width, height, views, verdict)
     if path:
-        write_atomic(path, data)
-    return data, used
+        write_atomic(path, pic.png)
+    return pic.png, pic.backend
 
 
 def plot_trace(plan, path: str | None = None) -> bytes:
@@ -273,7 +583,7 @@ def plot_trace(plan, path: str | None = None) -> bytes:
 
 def write_html(path: str, plan, report, part: Part | None = None) -> None:
     """One self-contained page: plan, verdict, trials and both pictures (no network)."""
-    picture, backend = render_plan(plan, part=part)
+    picture, backend = render_plan(plan, part=part, verdict=report.verdict.name)
     trace = plot_trace(plan)
     rd = report.as_dict()
     e = html.escape

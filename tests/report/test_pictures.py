@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import re
 
 import matplotlib.image as mpimg
@@ -14,7 +15,7 @@ from fixverify.geometry.mesh import load_part
 from fixverify.report.pictures import choose_views, plot_trace, render_plan, write_html
 from fixverify.sim.verify import verify
 
-from ..conftest import SCENES
+from ..conftest import ROOT, SCENES
 
 
 @pytest.fixture(scope="module")
@@ -78,5 +79,57 @@ def test_every_fixture_is_visible_in_the_picture(bracket_plan):
     fewest = 7
     for n in p.normals:
         (seg,) = _render_mujoco(part, p, n[None, :], 320, 240, segmentation=True)
-        fewest = min(fewest, len({k for k in range(7) if (seg == 1 + 2 * k).any()}))
+        fewest = min(fewest, len({k for k in range(7) if (seg == 1 + k).sum() >= 25}))
     assert fewest < 7
+
+
+def test_views_look_from_where_they_say():
+    # a view direction points from the part towards the camera: MuJoCo's camera must
+    # look along minus it (a sign slip once put every camera on the mirror side)
+    from fixverify.report.pictures import _render_mujoco
+
+    part = load_part(f"{SCENES}/bracket.stl")
+    p = plan(part, max_visits=400, kicks=0)
+    views = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0.6, 0.8]])
+    cams = []
+    _render_mujoco(part, p, views, 160, 120, segmentation=True, cameras=cams)
+    for v, cam in zip(views, cams):
+        np.testing.assert_allclose(cam.forward, -v, atol=1e-9)
+
+
+def test_fixture_names_sit_on_their_pins(bracket_plan):
+    # the projection that places the names matches where MuJoCo drew each pin: its
+    # mid-point projects within a few pixels of the pin's pixels (segmentation)
+    from fixverify.report.pictures import _pin_geometry, _render_mujoco
+
+    part, p = bracket_plan
+    views = np.array([[1.0, 0, 0], [0, 0.6, 0.8], [-0.6, -0.8, 0]])
+    cams = []
+    segs = _render_mujoco(part, p, views, 640, 480, segmentation=True, cameras=cams)
+    _, _, length = _pin_geometry(part, p)
+    checked = 0
+    for seg, cam in zip(segs, cams):
+        mid = cam.project(p.points - p.normals * length / 2 - part.center_mass)
+        for k in range(7):
+            rows, cols = np.nonzero(seg == 1 + k)
+            if len(rows) < 150:  # mostly hidden: its centroid is not its middle
+                continue
+            near = np.min(np.hypot(cols - mid[k, 0], rows - mid[k, 1]))
+            assert near < 2.0, (k, near)
+            checked += 1
+    assert checked >= 6
+
+
+def test_picture_shows_every_fixture_on_a_housing():
+    # housing.step hid a fixture in every view before the views were chosen from
+    # MuJoCo's own renders
+    from fixverify.report.pictures import draw_plan
+
+    part = load_part(os.path.join(ROOT, "tests", "data", "corpus", "housing.step"))
+    p = plan(part)
+    pic = draw_plan(p, part=part, verdict="PASS")
+    if pic.backend == "matplotlib":
+        pytest.skip("no GL context here")
+    assert pic.hidden == () and 2 <= len(pic.views) <= 4
+    cols = {2: 2, 3: 3, 4: 2}[len(pic.views)]  # no empty tile
+    assert _pixels(pic.png).shape[1] == 640 * cols
