@@ -72,6 +72,14 @@ EQUAL_Q_RTOL = 1e-12
 #: bracket 0.23, bent sausage 0.11; torus 0.009, capsule 0.012, cylinder (128 sides) 0.014,
 #: sphere 0.002. Below it the planner warns that any Q comes from the facets.
 FREE_MOTION_RTOL = 0.03
+#: A part thinner than this fraction of its length (principal extents) is a plate: its
+#: in-plane and out-of-plane motions nearly decouple, each needs four frictionless
+#: contacts, and seven can hold it only through the edge pins' offset from the mid-plane.
+#: Measured on the corpus plate (150 x 100 x 3 mm, ratio 0.02): the planned seven give
+#: Q = 0.0011, a nine-contact 3-2-1 with three clamps Q = 0.132. Below it, and with a Q
+#: under THIN_PLATE_Q, the planner says so.
+THIN_PLATE_RATIO = 0.05
+THIN_PLATE_Q = 0.01
 
 #: A part whose volume is within this fraction of its convex hull's is convex: its hull is
 #: its collision model, no decomposition needed (a faceted cylinder is within 1e-4).

@@ -15,6 +15,8 @@ triangle is *contactable* when
   barycentre lies on the boundary of a piece (within COLLISION_TOL of the size) whose facet
   normal there is within PIN_NORMAL_DEG of the triangle's, and inside no other piece
   (where CoACD bridges a cavity, the simulated fixture would touch the bridge instead);
+  and the pin's ball tip (the scene's model of the pin) resting there enters no piece
+  (:func:`tip_clear`), so MuJoCo's tip touches the pieces at the contact and nowhere else;
 * **allowed**: the user has not forbidden it (a mask; regions come from the caller).
 
 Contacts of one plan also keep >= 2 r apart (the search enforces it).
@@ -31,7 +33,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
-           "pin_faults"]
+           "pin_faults", "tip_clear"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -254,6 +256,64 @@ def _mark_piece(p, outward, eq, tol, cos_tol, on, buried):
             on[i] = True
 
 
+def tip_clear(part: Part, pieces, points, outward, radii) -> np.ndarray:
+    """(q,) bool: a ball-nosed pin of radius ``radii[i]`` (metres) resting on ``points[i]``
+    (q, 3) metres, its centre ``radii[i]`` along the unit ``outward`` (q, 3) normal, enters
+    no convex piece deeper than COLLISION_TOL L: MuJoCo's tip then touches the pieces
+    only at the contact. A point on the boundary of one piece can still have another piece
+    rise beside it (two pieces meeting at a shallow crease): the tip lands there instead,
+    off the contact and with its normal tilted (12 deg, 1.7e-3 L away, on block_inch.step)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    _, _, scale = _frame(part)
+    p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3) / scale)
+    r = np.ascontiguousarray(np.broadcast_to(np.asarray(radii, dtype=np.float64) / scale,
+                                             (len(p),)))
+    centres = np.ascontiguousarray(p + np.asarray(outward, dtype=np.float64).reshape(-1, 3) * r[:, None])
+    clear = np.ones(len(p), bool)
+    tol = COLLISION_TOL * part.size / scale
+    for pv, _ in pieces:
+        try:
+            hull = ConvexHull(pv / scale)
+        except QhullError:
+            continue
+        tri = np.ascontiguousarray(hull.points[hull.simplices])
+        _tip_clear_piece(centres, r, np.ascontiguousarray(hull.equations), tri, tol, clear)
+    return clear
+
+
+@numba.njit(cache=True, nogil=True)
+def _tip_clear_piece(centres, r, eq, tri, tol, clear):
+    """One convex piece: clear[i] = False where the ball (centres[i], r[i]) enters it
+    deeper than tol. The largest facet-plane distance bounds the true distance from
+    below, so a centre that one facet puts r - tol outside is clear at once; only the
+    others pay the exact distance to the hull's triangles."""
+    for i in range(centres.shape[0]):
+        if not clear[i]:
+            continue
+        x, y, z = centres[i, 0], centres[i, 1], centres[i, 2]
+        need = r[i] - tol
+        best = -np.inf
+        for k in range(eq.shape[0]):
+            s = x * eq[k, 0] + y * eq[k, 1] + z * eq[k, 2] + eq[k, 3]
+            if s > best:
+                best = s
+                if s >= need:
+                    break
+        if best >= need:
+            continue
+        if best <= 0.0:  # the centre is inside the piece
+            clear[i] = False
+            continue
+        d = np.inf
+        for t in range(tri.shape[0]):
+            d = min(d, _point_triangle_distance(centres[i], tri[t, 0], tri[t, 1], tri[t, 2]))
+            if d < need:
+                break
+        if d < need:
+            clear[i] = False
+
+
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
                 pieces=None, unit_radius: float | None = None,
                 collision: np.ndarray | None = None) -> Contactable:
@@ -272,7 +332,8 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
         pieces reproduce are contactable.
     collision : (f,) bool, optional
         :func:`on_collision_surface` of ``pieces`` when the caller already has it (it does
-        not depend on the radius).
+        not depend on the radius; the tip test, :func:`tip_clear`, does, and runs here
+        whenever ``pieces`` is given).
     unit_radius : float, optional
         The radius in the input's own numbers, when the caller has it exactly (the planner:
         then the answer is the same in every unit, bit for bit).
@@ -291,6 +352,11 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
     if collision is None:
         collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
+    if pieces is not None:  # and the ball tip lands on the contact, not beside it
+        collision = collision.copy()
+        at = np.flatnonzero(collision & disc & allow)
+        collision[at] = tip_clear(part, pieces, part.centroids[at], -part.normals[at],
+                                  r * scale)
     approach = _approach_ok(part, r, disc & allow & collision)
     mask = disc & collision & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
@@ -310,6 +376,13 @@ def pin_faults(part: Part, points, normals, triangles, radii, pieces=None) -> li
         for k in np.nonzero(~on)[0]:
             faults[k] = ("the convex pieces MuJoCo collides with do not reproduce the surface "
                          "there (a bridged hole or pocket?)")
+        pinned = np.flatnonzero(on & (np.asarray(radii, dtype=np.float64) > 0))
+        tip = tip_clear(part, pieces, points[pinned], -normals[pinned],
+                        np.asarray(radii, dtype=np.float64)[pinned])
+        for k in pinned[~tip]:
+            faults[k] = ("the pin's ball tip would touch the convex pieces MuJoCo collides "
+                         "with beside the contact, not at it (a neighbouring feature or piece "
+                         "rises within its radius)")
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     tri = np.ascontiguousarray(verts[part.faces])
     for r in sorted(set(float(x) for x in radii if x > 0)):

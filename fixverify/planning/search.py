@@ -47,7 +47,7 @@ from ..geometry.wrench import (
     assess,
     contact_wrenches,
 )
-from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL
+from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL, THIN_PLATE_Q, THIN_PLATE_RATIO
 from .pins import (
     PIN_RADIUS_FLOOR,
     PIN_RADIUS_FRACTION,
@@ -667,7 +667,7 @@ def plan(
         radii = [pin_radius]
     tried = []
     result = cont = None
-    collision = None  # where the collision model reproduces the surface: once, any radius
+    collision = pieces = None  # where the collision model reproduces the surface: any radius
     if radii[0] > 0:
         from ..geometry.decompose import decompose_part
 
@@ -675,7 +675,7 @@ def plan(
         collision = on_collision_surface(part, pieces)
     for k, r_unit in enumerate(radii):
         cont = contactable(part, r_unit * part.scale, allowed_user, unit_radius=r_unit,
-                           collision=collision)
+                           collision=collision, pieces=pieces if collision is not None else None)
         res = attempt(cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
         tried.append(r_unit * part.scale)
         if res is not None:
@@ -715,6 +715,7 @@ def plan(
                 f"{part.source.get('path')}: no contact set found with a worst displacement of "
                 f"at most {max_displacement:g} per unit of locator error; the best has "
                 f"{goal['worst_displacement_per_unit']:.4g}", stacklevel=2)
+    _warn_thin_plate(part, _quality7(wall[cur]))
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
@@ -731,6 +732,28 @@ def plan(
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
                       ratio, pins, goal)
+
+
+def principal_extents(part: Part) -> np.ndarray:
+    """(3,) extents of the part along its principal axes of inertia, largest first,
+    metres."""
+    _, axes = np.linalg.eigh(np.asarray(part.inertia, dtype=np.float64))
+    x = (part.vertices - part.center_mass) @ axes
+    return np.sort(x.max(axis=0) - x.min(axis=0))[::-1]
+
+
+def _warn_thin_plate(part: Part, q: float) -> None:
+    """A plate held weakly by seven contacts: say why, and what holds it (THIN_PLATE_RATIO)."""
+    ext = principal_extents(part)
+    if not (0 < q < THIN_PLATE_Q and ext[2] < THIN_PLATE_RATIO * ext[0]):
+        return
+    unit = part.source.get("units") or "m"
+    warnings.warn(
+        f"{part.source.get('path')}: a thin plate ({ext[2] / part.scale:.3g} of "
+        f"{ext[0] / part.scale:.4g} {unit}): seven frictionless contacts hold it only through "
+        f"the edge pins' offset from its mid-plane (Q = {q:.2g}); its in-plane and out-of-plane "
+        "motions need four contacts each, so design eight or more (a 3-2-1 with clamps) in a "
+        "fixture file and verify that: fixverify verify --fixture FILE", stacklevel=3)
 
 
 def _check_objective(objective, max_displacement) -> None:

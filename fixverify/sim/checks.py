@@ -150,7 +150,7 @@ class Context:
         f = self.fixture
         return assemble_scene(self.part, self.pieces, f.points[keep], f.normals[keep],
                               mass=self.mass, force=self.force,
-                              centres=self.scene.fixture_centres[keep])
+                              centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep])
 
 
 def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float, bound: float,
@@ -212,7 +212,9 @@ def claimed(ctx: Context) -> CheckResult:
 
 
 def closure(ctx: Context) -> CheckResult:
-    """The contacts are form closure on the part's surface."""
+    """The contacts are form closure on the part's surface, and the surface is not one that
+    nearly admits a free motion (a faceted body of revolution: its facets hold the mesh,
+    and the trials would show them holding, but not the real part)."""
     wq = ctx.fixture.wrench_quality
     data = {"quality": wq.quality, "quality_capped": wq.quality_capped,
             "free_motion_ratio": ctx.free_ratio, "contacts": ctx.fixture.count}
@@ -221,6 +223,10 @@ def closure(ctx: Context) -> CheckResult:
         notes = (f"the surface nearly admits a free motion (ratio {ctx.free_ratio:.3g}; a body of "
                  "revolution?): no frictionless fixture holds the real part",)
     line = f"{ctx.fixture.count} contacts: Q = {wq.quality:.4g}, Q_capped = {wq.quality_capped:.4g}"
+    if wq.form_closure and ctx.free_ratio < FREE_MOTION_RTOL:
+        # the mesh's facets hold the mesh (the trials would show it), not the real part
+        return CheckResult("closure", "fail", line + " (from the facets only)",
+                           (Reason.FREE_MOTION,), data, notes=notes)
     if wq.form_closure:
         return CheckResult("closure", "pass", line, data=data, notes=notes)
     reason = Reason.FREE_MOTION if ctx.free_ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
@@ -229,8 +235,9 @@ def closure(ctx: Context) -> CheckResult:
 
 def buildable(ctx: Context) -> CheckResult:
     """Every locator pin fits where it is (the planner's pin checks, at the given points),
-    its given axis agrees with the surface normal, and it is no farther off the surface than
-    its radius (the fixture reader already refused worse)."""
+    its given axis agrees with the surface normal, it is no farther off the surface than
+    its radius (the fixture reader already refused worse), and in MuJoCo, where each pin is
+    a ball-nosed pin with its body, no pin touches the part away from its contact."""
     f = ctx.fixture
     faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces)
     unit, scale = f.unit, ctx.part.scale
@@ -238,8 +245,17 @@ def buildable(ctx: Context) -> CheckResult:
         if err is not None and err > 5.0 and faults[k] is None:
             faults[k] = (f"its axis is {err:.1f} deg from the surface normal: a frictionless "
                          "pin pushes along the normal, not its axis")
+    stray = {}  # MuJoCo's own word: the pin, placed, touches the part away from its contact
+    for k, what, pos, _ in ctx.scene.stray:
+        stray.setdefault(k, (what, pos))
+    for k, (what, pos) in stray.items():
+        where = ", ".join(f"{x / scale:.4g}" for x in pos)
+        msg = (f"in MuJoCo its {'body' if what == 'body' else 'tip'} touches the part at "
+               f"({where}) {unit}, away from its contact")
+        faults[k] = msg if faults[k] is None else f"{faults[k]}; {msg}"
     rows = [{"name": f.names[k], "offset": float(f.offsets[k] / scale),
-             "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k]}
+             "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k],
+             "touches_elsewhere_in_mujoco": k in stray}
             for k in range(f.count)]
     bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
     data = {"locators": rows, "unit": unit}
@@ -351,7 +367,8 @@ def _capped_scene(ctx: Context) -> Scene:
         f = ctx.fixture
         ctx.capped_scene = assemble_scene(
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
-            capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres)
+            capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres,
+            pin_radii=f.pin_radii)
     return ctx.capped_scene
 
 
@@ -436,7 +453,8 @@ def controls(ctx: Context) -> CheckResult:
             i, tri = _moved_contact_set(ctx)
             pts, nrm = f.points.copy(), f.normals.copy()
             pts[i], nrm[i] = ctx.part.centroids[tri], ctx.part.normals[tri]
-            sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force)
+            sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force,
+                                pin_radii=f.pin_radii)
             trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
     else:
         trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))

@@ -5,9 +5,15 @@ Conventions:
 * the part body's frame is at its centre of mass, axes of the mesh; an explicit inertial
   from the mesh (the pieces overlap, so geom-derived mass would be wrong);
 * one mesh geom per CoACD piece, frictionless contacts (``condim="1"``);
-* fixtures are small spheres: fixed world geoms (rigid mode) or plungers, bodies on a slide
-  joint along the contact normal driven by a position actuator whose force is capped at
-  ``F`` and can only push (capped mode);
+* a fixture is its locator pin: a ball-nosed pin of the plan's pin radius r (a sphere of
+  radius r whose lowest point is the contact, and the pin's body, a cylinder of radius r
+  from the sphere's centre to PIN_LENGTH r above the surface, along the outward normal);
+  point-contact plans (r = 0) get spheres of FIXTURE_RADIUS L and no body. Fixed world
+  geoms (rigid mode) or plungers, bodies on a slide joint along the contact normal driven
+  by a position actuator whose force is capped at ``F`` and can only push (capped mode).
+  Both collide with the part, so a pin that touches another feature of the part (a wall
+  beside it, the far side of a slot) touches it in MuJoCo too: ``Scene.stray`` lists
+  those contacts and the report names the pin;
 * each fixture is placed against the *collision* surface (a ray along the normal, then the
   gap from ``mj_geomDistance``), since MuJoCo collides with the convex pieces, not the
   original triangles; Q is recomputed from MuJoCo's own contact points and normals.
@@ -30,6 +36,7 @@ import numpy as np
 from ..errors import OptionError
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
+from ..planning.pins import PIN_LENGTH
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
@@ -42,18 +49,32 @@ STEPS_PER_T = 300
 SOLREF_STEPS = 4
 #: solimp (dmin, dmax, width / L): stiff contacts, impedance 0.99 -> 0.999.
 SOLIMP = (0.99, 0.999, 1e-3)
-#: Fixture sphere radius / L.
+#: Fixture sphere radius / L for point contacts (a plan without pins).
 FIXTURE_RADIUS = 0.01
+#: A pin touches the part "elsewhere" when MuJoCo has a contact of its body, or of its tip
+#: farther than this many pin radii from the planned contact point.
+STRAY_RADII = 0.5
 #: Contacts are detected within this distance / L and act at zero distance (MuJoCo >= 4:
 #: margin 0, gap this; forces start at `margin`, detection at `margin + gap`).
 MARGIN = 2e-3
 #: A fixture left farther from or deeper into the collision surface than this / L is a
 #: placement failure.
 GAP_BOUND = 1e-5
-#: Plunger position gain: deflects by 1e-4 L at the force cap.
-PLUNGER_DEFLECTION = 1e-4
+#: Plunger position gain: deflects by this / L at the force cap. The capped drift bound is
+#: 5 deflections over Q_capped, so the deflection sets how far a part may move before a
+#: capped trial fails: at 1e-4 the bound on ring_bracket.stl was 4.9e-3 L, and under
+#: 1.05 Q_capped F the part rotated 9.3e-3 rad, re-seated its contacts (second order:
+#: normals turn on the curved ring) and stopped inside the bound: "does not slip". At 1e-5
+#: (bound 4.9e-4 L) it slips past the bound first and holds at 0.95 (1.9e-4 L); no other
+#: part's verdict changed, and the plungers stay stable at the timestep T / 300.
+PLUNGER_DEFLECTION = 1e-5
 #: Plunger mass / part mass.
 PLUNGER_MASS = 0.01
+#: Fixtures are placed this deep (/ L) into the collision surface, so that every contact
+#: is active from the first step: placed at a distance of +-1e-17 by rounding, a contact
+#: on the + side let the part fall freely for one step under gravity, a transient of
+#: 1e-5 L (0.6 of the rigid drift bound) that the sign of a rounding error decided.
+PLACE_DEPTH = 1e-8
 #: Ray start distance outside the planned point / L (beyond any CoACD hull deviation).
 RAY_BACKOFF = 0.1
 
@@ -132,11 +153,23 @@ class Scene:
     sim_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     sim_fixture: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     normal_deviation_deg: float = 0.0
+    #: contacts of a pin with the part other than its planned one, at rest: (fixture
+    #: index, "body" or "tip", world point (3,), distance), see the module doc
+    stray: tuple = ()
+
+
+def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
+    """(k,) tip radii, m: the pins' own, FIXTURE_RADIUS L for point contacts."""
+    out = np.full(k, settings.fixture_radius)
+    if pin_radii is not None:
+        given = np.asarray(pin_radii, dtype=np.float64)
+        out = np.where(given > 0, given, out)
+    return out
 
 
 def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
-         gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None
-         ) -> tuple[str, dict]:
+         gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None,
+         pin_radii=None) -> tuple[str, dict]:
     s = settings
     c = part.center_mass
     assets = {}
@@ -154,36 +187,41 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
     full = f"{i3[0, 0]:.17g} {i3[1, 1]:.17g} {i3[2, 2]:.17g} {i3[0, 1]:.17g} {i3[0, 2]:.17g} {i3[1, 2]:.17g}"
     fx = []
     acts = []
-    r = s.fixture_radius
-    fixture_geom = (
-        f'type="sphere" size="{r:.17g}" group="1" contype="0" conaffinity="1" '
-        f'margin="0" gap="{s.margin:.17g}" rgba="0.85 0.2 0.15 1"'
-    )
+    radii = _radii(settings, len(centres), pin_radii)
+
+    def geoms(k, origin, n) -> str:
+        r = radii[k]
+        tip = (f'<geom name="fixture{k}" type="sphere" size="{r:.17g}" pos="{_vec(origin)}" '
+               f'group="1" {collide} rgba="0.85 0.2 0.15 1"/>')
+        if pin_radii is None or not pin_radii[k] > 0:
+            return tip
+        end = origin - n * (PIN_LENGTH - 1.0) * r  # the body: up to PIN_LENGTH r above the surface
+        return tip + (f'\n      <geom name="pin{k}" type="cylinder" size="{r:.17g}" '
+                      f'fromto="{_vec(origin)} {_vec(end)}" group="1" {collide} '
+                      f'rgba="0.85 0.2 0.15 1"/>')
+
+    collide = f'contype="0" conaffinity="1" margin="0" gap="{s.margin:.17g}"'
     for k, (pc, n) in enumerate(zip(centres, normals)):
-        if k in clamps:  # a clamp: a plunger on a slide, pushed by a preload (qfrc_applied)
-            mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
+        r = radii[k]
+        if k in clamps or capped:  # a plunger on a slide along the normal
+            if k in clamps:  # a clamp, pushed by a preload (qfrc_applied)
+                mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
+            else:
+                mp = PLUNGER_MASS * s.mass
             fx.append(
-                f'    <body name="clamp{k}" pos="{_vec(pc)}">\n'
+                f'    <body name="{"clamp" if k in clamps else "plunger"}{k}" pos="{_vec(pc)}">\n'
                 f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
                 f'      <inertial pos="0 0 0" mass="{mp:.17g}" diaginertia="{mp * r * r:.17g} {mp * r * r:.17g} {mp * r * r:.17g}"/>\n'
-                f'      <geom name="fixture{k}" {fixture_geom}/>\n'
+                f'      {geoms(k, np.zeros(3), n)}\n'
                 f"    </body>"
             )
-        elif capped:
-            mp = PLUNGER_MASS * s.mass
-            fx.append(
-                f'    <body name="plunger{k}" pos="{_vec(pc)}">\n'
-                f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
-                f'      <inertial pos="0 0 0" mass="{mp:.17g}" diaginertia="{mp * r * r:.17g} {mp * r * r:.17g} {mp * r * r:.17g}"/>\n'
-                f'      <geom name="fixture{k}" {fixture_geom}/>\n'
-                f"    </body>"
-            )
-            acts.append(
-                f'    <position name="push{k}" joint="slide{k}" kp="{s.plunger_kp:.17g}" '
-                f'forcelimited="true" forcerange="0 {s.force:.17g}"/>'
-            )
+            if k not in clamps:
+                acts.append(
+                    f'    <position name="push{k}" joint="slide{k}" kp="{s.plunger_kp:.17g}" '
+                    f'forcelimited="true" forcerange="0 {s.force:.17g}"/>'
+                )
         else:
-            fx.append(f'    <geom name="fixture{k}" pos="{_vec(pc)}" {fixture_geom}/>')
+            fx.append(f'    {geoms(k, pc, n)}')
     grav = "0 0 -9.81" if gravity else "0 0 0"
     xml = f"""<mujoco model="fixverify">
   <compiler angle="radian" balanceinertia="false"/>
@@ -223,12 +261,13 @@ def _compile(xml: str, assets: dict) -> mujoco.MjModel:
         raise OptionError(f"MuJoCo rejected the scene: {str(exc).splitlines()[0]}") from None
 
 
-def _place(part: Part, pieces, settings, points, normals, inertia):
+def _place(part: Part, pieces, settings, points, normals, inertia, pin_radii=None):
     """Fixture centres touching the collision surface; returns (centres, gaps)."""
     s = settings
-    r = s.fixture_radius
-    provisional = points - normals * (r + s.margin)
-    xml, assets = _xml(part, pieces, s, provisional, normals, False, False, inertia)
+    radii = _radii(s, len(points), pin_radii)
+    provisional = points - normals * (radii + s.margin)[:, None]
+    xml, assets = _xml(part, pieces, s, provisional, normals, False, False, inertia,
+                       pin_radii=radii)
     m = _compile(xml, assets)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -242,17 +281,19 @@ def _place(part: Part, pieces, settings, points, normals, inertia):
         start = p - n * RAY_BACKOFF * s.size
         x = mujoco.mj_ray(m, d, start, n.astype(np.float64), group, 1, -1, gid)
         surface = start + n * x if x >= 0 else p
-        centre = surface - n * r
-        # correct along the normal with the exact signed distance to the nearest piece
-        for _ in range(4):
+        centre = surface - n * radii[k]
+        # correct along the normal with the exact signed distance to the nearest piece, to
+        # a preload of PLACE_DEPTH L
+        target = -PLACE_DEPTH * s.size
+        for _ in range(6):
             d.geom_xpos[fixture[k]] = centre
             dist = min(
                 mujoco.mj_geomDistance(m, d, fixture[k], g, s.size, None)
                 for g in part_geoms
             )
-            if abs(dist) <= 1e-9 * s.size:
+            if abs(dist - target) <= 1e-3 * PLACE_DEPTH * s.size:
                 break
-            centre = centre + n * dist
+            centre = centre + n * (dist - target)
         centres[k] = centre
         d.geom_xpos[fixture[k]] = centre
         gaps[k] = min(
@@ -284,6 +325,36 @@ def sim_contacts(scene: Scene):
     return np.array(pts).reshape(-1, 3), np.array(nrm).reshape(-1, 3), np.array(who, dtype=int)
 
 
+def stray_contacts(scene: Scene, points, radii) -> tuple:
+    """Contacts of a fixture with the part other than its planned one (module doc):
+    every contact of a pin's body, and tip contacts farther than STRAY_RADII r from the
+    planned point ``points[k]``; each (k, "body" | "tip", point, distance)."""
+    m, d = scene.model, scene.data
+    tips = {g: k for k, g in enumerate(scene.fixture_geoms)}
+    bodies = {}
+    for k in range(len(scene.fixture_geoms)):
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pin{k}")
+        if g >= 0:
+            bodies[g] = k
+    touch = GAP_BOUND * scene.settings.size
+    out = []
+    for i in range(d.ncon):
+        con = d.contact[i]
+        g1, g2 = int(con.geom1), int(con.geom2)
+        other = g2 if m.geom_bodyid[g2] == scene.part_body else g1
+        mine = g1 if other == g2 else g2
+        if m.geom_bodyid[other] != scene.part_body or con.dist > touch:
+            continue
+        pos = np.array(con.pos)
+        if mine in bodies:
+            out.append((bodies[mine], "body", pos, float(con.dist)))
+        elif mine in tips:
+            k = tips[mine]
+            if np.linalg.norm(pos - points[k]) > STRAY_RADII * radii[k]:
+                out.append((k, "tip", pos, float(con.dist)))
+    return tuple(sorted(out, key=lambda c: (c[0], c[1], c[3])))
+
+
 def assemble_scene(
     part: Part,
     pieces,
@@ -297,6 +368,7 @@ def assemble_scene(
     centres: np.ndarray | None = None,
     clamps=(),
     clamp_mass: float | None = None,
+    pin_radii=None,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -318,17 +390,23 @@ def assemble_scene(
         for a preload through ``data.qfrc_applied`` (the others stay fixed).
     clamp_mass : float, optional
         Mass of each clamp's plunger (default PLUNGER_MASS of the part's).
+    pin_radii : (k,) float, optional
+        Each fixture's pin radius, m: a ball-nosed pin with its body (module doc); 0 or
+        None, a sphere of FIXTURE_RADIUS L (point contacts).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     s = sim_settings(part, mass, force, capped)
     inertia = part.inertia * (mass / part.volume)
+    if pin_radii is not None:
+        pin_radii = np.asarray(pin_radii, dtype=np.float64).reshape(-1)
     if centres is None:
-        centres, gaps = _place(part, pieces, s, points, normals, inertia)
+        centres, gaps = _place(part, pieces, s, points, normals, inertia, pin_radii)
     else:
         gaps = np.zeros(len(points))
     xml, assets = _xml(part, pieces, s, centres, normals, capped, gravity, inertia,
-                       clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass)
+                       clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
+                       pin_radii=pin_radii)
     m = _compile(xml, assets)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -340,6 +418,7 @@ def assemble_scene(
     if len(sk):
         cosines = np.einsum("ij,ij->i", sn, normals[sk])
         scene.normal_deviation_deg = float(np.degrees(np.arccos(np.clip(cosines.min(), -1, 1))))
+    scene.stray = stray_contacts(scene, points, _radii(s, len(points), pin_radii))
     return scene
 
 
@@ -381,8 +460,9 @@ def build_scene(
         mass = density * part.volume
     if force is None:
         force = 9.81 * mass
+    r = float((plan.pins or {}).get("pin_radius", 0.0) or 0.0)
     return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                          capped=capped, gravity=gravity)
+                          capped=capped, gravity=gravity, pin_radii=np.full(len(plan.points), r))
 
 
 def quality_sim(scene: Scene, lam: float, reference):

@@ -124,3 +124,21 @@ def test_plan_records_its_decomposition_and_verify_uses_it(tmp_path):
     r = verify(again, part=part, trials=1)
     assert r.settings["coacd"]["key"] == decompose_part(part, opts)[1]["key"]
     assert r.settings["coacd"]["key"] != decompose_part(part)[1]["key"]
+
+
+def test_a_plate_takes_nine_contacts_where_seven_barely_hold():
+    # seven frictionless contacts hold a 3 mm plate only through the edge pins' offset from
+    # its mid-plane: the planner says so; a 3-2-1 with three clamps holds it well
+    import warnings
+
+    from ..conftest import ROOT
+
+    data = os.path.join(ROOT, "tests", "data")
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        p = plan(os.path.join(data, "corpus", "plate_holes.step"), kicks=0)
+    assert p.quality < 0.01
+    assert any("a thin plate" in str(w.message) and "--fixture" in str(w.message) for w in seen)
+    r = verify(os.path.join(data, "fixtures", "plate_holes_fixture.toml"), trials=4)
+    assert r.verdict is Verdict.PASS, (r.reason, r.notes)
+    assert r.check("closure").data["contacts"] == 9 and r.check("closure").data["quality"] > 0.1
