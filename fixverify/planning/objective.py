@@ -9,7 +9,8 @@ same 2 r pin spacing, that keeps form closure throughout:
   six, the seventh the clamp, as the verification report chooses them);
 * ``bounded``: maximise Q among sets whose worst displacement per unit error is at most
   ``max_displacement``: first descend the displacement until the bound holds, then take
-  the swaps that raise Q and keep it.
+  the swaps that raise Q and keep it; and the same climb from the accuracy optimum, the
+  better of the two kept.
 
 Each pass tries, for each of the seven contacts in turn, every triangle of a fixed pool
 (POOL contactable triangles drawn with the plan's seed) and takes the best swap if it
@@ -78,38 +79,54 @@ def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, 
     pool = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
     cur = np.array(cur, dtype=np.int64)
     q0, w0 = (float(x[0]) for x in ev(cur[None]))
+    start = cur.copy()
     bound = np.inf if max_displacement is None else float(max_displacement)
 
-    def score(q, w):
+    def score(q, w, goal=objective):
         """Larger is better. Bounded: any set within the bound (score Q <= 1) beats any
         set outside it (score below -VIOLATION, nearer the bound higher)."""
-        if objective == "accuracy":
+        if goal == "accuracy":
             return -w
         return np.where(w <= bound, q, -VIOLATION - (w - bound))
 
-    q_cur, w_cur = q0, w0
-    passes = 0
-    while passes < MAX_PASSES:
-        passes += 1
-        changed = False
-        for i in range(7):
-            others = np.delete(cur, i)
-            d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
-            cand = pool[(d2 >= sep2) & ~np.isin(pool, cur)]
-            if not len(cand):
-                continue
-            sets = np.repeat(cur[None], len(cand), axis=0)
-            sets[:, i] = cand
-            q, w = ev(sets)
-            s = score(q, w)
-            s[q <= 0] = -np.inf
-            k = int(np.argmax(s))
-            now = float(score(np.array([q_cur]), np.array([w_cur]))[0])
-            if s[k] > now + 1e-12 * max(1.0, abs(now)):
-                cur[i], q_cur, w_cur = cand[k], float(q[k]), float(w[k])
-                changed = True
-        if not changed:
-            break
+    def descend(start, goal):
+        """Best single swaps, pass after pass (module doc); (set, Q, worst, passes)."""
+        cur = np.array(start, dtype=np.int64)
+        q_cur, w_cur = (float(x[0]) for x in ev(cur[None]))
+        passes = 0
+        while passes < MAX_PASSES:
+            passes += 1
+            changed = False
+            for i in range(7):
+                others = np.delete(cur, i)
+                d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
+                cand = pool[(d2 >= sep2) & ~np.isin(pool, cur)]
+                if not len(cand):
+                    continue
+                sets = np.repeat(cur[None], len(cand), axis=0)
+                sets[:, i] = cand
+                q, w = ev(sets)
+                s = score(q, w, goal)
+                s[q <= 0] = -np.inf
+                k = int(np.argmax(s))
+                now = float(score(np.array([q_cur]), np.array([w_cur]), goal)[0])
+                if s[k] > now + 1e-12 * max(1.0, abs(now)):
+                    cur[i], q_cur, w_cur = cand[k], float(q[k]), float(w[k])
+                    changed = True
+            if not changed:
+                break
+        return cur, q_cur, w_cur, passes
+
+    cur, q_cur, w_cur, passes = descend(cur, objective)
+    if objective == "bounded":
+        # the descent from the Q-optimal set can end within the bound at a poor Q (on
+        # block_bores: Q 0.0031, where the accuracy optimum meets the bound at Q 0.0213):
+        # climb Q from the accuracy optimum as well, and keep the better of the two
+        acc, _, _, p1 = descend(start, "accuracy")
+        alt, q_alt, w_alt, p2 = descend(acc, "bounded")
+        passes += p1 + p2
+        if score(np.array([q_alt]), np.array([w_alt]))[0] > score(np.array([q_cur]), np.array([w_cur]))[0]:
+            cur, q_cur, w_cur = alt, q_alt, w_alt
     return cur, {"objective": objective, "max_displacement": max_displacement,
                  "worst_displacement_per_unit_before": w0, "quality_before": q0,
                  "worst_displacement_per_unit": w_cur, "quality": q_cur,

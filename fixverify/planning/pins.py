@@ -43,9 +43,12 @@ PIN_LENGTH = 4.0
 #: patch, and rounding, sit below it).
 APPROACH_START = 0.05
 #: A barycentre within this fraction of the part's size of a convex piece's boundary lies on
-#: the collision surface (the scene's gap bound is 1e-5; CoACD's hull vertices come from
-#: its own remeshing of the part, within ~1e-6 on flat faces).
-COLLISION_TOL = 1e-5
+#: the collision surface. CoACD's hulls come from its own remeshing of the part: within
+#: ~1e-6 on most flat faces, but a whole face of block_inch stood 1.5e-5 L off (5.6e-5 in
+#: on a 3.7 in part), which at 1e-5 left that face without a contactable triangle and
+#: pushed the pins down to 1/8 of the default radius. 5e-5 L (5 um on a 100 mm part) is
+#: far below a locator's own tolerance and far above that offset.
+COLLISION_TOL = 5e-5
 #: Default pin radius as a fraction of the part's bounding-box diagonal.
 PIN_RADIUS_FRACTION = 0.015
 #: When no form closure exists at a radius, the planner halves it, down to this fraction

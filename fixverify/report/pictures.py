@@ -376,6 +376,18 @@ def _direction_label(v) -> str:
     return "view from " + " ".join(axes)
 
 
+def _free_spot(end: np.ndarray, u: np.ndarray, placed: list) -> np.ndarray:
+    """Where a name goes (pixels): 13 px beyond a pin's end along its direction ``u``,
+    or farther out, or to either side, whichever first keeps clear of the names in
+    ``placed`` (a name is about 24 x 16 px)."""
+    side = np.array([-u[1], u[0]])
+    tries = [end + u * d for d in (13, 30, 47)] + [end + u * 13 + side * s for s in (26, -26)]
+    for at in tries:
+        if all(abs(at[0] - p[0]) > 26 or abs(at[1] - p[1]) > 17 for p in placed):
+            return at
+    return tries[0]
+
+
 def _triad(ax, view: _View, origin: np.ndarray) -> None:
     """The world axes as ``view`` sees them, at ``origin`` (pixels): solid when an axis
     points out of the picture towards the viewer, dashed when into it; a label pushed
@@ -460,14 +472,18 @@ def _sheet(images, views, cameras, part: Part, plan, verdict: str | None,
             continue
         tips = view.project(plan.points - view.offset)
         ends = view.project(plan.points - plan.normals * length - view.offset)
+        placed: list[np.ndarray] = []
         for k in range(len(ends)):
             if visible is not None and not visible[k, i]:
                 continue
             colour = _LOCATOR_RGBA[:3] if k in loc else _CLAMP_RGBA[:3]
             along = ends[k] - tips[k]
             reach = float(np.hypot(*along))
-            # beyond the pin's outer end, so that the name never covers the pin
-            at = ends[k] + (along / reach * 13 if reach > 4 else np.array([11.0, -11.0]))
+            # beyond the pin's outer end, so that the name never covers the pin, and clear
+            # of the names already placed
+            u = along / reach if reach > 4 else np.array([0.7071, -0.7071])
+            at = _free_spot(ends[k], u, placed)
+            placed.append(at)
             ax.annotate(names[k], at, ha="center", va="center", fontsize=9, fontweight="bold",
                         color="black", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=colour,
                                                  lw=1.5, alpha=0.9))

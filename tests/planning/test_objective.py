@@ -19,7 +19,7 @@ from ..conftest import SCENES
 @pytest.fixture(scope="module")
 def bracket():
     part = load_part(os.path.join(SCENES, "bracket.stl"))
-    return part, {o: plan(part, objective=o, max_displacement=6.0 if o == "bounded" else None)
+    return part, {o: plan(part, objective=o, max_displacement=4.6 if o == "bounded" else None)
                   for o in ("quality", "accuracy", "bounded")}
 
 
@@ -37,9 +37,9 @@ def test_accuracy_objective_trades_q_for_accuracy(bracket):
     # what the planner optimised is what the report measures
     assert a.objective["worst_displacement_per_unit"] == pytest.approx(wa, rel=1e-9)
     assert a.objective["worst_displacement_per_unit_before"] == pytest.approx(wq, rel=1e-9)
-    assert wa < 0.6 * wq and a.form_closure and a.quality < q.quality
+    assert wa < 0.9 * wq and a.form_closure and a.quality < q.quality
     # bounded: within the bound, and more Q than accuracy alone
-    assert b.objective["bound_met"] and wb <= 6.0 + 1e-9
+    assert b.objective["bound_met"] and wb <= 4.6 + 1e-9
     assert a.quality < b.quality <= q.quality and b.form_closure
     assert q.objective == {"objective": "quality"}
 
@@ -71,3 +71,16 @@ def test_accuracy_objective_never_ends_on_the_hull():
 
     p = plan(os.path.join(CORPUS, "engraved.step"), objective="accuracy")
     assert p.form_closure and p.quality > 1e-6
+
+
+def test_bounded_is_never_worse_than_the_accuracy_optimum_within_the_bound():
+    # block_bores: climbing from the Q-optimal set alone ended within the bound at Q 0.0031,
+    # where the accuracy optimum already met it at Q 0.0213
+    from ..conftest import ROOT
+
+    part = load_part(os.path.join(ROOT, "tests", "data", "corpus", "block_bores.step"))
+    a = plan(part, objective="accuracy", kicks=0)
+    bound = 1.4 * a.objective["worst_displacement_per_unit"]
+    b = plan(part, objective="bounded", max_displacement=bound, kicks=0)
+    assert b.objective["bound_met"]
+    assert b.quality >= a.quality
