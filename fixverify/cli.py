@@ -110,6 +110,9 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "per unit of locator error (e.g. 5)")
     g.add_argument("--kicks", type=int, default=None,
                    help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
+    g.add_argument("--contacts", type=int, default=7, metavar="N",
+                   help="contacts in the plan, 7 (default, the paper) to 20: a thin plate "
+                        "needs 8 or more")
     g.add_argument("--units", choices=list(UNITS), default=None,
                    help="length unit of the file's numbers (default: m for meshes, the file's "
                         "own unit for STEP; given, it overrides the STEP's)")
@@ -152,7 +155,7 @@ def _plan_kwargs(a) -> dict:
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
                 forbid=_regions(a, "forbid"), objective=a.objective,
-                max_displacement=a.max_displacement)
+                max_displacement=a.max_displacement, contacts=a.contacts)
 
 
 def _print_plan(plan, out) -> None:

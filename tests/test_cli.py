@@ -128,3 +128,12 @@ def test_plan_objective_options(small_cube_stl):
     assert r.returncode == 2 and "max_displacement" in r.stderr
     r = run_cli("plan", small_cube_stl, "--objective", "bounded", "--max-displacement", "-1", "-q")
     assert r.returncode == 2 and "positive" in r.stderr
+
+
+def test_plan_contacts_option(small_cube_stl, tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", small_cube_stl, "--contacts", "9", "-o", str(out), "--json", "-q",
+                 "--max-visits", "300", "--kicks", "0"]) == 0
+    assert len(json.loads(out.read_text())["contacts"]) == 9
+    r = run_cli("plan", small_cube_stl, "--contacts", "5", "-q")
+    assert r.returncode == 2 and "contacts=5" in r.stderr and "Traceback" not in r.stderr

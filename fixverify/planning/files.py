@@ -145,8 +145,8 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
     qc = _need(d, "quality_capped", float, where)
     fc = _need(d, "form_closure", bool, where)
     raw = _need(d, "contacts", list, where)
-    if len(raw) != 7:
-        raise PlanFileError(f"{where}: needs 7 contacts, found {len(raw)}")
+    if len(raw) < 7:
+        raise PlanFileError(f"{where}: needs at least 7 contacts, found {len(raw)}")
     contacts = []
     for i, c in enumerate(raw):
         w = f"{where}: contact {i}"

@@ -158,7 +158,7 @@ class SearchStats:
 
 @dataclass(frozen=True)
 class Plan:
-    """Seven contacts, their quality, and how the search went."""
+    """Seven (or more) contacts, their quality, and how the search went."""
 
     mesh: dict
     lam: float
@@ -179,17 +179,17 @@ class Plan:
 
     @property
     def points(self) -> np.ndarray:
-        """(7, 3) float contact points."""
+        """(k, 3) float contact points (k = 7 unless planned with more)."""
         return np.array([c.point for c in self.contacts], dtype=np.float64)
 
     @property
     def normals(self) -> np.ndarray:
-        """(7, 3) float unit inward normals."""
+        """(k, 3) float unit inward normals."""
         return np.array([c.normal for c in self.contacts], dtype=np.float64)
 
     @property
     def wrenches(self) -> np.ndarray:
-        """(7, 6) float contact wrenches in the plan's lam metric."""
+        """(k, 6) float contact wrenches in the plan's lam metric."""
         return contact_wrenches(self.points, self.normals, self.lam, self.reference_point)
 
 
@@ -425,8 +425,9 @@ def plan(
     kicks: int | None = None,
     objective: str = "quality",
     max_displacement: float | None = None,
+    contacts: int = 7,
 ) -> Plan:
-    """Plan seven frictionless contacts that immobilise a part.
+    """Plan seven (or ``contacts``) frictionless contacts that immobilise a part.
 
     Parameters
     ----------
@@ -471,6 +472,11 @@ def plan(
         5 above LARGE_MESH triangles, none for a body of revolution from the B-rep, where
         no set has Q > 0 and kicks only search a plateau: 8.1 s against 0.5 s on the
         corpus shaft); 0 turns them off.
+    contacts : int
+        Contacts in the plan, 7 (default, the paper) to MAX_CONTACTS. Beyond seven, the
+        search's seven are kept and contacts are added one at a time where they raise Q
+        most, then each swapped for a better one (:func:`_add_contacts`): a thin plate
+        needs eight or more (its in-plane and out-of-plane motions four each).
     objective : {"quality", "accuracy", "bounded"}
         What to optimise (:mod:`fixverify.planning.objective`): Q (default, the paper),
         the locating accuracy (worst part displacement per unit of locator error), or Q
@@ -513,6 +519,9 @@ def plan(
     kicks = int(kicks)
     if kicks < 0:
         raise OptionError(f"kicks={kicks}: give 0 or a positive count")
+    if isinstance(contacts, bool) or not isinstance(contacts, (int, np.integer)) or not (
+            7 <= contacts <= MAX_CONTACTS):
+        raise OptionError(f"contacts={contacts!r}: give a whole number from 7 to {MAX_CONTACTS}")
     ratio, _ = part.free_motion()
     if part.revolution is not None:
         point, axis = part.revolution
@@ -715,7 +724,11 @@ def plan(
                 f"{part.source.get('path')}: no contact set found with a worst displacement of "
                 f"at most {max_displacement:g} per unit of locator error; the best has "
                 f"{goal['worst_displacement_per_unit']:.4g}", stacklevel=2)
-    _warn_thin_plate(part, _quality7(wall[cur]))
+    if contacts > 7:
+        cur = _add_contacts(cur, contacts - 7, wall, cont.mask, cpts,
+                            (2.0 * cont.radius / part.scale) ** 2, seed)
+    else:
+        _warn_thin_plate(part, _quality7(wall[cur]))
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = tried
@@ -732,6 +745,54 @@ def plan(
                       mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
                       q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
                       ratio, pins, goal)
+
+
+#: Most contacts a plan may have (N-contact Q is tested against LPs up to 20).
+MAX_CONTACTS = 20
+#: Candidate triangles for the contacts added beyond seven (drawn with the plan's seed).
+ADD_POOL = 300
+
+
+def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int) -> np.ndarray:
+    """The set ``cur`` with ``extra`` contacts more: each added where it raises Q most,
+    then one pass swapping each contact for the pool's best (pin spacing kept; Q compared
+    after rounding to EQUAL_Q_RTOL, ties to the lower triangle index)."""
+    from ..geometry.wrench import quality_of_wrenches
+
+    where = np.flatnonzero(allowed)
+    rng = np.random.default_rng([seed, 7919])
+    pool = np.sort(rng.choice(where, size=min(ADD_POOL, len(where)), replace=False))
+    cur = [int(t) for t in cur]
+
+    def spaced(others):
+        if not others:
+            return pool
+        d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
+        return pool[(d2 >= sep2) & ~np.isin(pool, others)]
+
+    def best(base, cand):
+        q = np.array([quality_of_wrenches(wall[base + [int(t)]]) for t in cand])
+        scale = max(1e-300, float(np.max(np.abs(q))))
+        k = int(np.argmax(np.round(q / (scale * EQUAL_Q_RTOL))))
+        return int(cand[k]), float(q[k])
+
+    for _ in range(extra):
+        cand = spaced(cur)
+        if not len(cand):
+            raise OptionError(f"contacts={len(cur) + extra}: no room for contact {len(cur) + 1} "
+                              "at the pin spacing (2 pin radii); give fewer contacts or a smaller "
+                              "--pin-radius")
+        cur.append(best(cur, cand)[0])
+    q_cur = quality_of_wrenches(wall[cur])
+    for i in range(len(cur)):
+        others = cur[:i] + cur[i + 1:]
+        cand = spaced(others)
+        if not len(cand):
+            continue
+        t, q = best(others, cand)
+        if q > q_cur + EQUAL_Q_RTOL * abs(q_cur):
+            cur[i], q_cur = t, q
+    return np.array(cur, dtype=np.int64)
 
 
 def principal_extents(part: Part) -> np.ndarray:
@@ -752,8 +813,8 @@ def _warn_thin_plate(part: Part, q: float) -> None:
         f"{part.source.get('path')}: a thin plate ({ext[2] / part.scale:.3g} of "
         f"{ext[0] / part.scale:.4g} {unit}): seven frictionless contacts hold it only through "
         f"the edge pins' offset from its mid-plane (Q = {q:.2g}); its in-plane and out-of-plane "
-        "motions need four contacts each, so design eight or more (a 3-2-1 with clamps) in a "
-        "fixture file and verify that: fixverify verify --fixture FILE", stacklevel=3)
+        "motions need four contacts each: plan nine (--contacts 9), or design a 3-2-1 with "
+        "clamps in a fixture file and verify that (fixverify verify --fixture FILE)", stacklevel=3)
 
 
 def _check_objective(objective, max_displacement) -> None:

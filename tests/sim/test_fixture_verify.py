@@ -142,3 +142,36 @@ def test_a_plate_takes_nine_contacts_where_seven_barely_hold():
     r = verify(os.path.join(data, "fixtures", "plate_holes_fixture.toml"), trials=4)
     assert r.verdict is Verdict.PASS, (r.reason, r.notes)
     assert r.check("closure").data["contacts"] == 9 and r.check("closure").data["quality"] > 0.1
+
+
+def test_a_plate_planned_with_more_contacts_passes(tmp_path):
+    # --contacts 8: the search's seven and one more where it raises Q most, then each
+    # swapped for a better one; the plate's Q rises ~50x and verification passes
+    from fixverify.planning.files import read_plan, write_plan
+    from fixverify.planning.pins import contactable
+
+    from ..conftest import ROOT
+
+    path = os.path.join(ROOT, "tests", "data", "corpus", "plate_holes.step")
+    seven = plan(path, kicks=0)
+    eight = plan(path, kicks=0, contacts=8)
+    assert len(eight.contacts) == 8 and eight.quality > 10 * seven.quality
+    part = part_for_plan(eight)
+    r = eight.pins["pin_radius"]
+    mask = contactable(part, r, unit_radius=eight.pins["pin_radius_units"]).mask
+    assert mask[[c.triangle for c in eight.contacts]].all()
+    d = np.linalg.norm(eight.points[:, None] - eight.points[None], axis=2) + np.eye(8) * 1e9
+    assert d.min() >= 2 * r * (1 - 1e-9)
+    write_plan(eight, tmp_path / "p.json")  # a plan file of eight contacts reads back
+    back = read_plan(tmp_path / "p.json")
+    assert len(back.contacts) == 8 and back.quality == pytest.approx(eight.quality, rel=1e-9)
+    rep = verify(back, part=part, trials=4)
+    assert rep.verdict is Verdict.PASS, (rep.reason, rep.notes)
+
+
+@pytest.mark.parametrize("bad", [6, 21, True, 7.5])
+def test_contacts_out_of_range_is_an_option_error(bad):
+    from fixverify.errors import OptionError
+
+    with pytest.raises(OptionError, match="contacts="):
+        plan(os.path.join(SCENES, "cube.stl"), contacts=bad, max_visits=50)
