@@ -208,11 +208,37 @@ def _approach_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
     return ok
 
 
+def _piece_hulls(pieces, scale: float):
+    """The convex hull of each piece (vertices / ``scale``); pieces qhull refuses (flat,
+    degenerate) are skipped. ``equations`` (m, 4): n . x + d <= 0 inside."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    for pv, _ in pieces:
+        try:
+            yield ConvexHull(pv / scale)
+        except QhullError:
+            continue
+
+
+@numba.njit(cache=True, nogil=True)
+def _largest_plane(x, y, z, eq, stop):
+    """(largest signed distance of (x, y, z) over the facet planes ``eq``, its facet); the
+    scan ends at the first facet beyond ``stop`` (the largest can only be larger)."""
+    best = -np.inf
+    jb = 0
+    for k in range(eq.shape[0]):
+        s = x * eq[k, 0] + y * eq[k, 1] + z * eq[k, 2] + eq[k, 3]
+        if s > best:
+            best = s
+            jb = k
+            if s > stop:
+                break
+    return best, jb
+
+
 def on_collision_surface(part: Part, pieces, points=None, normals=None) -> np.ndarray:
     """(f,) bool: the convex pieces reproduce the surface at each barycentre (module doc);
     or at ``points`` (q, 3) metres with inward ``normals``, when given."""
-    from scipy.spatial import ConvexHull, QhullError
-
     _, p, scale = _frame(part)
     outward = -part.normals
     if points is not None:
@@ -223,12 +249,8 @@ def on_collision_surface(part: Part, pieces, points=None, normals=None) -> np.nd
     buried = np.zeros(len(p), bool)
     p = np.ascontiguousarray(p, dtype=np.float64)
     outward = np.ascontiguousarray(outward, dtype=np.float64)
-    for pv, _ in pieces:
-        try:
-            eq = ConvexHull(pv / scale).equations  # (m, 4): n . x + d <= 0 inside
-        except QhullError:
-            continue
-        _mark_piece(p, outward, np.ascontiguousarray(eq), tol, cos_tol, on, buried)
+    for hull in _piece_hulls(pieces, scale):
+        _mark_piece(p, outward, np.ascontiguousarray(hull.equations), tol, cos_tol, on, buried)
     return on & ~buried
 
 
@@ -240,16 +262,7 @@ def _mark_piece(p, outward, eq, tol, cos_tol, on, buried):
     facet puts it more than ``tol`` outside (the largest can only be larger), which is
     most points for most pieces: no (points x facets) matrix is ever formed."""
     for i in range(p.shape[0]):
-        x, y, z = p[i, 0], p[i, 1], p[i, 2]
-        best = -np.inf
-        jb = 0
-        for k in range(eq.shape[0]):
-            s = x * eq[k, 0] + y * eq[k, 1] + z * eq[k, 2] + eq[k, 3]
-            if s > best:
-                best = s
-                jb = k
-                if s > tol:
-                    break
+        best, jb = _largest_plane(p[i, 0], p[i, 1], p[i, 2], eq, tol)
         if best > tol:
             continue
         if best < -tol:
@@ -266,8 +279,6 @@ def tip_clear(part: Part, pieces, points, outward, radii) -> np.ndarray:
     only at the contact. A point on the boundary of one piece can still have another piece
     rise beside it (two pieces meeting at a shallow crease): the tip lands there instead,
     off the contact and with its normal tilted (12 deg, 1.7e-3 L away, on block_inch.step)."""
-    from scipy.spatial import ConvexHull, QhullError
-
     _, _, scale = _frame(part)
     p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3) / scale)
     r = np.ascontiguousarray(np.broadcast_to(np.asarray(radii, dtype=np.float64) / scale,
@@ -275,11 +286,7 @@ def tip_clear(part: Part, pieces, points, outward, radii) -> np.ndarray:
     centres = np.ascontiguousarray(p + np.asarray(outward, dtype=np.float64).reshape(-1, 3) * r[:, None])
     clear = np.ones(len(p), bool)
     tol = COLLISION_TOL * part.size / scale
-    for pv, _ in pieces:
-        try:
-            hull = ConvexHull(pv / scale)
-        except QhullError:
-            continue
+    for hull in _piece_hulls(pieces, scale):
         tri = np.ascontiguousarray(hull.points[hull.simplices])
         _tip_clear_piece(centres, r, np.ascontiguousarray(hull.equations), tri, tol, clear)
     return clear
@@ -294,15 +301,8 @@ def _tip_clear_piece(centres, r, eq, tri, tol, clear):
     for i in range(centres.shape[0]):
         if not clear[i]:
             continue
-        x, y, z = centres[i, 0], centres[i, 1], centres[i, 2]
         need = r[i] - tol
-        best = -np.inf
-        for k in range(eq.shape[0]):
-            s = x * eq[k, 0] + y * eq[k, 1] + z * eq[k, 2] + eq[k, 3]
-            if s > best:
-                best = s
-                if s >= need:
-                    break
+        best, _ = _largest_plane(centres[i, 0], centres[i, 1], centres[i, 2], eq, need)
         if best >= need:
             continue
         if best <= 0.0:  # the centre is inside the piece

@@ -146,10 +146,10 @@ class _View:
     """A camera of the picture: MuJoCo's free camera, framed on the part, and its
     projection of world points to pixels (read back from the scene MuJoCo rendered)."""
 
-    def __init__(self, direction, width: int, height: int):
+    def __init__(self, direction, width: int, height: int, offset=(0.0, 0.0, 0.0)):
         self.direction = np.asarray(direction, dtype=float)
         self.width, self.height = width, height
-        self.gl = None
+        self.offset = np.asarray(offset, dtype=float)  # world position of the model's origin
 
     def camera(self, lookat, distance):
         import mujoco
@@ -239,10 +239,12 @@ def _scene_xml(part: Part, plan, width: int, height: int) -> tuple[str, dict]:
 
 
 def _render_mujoco(part: Part, plan, views, width: int, height: int,
-                   segmentation: bool = False, cameras: list | None = None) -> list[np.ndarray]:
+                   segmentation: bool = False, cameras: list | None = None,
+                   segmentation_out: list | None = None) -> list[np.ndarray]:
     """RGB images (or, with ``segmentation``, per-pixel geom ids: -1 background, 0 the
     part, 1 + k fixture k's pin) for each view direction; ``cameras`` receives each
-    view's :class:`_View` (its projection)."""
+    view's :class:`_View` (its projection), ``segmentation_out`` the segmentation of each
+    RGB view too (one scene and camera for both)."""
     import mujoco
 
     xml, assets = _scene_xml(part, plan, width, height)
@@ -253,31 +255,39 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     _, _, length = _pin_geometry(part, plan)
     ends = np.concatenate([part.vertices - c, plan.points - c,
                            plan.points - plan.normals * length - c])
+    geom = mujoco.mjtObj.mjOBJ_GEOM
+
+    def seg(renderer):
+        img = renderer.render()
+        return np.where(img[..., 1] == geom, img[..., 0], -1)
+
     images = []
     with mujoco.Renderer(m, height, width) as renderer:
         if segmentation:
             renderer.enable_segmentation_rendering()
         for v in views:
-            view = _View(v, width, height)
+            view = _View(v, width, height, offset=c)
             lookat, distance = _fit(ends, view, float(m.vis.global_.fovy))
             renderer.update_scene(d, camera=view.camera(lookat, distance))
             view.read(renderer.scene)
-            img = renderer.render().copy()
-            if segmentation:
-                geom = mujoco.mjtObj.mjOBJ_GEOM
-                img = np.where(img[..., 1] == geom, img[..., 0], -1)
-            images.append(img)
+            images.append(seg(renderer) if segmentation else renderer.render().copy())
+            if segmentation_out is not None and not segmentation:
+                renderer.enable_segmentation_rendering()
+                segmentation_out.append(seg(renderer))
+                renderer.disable_segmentation_rendering()
             if cameras is not None:
-                view.offset = c
                 cameras.append(view)
     return images
 
 
+def _pixel_counts(plan, seg: list) -> np.ndarray:
+    """(k, views) pixels each fixture owns in each segmentation image."""
+    return np.array([[int((s == 1 + i).sum()) for s in seg] for i in range(len(plan.contacts))])
+
+
 def _visibility(part: Part, plan, views, width: int, height: int) -> np.ndarray:
     """(k, views) pixel counts of each fixture in each view's segmentation render."""
-    seg = _render_mujoco(part, plan, views, width, height, segmentation=True)
-    k = len(plan.contacts)
-    return np.array([[int((s == 1 + i).sum()) for s in seg] for i in range(k)])
+    return _pixel_counts(plan, _render_mujoco(part, plan, views, width, height, segmentation=True))
 
 
 def cover_views(plan, part: Part, most: int = 4, least: int = 2) -> np.ndarray:
@@ -534,8 +544,10 @@ def draw_plan(plan, part: Part | None = None, backend: str = "auto", width: int 
         try:
             if views is None:
                 views = cover_views(plan, part)
-            images = _render_mujoco(part, plan, views, width, height, cameras=cameras)
-            visible = _visibility(part, plan, views, width, height) >= MIN_PIXELS
+            seg: list = []
+            images = _render_mujoco(part, plan, views, width, height, cameras=cameras,
+                                    segmentation_out=seg)
+            visible = _pixel_counts(plan, seg) >= MIN_PIXELS
             used = "mujoco-" + os.environ.get("MUJOCO_GL", "default")
         except Exception:  # no GL context on this machine: fall back
             _GL_FAILED.append(True)

@@ -188,6 +188,7 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
     fx = []
     acts = []
     radii = _radii(settings, len(centres), pin_radii)
+    collide = f'contype="0" conaffinity="1" margin="0" gap="{s.margin:.17g}"'
 
     def geoms(k, origin, n) -> str:
         r = radii[k]
@@ -200,7 +201,6 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
                       f'fromto="{_vec(origin)} {_vec(end)}" group="1" {collide} '
                       f'rgba="0.85 0.2 0.15 1"/>')
 
-    collide = f'contype="0" conaffinity="1" margin="0" gap="{s.margin:.17g}"'
     for k, (pc, n) in enumerate(zip(centres, normals)):
         r = radii[k]
         if k in clamps or capped:  # a plunger on a slide along the normal
