@@ -6,8 +6,11 @@
 Each file of tests/data/corpus is loaded as a user would (STL in mm, or in inches for the
 _inch part; STEP in its own unit); the time is the whole load_part (read, merge, checks,
 remeshing). --plans plans every part with default options in each unit and prints whether
-contacts and Q agree. Plus the dense scan-like mesh (the block bisected to ~318k triangles
-with noise of 2e-5 of its size along the normals), with its measured Hausdorff distance.
+contacts and Q agree. Then the over-fine meshes, with their exact Hausdorff distance to
+the input (every vertex, edge midpoint and centroid of both): the scan-like mesh (the block
+bisected to ~318k triangles, noise of 2e-5 of its size along the normals; also its distance
+to the part scanned) and fine CAD exports (OpenCASCADE at a fine chord, as a CAD system
+writes a fine STL).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ sys.path.insert(0, ROOT)
 from fixverify import load_part, plan  # noqa: E402
 from fixverify.geometry.mesh import UNITS  # noqa: E402
 from fixverify.geometry.remesh import (  # noqa: E402
+    areas_of,
     bisect_to_area,
     hausdorff,
     prepare_surface,
@@ -60,19 +64,40 @@ def main(argv=None) -> int:
         ratio = part.areas.max() / np.median(part.areas)
         print(f"{name:20s} {n_in:>6s} {part.triangle_count:6d} {ratio:7.2f} {dt:6.2f}  "
               f"{part.source['units']:5s}  {same}")
+    import io
+
+    import cascadio
     import trimesh
 
-    m = trimesh.load(os.path.join(ROOT, "tests", "data", "corpus", "block_bores.stl"), force="mesh")
+    corpus = os.path.join(ROOT, "tests", "data", "corpus")
+    m = trimesh.load(os.path.join(corpus, "block_bores.stl"), force="mesh")
     v, f, _ = bisect_to_area(m.vertices, m.faces, m.area / 200_000)
     size = np.linalg.norm(np.ptp(v, axis=0))
     vn = trimesh.Trimesh(v, f, process=False).vertex_normals
     v = v + vn * np.random.default_rng(0).normal(scale=2e-5 * size, size=(len(v), 1))
-    t = time.perf_counter()
-    r = prepare_surface(v, f)
-    dt = time.perf_counter() - t
-    h = hausdorff(r.vertices, r.faces, v, f)
-    print(f"scan-like block: {len(f)} -> {len(r.faces)} triangles in {dt:.2f} s; Hausdorff "
-          f"{h / size:.2e} of the size (sampled)")
+    dense = [("scan-like block", v, f, (m.vertices, m.faces))]
+    for name, chord, angle in (("bracket_boss", 2e-3, 0.01), ("block_bores", 1e-3, 0.004),
+                               ("block_bores", 3e-4, 0.003)):
+        with open(os.path.join(corpus, name + ".step"), "rb") as fh:
+            glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=chord,
+                                        tol_angular=angle, use_parallel=False)
+        e = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
+        e.merge_vertices()
+        dense.append((f"{name} fine export", np.asarray(e.vertices), np.asarray(e.faces), None))
+    print(f"\n{'over-fine mesh':24s} {'in':>7s} {'out':>6s} {'max/med':>7s} {'s':>5s}  "
+          "Hausdorff/size (to the part scanned)")
+    for name, v, f, clean in dense:
+        size = np.linalg.norm(np.ptp(v, axis=0))
+        t = time.perf_counter()
+        r = prepare_surface(v, f)
+        dt = time.perf_counter() - t
+        h = hausdorff(r.vertices, r.faces, v, f, max_points=None) / size
+        ar = areas_of(r.vertices, r.faces)
+        extra = ""
+        if clean is not None:
+            extra = f" ({hausdorff(r.vertices, r.faces, *clean, max_points=None) / size:.2e})"
+        print(f"{name:24s} {len(f):7d} {len(r.faces):6d} {ar.max() / np.median(ar):7.2f} {dt:5.2f}  "
+              f"{h:.2e}{extra}")
     return 0
 
 

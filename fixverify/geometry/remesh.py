@@ -6,10 +6,15 @@ are far too fine (the planner's cost is O(F^2) in the exact orders and CoACD's g
 F). :func:`prepare_surface` brings any closed mesh to MIN_TRIANGLES..MAX_TRIANGLES
 triangles with max/median area <= AREA_RATIO_LIMIT:
 
-1. over-fine input (more than MAX_TRIANGLES) is decimated first (quadric error metric,
-   fast-simplification: MIT licence, wheels for every platform, ~0.2 s for 600k
-   triangles); collapses on flat regions cost nothing in the metric, so they go first,
-   and sharp edges are where the quadrics of two planes meet, so they stay;
+1. over-fine input (more than MAX_TRIANGLES, or so many small triangles that splitting the
+   large ones would pass MAX_TRIANGLES) is decimated first by quadric error with a priority
+   queue (libigl's qslim: MPL-2.0, wheels for every platform). Collapses on flat regions
+   cost nothing in the metric, so they go first, and sharp edges are where the quadrics of
+   two planes meet, so they stay. Measured exactly (:func:`hausdorff`), a 326,656-triangle
+   CAD export of the machined block comes to 20,000 triangles within 4.3e-5 of its size
+   and a 318,002-triangle scan within 8.8e-5; fast-simplification, used before, left 1.7e-4
+   on the scan and no closed surface at all on the CAD export. The few flaps a collapse
+   folds over (7 to 17 in 20,000) are collapsed away (:func:`_unfold`);
 2. then every triangle larger than the target area A / n is split by conforming
    longest-edge bisection (Rivara). Bisection only adds midpoints of existing edges: flat
    faces stay exactly flat, sharp edges stay where they are and the surface does not move
@@ -33,7 +38,8 @@ from ..tolerances import AREA_RATIO_LIMIT
 
 __all__ = [
     "MAX_TRIANGLES", "MIN_TRIANGLES", "TARGET_TRIANGLES", "Remeshed", "bisect_to_area",
-    "decimate", "prepare_surface",
+    "closest_points", "decimate", "hausdorff", "inverted_faces", "prepare_surface",
+    "surface_distance",
 ]
 
 #: Bounds of a prepared mesh: enough triangles to sample the surface uniformly, few enough
@@ -43,8 +49,10 @@ MAX_TRIANGLES = 40_000
 #: The area target is surface area / this: bisection leaves areas in (target/2, target],
 #: about 1.5x this many triangles (~20,000) on the corpus.
 TARGET_TRIANGLES = 13_000
-#: Over-fine input is decimated to this many triangles before the bisection.
-DECIMATE_TARGET = 20_000
+#: Over-fine input is decimated to the first of these counts after which the bisection
+#: lands within MAX_TRIANGLES (fine CAD exports keep many small triangles on their fillets).
+DECIMATE_TARGETS = (20_000, 12_000, 8_000)
+DECIMATE_TARGET = DECIMATE_TARGETS[0]
 #: Target counts tried in turn when small triangles pull the median down.
 _TARGET_STEPS = (TARGET_TRIANGLES, 18_000, 24_000)
 REMESH_CHOICES = ("auto", "always", "never")
@@ -61,9 +69,11 @@ class Remeshed:
 def _edge_ids(faces: np.ndarray):
     """Unique undirected edges and, per face, the id of edges (0-1, 1-2, 2-0)."""
     e = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)  # (f,3,2)
-    e_sorted = np.sort(e.reshape(-1, 2), axis=1)
-    uniq, inv = np.unique(e_sorted, axis=0, return_inverse=True)
-    return uniq, inv.reshape(-1, 3)
+    e_sorted = np.sort(e.reshape(-1, 2), axis=1).astype(np.int64)
+    # one int64 key per edge orders as the (low, high) pairs do, and sorts far faster
+    n = int(e_sorted.max()) + 1 if len(e_sorted) else 1
+    keys, inv = np.unique(e_sorted[:, 0] * n + e_sorted[:, 1], return_inverse=True)
+    return np.stack([keys // n, keys % n], axis=1), inv.reshape(-1, 3)
 
 
 def areas_of(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -153,32 +163,104 @@ def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds:
 
 
 def decimate(vertices, faces, target_count: int, labels=None):
-    """Quadric-error decimation to about ``target_count`` triangles (fast-simplification).
+    """Quadric-error decimation to ``target_count`` triangles (libigl's qslim).
 
-    Labels are carried over by the nearest input triangle centroid of each output centroid.
-    Returns (vertices, faces, labels).
+    Labels follow each output triangle's birth triangle in the input. Returns (vertices,
+    faces, labels); the input itself when it has no more than ``target_count`` triangles.
     """
-    import fast_simplification
+    import igl
 
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    f = np.ascontiguousarray(faces, dtype=np.int32)
-    v2, f2 = fast_simplification.simplify(v, f, target_count=int(target_count))
-    v2 = np.asarray(v2, dtype=np.float64)
-    f2 = np.asarray(f2, dtype=np.int64)
-    lab = None
-    if labels is not None:
-        from scipy.spatial import cKDTree
-
-        _, nearest = cKDTree(v[f].mean(axis=1)).query(v2[f2].mean(axis=1))
-        lab = np.asarray(labels)[nearest]
-    return v2, f2, lab
+    v = np.asfortranarray(vertices, dtype=np.float64)
+    f = np.asfortranarray(faces, dtype=np.int32)
+    if len(f) <= target_count:
+        return np.asarray(vertices, np.float64), np.asarray(faces, np.int64), labels
+    v2, f2, birth, _ = igl.qslim(v, f, int(target_count))
+    lab = None if labels is None else np.asarray(labels)[np.asarray(birth)]
+    return np.ascontiguousarray(v2), np.ascontiguousarray(f2, dtype=np.int64), lab
 
 
-def _decimate_closed(v, f, labels):
-    """Decimate to DECIMATE_TARGET, and when the result is not a closed manifold (quadric
-    collapses can fold a noisy surface), retry with more triangles left."""
-    for target in (DECIMATE_TARGET, int(1.4 * DECIMATE_TARGET), int(1.9 * DECIMATE_TARGET)):
-        v2, f2, lab2 = decimate(v, f, target, labels)
+def _face_normals(v, f):
+    c = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.linalg.norm(c, axis=1, keepdims=True)
+    return c / np.where(n > 0, n, 1.0)
+
+
+def inverted_faces(v, f) -> np.ndarray:
+    """Triangles folded over (a flap): the normal opposes those of two or more of the three
+    edge neighbours (dot < -0.5, 120 deg). Needs a closed manifold (two faces per edge)."""
+    n = _face_normals(v, f)
+    _, eid = _edge_ids(f)
+    flat = eid.ravel()
+    order = np.argsort(flat, kind="stable")
+    pair = order.reshape(-1, 2)  # the two (face, corner) slots of each edge
+    other = np.empty(len(flat), dtype=np.int64)
+    other[pair[:, 0]], other[pair[:, 1]] = pair[:, 1] // 3, pair[:, 0] // 3
+    dots = np.einsum("ij,ij->i", np.repeat(n, 3, axis=0), n[other]).reshape(-1, 3)
+    return np.nonzero((dots < -0.5).sum(axis=1) >= 2)[0]
+
+
+def _unfold(v, f, labels, rounds: int = 20):
+    """Remove folded flaps (a quadric collapse can leave a few on noisy or sliver-rich
+    input: 7 and 17 of 20,000 triangles on the corpus block's dense export and scan) by
+    collapsing an edge of each, until none is left or ``rounds`` have passed."""
+    f = np.array(f, dtype=np.int64)
+    lab = None if labels is None else np.asarray(labels)
+    for _ in range(rounds):
+        bad = inverted_faces(v, f)
+        if not len(bad):
+            break
+        alive = np.ones(len(f), bool)
+        touched = np.zeros(len(v), bool)
+        vf = [[] for _ in range(len(v))]  # vertex -> faces
+        for k, tri in enumerate(f):
+            for x in tri:
+                vf[x].append(k)
+        n = _face_normals(v, f)
+        flipped = np.zeros(len(f), bool)
+        flipped[bad] = True
+        for k in bad:
+            tri = f[k]
+            if not alive[k] or touched[tri].any():
+                continue
+            # of the six collapses of the flap's edges (b onto a), the one that moves b
+            # least off the planes of its unfolded faces, and keeps the surface a manifold
+            # (the ends share exactly the two opposite vertices)
+            best = None
+            for j in range(3):
+                for a, b in ((int(tri[j]), int(tri[(j + 1) % 3])), (int(tri[(j + 1) % 3]), int(tri[j]))):
+                    fa = [g for g in vf[a] if alive[g]]
+                    fb = [g for g in vf[b] if alive[g]]
+                    both = [g for g in fa if b in f[g]]
+                    ring_a = {int(y) for g in fa for y in f[g]} - {a}
+                    ring_b = {int(y) for g in fb for y in f[g]} - {b}
+                    if len(both) != 2 or len(ring_a & ring_b) != 2:
+                        continue
+                    keep = [g for g in fb if g not in both and not flipped[g]]
+                    cost = max((abs(float(n[g] @ (v[a] - v[b]))) for g in keep), default=np.inf)
+                    if best is None or cost < best[0]:
+                        best = (cost, a, b, both, fb, ring_a | ring_b)
+            if best is None:
+                continue
+            _, a, b, both, fb, ring = best
+            for g in both:
+                alive[g] = False
+            for g in fb:
+                if alive[g]:
+                    f[g][f[g] == b] = a
+            touched[list(ring | {a, b})] = True
+        if alive.all():
+            break
+        f, lab = f[alive], None if lab is None else lab[alive]
+    used, f = np.unique(f, return_inverse=True)
+    return v[used], f.reshape(-1, 3), lab
+
+
+def _decimate_closed(v, f, labels, target):
+    """Decimate to ``target`` and, when the result is not a closed manifold (a collapse can
+    fold a noisy surface), retry with more triangles left."""
+    for t in (target, int(1.4 * target), int(1.9 * target)):
+        v2, f2, lab2 = decimate(v, f, t, labels)
+        v2, f2, lab2 = _unfold(v2, f2, lab2)
         a = areas_of(v2, f2)
         keep = a > 1e-12 * np.median(a)
         # a collapse can leave a folded pair: the same triangle twice, back to back;
@@ -190,7 +272,8 @@ def _decimate_closed(v, f, labels):
         _, eid = _edge_ids(f2)
         counts = np.bincount(eid.ravel())
         if len(f2) and np.all(counts == 2):
-            return v2, f2, lab2
+            used, f2 = np.unique(f2, return_inverse=True)  # drop collapsed-away vertices
+            return v2[used], f2.reshape(-1, 3), lab2
     raise MeshError(
         f"decimating {len(f)} triangles did not give a closed surface; pass remesh='never' "
         "(--remesh never) to plan on the mesh as it is"
@@ -216,27 +299,38 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
     areas = areas_of(v, f)
     if not needs_remesh(f, areas, mode):
         return Remeshed(v, f, labels, ())
-    steps = []
     n0, ratio0 = len(f), _ratio(areas)
-    if len(f) > MAX_TRIANGLES:
-        v, f, labels = _decimate_closed(v, f, labels)
-        steps.append(f"decimated (quadric error) {n0} -> {len(f)} triangles")
-    total = float(areas_of(v, f).sum())
-    best = None
-    for count in _TARGET_STEPS:
-        v2, f2, lab2 = bisect_to_area(v, f, total / count, labels)
-        a2 = areas_of(v2, f2)
-        best = (v2, f2, lab2, a2, count)
-        if _ratio(a2) <= AREA_RATIO_LIMIT and len(f2) <= MAX_TRIANGLES:
+    steps = []
+    # bisection alone when the input is not over-fine; otherwise, or when it would leave
+    # more than MAX_TRIANGLES, decimation first, to fewer triangles until it fits
+    result = _bisect_within_bounds(v, f, labels) if n0 <= MAX_TRIANGLES else None
+    vd, fd, ld = v, f, labels
+    for target in DECIMATE_TARGETS:
+        if result is not None and result[4]:
             break
-    v2, f2, lab2, a2, count = best
+        vd, fd, ld = _decimate_closed(vd, fd, ld, target)  # each from the last: faster
+        steps = [f"decimated (quadric error) {n0} -> {len(fd)} triangles"]
+        result = _bisect_within_bounds(vd, fd, ld)
+    v2, f2, lab2, count, _, n_before = result
     steps.append(
         f"split by longest-edge bisection to area <= A/{count} (rule: {n0} triangles, "
         f"max/median area {ratio0:.3g}; wanted {MIN_TRIANGLES}-{MAX_TRIANGLES} and <= "
-        f"{AREA_RATIO_LIMIT:g}): {len(f)} -> {len(f2)} triangles, max/median area now "
-        f"{_ratio(a2):.3g}"
+        f"{AREA_RATIO_LIMIT:g}): {n_before} -> {len(f2)} triangles, max/median area now "
+        f"{_ratio(areas_of(v2, f2)):.3g}"
     )
     return Remeshed(v2, f2, lab2, tuple(steps))
+
+
+def _bisect_within_bounds(v, f, labels):
+    """Bisection to the first target count of _TARGET_STEPS that meets the area ratio
+    within MAX_TRIANGLES. Returns (v, f, labels, count, within bounds, input count)."""
+    total = float(areas_of(v, f).sum())
+    for count in _TARGET_STEPS:
+        v2, f2, lab2 = bisect_to_area(v, f, total / count, labels)
+        ok = _ratio(areas_of(v2, f2)) <= AREA_RATIO_LIMIT and len(f2) <= MAX_TRIANGLES
+        if ok or len(f2) > MAX_TRIANGLES:  # a larger count only adds triangles
+            break
+    return v2, f2, lab2, count, ok and len(f2) >= MIN_TRIANGLES, len(f)
 
 
 def _closest_on_triangles(p, a, b, c):
@@ -274,53 +368,32 @@ def _closest_on_triangles(p, a, b, c):
     return out  # NaN rows only for degenerate triangles; callers also try the corners
 
 
-def closest_points(points, vertices, faces, candidates: int = 64):
-    """Closest surface points of ``points`` (m, 3) on the surface (vertices, faces).
+def closest_points(points, vertices, faces):
+    """Closest surface points of ``points`` (m, 3) on the surface (vertices, faces), exact:
+    libigl's AABB tree over the triangles (long CAD slivers included).
 
-    Returns (closest (m, 3), triangle (m,) int, distance (m,)). Exact against every
-    triangle when there are at most 4096 (coarse CAD meshes); otherwise against the
-    triangles owning the ``candidates`` nearest of their corners, edge midpoints and
-    centroids (long slivers have far-away centroids but near corners). An upper bound when
-    the closest triangle is not among them, so a bound it passes holds.
+    Returns (closest (m, 3), triangle (m,) int, distance (m,)).
     """
-    from scipy.spatial import cKDTree
+    import igl
 
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
-    if len(tri) <= 4096:
-        near = np.broadcast_to(np.arange(len(tri)), (len(points), len(tri)))
-    else:
-        marks = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2], 0.5 * (tri[:, 0] + tri[:, 1]),
-                                0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0]),
-                                tri.mean(axis=1)])
-        owner = np.tile(np.arange(len(tri)), 7)
-        _, idx = cKDTree(marks).query(points, k=candidates)
-        near = owner[idx.reshape(len(points), candidates)]
-    best = np.full(len(points), np.inf)
-    where = np.zeros((len(points), 3))
-    which = np.zeros(len(points), dtype=np.int64)
-    for j in range(near.shape[1]):
-        t = tri[near[:, j]]
-        cands = [_closest_on_triangles(points, t[:, 0], t[:, 1], t[:, 2])]
-        cands += [t[:, corner] for corner in range(3)]  # degenerate triangles: their corners
-        for q in cands:
-            d = np.linalg.norm(points - q, axis=1)
-            better = d < best  # NaN rows (degenerate triangles) never win
-            best[better] = d[better]
-            where[better] = q[better]
-            which[better] = near[better, j]
-    return where, which, best
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    tree = igl.AABB()
+    tree.init(v, f)
+    d2, which, where = tree.squared_distance(v, f, p)
+    return np.asarray(where), np.asarray(which, dtype=np.int64), np.sqrt(np.asarray(d2))
 
 
-def surface_distance(points, vertices, faces, candidates: int = 64) -> np.ndarray:
+def surface_distance(points, vertices, faces) -> np.ndarray:
     """Distance from each point (m, 3) to the surface (see :func:`closest_points`)."""
-    return closest_points(points, vertices, faces, candidates)[2]
+    return closest_points(points, vertices, faces)[2]
 
 
 def hausdorff(va, fa, vb, fb, max_points: int | None = 20_000, seed: int = 0) -> float:
-    """Symmetric Hausdorff distance between two surfaces, measured at the vertices, edge
-    midpoints and centroids of each (a seeded sample of ``max_points`` of them per side
-    when there are more; see :func:`surface_distance`)."""
+    """Symmetric Hausdorff distance between two surfaces, measured exactly from the
+    vertices, edge midpoints and centroids of each (a seeded sample of ``max_points`` of
+    them per side when there are more) to the other surface."""
     rng = np.random.default_rng(seed)
 
     def samples(v, f):

@@ -18,9 +18,10 @@ from fixverify.geometry.remesh import (
     MAX_TRIANGLES,
     MIN_TRIANGLES,
     areas_of,
+    closest_points,
     hausdorff,
+    inverted_faces,
     prepare_surface,
-    surface_distance,
 )
 from fixverify.shapes import stl_bytes
 
@@ -120,28 +121,93 @@ def test_float32_jittered_duplicates_load_like_the_clean_export(tmp_path):
     assert MIN_TRIANGLES <= _load(str(path), units="mm").triangle_count <= MAX_TRIANGLES
 
 
-def test_dense_scan_like_mesh_is_decimated_into_bounds():
-    # a 300k-triangle scan of the machined block: the CAD export bisected to ~300k
-    # triangles, vertices moved along their normals by seeded noise of 2e-5 of the size
+def _dense_block():
+    """The machined block's CAD export bisected to ~318k triangles: an over-fine export
+    with exactly flat faces."""
     from fixverify.geometry.remesh import bisect_to_area
 
     m = trimesh.load(os.path.join(CORPUS, "block_bores.stl"), force="mesh")
     v, f, _ = bisect_to_area(m.vertices, m.faces, m.area / 200_000)
     assert len(f) > 300_000
-    size = np.linalg.norm(np.ptp(v, axis=0))
-    normals = trimesh.Trimesh(v, f, process=False).vertex_normals
-    v = v + normals * np.random.default_rng(0).normal(scale=2e-5 * size, size=(len(v), 1))
-    r = prepare_surface(v, f)
+    return m, v, f
+
+
+def _normals(v, f):
+    c = np.cross(v[f][:, 1] - v[f][:, 0], v[f][:, 2] - v[f][:, 0])
+    return c / np.linalg.norm(c, axis=1, keepdims=True)
+
+
+def _decimated_well(r, v, f, size):
     assert MIN_TRIANGLES <= len(r.faces) <= MAX_TRIANGLES
     a = areas_of(r.vertices, r.faces)
     assert a.max() / np.median(a) <= 4.0
     assert any("decimated" in s for s in r.steps)
-    # the decimated surface stays on the scan: its vertices within 2e-4 of the size; the
-    # scan's points within 3e-3 (quadric decimation cuts a few corners of the 1 mm
-    # chamfers; issue note: above the 1e-4 target)
-    assert surface_distance(r.vertices, v, f).max() <= 2e-4 * size
-    sample = np.random.default_rng(1).choice(len(v), 20_000, replace=False)
-    assert surface_distance(v[sample], r.vertices, r.faces).max() <= 3e-3 * size
+    m = trimesh.Trimesh(r.vertices, r.faces, process=False)
+    assert m.is_watertight and m.is_winding_consistent
+    assert len(inverted_faces(r.vertices, r.faces)) == 0  # no folded flap left
+    # exact distances, every vertex, edge midpoint and centroid of both surfaces
+    return hausdorff(r.vertices, r.faces, v, f, max_points=None) / size
+
+
+def test_dense_scan_like_mesh_is_decimated_into_bounds_and_onto_the_scan():
+    # a 300k-triangle scan of the machined block: vertices of the dense export moved along
+    # their normals by seeded noise of 2e-5 of the size (at most 9.5e-5 of it)
+    m, v, f = _dense_block()
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    normals = trimesh.Trimesh(v, f, process=False).vertex_normals
+    v = v + normals * np.random.default_rng(0).normal(scale=2e-5 * size, size=(len(v), 1))
+    r = prepare_surface(v, f)
+    assert _decimated_well(r, v, f, size) <= 1e-4  # measured 8.8e-5
+    # and near the part that was scanned
+    assert hausdorff(r.vertices, r.faces, m.vertices, m.faces, max_points=None) <= 1e-4 * size
+
+
+def test_dense_export_is_decimated_with_its_flat_faces_flat():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, v, f = _dense_block()
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    r = prepare_surface(v, f)
+    assert _decimated_well(r, v, f, size) <= 1e-5  # measured 1.1e-7
+    # the block's flat faces (planar patches of more than 1 % of the area) ...
+    n = _normals(v, f)
+    adj = trimesh.Trimesh(v, f, process=False).face_adjacency
+    same = np.linalg.norm(n[adj[:, 0]] - n[adj[:, 1]], axis=1) < 1e-12
+    _, patch = connected_components(coo_matrix(
+        (np.ones(same.sum()), (adj[same, 0], adj[same, 1])), shape=(len(f), len(f))))
+    area = areas_of(v, f)
+    flat = np.bincount(patch, area)[patch] > 0.01 * area.sum()
+    # ... are as flat after decimation: the normal of every triangle over one of them is
+    # the face's to 1e-7 (qslim's placement rounds some to 1e-9..1e-8: 0.7 % of the area)
+    _, under, _ = closest_points(r.vertices[r.faces].mean(axis=1), v, f)
+    over = flat[under]
+    dev = np.linalg.norm(_normals(r.vertices, r.faces) - n[under], axis=1)
+    a = areas_of(r.vertices, r.faces)
+    assert a[over].sum() == pytest.approx(area[flat].sum(), rel=1e-4)
+    assert a[over & (dev > 1e-7)].sum() <= 1e-6 * a[over].sum()
+    assert a[over & (dev > 1e-9)].sum() <= 0.01 * a[over].sum()
+
+
+@pytest.mark.parametrize("name,tolerance", [("bracket_boss", (2e-3, 0.01)),
+                                            ("block_bores", (1e-3, 0.004))])
+def test_fine_cad_exports_are_brought_into_bounds(name, tolerance):
+    # a CAD system's fine STL export: cylinders and fillets in thousands of slivers. Before
+    # qslim, bracket_boss's (20,144 triangles) came out at 55,774 and block_bores's
+    # (113,032) at 153,860 in 31 s; a 171,672-triangle one was refused as not closed
+    import io
+
+    import cascadio
+
+    with open(os.path.join(CORPUS, name + ".step"), "rb") as fh:
+        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=tolerance[0],
+                                    tol_angular=tolerance[1], use_parallel=False)
+    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
+    m.merge_vertices()
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    assert len(f) > 20_000
+    r = prepare_surface(v, f)
+    assert _decimated_well(r, v, f, np.linalg.norm(np.ptp(v, axis=0))) <= 1e-4
 
 
 def test_step_faces_reach_the_contacts_with_exact_normals():
