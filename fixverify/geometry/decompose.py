@@ -62,7 +62,8 @@ def _key(vertices: np.ndarray, faces: np.ndarray, opts: CoacdOptions) -> str:
     h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     version = getattr(coacd, "__version__", "unknown")
-    h.update(json.dumps({"opts": asdict(opts), "coacd": version}, sort_keys=True).encode())
+    h.update(json.dumps({"opts": asdict(opts), "coacd": version, "preprocess": "off"},
+                        sort_keys=True).encode())
     return h.hexdigest()
 
 
@@ -117,6 +118,11 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
         coacd.Mesh(v, f),
+        # the intake has checked the surface closed, manifold and consistently wound;
+        # CoACD's own check also refuses touching slivers as "self-intersection" and then
+        # rebuilds the part from voxels, every piece 1/200 of the size too large (a fine
+        # CAD export of the corpus block: no triangle was left contactable)
+        preprocess_mode="off",
         threshold=opts.threshold,
         max_convex_hull=opts.max_convex_hull,
         preprocess_resolution=opts.preprocess_resolution,

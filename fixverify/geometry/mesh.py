@@ -76,7 +76,8 @@ class Part:
     #: (point, direction) of an axis every CAD face is a surface of revolution about
     revolution: tuple | None = None
     #: (v, 3) float metres and (f, 3) int: the checked surface before remeshing, which the
-    #: convex decomposition uses (the remeshed one only adds vertices on the same surface)
+    #: convex decomposition uses (the remeshed one only adds vertices on the same surface);
+    #: for an over-fine input, its decimation to COLLISION_TRIANGLES (remesh.Remeshed)
     original_vertices: np.ndarray | None = None
     original_faces: np.ndarray | None = None
     #: (v, 3) float: ``vertices`` and ``original_vertices`` in the input's own numbers
@@ -315,6 +316,56 @@ def _check_file(path: str) -> None:
         raise MeshError(f"{path}: the file is empty; export the part again")
 
 
+def _split_caps(v, f, lab, zero):
+    """Drop the zero-area triangles ``zero``. A *cap*, three distinct collinear vertices
+    (a fine CAD export in float32 writes a few), has one vertex c on the edge ab of the
+    others; dropping it alone would leave a hole, so the triangle across ab is split at c
+    (each half keeps its orientation and label). Returns (faces, labels, (dropped, caps))."""
+    f = [list(map(int, t)) for t in np.asarray(f)]
+    lab = None if lab is None else list(lab)
+    drop = set(int(k) for k in np.flatnonzero(zero))
+    edge_faces: dict = {}
+
+    def register(k, add=True):
+        for j in range(3):
+            e = frozenset((f[k][j], f[k][(j + 1) % 3]))
+            if add:
+                edge_faces.setdefault(e, []).append(k)
+            else:
+                edge_faces[e] = [x for x in edge_faces[e] if x != k]
+
+    for k in range(len(f)):
+        register(k)
+    caps = 0
+    for k in sorted(drop):
+        t = f[k]
+        if len(set(t)) < 3:
+            continue
+        for j in range(3):  # c: the vertex strictly between the other two
+            a, b, c = t[(j + 1) % 3], t[(j + 2) % 3], t[j]
+            ab = v[b] - v[a]
+            if 0.0 < float((v[c] - v[a]) @ ab) < float(ab @ ab):
+                break
+        else:
+            continue
+        across = [u for u in edge_faces.get(frozenset((a, b)), []) if u not in drop]
+        if len(across) != 1:
+            continue
+        u = across[0]
+        register(u, add=False)
+        tu = f[u]
+        f[u] = [c if x == b else x for x in tu]  # the half on a's side
+        f.append([c if x == a else x for x in tu])  # the half on b's side
+        if lab is not None:
+            lab.append(lab[u])
+        register(u)
+        register(len(f) - 1)
+        caps += 1
+    keep = np.array([k not in drop for k in range(len(f))], dtype=bool)
+    out = np.asarray(f, dtype=np.int64).reshape(-1, 3)[keep]
+    return out, None if lab is None else np.asarray(lab)[keep], (len(drop), caps)
+
+
 def merge_close(vertices: np.ndarray, faces: np.ndarray, tol: float):
     """Merge vertices closer than ``tol`` (each group takes its lowest-index member's
     coordinates, so nothing moves); returns (vertices, faces, number merged)."""
@@ -390,7 +441,11 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     if med == 0.0 or not np.any(keep):
         raise MeshError(f"{name}: every triangle has zero area; the mesh is not a solid")
     if not np.all(keep):
-        steps.append(f"dropped {int(np.sum(~keep))} zero-area triangles")
+        f, lab, split = _split_caps(v, f, lab, ~keep)
+        keep = np.ones(len(f), bool)
+        steps.append(f"dropped {split[0]} zero-area triangles"
+                     + (f" ({split[1]} with a vertex on the opposite edge: the neighbour across "
+                        "that edge was split at the vertex)" if split[1] else ""))
     f, lab = f[keep], None if lab is None else lab[keep]
     _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
     if len(first) != len(f):
@@ -444,6 +499,8 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
         )
     part = _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
                   r.labels, cad_faces, scale, unit_name, name, steps, remesh)
+    if r.collision is not None:  # over-fine input: CoACD decomposes a decimated surface
+        v, f = r.collision
     return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
                    "unit_original_vertices": v})
 

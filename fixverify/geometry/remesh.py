@@ -53,6 +53,10 @@ TARGET_TRIANGLES = 13_000
 #: lands within MAX_TRIANGLES (fine CAD exports keep many small triangles on their fillets).
 DECIMATE_TARGETS = (20_000, 12_000, 8_000)
 DECIMATE_TARGET = DECIMATE_TARGETS[0]
+#: A decimated input is decimated on to this many triangles for the convex decomposition
+#: (the 171,672-triangle fine block export: within 3.9e-5 of its size at 2,000 triangles;
+#: flat faces stay flat, so the pieces reproduce them exactly).
+COLLISION_TRIANGLES = 2_000
 #: Target counts tried in turn when small triangles pull the median down.
 _TARGET_STEPS = (TARGET_TRIANGLES, 18_000, 24_000)
 REMESH_CHOICES = ("auto", "always", "never")
@@ -64,6 +68,10 @@ class Remeshed:
     faces: np.ndarray  # (f, 3) int
     labels: np.ndarray | None  # (f,) int, carried from the input's labels
     steps: tuple[str, ...]  # what was done, for the plan's ``mesh.preprocess``
+    #: (vertices, faces) for the convex decomposition when the input was decimated: the
+    #: decimation carried on to COLLISION_TRIANGLES (CoACD's time grows with the count:
+    #: 94 s on 20,000 triangles of the fine block export, 14 s on 1,500); None: the input
+    collision: tuple | None = None
 
 
 def _edge_ids(faces: np.ndarray):
@@ -312,13 +320,17 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
         steps = [f"decimated (quadric error) {n0} -> {len(fd)} triangles"]
         result = _bisect_within_bounds(vd, fd, ld)
     v2, f2, lab2, count, _, n_before = result
+    collision = None
+    if steps:  # decimated: carry on, from the last mesh, for CoACD
+        vc, fc, _ = _decimate_closed(vd, fd, None, COLLISION_TRIANGLES)
+        collision = (vc, fc)
     steps.append(
         f"split by longest-edge bisection to area <= A/{count} (rule: {n0} triangles, "
         f"max/median area {ratio0:.3g}; wanted {MIN_TRIANGLES}-{MAX_TRIANGLES} and <= "
         f"{AREA_RATIO_LIMIT:g}): {n_before} -> {len(f2)} triangles, max/median area now "
         f"{_ratio(areas_of(v2, f2)):.3g}"
     )
-    return Remeshed(v2, f2, lab2, tuple(steps))
+    return Remeshed(v2, f2, lab2, tuple(steps), collision)
 
 
 def _bisect_within_bounds(v, f, labels):

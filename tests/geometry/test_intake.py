@@ -296,3 +296,28 @@ def test_hole_error_names_the_file_and_a_fix_that_works(tmp_path):
     msg = str(err.value)
     assert str(path) in msg and "not closed" in msg and "STEP" in msg
     assert "fill_holes" not in msg and "\n" not in msg
+
+
+def test_a_zero_area_cap_is_removed_without_a_hole():
+    # a fine CAD export in float32 writes a few caps: three distinct collinear vertices,
+    # one on the others' edge. Dropping the cap alone left a hole ("not closed: 24 edges
+    # border a hole" on a 171,672-triangle export); the triangle across the edge is split
+    from fixverify.geometry.mesh import part_from_arrays
+    from fixverify.shapes import cube
+
+    v, f = cube(n=1)
+    v, f = np.asarray(v, float), np.asarray(f)
+    t = f[0]
+    j = int(np.argmax([np.linalg.norm(v[t[(k + 1) % 3]] - v[t[(k + 2) % 3]]) for k in range(3)]))
+    x, p, q = t[j], t[(j + 1) % 3], t[(j + 2) % 3]  # edges x->p, p->q (the diagonal), q->x
+    assert np.linalg.norm(v[p] - v[q]) > 1.2
+    c = len(v)
+    v = np.vstack([v, 0.5 * (v[p] + v[q])])  # exactly on p-q
+    # the triangle split at c, and the cap (p, q, c) of zero area closing the surface
+    faces = np.vstack([f[1:], [[x, p, c], [x, c, q], [p, q, c]]])
+    directed = {(t[j], t[(j + 1) % 3]) for t in faces for j in range(3)}
+    assert all((e[1], e[0]) in directed for e in directed)
+    part = part_from_arrays(v, faces, units="m")
+    assert any("split at the vertex" in s for s in part.source["preprocess"])
+    m = trimesh.Trimesh(part.vertices, part.faces, process=False)
+    assert m.is_watertight and m.volume == pytest.approx(1.0, rel=1e-9)

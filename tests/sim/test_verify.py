@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import mujoco
 import numpy as np
@@ -168,7 +169,6 @@ def test_reasons_name_the_real_cause():
     # a turned shaft (every CAD face coaxial) is not holdable: the reason says so, not
     # "lower --coacd-threshold"; a 3 mm plate's Q_capped is so small that the capped drift
     # bound exceeds 1 % of its size: the settings cannot judge it, so nothing "held"
-    import os
     import warnings
 
     from ..conftest import ROOT
@@ -185,3 +185,34 @@ def test_reasons_name_the_real_cause():
     r = verify(p, part=plate, trials=2)
     assert r.capped.drift_bound > 0.01 * r.settings["size"]
     assert r.verdict is Verdict.FAIL and r.reason is Reason.BOUND_TOO_LOOSE
+
+
+def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
+    # the corpus block as a CAD system writes a fine STL (OpenCASCADE at a 0.001 mm chord,
+    # float32, mm): 113,032 triangles. Decimated for the planner, decimated further for
+    # CoACD, decomposed without CoACD's voxel rebuild (which made every piece 1/200 of the
+    # size too large and left no triangle contactable); plans and verifies PASS
+    import io
+
+    import cascadio
+    import trimesh
+
+    from fixverify.shapes import stl_bytes
+
+    from ..conftest import ROOT
+
+    step = os.path.join(ROOT, "tests", "data", "corpus", "block_bores.step")
+    with open(step, "rb") as fh:
+        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=1e-3,
+                                    tol_angular=0.004, use_parallel=False)
+    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
+    m.merge_vertices()
+    path = tmp_path / "block_fine.stl"
+    path.write_bytes(stl_bytes(np.asarray(m.vertices) * 1000.0, np.asarray(m.faces)))
+    part = load_part(str(path), units="mm")
+    assert any("decimated" in s for s in part.source["preprocess"])
+    assert len(part.original_faces) <= 2_000 < part.triangle_count
+    p = plan(part, kicks=2)
+    assert p.pins["pin_radius"] > 0 and p.pins["contactable_share"] > 0.5
+    r = verify(p, part=part, trials=4)
+    assert r.verdict is Verdict.PASS, (r.reason, r.notes)
