@@ -2,10 +2,14 @@
 
     python scripts/corpus_run.py            # cold: FIXVERIFY_CACHE in a fresh temporary folder
     python scripts/corpus_run.py --warm     # with the user's decomposition cache
+    python scripts/corpus_run.py --fine     # also fine CAD STL exports of three parts
 
 For each corpus file (not the assembly): the default plan (locator pins), its Q, pin radius
 and the contactable share of the surface; the point-contact Q (pin radius 0) for
 comparison; the verdict of `verify`; the cold (or warm) wall time of plan + verify.
+--fine adds STL exports of block_bores, bracket_boss and housing at a fine chord (what a CAD
+system writes when asked for a smooth STL: 10^4 to 10^5 triangles, float32, mm), made with
+cascadio in a temporary folder; the wall time then includes the intake's decimation.
 """
 
 from __future__ import annotations
@@ -21,10 +25,38 @@ import warnings
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
+#: (part, chord mm, angle rad) of the fine exports
+FINE = (("block_bores", 3e-4, 0.003), ("bracket_boss", 2e-3, 0.01), ("housing", 2e-3, 0.01))
+
+
+def _fine_exports(folder: str) -> list[str]:
+    import io
+
+    import cascadio
+    import numpy as np
+    import trimesh
+
+    from fixverify.shapes import stl_bytes
+
+    out = []
+    for name, chord, angle in FINE:
+        with open(os.path.join(ROOT, "tests", "data", "corpus", name + ".step"), "rb") as fh:
+            glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=chord,
+                                        tol_angular=angle, use_parallel=False)
+        m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
+        m.merge_vertices()
+        path = os.path.join(folder, f"{name}_fine_{len(m.faces)}.stl")
+        with open(path, "wb") as fh:
+            fh.write(stl_bytes(np.asarray(m.vertices) * 1000.0, np.asarray(m.faces)))
+        out.append(path)
+    return out
+
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--warm", action="store_true")
+    ap.add_argument("--fine", action="store_true")
     a = ap.parse_args(argv)
     if not a.warm:
         os.environ["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
@@ -33,7 +65,9 @@ def main(argv=None) -> int:
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
                    if "two_blocks" not in p)
-    print(f"{'part':20s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "
+    if a.fine:
+        files += _fine_exports(tempfile.mkdtemp(prefix="fixverify-fine-"))
+    print(f"{'part':26s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "
           f"{'reason':18s} {'pieces':>6s} {'plan+verify s':>13s}")
     for path in files:
         name = os.path.basename(path)
@@ -44,7 +78,7 @@ def main(argv=None) -> int:
         r = verify(p, part=part)
         dt = time.perf_counter() - t
         q0 = plan(part, pin_radius=0).quality
-        print(f"{name:20s} {p.quality:7.4f} {p.pins['pin_radius_units']:6.3g} "
+        print(f"{name:26s} {p.quality:7.4f} {p.pins['pin_radius_units']:6.3g} "
               f"{p.pins['contactable_share']:5.2f} {q0:7.4f} {r.verdict.name:8s} "
               f"{r.reason.name.lower():18s} {r.part['pieces']:6d} {dt:13.1f}", flush=True)
     return 0
