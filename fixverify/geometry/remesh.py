@@ -209,8 +209,9 @@ def inverted_faces(v, f) -> np.ndarray:
 
 def _unfold(v, f, labels, rounds: int = 20):
     """Remove folded flaps (a quadric collapse can leave a few on noisy or sliver-rich
-    input: 7 and 17 of 20,000 triangles on the corpus block's dense export and scan) by
-    collapsing an edge of each, until none is left or ``rounds`` have passed."""
+    input: 7 and 17 of 20,000 triangles on the corpus block's dense export and scan, ~80
+    at the chamfered corners of its fine CAD export) by collapsing an edge of each, until
+    none is left or ``rounds`` have passed."""
     f = np.array(f, dtype=np.int64)
     lab = None if labels is None else np.asarray(labels)
     for _ in range(rounds):
@@ -263,6 +264,65 @@ def _unfold(v, f, labels, rounds: int = 20):
     return v[used], f.reshape(-1, 3), lab
 
 
+#: A decimated vertex within this fraction of the size of one flat face of the input is
+#: moved onto that face's plane: qslim's placement leaves them 1e-13 off, which tilted
+#: small triangles by 1e-9..1e-8 (0.7 % of the flat area of the dense block).
+PLANE_SNAP_RTOL = 1e-8
+#: Flat faces: coplanar patches (adjacent normals equal to 1e-12) of more than this
+#: fraction of the area.
+FLAT_FACE_SHARE = 0.01
+
+
+def _flat_faces(v, f):
+    """[(unit normal n, offset d, triangles)] of the input's flat faces: n . x + d = 0."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = _face_normals(v, f)
+    area = areas_of(v, f)
+    edges, eid = _edge_ids(f)
+    flat = eid.ravel()
+    order = np.argsort(flat, kind="stable")
+    pair = order.reshape(-1, 2) // 3  # the two faces of each edge (closed manifold)
+    same = np.linalg.norm(n[pair[:, 0]] - n[pair[:, 1]], axis=1) <= 1e-12
+    g = coo_matrix((np.ones(int(same.sum())), (pair[same, 0], pair[same, 1])),
+                   shape=(len(f), len(f)))
+    _, patch = connected_components(g, directed=False)
+    sums = np.bincount(patch, area)
+    out = []
+    for k in np.flatnonzero(sums > FLAT_FACE_SHARE * area.sum()):
+        tris = np.flatnonzero(patch == k)
+        nk = (n[tris] * area[tris, None]).sum(axis=0)
+        nk /= np.linalg.norm(nk)
+        out.append((nk, -float(np.mean(v[f[tris]].reshape(-1, 3) @ nk)), tris))
+    return out
+
+
+def _snap_to_flat_faces(vd, fd, planes, v, f, size):
+    """Move the decimated vertices that lie inside one of the input's flat faces (within
+    PLANE_SNAP_RTOL) exactly onto its plane."""
+    if not planes:
+        return vd
+    tol = PLANE_SNAP_RTOL * size
+    near = np.zeros((len(vd), len(planes)), bool)
+    for k, (_, _, tris) in enumerate(planes):
+        near[:, k] = surface_distance(vd, v, f[tris]) <= tol
+    # only the vertices inside one flat face: a vertex on a crease or a corner stays where
+    # the decimation put it (moved onto the crease, a sliver along it lost its area)
+    near[near.sum(axis=1) > 1] = False
+    out = vd.copy()
+    combos, group = np.unique(near, axis=0, return_inverse=True)
+    for c, combo in enumerate(combos):  # one face, an edge of two, a corner of three ...
+        ks = np.flatnonzero(combo)
+        if not len(ks):
+            continue
+        rows = np.flatnonzero(group.reshape(-1) == c)
+        a = np.array([planes[k][0] for k in ks])  # (m, 3)
+        r = out[rows] @ a.T + np.array([planes[k][1] for k in ks])  # (q, m)
+        out[rows] -= (r @ np.linalg.pinv(a @ a.T).T) @ a
+    return out
+
+
 def _decimate_closed(v, f, labels, target):
     """Decimate to ``target`` and, when the result is not a closed manifold (a collapse can
     fold a noisy surface), retry with more triangles left."""
@@ -313,10 +373,14 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
     # more than MAX_TRIANGLES, decimation first, to fewer triangles until it fits
     result = _bisect_within_bounds(v, f, labels) if n0 <= MAX_TRIANGLES else None
     vd, fd, ld = v, f, labels
+    planes = None
     for target in DECIMATE_TARGETS:
         if result is not None and result[4]:
             break
         vd, fd, ld = _decimate_closed(vd, fd, ld, target)  # each from the last: faster
+        if planes is None:
+            planes = _flat_faces(v, f)
+        vd = _snap_to_flat_faces(vd, fd, planes, v, f, float(np.linalg.norm(np.ptp(v, axis=0))))
         steps = [f"decimated (quadric error) {n0} -> {len(fd)} triangles"]
         result = _bisect_within_bounds(vd, fd, ld)
     v2, f2, lab2, count, _, n_before = result

@@ -178,15 +178,16 @@ def test_dense_export_is_decimated_with_its_flat_faces_flat():
         (np.ones(same.sum()), (adj[same, 0], adj[same, 1])), shape=(len(f), len(f))))
     area = areas_of(v, f)
     flat = np.bincount(patch, area)[patch] > 0.01 * area.sum()
-    # ... are as flat after decimation: the normal of every triangle over one of them is
-    # the face's to 1e-7 (qslim's placement rounds some to 1e-9..1e-8: 0.7 % of the area)
+    # ... are as flat after decimation (the vertices inside them snapped onto their
+    # planes): normals the face's to 1e-9 on all but 3.2e-4 of their area, to 1e-8 on all
+    # but 1.2e-13 (two slivers of no area that qslim leaves along a crease)
     _, under, _ = closest_points(r.vertices[r.faces].mean(axis=1), v, f)
     over = flat[under]
     dev = np.linalg.norm(_normals(r.vertices, r.faces) - n[under], axis=1)
     a = areas_of(r.vertices, r.faces)
-    assert a[over].sum() == pytest.approx(area[flat].sum(), rel=1e-4)
-    assert a[over & (dev > 1e-7)].sum() <= 1e-6 * a[over].sum()
-    assert a[over & (dev > 1e-9)].sum() <= 0.01 * a[over].sum()
+    assert a[over].sum() == pytest.approx(area[flat].sum(), rel=1e-6)
+    assert a[over & (dev > 1e-8)].sum() <= 1e-9 * a[over].sum()
+    assert a[over & (dev > 1e-9)].sum() <= 1e-3 * a[over].sum()
 
 
 @pytest.mark.parametrize("name,tolerance", [("bracket_boss", (2e-3, 0.01)),
