@@ -193,18 +193,21 @@ def _face_normals(v, f):
     return c / np.where(n > 0, n, 1.0)
 
 
+def _edge_faces(f) -> np.ndarray:
+    """(e, 2) the two faces of each edge of a closed manifold, in ``_edge_ids`` order."""
+    _, eid = _edge_ids(f)
+    order = np.argsort(eid.ravel(), kind="stable")
+    return order.reshape(-1, 2) // 3
+
+
 def inverted_faces(v, f) -> np.ndarray:
     """Triangles folded over (a flap): the normal opposes those of two or more of the three
     edge neighbours (dot < -0.5, 120 deg). Needs a closed manifold (two faces per edge)."""
     n = _face_normals(v, f)
-    _, eid = _edge_ids(f)
-    flat = eid.ravel()
-    order = np.argsort(flat, kind="stable")
-    pair = order.reshape(-1, 2)  # the two (face, corner) slots of each edge
-    other = np.empty(len(flat), dtype=np.int64)
-    other[pair[:, 0]], other[pair[:, 1]] = pair[:, 1] // 3, pair[:, 0] // 3
-    dots = np.einsum("ij,ij->i", np.repeat(n, 3, axis=0), n[other]).reshape(-1, 3)
-    return np.nonzero((dots < -0.5).sum(axis=1) >= 2)[0]
+    pair = _edge_faces(f)
+    opposed = np.einsum("ij,ij->i", n[pair[:, 0]], n[pair[:, 1]]) < -0.5
+    count = np.bincount(pair[opposed].ravel(), minlength=len(f))
+    return np.nonzero(count >= 2)[0]
 
 
 def _unfold(v, f, labels, rounds: int = 20):
@@ -280,10 +283,7 @@ def _flat_faces(v, f):
 
     n = _face_normals(v, f)
     area = areas_of(v, f)
-    edges, eid = _edge_ids(f)
-    flat = eid.ravel()
-    order = np.argsort(flat, kind="stable")
-    pair = order.reshape(-1, 2) // 3  # the two faces of each edge (closed manifold)
+    pair = _edge_faces(f)
     same = np.linalg.norm(n[pair[:, 0]] - n[pair[:, 1]], axis=1) <= 1e-12
     g = coo_matrix((np.ones(int(same.sum())), (pair[same, 0], pair[same, 1])),
                    shape=(len(f), len(f)))
@@ -298,28 +298,20 @@ def _flat_faces(v, f):
     return out
 
 
-def _snap_to_flat_faces(vd, fd, planes, v, f, size):
+def _snap_to_flat_faces(vd, planes, v, f, size):
     """Move the decimated vertices that lie inside one of the input's flat faces (within
-    PLANE_SNAP_RTOL) exactly onto its plane."""
-    if not planes:
-        return vd
+    PLANE_SNAP_RTOL of it, and of no other) exactly onto its plane. A vertex on a crease
+    or a corner stays where the decimation put it: moved onto the crease, a sliver along
+    it lost its area."""
     tol = PLANE_SNAP_RTOL * size
     near = np.zeros((len(vd), len(planes)), bool)
     for k, (_, _, tris) in enumerate(planes):
         near[:, k] = surface_distance(vd, v, f[tris]) <= tol
-    # only the vertices inside one flat face: a vertex on a crease or a corner stays where
-    # the decimation put it (moved onto the crease, a sliver along it lost its area)
-    near[near.sum(axis=1) > 1] = False
     out = vd.copy()
-    combos, group = np.unique(near, axis=0, return_inverse=True)
-    for c, combo in enumerate(combos):  # one face, an edge of two, a corner of three ...
-        ks = np.flatnonzero(combo)
-        if not len(ks):
-            continue
-        rows = np.flatnonzero(group.reshape(-1) == c)
-        a = np.array([planes[k][0] for k in ks])  # (m, 3)
-        r = out[rows] @ a.T + np.array([planes[k][1] for k in ks])  # (q, m)
-        out[rows] -= (r @ np.linalg.pinv(a @ a.T).T) @ a
+    alone = near.sum(axis=1) == 1
+    for k, (normal, offset, _) in enumerate(planes):
+        rows = alone & near[:, k]
+        out[rows] -= (out[rows] @ normal + offset)[:, None] * normal
     return out
 
 
@@ -380,7 +372,7 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
         vd, fd, ld = _decimate_closed(vd, fd, ld, target)  # each from the last: faster
         if planes is None:
             planes = _flat_faces(v, f)
-        vd = _snap_to_flat_faces(vd, fd, planes, v, f, float(np.linalg.norm(np.ptp(v, axis=0))))
+        vd = _snap_to_flat_faces(vd, planes, v, f, float(np.linalg.norm(np.ptp(v, axis=0))))
         steps = [f"decimated (quadric error) {n0} -> {len(fd)} triangles"]
         result = _bisect_within_bounds(vd, fd, ld)
     v2, f2, lab2, count, _, n_before = result
