@@ -2,6 +2,7 @@
 
     python scripts/bench_intake.py            # every corpus file, preprocessing time and counts
     python scripts/bench_intake.py --plans    # also plan each part in m, cm, mm and in
+    python scripts/bench_intake.py --rough    # also the pin's disc share on noisier scans
 
 Each file of tests/data/corpus is loaded as a user would (STL in mm, or in inches for the
 _inch part; STEP in its own unit); the time is the whole load_part (read, merge, checks,
@@ -40,6 +41,7 @@ from fixverify.geometry.remesh import (  # noqa: E402
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--plans", action="store_true")
+    ap.add_argument("--rough", action="store_true")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     load_part(os.path.join(ROOT, "tests", "data", "corpus", "tray.step"))  # warm imports
@@ -98,7 +100,36 @@ def main(argv=None) -> int:
             extra = f" ({hausdorff(r.vertices, r.faces, *clean, max_points=None) / size:.2e})"
         print(f"{name:24s} {len(f):7d} {len(r.faces):6d} {ar.max() / np.median(ar):7.2f} {dt:5.2f}  "
               f"{h:.2e}{extra}")
+    if a.rough:
+        _rough(corpus)
     return 0
+
+
+def _rough(corpus: str) -> None:
+    """The share of the surface where the default pin's disc fits (normals within 2 deg),
+    on the scan-like block at growing noise (seeded, along the normals, / L)."""
+    import tempfile
+
+    import trimesh
+
+    from fixverify.planning.pins import contactable, default_pin_radius
+    from fixverify.shapes import stl_bytes
+
+    m = trimesh.load(os.path.join(corpus, "block_bores.stl"), force="mesh")
+    v0, f0, _ = bisect_to_area(m.vertices, m.faces, m.area / 200_000)
+    size = np.linalg.norm(np.ptp(v0, axis=0))
+    vn = trimesh.Trimesh(v0, f0, process=False).vertex_normals
+    print(f"\n{'scan noise / L':>14s} {'disc share':>10s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for sigma in (0.0, 2e-5, 5e-5, 1e-4, 2e-4):
+            v = v0 + vn * np.random.default_rng(0).normal(scale=sigma * size, size=(len(v0), 1))
+            path = os.path.join(tmp, "scan.stl")
+            with open(path, "wb") as fh:
+                fh.write(stl_bytes(v, f0))
+            part = load_part(path, units="mm")
+            c = contactable(part, default_pin_radius(part))
+            share = part.areas[c.disc].sum() / part.areas.sum()
+            print(f"{sigma:14.0e} {share:10.2f}", flush=True)
 
 
 if __name__ == "__main__":
