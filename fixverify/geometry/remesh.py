@@ -54,7 +54,7 @@ TARGET_TRIANGLES = 13_000
 DECIMATE_TARGETS = (20_000, 12_000, 8_000)
 DECIMATE_TARGET = DECIMATE_TARGETS[0]
 #: A decimated input is decimated on to this many triangles for the convex decomposition
-#: (the 171,672-triangle fine block export: within 3.9e-5 of its size at 2,000 triangles;
+#: (the 171,672-triangle fine block export: within 3.5e-5 of its size at 2,000 triangles;
 #: flat faces stay flat, so the pieces reproduce them exactly).
 COLLISION_TRIANGLES = 2_000
 #: Target counts tried in turn when small triangles pull the median down.
