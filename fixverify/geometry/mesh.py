@@ -321,24 +321,14 @@ def _split_caps(v, f, lab, zero):
     (a fine CAD export in float32 writes a few), has one vertex c on the edge ab of the
     others; dropping it alone would leave a hole, so the triangle across ab is split at c
     (each half keeps its orientation and label). Returns (faces, labels, (dropped, caps))."""
-    f = [list(map(int, t)) for t in np.asarray(f)]
-    lab = None if lab is None else list(lab)
-    drop = set(int(k) for k in np.flatnonzero(zero))
-    edge_faces: dict = {}
-
-    def register(k, add=True):
-        for j in range(3):
-            e = frozenset((f[k][j], f[k][(j + 1) % 3]))
-            if add:
-                edge_faces.setdefault(e, []).append(k)
-            else:
-                edge_faces[e] = [x for x in edge_faces[e] if x != k]
-
-    for k in range(len(f)):
-        register(k)
+    f = np.asarray(f, dtype=np.int64)
+    lab = None if lab is None else np.asarray(lab)
+    drop = np.flatnonzero(zero)
+    alive = np.ones(len(f), bool)
+    alive[drop] = False
     caps = 0
-    for k in sorted(drop):
-        t = f[k]
+    for k in drop:  # a few: a Python loop over them, numpy over the faces
+        t = [int(x) for x in f[k]]
         if len(set(t)) < 3:
             continue
         for j in range(3):  # c: the vertex strictly between the other two
@@ -348,22 +338,18 @@ def _split_caps(v, f, lab, zero):
                 break
         else:
             continue
-        across = [u for u in edge_faces.get(frozenset((a, b)), []) if u not in drop]
+        across = np.flatnonzero(alive & (f == a).any(axis=1) & (f == b).any(axis=1))
         if len(across) != 1:
             continue
-        u = across[0]
-        register(u, add=False)
-        tu = f[u]
-        f[u] = [c if x == b else x for x in tu]  # the half on a's side
-        f.append([c if x == a else x for x in tu])  # the half on b's side
+        u = int(across[0])
+        tu = f[u].copy()
+        f[u] = np.where(tu == b, c, tu)  # the half on a's side
+        f = np.vstack([f, np.where(tu == a, c, tu)])  # the half on b's side
+        alive = np.append(alive, True)
         if lab is not None:
-            lab.append(lab[u])
-        register(u)
-        register(len(f) - 1)
+            lab = np.append(lab, lab[u])
         caps += 1
-    keep = np.array([k not in drop for k in range(len(f))], dtype=bool)
-    out = np.asarray(f, dtype=np.int64).reshape(-1, 3)[keep]
-    return out, None if lab is None else np.asarray(lab)[keep], (len(drop), caps)
+    return f[alive], None if lab is None else lab[alive], (len(drop), caps)
 
 
 def merge_close(vertices: np.ndarray, faces: np.ndarray, tol: float):
@@ -442,11 +428,9 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
         raise MeshError(f"{name}: every triangle has zero area; the mesh is not a solid")
     if not np.all(keep):
         f, lab, split = _split_caps(v, f, lab, ~keep)
-        keep = np.ones(len(f), bool)
         steps.append(f"dropped {split[0]} zero-area triangles"
                      + (f" ({split[1]} with a vertex on the opposite edge: the neighbour across "
                         "that edge was split at the vertex)" if split[1] else ""))
-    f, lab = f[keep], None if lab is None else lab[keep]
     _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
     if len(first) != len(f):
         steps.append(f"dropped {len(f) - len(first)} duplicate triangles")

@@ -365,14 +365,15 @@ def prepare_surface(vertices, faces, labels=None, mode: str = "auto") -> Remeshe
     # more than MAX_TRIANGLES, decimation first, to fewer triangles until it fits
     result = _bisect_within_bounds(v, f, labels) if n0 <= MAX_TRIANGLES else None
     vd, fd, ld = v, f, labels
-    planes = None
+    planes = None  # the input's flat faces, found once decimation is needed
+    size = float(np.linalg.norm(np.ptp(v, axis=0)))
     for target in DECIMATE_TARGETS:
         if result is not None and result[4]:
             break
         vd, fd, ld = _decimate_closed(vd, fd, ld, target)  # each from the last: faster
         if planes is None:
             planes = _flat_faces(v, f)
-        vd = _snap_to_flat_faces(vd, planes, v, f, float(np.linalg.norm(np.ptp(v, axis=0))))
+        vd = _snap_to_flat_faces(vd, planes, v, f, size)
         steps = [f"decimated (quadric error) {n0} -> {len(fd)} triangles"]
         result = _bisect_within_bounds(vd, fd, ld)
     v2, f2, lab2, count, _, n_before = result

@@ -24,6 +24,7 @@ import numpy as np
 from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, worst_displacement
 from ..geometry.wrench import _quality7_batch
 from ..tolerances import QUALITY_ZERO_RTOL
+from .pins import spaced
 
 __all__ = ["OBJECTIVES", "improve"]
 
@@ -98,9 +99,7 @@ def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, 
             passes += 1
             changed = False
             for i in range(7):
-                others = np.delete(cur, i)
-                d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
-                cand = pool[(d2 >= sep2) & ~np.isin(pool, cur)]
+                cand = spaced(pool, points, np.delete(cur, i), sep2, exclude=cur)
                 if not len(cand):
                     continue
                 sets = np.repeat(cur[None], len(cand), axis=0)

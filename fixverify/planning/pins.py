@@ -33,7 +33,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
-           "pin_faults", "tip_clear"]
+           "pin_faults", "spaced", "tip_clear"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -59,6 +59,17 @@ PIN_RADIUS_FLOOR = 1.0 / 8.0
 def default_pin_radius(part: Part) -> float:
     """The default pin radius (metres): PIN_RADIUS_FRACTION of the part's size."""
     return PIN_RADIUS_FRACTION * part.size
+
+
+def spaced(pool: np.ndarray, points: np.ndarray, others, sep2: float, exclude=None) -> np.ndarray:
+    """The triangles of ``pool`` at least sqrt(``sep2``) from every contact of ``others``
+    (``points``: (f, 3) contact points), and not in ``exclude`` (default ``others``)."""
+    others = np.asarray(others, dtype=np.int64)
+    exclude = others if exclude is None else np.asarray(exclude, dtype=np.int64)
+    if not len(others):
+        return pool[~np.isin(pool, exclude)]
+    d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
+    return pool[(d2 >= sep2) & ~np.isin(pool, exclude)]
 
 
 @dataclass(frozen=True)

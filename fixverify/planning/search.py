@@ -54,6 +54,7 @@ from .pins import (
     allowed_mask,
     contactable,
     on_collision_surface,
+    spaced,
 )
 
 __all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
@@ -764,12 +765,6 @@ def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int
     pool = np.sort(rng.choice(where, size=min(ADD_POOL, len(where)), replace=False))
     cur = [int(t) for t in cur]
 
-    def spaced(others):
-        if not others:
-            return pool
-        d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
-        return pool[(d2 >= sep2) & ~np.isin(pool, others)]
-
     def best(base, cand):
         q = np.array([quality_of_wrenches(wall[base + [int(t)]]) for t in cand])
         scale = max(1e-300, float(np.max(np.abs(q))))
@@ -777,7 +772,7 @@ def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int
         return int(cand[k]), float(q[k])
 
     for _ in range(extra):
-        cand = spaced(cur)
+        cand = spaced(pool, points, cur, sep2)
         if not len(cand):
             raise OptionError(f"contacts={len(cur) + extra}: no room for contact {len(cur) + 1} "
                               "at the pin spacing (2 pin radii); give fewer contacts or a smaller "
@@ -786,7 +781,7 @@ def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int
     q_cur = quality_of_wrenches(wall[cur])
     for i in range(len(cur)):
         others = cur[:i] + cur[i + 1:]
-        cand = spaced(others)
+        cand = spaced(pool, points, others, sep2)
         if not len(cand):
             continue
         t, q = best(others, cand)
