@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Accuracy", "accuracy", "choose_locators", "locator_matrix"]
+__all__ = ["Accuracy", "accuracy", "amplification", "choose_locators", "locator_matrix"]
 
 #: A locator matrix whose unit-free condition number exceeds this does not determine the
 #: pose (the six locators leave a motion free, up to rounding).
@@ -46,6 +46,24 @@ def locator_matrix(points, normals, reference) -> np.ndarray:
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     return np.hstack([n, np.cross(p - np.asarray(reference, dtype=np.float64), n)])
+
+
+def amplification(points, normals, reference, rho: float) -> float:
+    """How far the part moves per unit of contact displacement along the normals, when all
+    ``k >= 6`` contacts stay active: ``|| W N^+ ||_2`` with N the (k, 6) locator matrix
+    and W = diag(1, 1, 1, rho, rho, rho), so that it bounds the translation and rho times
+    the rotation. At least 1; 1 also when the contacts leave a motion free (no elastic
+    equilibrium to bound). Measured: 1.3 on a cube, 1.75 on bracket_boss, 2.2 on
+    block_bores; 392 for seven pins on a 3 mm plate. A soft contact that sinks in by p
+    (or a plunger that gives by p) lets the part settle by up to this times p."""
+    n = locator_matrix(points, normals, reference)
+    if len(n) < 6:
+        return 1.0
+    sv = np.linalg.svd(n, compute_uv=False)
+    if not sv[5] > 1e-9 * sv[0]:
+        return 1.0
+    w = np.diag([1.0, 1.0, 1.0, rho, rho, rho])
+    return max(1.0, float(np.linalg.norm(w @ np.linalg.pinv(n), 2)))
 
 
 def _unit_free(g: np.ndarray, rho: float) -> np.ndarray:

@@ -669,6 +669,48 @@ def quality(points, normals, lam: float, reference) -> float:
     return quality_of_wrenches(contact_wrenches(points, normals, lam, reference))
 
 
+def capped_capacity(wrenches, direction, groups=None, load=None) -> float | None:
+    """How hard the part can be pushed along ``direction`` before force-capped contacts
+    give: the largest ``m`` with ``sum f_i w_i = -(m u + load)``, each ``0 <= f_i <= 1``
+    and, for contacts sharing a fixture (``groups``: one label per contact), their sum
+    at most 1. Along the weakest capped direction of the contacts' own set it is Q_capped.
+
+    Parameters
+    ----------
+    wrenches : (k, 6) float
+        Unit-push contact wrenches (lam metric, units of F).
+    direction : (6,) float
+        The perturbation ``u``.
+    groups : (k,) int, optional
+    load : (6,) float, optional
+        A wrench acting with the push (the weight), in the same units.
+
+    Returns
+    -------
+    float or None
+        ``m`` (inf when unbounded), or None when the contacts cannot balance the load.
+    """
+    from scipy.optimize import linprog
+
+    w = _as_array(wrenches, (6,), "wrenches")
+    u = np.asarray(direction, dtype=np.float64).reshape(6)
+    k = len(w)
+    rhs = -(np.zeros(6) if load is None else np.asarray(load, dtype=np.float64).reshape(6))
+    a_ub = b_ub = None
+    if groups is not None:
+        labels = np.asarray(groups).reshape(-1)
+        shared = [g for g in np.unique(labels) if np.sum(labels == g) > 1]
+        if shared:
+            a_ub = np.array([np.append(labels == g, False) for g in shared], dtype=np.float64)
+            b_ub = np.ones(len(shared))
+    res = linprog(np.append(np.zeros(k), -1.0), A_ub=a_ub, b_ub=b_ub,
+                  A_eq=np.hstack([w.T, u[:, None]]), b_eq=rhs,
+                  bounds=[(0.0, 1.0)] * k + [(0.0, None)], method="highs")
+    if res.status == 3:
+        return float("inf")
+    return float(res.x[-1]) if res.status == 0 else None
+
+
 def quality_capped(points, normals, lam: float, reference) -> float:
     """Q_capped: the inscribed-ball radius of the zonotope ``{sum f_i w_i : 0 <= f_i <= 1}``.
 

@@ -17,10 +17,12 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from ..geometry.locating import amplification
 from ..geometry.mesh import Part
 from ..geometry.wrench import (
     WrenchQuality,
     _quality7_batch,
+    capped_capacity,
     contact_wrenches,
     escape_wrench,
     quality,
@@ -29,14 +31,30 @@ from ..planning.fixture import Fixture
 from ..planning.pins import pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .reasons import Reason
-from .scene import Scene, SimSettings, assemble_scene
+from .scene import MAX_STIFFENING, Scene, SimSettings, assemble_scene, sim_contacts, sim_settings
 
 __all__ = ["CHECKS", "CheckResult", "Context", "TrialResult"]
 
-#: Safety factor on the rigid steady-state penetration.
+#: Safety factor on the rigid steady-state penetration (times the amplification).
 RIGID_SAFETY = 10.0
-#: Plunger deflections at the cap allowed (over Q_capped) in capped mode.
-CAPPED_SAFETY = 5.0
+#: What a plunger and its contact give at the cap, over Q_capped, times this is the capped
+#: drift bound. Near the weakest direction's threshold the capped plungers stop resisting
+#: (a capped plunger has no stiffness), so the part settles farther per unit of give than
+#: 1 / Q_capped: seven pins on a 3 mm plate settled by 5.2 / Q_capped at 0.95 Q_capped F
+#: (ring_bracket.stl and the blocks by less); 5 was not a safety factor there, 10 is.
+CAPPED_SAFETY = 10.0
+#: Drift bounds are kept within this fraction of L by stiffening the scene
+#: (``stiffness_for``). At the default stiffness ordinary fixtures are inside it (rigid
+#: ~4e-5 L, capped ~4e-4 L: stiffening 1); seven pins on a 3 mm plate (Q = 0.0011,
+#: amplification 392) would have 7e-3 L and 0.05 L, too loose to tell a part that settles
+#: from one that rocks on its pins: past 1.05 Q_capped F that plate slips by only 1.5e-3 L
+#: before its pins re-seat it (second order: the edge faces tilt on the ball-nosed pins).
+BOUND_TARGET = 5e-4
+#: A trial lasts long enough that a free part, pushed by the trial's unbalanced wrench
+#: (the push itself; at the threshold, the 5 % beyond Q_capped), would move this many
+#: times the drift bound: otherwise a part that slips too slowly to pass the bound in the
+#: trial would count as held (``hold_time``).
+RESOLUTION = 10.0
 #: Q from MuJoCo's contacts may differ from the plan's by this fraction before the report
 #: notes that the collision surface departs from the mesh at the fixtures.
 QUALITY_SIM_RTOL = 0.05
@@ -49,6 +67,10 @@ RAMP_T, HOLD_T, THRESHOLD_HOLD_T = 0.25, 2.0, 3.0
 BOUND_LIMIT = 0.01
 #: Threshold factors on Q_capped F.
 HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
+#: A part that held at 1.05 Q_capped F re-seated when its pins, where it settled, resist
+#: the push to within this fraction (the plungers sit at their cap F there, exactly; the
+#: soft contacts and the last step's motion leave ~1e-6).
+RESEAT_RTOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -61,12 +83,14 @@ class TrialResult:
     max_rotation: float  # rad
     max_fixture_force: float  # N
     warnings: int
+    hold_T: float = HOLD_T  # how long the full push was held, in T
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "direction": list(self.direction),
                 "magnitude": self.magnitude, "held": self.held,
                 "max_translation": self.max_translation, "max_rotation": self.max_rotation,
-                "max_fixture_force": self.max_fixture_force, "warnings": self.warnings}
+                "max_fixture_force": self.max_fixture_force, "warnings": self.warnings,
+                "hold_T": self.hold_T}
 
 
 @dataclass(frozen=True)
@@ -137,9 +161,31 @@ class Context:
         total contact force of at most that), plus the weight under gravity."""
         return (self.force * magnitude + (9.81 * self.mass if self.gravity else 0.0)) / self.mass
 
+    @property
+    def amplification(self) -> float:
+        """``fixverify.geometry.locating.amplification`` of MuJoCo's contacts (of the
+        fixture's when MuJoCo has none): the part settles by up to this times the contacts'
+        penetration."""
+        if "amplification" not in self.__dict__:
+            sc = self.scene
+            pts, nrm = ((sc.sim_points, sc.sim_normals) if len(sc.sim_points)
+                        else (self.fixture.points, self.fixture.normals))
+            self.__dict__["amplification"] = amplification(pts, nrm, self.part.center_mass,
+                                                           self.part.rho)
+        return self.__dict__["amplification"]
+
     def rigid_bound(self, magnitude: float) -> float:
+        """RIGID_SAFETY times the steady-state penetration under the whole push, times the
+        amplification."""
+        return rigid_bound(self.settings, self.a_max(magnitude), self.amplification)
+
+    def hold_time(self, base: float, bound: float, excess: float) -> float:
+        """Hold duration in T: at least ``base``, and long enough that a free part pushed
+        by ``excess`` F moves RESOLUTION bounds (``x = excess (F / m) t^2 / 2``; a free
+        rotation moves rho * angle at least as far, the radius of gyration being <= rho)."""
         s = self.settings
-        return RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * self.a_max(magnitude)
+        a = max(excess, 1e-12) * s.force / s.mass
+        return max(base, float(np.sqrt(2.0 * RESOLUTION * bound / a)) / s.time_scale)
 
     def wrenches(self, points, normals) -> np.ndarray:
         f = self.fixture
@@ -150,7 +196,37 @@ class Context:
         f = self.fixture
         return assemble_scene(self.part, self.pieces, f.points[keep], f.normals[keep],
                               mass=self.mass, force=self.force,
-                              centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep])
+                              centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep],
+                              stiffening=self.settings.stiffening)
+
+
+def rigid_bound(s: SimSettings, a_max: float, amplification: float) -> float:
+    """Rigid drift bound: RIGID_SAFETY times MuJoCo's steady-state soft-contact penetration
+    ``(1 - d_min) tau^2 a_max`` under an acceleration ``a_max``, times the amplification."""
+    return RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max * amplification
+
+
+def capped_bound(s: SimSettings, quality_capped: float) -> float:
+    """Capped drift bound: CAPPED_SAFETY times what a plunger and its contact give at the
+    cap F (the plunger's deflection ``F / kp`` and the contact's penetration), over
+    Q_capped (the part moves farther per unit of give the weaker the fixture)."""
+    give = s.force / s.plunger_kp + (1.0 - s.solimp[0]) * s.solref[0] ** 2 * s.force / s.mass
+    return CAPPED_SAFETY * give / quality_capped
+
+
+def stiffness_for(fixture: Fixture, part: Part, mass: float, force: float, scale: float,
+                  gravity: bool) -> float:
+    """How much stiffer than the default the scenes must be for the rigid and capped drift
+    bounds to stay within BOUND_TARGET L, estimated from the fixture's own contacts (1 for
+    ordinary fixtures; at most MAX_STIFFENING)."""
+    s0 = sim_settings(part, mass, force)
+    a_max = (force * scale + (9.81 * mass if gravity else 0.0)) / mass
+    amp = amplification(fixture.points, fixture.normals, part.center_mass, part.rho)
+    bound = rigid_bound(s0, a_max, amp)
+    qc = fixture.wrench_quality.quality_capped
+    if qc > 0:
+        bound = max(bound, capped_bound(s0, qc))
+    return float(min(max(1.0, bound / (BOUND_TARGET * s0.size)), MAX_STIFFENING))
 
 
 def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float, bound: float,
@@ -170,7 +246,7 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
     max_t = max_r = max_f = 0.0
     qrel = np.empty(4)
     force6 = np.empty(6)
-    stop_at = MOVED_STOP * s.size
+    stop_at = max(MOVED_STOP * s.size, 2.0 * bound)  # past it the trial cannot hold
     for i in range(n_total):
         d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
         mujoco.mj_step(m, d)
@@ -189,7 +265,7 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
             break
     held = max_t <= bound and rho * max_r <= bound
     return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
-                       max_r, max_f, int(np.sum(d.warning.number)))
+                       max_r, max_f, int(np.sum(d.warning.number)), float(hold_t))
 
 
 # --------------------------------------------------------------------------------------
@@ -323,7 +399,8 @@ def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
     mags = ctx.quality * ctx.scale * np.concatenate([[1.0], ctx.rng.uniform(0.5, 1.0, ctx.trials - 1)])
     out = []
     for u, mg in zip(dirs, mags):
-        out.append(run_trial(ctx, scene, mode, u, mg, bound))
+        out.append(run_trial(ctx, scene, mode, u, mg, bound, ctx.hold_time(HOLD_T, bound, mg),
+                             stop_when_moved=True))
         ctx.progress()
     return tuple(out)
 
@@ -358,8 +435,20 @@ def rigid(ctx: Context) -> CheckResult:
     if not ctx.simulable:
         return _skipped("rigid")
     bound = ctx.rigid_bound(ctx.scale)
-    return _mode_result(ctx, "rigid", _random_trials(ctx, ctx.scene, "rigid", bound), bound,
-                        Reason.RIGID_DRIFT)
+    trials = _random_trials(ctx, ctx.scene, "rigid", bound)
+    res = _mode_result(ctx, "rigid", trials, bound, Reason.RIGID_DRIFT)
+    res.data["amplification"] = ctx.amplification
+    res.data["stiffening"] = ctx.settings.stiffening
+    stiff = ctx.settings.stiffening
+    if stiff > 1.0:
+        longest = max(t.hold_T for t in trials)
+        note = (f"this fixture moves the part {ctx.amplification:.3g} times as far as its contacts "
+                f"give (Q = {ctx.quality:.3g}): MuJoCo's contacts and plungers were made "
+                f"{stiff:.3g} times stiffer to keep the drift bounds near {BOUND_TARGET:g} L, "
+                f"and pushes held up to {longest:.3g} T so that a slip would show")
+        res = CheckResult(res.name, res.status, res.line, res.reasons, res.data, res.trials,
+                          res.notes + (note,))
+    return res
 
 
 def _capped_scene(ctx: Context) -> Scene:
@@ -368,13 +457,12 @@ def _capped_scene(ctx: Context) -> Scene:
         ctx.capped_scene = assemble_scene(
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
             capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres,
-            pin_radii=f.pin_radii)
+            pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening)
     return ctx.capped_scene
 
 
 def _capped_bound(ctx: Context) -> float:
-    cs = _capped_scene(ctx).settings
-    return CAPPED_SAFETY * (cs.force / cs.plunger_kp) / ctx.wq_sim.quality_capped
+    return capped_bound(_capped_scene(ctx).settings, ctx.wq_sim.quality_capped)
 
 
 def capped(ctx: Context) -> CheckResult:
@@ -386,23 +474,68 @@ def capped(ctx: Context) -> CheckResult:
     return _mode_result(ctx, "capped", trials, bound, Reason.CAPPED_SLIP)
 
 
+def _capacity_where_it_settled(ctx: Context, scene: Scene, direction) -> float | None:
+    """After a trial: how hard (units of F) the fixture's pins, capped at F each, can push
+    back along ``direction`` with the part where it came to rest (MuJoCo's contacts there,
+    about the moved centre of mass), and with its weight under gravity."""
+    m, d = scene.model, scene.data
+    mujoco.mj_forward(m, d)
+    pts, nrm, who = sim_contacts(scene)
+    if not len(pts):
+        return None
+    centre = np.array(d.xipos[scene.part_body])
+    w = contact_wrenches(pts, nrm, ctx.fixture.lam, centre)
+    load = None
+    if ctx.gravity:
+        load = np.array([0.0, 0.0, -9.81 * ctx.mass / ctx.force, 0.0, 0.0, 0.0])
+    return capped_capacity(w, direction, groups=who, load=load)
+
+
 def threshold(ctx: Context) -> CheckResult:
-    """Along the weakest capped direction: holds at 0.95 Q_capped F, slips at 1.05."""
+    """Along the weakest capped direction: holds at 0.95 Q_capped F, slips at 1.05.
+
+    A part that does not slip at 1.05 may have re-seated: moving by less than the bound, its
+    contacts rolled to a pose where the pins resist more along the push (second order: seven
+    pins on a thin plate, whose Q_capped comes from the edge pins' 0.1 mm offsets from the
+    mid-plane, gain 5 % within 1e-4 L). That is the fixture's physics, not an error of the
+    simulation, when the pins' own contacts where it settled, capped at F, resist the push
+    (``capped_capacity``); the check then passes and says so. Otherwise it fails."""
     if not ctx.simulable:
         return _skipped("threshold")
     bound = _capped_bound(ctx)
     qc = ctx.wq_sim.quality_capped
+    u = ctx.wq_sim.weakest_capped
+    scene = _capped_scene(ctx)
     trials = []
+    hold_t = ctx.hold_time(THRESHOLD_HOLD_T, bound, (SLIP_FACTOR - 1.0) * qc * ctx.scale)
     for kind, factor in (("hold_0.95", HOLD_FACTOR), ("slip_1.05", SLIP_FACTOR)):
-        trials.append(run_trial(ctx, _capped_scene(ctx), kind, ctx.wq_sim.weakest_capped,
-                                factor * qc * ctx.scale, bound, hold_t=THRESHOLD_HOLD_T))
+        trials.append(run_trial(ctx, scene, kind, u, factor * qc * ctx.scale, bound,
+                                hold_t=hold_t, stop_when_moved=True))
         ctx.progress()
     hold, slip = trials
-    reasons = ((Reason.CAPPED_SLIP,) if not hold.held else ()) + ((Reason.THRESHOLD,) if slip.held else ())
+    data = {"quality_capped_sim": qc, "capacity_where_it_settled": None}
     line = (f"holds at 0.95 Q_capped F: {'yes' if hold.held else 'NO'}   slips at 1.05: "
             f"{'yes' if not slip.held else 'NO'}")
-    return CheckResult("threshold", "fail" if reasons else "pass", line, reasons,
-                       {"quality_capped_sim": qc}, tuple(trials))
+    reseated = False
+    if slip.held:  # the scene's data is still at the end of the slip trial
+        cap = _capacity_where_it_settled(ctx, scene, u)
+        data["capacity_where_it_settled"] = cap
+        reseated = cap is not None and cap >= slip.magnitude * (1.0 - RESEAT_RTOL)
+        if reseated:
+            line += (f", it re-seated: where it settled ({max(slip.max_translation, ctx.part.rho * slip.max_rotation) / ctx.settings.size:.2g} L"
+                     f" away) its pins resist {cap / (qc * ctx.scale):.3g} Q_capped F (second order)")
+        else:
+            got = "no contact" if cap is None else f"{cap / (qc * ctx.scale):.3g} Q_capped F"
+            line += f" (where it settled its pins resist {got}: something else holds it)"
+    reasons = (((Reason.CAPPED_SLIP,) if not hold.held else ())
+               + ((Reason.THRESHOLD,) if slip.held and not reseated else ()))
+    notes = ()
+    if reseated:
+        notes = ("under 1.05 Q_capped F the part re-seated on its pins instead of slipping: the "
+                 "force limit is soft for this fixture (a small motion raises it), so treat "
+                 "Q_capped as its first-order value",)
+    return CheckResult("threshold", "fail" if reasons else "pass", line, reasons, data,
+                       tuple(trials), notes=notes)
 
 
 def _moved_contact_set(ctx: Context):
@@ -429,7 +562,8 @@ def _control(ctx: Context, scene: Scene, kind: str, points, normals) -> TrialRes
         e = escape_wrench(ctx.wrenches(points, normals))
     res = ctx.results.get("rigid")
     bound = res.data["drift_bound"] if res is not None and res.status != "skip" else ctx.rigid_bound(ctx.push)
-    tr = run_trial(ctx, scene, kind, e, ctx.push, bound, stop_when_moved=True)
+    tr = run_trial(ctx, scene, kind, e, ctx.push, bound, ctx.hold_time(HOLD_T, bound, ctx.push),
+                   stop_when_moved=True)
     ctx.progress()
     return tr
 
@@ -454,7 +588,7 @@ def controls(ctx: Context) -> CheckResult:
             pts, nrm = f.points.copy(), f.normals.copy()
             pts[i], nrm[i] = ctx.part.centroids[tri], ctx.part.normals[tri]
             sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force,
-                                pin_radii=f.pin_radii)
+                                pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening)
             trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
     else:
         trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))

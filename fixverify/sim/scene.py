@@ -70,6 +70,15 @@ GAP_BOUND = 1e-5
 PLUNGER_DEFLECTION = 1e-5
 #: Plunger mass / part mass.
 PLUNGER_MASS = 0.01
+#: A scene may be made stiffer (``sim_settings(stiffening=s)``): every contact's softness
+#: 1 - d divided by s, the plungers' gain and mass multiplied by s (their natural
+#: frequency, and so their stability at the timestep, unchanged). Penetrations and
+#: deflections shrink by s, and with them the drift bounds; ``fixverify.sim.checks``
+#: chooses s for fixtures whose bounds would otherwise be too loose to judge (a tiny Q, a
+#: large amplification). MuJoCo clamps the impedance at 0.9999, so with d_min = 0.99 the
+#: contacts can be made at most 100 times stiffer.
+MAX_STIFFENING = 100.0
+MAX_IMPEDANCE = 0.9999
 #: Fixtures are placed this deep (/ L) into the collision surface, so that every contact
 #: is active from the first step: placed at a distance of +-1e-17 by rounding, a contact
 #: on the + side let the part fall freely for one step under gravity, a transient of
@@ -94,17 +103,23 @@ class SimSettings:
     fixture_radius: float
     margin: float
     plunger_kp: float
+    plunger_mass: float  # kg, of each capped plunger
+    stiffening: float = 1.0
 
     def as_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
 
-def sim_settings(part: Part, mass: float, force: float, capped: bool = False) -> SimSettings:
-    """Settings that scale with the part's size and mass (see module doc)."""
+def sim_settings(part: Part, mass: float, force: float, capped: bool = False,
+                 stiffening: float = 1.0) -> SimSettings:
+    """Settings that scale with the part's size and mass (see module doc), made
+    ``stiffening`` times stiffer (MAX_STIFFENING)."""
     if not (mass > 0 and np.isfinite(mass)):
         raise OptionError(f"mass={mass}: give a positive number of kilograms")
     if not (force > 0 and np.isfinite(force)):
         raise OptionError(f"force={force}: give a positive number of newtons")
+    if not 1.0 <= stiffening <= MAX_STIFFENING:
+        raise OptionError(f"stiffening={stiffening}: give 1 to {MAX_STIFFENING:g}")
     size = part.size
     t_scale = float(np.sqrt(size / (force / mass)))
     dt = t_scale / STEPS_PER_T
@@ -116,10 +131,13 @@ def sim_settings(part: Part, mass: float, force: float, capped: bool = False) ->
         timestep=dt,
         integrator="discrete" if capped else "implicitfast",
         solref=(SOLREF_STEPS * dt, 1.0),
-        solimp=(SOLIMP[0], SOLIMP[1], SOLIMP[2] * size),
+        solimp=(min(1.0 - (1.0 - SOLIMP[0]) / stiffening, MAX_IMPEDANCE),
+                min(1.0 - (1.0 - SOLIMP[1]) / stiffening, MAX_IMPEDANCE), SOLIMP[2] * size),
         fixture_radius=FIXTURE_RADIUS * size,
         margin=MARGIN * size,
-        plunger_kp=force / (PLUNGER_DEFLECTION * size),
+        plunger_kp=stiffening * force / (PLUNGER_DEFLECTION * size),
+        plunger_mass=stiffening * PLUNGER_MASS * float(mass),
+        stiffening=float(stiffening),
     )
 
 
@@ -207,7 +225,7 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
             if k in clamps:  # a clamp, pushed by a preload (qfrc_applied)
                 mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
             else:
-                mp = PLUNGER_MASS * s.mass
+                mp = s.plunger_mass
             fx.append(
                 f'    <body name="{"clamp" if k in clamps else "plunger"}{k}" pos="{_vec(pc)}">\n'
                 f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
@@ -369,6 +387,7 @@ def assemble_scene(
     clamps=(),
     clamp_mass: float | None = None,
     pin_radii=None,
+    stiffening: float = 1.0,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -393,10 +412,13 @@ def assemble_scene(
     pin_radii : (k,) float, optional
         Each fixture's pin radius, m: a ball-nosed pin with its body (module doc); 0 or
         None, a sphere of FIXTURE_RADIUS L (point contacts).
+    stiffening : float
+        Contacts and plungers this many times stiffer than the default (>= 1; module
+        constant MAX_STIFFENING).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    s = sim_settings(part, mass, force, capped)
+    s = sim_settings(part, mass, force, capped, stiffening)
     inertia = part.inertia * (mass / part.volume)
     if pin_radii is not None:
         pin_radii = np.asarray(pin_radii, dtype=np.float64).reshape(-1)

@@ -8,13 +8,19 @@ first failure in precedence order (:data:`fixverify.sim.reasons.REASON_ORDER`).
 Modes (DESIGN.md, "Verification in MuJoCo"):
 
 * rigid: fixed fixtures; random wrench directions, magnitudes up to Q; the part must stay
-  within the drift bound ``10 (1 - d_min) tau^2 a``, MuJoCo's steady-state soft-contact
+  within the drift bound ``10 (1 - d_min) tau^2 a A``: MuJoCo's steady-state soft-contact
   penetration ``(1 - d) tau^2 (f / m)`` with a safety factor of 10, where ``a = F K / m``
-  (a wrench within Q needs a total contact force of at most F, times the ``scale`` K);
+  (a wrench within Q needs a total contact force of at most F, times the ``scale`` K),
+  times the fixture's amplification A (how far the part moves per unit of contact give,
+  :func:`fixverify.geometry.locating.amplification`: 1.3 to 2.2 on blocks, 392 for seven
+  pins on a thin plate);
 * capped: plungers whose force is capped at F; every wrench up to Q F must hold (the
   sum-limited polytope lies inside the capped one), and along the weakest direction of
   Q_capped the part must hold at 0.95 and slip at 1.05 of Q_capped F. The drift bound is
-  five plunger deflections at the cap over Q_capped: ``5 (F / kp) / Q_capped``;
+  ten times what a plunger and its contact give at the cap, over Q_capped;
+* stiffness: where those bounds would pass 5e-4 L (a tiny Q, a large A) the scene's
+  contacts and plungers are made stiffer by the ratio, up to 100 times, and the report
+  says so; every push is held long enough that a free part would move ten bounds;
 * controls on every run: each fixture removed in turn, and (for form-closure plans) one
   contact moved so the set is not form closure, each pushed along its escape wrench: all
   must move. A control that holds makes the verdict FAIL: the verifier is not to be
@@ -44,7 +50,16 @@ from ..geometry.mesh import Part
 from ..planning.files import part_for_plan, read_plan
 from ..planning.fixture import Fixture, fixture_from_plan, read_fixture
 from ..planning.search import Plan
-from .checks import CHECKS, HOLD_T, RAMP_T, THRESHOLD_HOLD_T, CheckResult, Context, TrialResult
+from .checks import (
+    CHECKS,
+    HOLD_T,
+    RAMP_T,
+    THRESHOLD_HOLD_T,
+    CheckResult,
+    Context,
+    TrialResult,
+    stiffness_for,
+)
 from .reasons import REASON_ORDER, Reason, Verdict
 from .scene import assemble_scene, quality_sim
 
@@ -183,7 +198,8 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
         coacd = CoacdOptions.from_dict(fixture.coacd)
     pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
-                           gravity=gravity, pin_radii=fixture.pin_radii)
+                           gravity=gravity, pin_radii=fixture.pin_radii,
+                           stiffening=stiffness_for(fixture, part, mass, force, scale, gravity))
     total = 2 * trials + 3 + fixture.count + (6 * 2 + 4 if prove_accuracy else 0)
     done = [0]
 

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from fixverify.geometry.locating import accuracy, choose_locators, locator_matrix
+from fixverify.geometry.locating import accuracy, amplification, choose_locators, locator_matrix
 
 
 def _skew(a):
@@ -78,3 +78,45 @@ def test_choose_locators_respects_roles_and_conditioning():
                        [0.2, 0.8, 0]])
     flat = accuracy(bottom, np.tile([0, 0, 1.0], (6, 1)), np.zeros(3), pts, 1.0, locators=range(6))
     assert flat.worst_displacement_per_unit == np.inf and flat.as_dict()["worst_displacement_per_unit"] is None
+
+
+#: The seven pins planned on the corpus plate (150 x 100 x 3 mm, centred; m): four on the
+#: edges within 0.1 mm of the mid-plane, and three on the faces nearly in a line
+PLATE = (np.array([[0.0750, 0.0083, -0.0001], [0.0664, -0.0500, -0.0001], [-0.0750, 0.0240, 0.0001],
+                   [0.0022, 0.0407, 0.0015], [-0.0074, -0.0405, 0.0015], [-0.0664, 0.0500, 0.0001],
+                   [-0.0030, -0.0052, -0.0015]]),
+         np.array([[-1, 0, 0], [0, 1, 0], [1, 0, 0], [0, 0, -1], [0, 0, -1], [0, -1, 0], [0, 0, 1]],
+                  float))
+#: Seven contacts on a 1 x 0.8 x 0.6 block: three under it, one on top, three on its sides
+BLOCK = (np.array([[0.3, 0.24, -0.3], [-0.3, 0.16, -0.3], [0.0, -0.24, -0.3], [0.0, 0.0, 0.3],
+                   [0.5, 0.08, 0.15], [-0.5, -0.16, -0.15], [0.1, 0.4, 0.15]]),
+         np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, -1], [-1, 0, 0], [1, 0, 0], [0, -1, 0]],
+                  float))
+
+
+def test_amplification_bounds_the_motion_per_unit_of_contact_give():
+    # a twist moves the contacts by d = N x; for any d the part's translation and rho times
+    # its rotation are at most A |d|, and some d reaches it
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(7, 3))
+    nrm = rng.normal(size=(7, 3))
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    rho = 2.0
+    a = amplification(pts, nrm, np.zeros(3), rho)
+    n = locator_matrix(pts, nrm, np.zeros(3))
+    x = np.linalg.pinv(n) @ rng.normal(size=(7, 20000))
+    d = np.linalg.norm(n @ x, axis=0)
+    moved = np.hypot(np.linalg.norm(x[:3], axis=0), rho * np.linalg.norm(x[3:], axis=0))
+    assert np.all(moved <= a * d * (1 + 1e-12)) and np.max(moved / d) > 0.5 * a
+
+
+def test_a_thin_plate_amplifies_contact_give_and_a_block_does_not():
+    # the plate's face pins nearly in a line leave its tilt to the edge pins' offsets from
+    # the mid-plane: the part moves hundreds of times as far as its contacts give
+    block = amplification(*BLOCK, np.zeros(3), 0.7)
+    plate = amplification(*PLATE, np.zeros(3), 0.0901)
+    assert 1.0 <= block < 10.0 and 300.0 < plate < 500.0
+    assert amplification(BLOCK[0][:5], BLOCK[1][:5], np.zeros(3), 0.7) == 1.0  # motions free
+    flat = BLOCK[1].copy()
+    flat[4:] = [0, 0, 1]  # every normal along z: rank 3
+    assert amplification(BLOCK[0], flat, np.zeros(3), 0.7) == 1.0

@@ -167,8 +167,7 @@ def test_gravity_controls_still_move_and_weight_beyond_capped_is_explained(cube_
 
 def test_reasons_name_the_real_cause():
     # a turned shaft (every CAD face coaxial) is not holdable: the reason says so, not
-    # "lower --coacd-threshold"; a 3 mm plate's Q_capped is so small that the capped drift
-    # bound exceeds 1 % of its size: the settings cannot judge it, so nothing "held"
+    # "lower --coacd-threshold"
     import warnings
 
     from ..conftest import ROOT
@@ -180,11 +179,72 @@ def test_reasons_name_the_real_cause():
         p = plan(shaft, kicks=0, max_visits=3000)
     r = verify(p, part=shaft, trials=2)
     assert r.verdict is Verdict.FAIL and r.reason is Reason.FREE_MOTION
-    plate = load_part(os.path.join(corpus, "plate_holes.step"))
-    p = plan(plate, kicks=5)
+
+
+def test_seven_pins_on_a_thin_plate_are_judged_in_a_stiffer_scene():
+    # seven pins hold a 3 mm plate (Q = 0.0011) and move it ~400 times as far as their
+    # contacts give: at the default stiffness the drift bounds would be 7e-3 L and 0.05 L,
+    # too loose to judge. The scene is made stiffer until they are within 5e-4 L, the
+    # pushes last long enough to show a slip, and the plan verifies; the controls still move
+    import warnings
+
+    from fixverify.sim.checks import BOUND_TARGET
+
+    from ..conftest import ROOT
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plate = load_part(os.path.join(ROOT, "tests", "data", "corpus", "plate_holes.step"))
+        p = plan(plate, kicks=5)
+    assert p.quality < 0.01 and len(p.contacts) == 7
     r = verify(p, part=plate, trials=2)
-    assert r.capped.drift_bound > 0.01 * r.settings["size"]
-    assert r.verdict is Verdict.FAIL and r.reason is Reason.BOUND_TOO_LOOSE
+    assert r.verdict is Verdict.PASS, (r.reason, r.notes)
+    size = r.settings["size"]
+    rigid = r.check("rigid").data
+    assert rigid["amplification"] > 100 and r.settings["stiffening"] > 10
+    assert r.rigid.drift_bound < BOUND_TARGET * size
+    assert r.capped.drift_bound < 1.1 * BOUND_TARGET * size  # the stiffening is capped at 100
+    assert any("times stiffer" in n for n in r.notes)
+    hold, slip = r.threshold
+    assert hold.held and hold.hold_T > 3.0
+    t = r.check("threshold")
+    if slip.held:  # it re-seated: where it settled its pins resist the push (this plan: 1.13)
+        assert t.data["capacity_where_it_settled"] >= 1.05 * t.data["quality_capped_sim"] * 0.999
+        assert "re-seated" in t.line and any("re-seated" in n for n in r.notes)
+    assert all(not t.held for t in r.controls) and len(r.controls) == 8
+    # pushed 300 times harder, the bound passes 1 % of L even in the stiffest scene: the
+    # settings cannot judge, and nothing counts as held
+    hard = verify(p, part=plate, trials=1, scale=300.0)
+    assert Reason.BOUND_TOO_LOOSE in hard.check("rigid").reasons
+    assert hard.verdict is Verdict.FAIL
+
+
+def test_a_slip_that_nothing_explains_still_fails(cube_case, monkeypatch):
+    # a simulation that holds the part at 1.05 Q_capped F although, where the part is, its
+    # pins resist only Q_capped (here: the push cut short before the part can move) is
+    # not re-seating: the threshold check fails
+    import fixverify.sim.checks as checks
+
+    part, p = cube_case
+    real = checks.run_trial
+
+    def cut_short(ctx, scene, kind, direction, magnitude, bound, hold_t=2.0, **kw):
+        return real(ctx, scene, kind, direction, magnitude, bound,
+                    hold_t=0.01 if kind == "slip_1.05" else hold_t, **kw)
+
+    monkeypatch.setattr(checks, "run_trial", cut_short)
+    r = verify(p, part=part, trials=1)
+    t = r.check("threshold")
+    assert r.threshold[1].held and Reason.THRESHOLD in t.reasons
+    assert t.data["capacity_where_it_settled"] < 1.01 * t.data["quality_capped_sim"]
+    assert "something else holds it" in t.line
+
+
+def test_ordinary_fixtures_keep_the_default_stiffness(cube_case):
+    part, p = cube_case
+    r = verify(p, part=part, trials=1)
+    assert r.settings["stiffening"] == 1.0
+    assert 1.0 <= r.check("rigid").data["amplification"] < 3.0
 
 
 def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
