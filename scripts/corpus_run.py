@@ -6,7 +6,9 @@
 
 For each corpus file (not the assembly): the default plan (locator pins), its Q, pin radius
 and the contactable share of the surface; the point-contact Q (pin radius 0) for
-comparison; the verdict of `verify`; the cold (or warm) wall time of plan + verify.
+comparison; the verdict of `verify`, the number of convex pieces, the fixture's
+amplification (how far the part moves per unit of contact give) and how much stiffer than
+the default the scenes were made to judge it; the cold (or warm) wall time of plan + verify.
 --fine adds STL exports of block_bores, bracket_boss and housing at a fine chord (what a CAD
 system writes when asked for a smooth STL: 10^4 to 10^5 triangles, float32, mm), made with
 cascadio in a temporary folder; the wall time then includes the intake's decimation.
@@ -68,7 +70,7 @@ def main(argv=None) -> int:
     if a.fine:
         files += _fine_exports(tempfile.mkdtemp(prefix="fixverify-fine-"))
     print(f"{'part':26s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "
-          f"{'reason':18s} {'pieces':>6s} {'plan+verify s':>13s}")
+          f"{'reason':18s} {'pieces':>6s} {'amplif':>6s} {'stiff':>5s} {'plan+verify s':>13s}")
     for path in files:
         name = os.path.basename(path)
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
@@ -80,7 +82,9 @@ def main(argv=None) -> int:
         q0 = plan(part, pin_radius=0).quality
         print(f"{name:26s} {p.quality:7.4f} {p.pins['pin_radius_units']:6.3g} "
               f"{p.pins['contactable_share']:5.2f} {q0:7.4f} {r.verdict.name:8s} "
-              f"{r.reason.name.lower():18s} {r.part['pieces']:6d} {dt:13.1f}", flush=True)
+              f"{r.reason.name.lower():18s} {r.part['pieces']:6d} "
+              f"{r.check('rigid').data.get('amplification', float('nan')):6.3g} "
+              f"{r.settings['stiffening']:5.3g} {dt:13.1f}", flush=True)
     return 0
 
 

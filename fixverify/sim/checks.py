@@ -406,7 +406,7 @@ def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
 
 
 def _mode_result(ctx: Context, name: str, trials, bound: float, fail_reason: Reason,
-                 extra_fail: bool = False) -> CheckResult:
+                 extra_fail: bool = False, extra: dict | None = None, notes=()) -> CheckResult:
     size = ctx.settings.size
     held = sum(t.held for t in trials)
     max_t = max((t.max_translation for t in trials), default=0.0)
@@ -414,16 +414,21 @@ def _mode_result(ctx: Context, name: str, trials, bound: float, fail_reason: Rea
             "drift_bound_fraction": bound / size, "max_translation": max_t,
             "max_translation_fraction": max_t / size,
             "max_rotation": max((t.max_rotation for t in trials), default=0.0),
-            "max_fixture_force": max((t.max_fixture_force for t in trials), default=0.0)}
+            "max_fixture_force": max((t.max_fixture_force for t in trials), default=0.0),
+            **(extra or {})}
     line = (f"{held}/{len(trials)} held   max drift {max_t / size:.2g} L, rotation "
             f"{data['max_rotation']:.2g} rad   (bound {bound / size:.2g} L)   max fixture force "
             f"{data['max_fixture_force']:.3g} N")
+    longest = max((t.hold_T for t in trials), default=HOLD_T)
+    if longest > HOLD_T:
+        line += f"   pushes held up to {longest:.3g} T"
     reasons = []
     if bound > BOUND_LIMIT * size:
         reasons.append(Reason.BOUND_TOO_LOOSE)
     if held < len(trials) or extra_fail:
         reasons.append(fail_reason)
-    return CheckResult(name, "fail" if reasons else "pass", line, tuple(reasons), data, tuple(trials))
+    return CheckResult(name, "fail" if reasons else "pass", line, tuple(reasons), data, tuple(trials),
+                       tuple(notes))
 
 
 def _skipped(name: str, why: str = "needs form closure on the mesh and on MuJoCo's contacts"):
@@ -436,19 +441,14 @@ def rigid(ctx: Context) -> CheckResult:
         return _skipped("rigid")
     bound = ctx.rigid_bound(ctx.scale)
     trials = _random_trials(ctx, ctx.scene, "rigid", bound)
-    res = _mode_result(ctx, "rigid", trials, bound, Reason.RIGID_DRIFT)
-    res.data["amplification"] = ctx.amplification
-    res.data["stiffening"] = ctx.settings.stiffening
     stiff = ctx.settings.stiffening
+    notes = ()
     if stiff > 1.0:
-        longest = max(t.hold_T for t in trials)
-        note = (f"this fixture moves the part {ctx.amplification:.3g} times as far as its contacts "
-                f"give (Q = {ctx.quality:.3g}): MuJoCo's contacts and plungers were made "
-                f"{stiff:.3g} times stiffer to keep the drift bounds near {BOUND_TARGET:g} L, "
-                f"and pushes held up to {longest:.3g} T so that a slip would show")
-        res = CheckResult(res.name, res.status, res.line, res.reasons, res.data, res.trials,
-                          res.notes + (note,))
-    return res
+        notes = (f"this fixture moves the part {ctx.amplification:.3g} times as far as its "
+                 f"contacts give (Q = {ctx.quality:.3g}): MuJoCo's contacts and plungers were "
+                 f"made {stiff:.3g} times stiffer to keep the drift bounds near {BOUND_TARGET:g} L",)
+    return _mode_result(ctx, "rigid", trials, bound, Reason.RIGID_DRIFT,
+                        extra={"amplification": ctx.amplification, "stiffening": stiff}, notes=notes)
 
 
 def _capped_scene(ctx: Context) -> Scene:
@@ -516,14 +516,17 @@ def threshold(ctx: Context) -> CheckResult:
     data = {"quality_capped_sim": qc, "capacity_where_it_settled": None}
     line = (f"holds at 0.95 Q_capped F: {'yes' if hold.held else 'NO'}   slips at 1.05: "
             f"{'yes' if not slip.held else 'NO'}")
+    if hold_t > THRESHOLD_HOLD_T:
+        line += f"   (each push lasted {hold_t:.3g} T)"
     reseated = False
     if slip.held:  # the scene's data is still at the end of the slip trial
         cap = _capacity_where_it_settled(ctx, scene, u)
         data["capacity_where_it_settled"] = cap
         reseated = cap is not None and cap >= slip.magnitude * (1.0 - RESEAT_RTOL)
         if reseated:
-            line += (f", it re-seated: where it settled ({max(slip.max_translation, ctx.part.rho * slip.max_rotation) / ctx.settings.size:.2g} L"
-                     f" away) its pins resist {cap / (qc * ctx.scale):.3g} Q_capped F (second order)")
+            moved = max(slip.max_translation, ctx.part.rho * slip.max_rotation) / ctx.settings.size
+            line += (f", it re-seated: where it settled ({moved:.2g} L away) its pins resist "
+                     f"{cap / (qc * ctx.scale):.3g} Q_capped F (second order)")
         else:
             got = "no contact" if cap is None else f"{cap / (qc * ctx.scale):.3g} Q_capped F"
             line += f" (where it settled its pins resist {got}: something else holds it)"

@@ -68,7 +68,9 @@ GAP_BOUND = 1e-5
 #: (bound 4.9e-4 L) it slips past the bound first and holds at 0.95 (1.9e-4 L); no other
 #: part's verdict changed, and the plungers stay stable at the timestep T / 300.
 PLUNGER_DEFLECTION = 1e-5
-#: Plunger mass / part mass.
+#: Plunger mass / part mass. Plungers and clamps are gravity-compensated (``gravcomp``):
+#: under --gravity their own weight would otherwise take part of the force cap F (1 % of
+#: it at the default mass, all of it in a scene made 100 times stiffer).
 PLUNGER_MASS = 0.01
 #: A scene may be made stiffer (``sim_settings(stiffening=s)``): every contact's softness
 #: 1 - d divided by s, the plungers' gain and mass multiplied by s (their natural
@@ -227,7 +229,8 @@ def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bo
             else:
                 mp = s.plunger_mass
             fx.append(
-                f'    <body name="{"clamp" if k in clamps else "plunger"}{k}" pos="{_vec(pc)}">\n'
+                f'    <body name="{"clamp" if k in clamps else "plunger"}{k}" pos="{_vec(pc)}" '
+                f'gravcomp="1">\n'
                 f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
                 f'      <inertial pos="0 0 0" mass="{mp:.17g}" diaginertia="{mp * r * r:.17g} {mp * r * r:.17g} {mp * r * r:.17g}"/>\n'
                 f'      {geoms(k, np.zeros(3), n)}\n'
