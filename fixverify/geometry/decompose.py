@@ -33,6 +33,11 @@ class CoacdOptions:
     preprocess_resolution: int = 50
     resolution: int = 2000
     mcts_iterations: int = 60  # CoACD default 150; 60 gives the same pieces on our parts at half the time
+    #: CoACD default 3. At 2 the corpus decomposes 1.2 to 7 times faster (bracket_boss.step:
+    #: 35.6 s, 44 pieces -> 4.9 s, 16 pieces), and the share of the surface a pin can take
+    #: on the pieces moves by -0.04 (calib_cube) to +0.15 (housing), the same on bracket_boss
+    #: (0.715) and ring_bracket (0.553): scripts/corpus_run.py
+    mcts_max_depth: int = 2
     max_ch_vertex: int = 256
     seed: int = 0
 
@@ -128,6 +133,7 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
         preprocess_resolution=opts.preprocess_resolution,
         resolution=opts.resolution,
         mcts_iterations=opts.mcts_iterations,
+        mcts_max_depth=opts.mcts_max_depth,
         max_ch_vertex=opts.max_ch_vertex,
         seed=opts.seed,
     )
