@@ -59,11 +59,12 @@ def amplification(points, normals, reference, rho: float) -> float:
     n = locator_matrix(points, normals, reference)
     if len(n) < 6:
         return 1.0
-    sv = np.linalg.svd(n, compute_uv=False)
+    u, sv, vt = np.linalg.svd(n, full_matrices=False)
     if not sv[5] > 1e-9 * sv[0]:
         return 1.0
-    w = np.diag([1.0, 1.0, 1.0, rho, rho, rho])
-    return max(1.0, float(np.linalg.norm(w @ np.linalg.pinv(n), 2)))
+    w = np.array([1.0, 1.0, 1.0, rho, rho, rho])
+    pinv = (vt.T / sv) @ u.T  # N^+ from the one decomposition
+    return max(1.0, float(np.linalg.norm(w[:, None] * pinv, 2)))
 
 
 def _unit_free(g: np.ndarray, rho: float) -> np.ndarray:

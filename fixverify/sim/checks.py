@@ -12,6 +12,7 @@ Conventions of the trials (module doc of :mod:`fixverify.sim.verify`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import mujoco
@@ -156,28 +157,21 @@ class Context:
         base = self.q_sim if (self.q_sim is not None and self.q_sim > 0) else max(self.quality, 0.0)
         return max(base, 0.05) * self.scale
 
-    def a_max(self, magnitude: float) -> float:
-        """Largest acceleration the fixtures must stop: a push of ``magnitude`` F (needing a
-        total contact force of at most that), plus the weight under gravity."""
-        return (self.force * magnitude + (9.81 * self.mass if self.gravity else 0.0)) / self.mass
-
-    @property
+    @cached_property
     def amplification(self) -> float:
         """``fixverify.geometry.locating.amplification`` of MuJoCo's contacts (of the
         fixture's when MuJoCo has none): the part settles by up to this times the contacts'
         penetration."""
-        if "amplification" not in self.__dict__:
-            sc = self.scene
-            pts, nrm = ((sc.sim_points, sc.sim_normals) if len(sc.sim_points)
-                        else (self.fixture.points, self.fixture.normals))
-            self.__dict__["amplification"] = amplification(pts, nrm, self.part.center_mass,
-                                                           self.part.rho)
-        return self.__dict__["amplification"]
+        sc = self.scene
+        pts, nrm = ((sc.sim_points, sc.sim_normals) if len(sc.sim_points)
+                    else (self.fixture.points, self.fixture.normals))
+        return amplification(pts, nrm, self.part.center_mass, self.part.rho)
 
     def rigid_bound(self, magnitude: float) -> float:
         """RIGID_SAFETY times the steady-state penetration under the whole push, times the
         amplification."""
-        return rigid_bound(self.settings, self.a_max(magnitude), self.amplification)
+        return rigid_bound(self.settings, a_max(self.force, self.mass, magnitude, self.gravity),
+                           self.amplification)
 
     def hold_time(self, base: float, bound: float, excess: float) -> float:
         """Hold duration in T: at least ``base``, and long enough that a free part pushed
@@ -200,17 +194,29 @@ class Context:
                               stiffening=self.settings.stiffening)
 
 
-def rigid_bound(s: SimSettings, a_max: float, amplification: float) -> float:
-    """Rigid drift bound: RIGID_SAFETY times MuJoCo's steady-state soft-contact penetration
-    ``(1 - d_min) tau^2 a_max`` under an acceleration ``a_max``, times the amplification."""
-    return RIGID_SAFETY * (1.0 - s.solimp[0]) * s.solref[0] ** 2 * a_max * amplification
+def a_max(force: float, mass: float, magnitude: float, gravity: bool) -> float:
+    """Largest acceleration the fixtures must stop: a push of ``magnitude`` F (needing a
+    total contact force of at most that), plus the weight under gravity."""
+    return (force * magnitude + (9.81 * mass if gravity else 0.0)) / mass
+
+
+def penetration(s: SimSettings, acceleration: float) -> float:
+    """MuJoCo's steady-state soft-contact penetration ``(1 - d_min) tau^2 a`` under a
+    contact force of mass times ``acceleration``."""
+    return (1.0 - s.solimp[0]) * s.solref[0] ** 2 * acceleration
+
+
+def rigid_bound(s: SimSettings, acceleration: float, amplification: float) -> float:
+    """Rigid drift bound: RIGID_SAFETY times the penetration under ``acceleration`` (the
+    whole push), times the amplification."""
+    return RIGID_SAFETY * penetration(s, acceleration) * amplification
 
 
 def capped_bound(s: SimSettings, quality_capped: float) -> float:
     """Capped drift bound: CAPPED_SAFETY times what a plunger and its contact give at the
     cap F (the plunger's deflection ``F / kp`` and the contact's penetration), over
     Q_capped (the part moves farther per unit of give the weaker the fixture)."""
-    give = s.force / s.plunger_kp + (1.0 - s.solimp[0]) * s.solref[0] ** 2 * s.force / s.mass
+    give = s.force / s.plunger_kp + penetration(s, s.force / s.mass)
     return CAPPED_SAFETY * give / quality_capped
 
 
@@ -220,9 +226,8 @@ def stiffness_for(fixture: Fixture, part: Part, mass: float, force: float, scale
     bounds to stay within BOUND_TARGET L, estimated from the fixture's own contacts (1 for
     ordinary fixtures; at most MAX_STIFFENING)."""
     s0 = sim_settings(part, mass, force)
-    a_max = (force * scale + (9.81 * mass if gravity else 0.0)) / mass
     amp = amplification(fixture.points, fixture.normals, part.center_mass, part.rho)
-    bound = rigid_bound(s0, a_max, amp)
+    bound = rigid_bound(s0, a_max(force, mass, scale, gravity), amp)
     qc = fixture.wrench_quality.quality_capped
     if qc > 0:
         bound = max(bound, capped_bound(s0, qc))
@@ -382,14 +387,10 @@ def placement(ctx: Context) -> CheckResult:
 
 def _capped_holds(ctx: Context, weight: float) -> bool:
     """Can force-capped fixtures (each push in [0, 1] F) balance the weight (``weight`` F
-    along -z) alone? An LP on MuJoCo's own contacts."""
-    from scipy.optimize import linprog
-
+    along -z) alone? Their capacity along -z on MuJoCo's own contacts reaches it."""
     w = ctx.wrenches(ctx.scene.sim_points, ctx.scene.sim_normals)
-    need = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])  # the contacts must push +z
-    res = linprog(np.zeros(len(w)), A_eq=w.T, b_eq=need, bounds=[(0.0, 1.0)] * len(w),
-                  method="highs")
-    return bool(res.status == 0)
+    cap = capped_capacity(w, np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0]))
+    return cap is not None and cap >= weight
 
 
 def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
