@@ -449,7 +449,7 @@ def rigid(ctx: Context) -> CheckResult:
                  f"contacts give (Q = {ctx.quality:.3g}): MuJoCo's contacts and plungers were "
                  f"made {stiff:.3g} times stiffer to keep the drift bounds near {BOUND_TARGET:g} L",)
     return _mode_result(ctx, "rigid", trials, bound, Reason.RIGID_DRIFT,
-                        extra={"amplification": ctx.amplification, "stiffening": stiff}, notes=notes)
+                        extra={"amplification": ctx.amplification}, notes=notes)
 
 
 def _capped_scene(ctx: Context) -> Scene:

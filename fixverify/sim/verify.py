@@ -12,7 +12,7 @@ Modes (DESIGN.md, "Verification in MuJoCo"):
   penetration ``(1 - d) tau^2 (f / m)`` with a safety factor of 10, where ``a = F K / m``
   (a wrench within Q needs a total contact force of at most F, times the ``scale`` K),
   times the fixture's amplification A (how far the part moves per unit of contact give,
-  :func:`fixverify.geometry.locating.amplification`: 1.3 to 2.2 on blocks, 392 for seven
+  :func:`fixverify.geometry.locating.amplification`: 1.3 to 2.7 on blocks, 392 for seven
   pins on a thin plate);
 * capped: plungers whose force is capped at F; every wrench up to Q F must hold (the
   sum-limited polytope lies inside the capped one), and along the weakest direction of
