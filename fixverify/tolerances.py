@@ -84,3 +84,14 @@ THIN_PLATE_Q = 0.01
 #: A part whose volume is within this fraction of its convex hull's is convex: its hull is
 #: its collision model, no decomposition needed (a faceted cylinder is within 1e-4).
 CONVEX_RTOL = 0.005
+
+#: A plan file's contact normal is a unit vector within this of length 1. Plans write
+#: floats with repr (exact round trip, error ~1e-16); 1e-6 still takes a file that another
+#: tool rewrote with single-precision numbers (~6e-8), and refuses any hand-made normal that
+#: was never normalised.
+UNIT_NORMAL_TOL = 1e-6
+#: A plan's contact point is its triangle's barycentre when within this fraction of the
+#: part's size (the same rounding allowance as UNIT_NORMAL_TOL: the barycentre is
+#: recomputed from the mesh, in metres, where the file has the input's numbers times a
+#: scale). A point farther off means the plan belongs to another mesh.
+BARYCENTRE_RTOL = 1e-6

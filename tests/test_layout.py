@@ -102,3 +102,43 @@ def test_no_import_cycles():
               "fixverify.planning", "fixverify.sim", "fixverify.report", "fixverify.gate")
               for x in c)]
     assert not cycles, cycles
+
+
+#: Longest function, in lines (docstring included): a reader sees one on a screen. Longer
+#: work is a list of named steps (planning/search.py's plan(), sim/checks.py's CHECKS).
+MAX_FUNCTION_LINES = 80
+#: The functions allowed to be longer, and why: compiled kernels only, where numba works
+#: best on one loop over local arrays.
+LONG_KERNELS = {
+    "fixverify.geometry.wrench._min_norm_point":
+        "Wolfe's min-norm-point algorithm: the major and minor cycles share the active set "
+        "and its barycentric weights in local arrays; split into functions, every cycle "
+        "would pass and copy them",
+}
+
+
+def _functions():
+    for module, path in MODULES.items():
+        tree = ast.parse(open(path, encoding="utf-8").read())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                yield f"{module}.{node.name}", node
+
+
+def test_no_function_is_longer_than_a_screen():
+    long = []
+    for name, node in _functions():
+        lines = node.end_lineno - node.lineno + 1
+        if lines > MAX_FUNCTION_LINES and name not in LONG_KERNELS:
+            long.append(f"{name}: {lines} lines (at most {MAX_FUNCTION_LINES}; split it into "
+                        "named steps)")
+    assert not long, "\n".join(long)
+
+
+def test_every_long_kernel_is_compiled_and_still_long():
+    found = {name: node for name, node in _functions() if name in LONG_KERNELS}
+    assert set(found) == set(LONG_KERNELS), f"gone: {set(LONG_KERNELS) - set(found)}"
+    for name, node in found.items():
+        decorators = [ast.unparse(d) for d in node.decorator_list]
+        assert any(d.startswith("numba.") for d in decorators), f"{name} is not a numba kernel"
+        assert node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES, f"{name} fits now: drop it"

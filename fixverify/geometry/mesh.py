@@ -396,9 +396,35 @@ def part_from_arrays(vertices, faces, units: str = "m", remesh: str = "auto",
 
 def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name: str,
              labels=None, cad_faces=None, body=None) -> Part:
-    """The intake pipeline on the file's own numbers; metres only at the end."""
+    """The intake pipeline on the file's own numbers; metres only at the end. Each step
+    appends what it did to ``steps`` (the report's preprocessing lines)."""
     if remesh not in REMESH_CHOICES:
         raise OptionError(f"remesh={remesh!r}: choose one of {', '.join(REMESH_CHOICES)}")
+    v, f = _checked_arrays(vertices, faces, name)
+    lab = None if labels is None else np.asarray(labels, dtype=np.int64)
+    steps: list[str] = []
+    v, f, lab = _clean(v, f, lab, name, steps)
+    v, f, lab = _one_body(v, f, lab, body, name, scale, unit_name, steps)
+    f = _outward(v, f, name, scale, unit_name, steps)
+    r = prepare_surface(v, f, lab, remesh)
+    steps.extend(r.steps)
+    faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
+    neighbors = dual_graph(faces_now, name)
+    if len(faces_now) < MIN_TRIANGLES:
+        raise MeshError(
+            f"{name}: {len(faces_now)} triangles, the search needs at least {MIN_TRIANGLES}; "
+            "allow remeshing (remesh='auto')"
+        )
+    part = _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
+                  r.labels, cad_faces, scale, unit_name, name, steps, remesh)
+    if r.collision is not None:  # over-fine input: CoACD decomposes a decimated surface
+        v, f = r.collision
+    return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
+                   "unit_original_vertices": v})
+
+
+def _checked_arrays(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(v (n, 3) float64, f (m, 3) int64), or a MeshError saying what is wrong."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3:
@@ -413,8 +439,12 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     f = f.astype(np.int64)
     if f.min() < 0 or f.max() >= len(v):
         raise MeshError(f"{name}: faces index vertices that do not exist; the file is corrupt")
-    lab = None if labels is None else np.asarray(labels, dtype=np.int64)
-    steps: list[str] = []
+    return v, f
+
+
+def _clean(v, f, lab, name: str, steps: list[str]):
+    """Close vertices merged (MERGE_RTOL), zero-area triangles split away, duplicates
+    dropped; (v, f, labels)."""
     used = np.unique(f)
     diag = float(np.linalg.norm(np.ptp(v[used], axis=0)))
     v, f, merged = merge_close(v, f, MERGE_RTOL * diag)
@@ -441,6 +471,12 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
             f"{name}: {len(f)} triangle(s) cannot enclose a volume; "
             "give the closed surface of a solid part"
         )
+    return v, f, lab
+
+
+def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: list[str]):
+    """A closed manifold surface of one body (``body`` of several, by volume), unused
+    vertices dropped, winding made consistent; (v, f, labels)."""
     neighbors = dual_graph(f, name)  # raises on holes and non-manifold edges
     count, comp = _components(neighbors)
     if count > 1 or body is not None:
@@ -456,6 +492,12 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
         trimesh.repair.fix_winding(mesh)
         f = np.asarray(mesh.faces, dtype=np.int64)
         steps.append("made triangle winding consistent")
+    return v, f, lab
+
+
+def _outward(v, f, name: str, scale: float, unit_name: str, steps: list[str]) -> np.ndarray:
+    """The faces wound outward (an inside-out mesh inverted, with a warning); a MeshError
+    when the surface encloses no volume; a warning when the size suggests a wrong unit."""
     bbox = np.ptp(v, axis=0)
     vol = mass_properties(v, f)[0]
     if not np.isfinite(vol) or abs(vol) <= VOLUME_RTOL * float(np.prod(bbox)) or np.any(bbox == 0):
@@ -466,27 +508,13 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     if vol < 0:
         f = f[:, ::-1].copy()
         steps.append("inverted inside-out mesh (normals now point outward)")
-        warnings.warn(f"{name}: mesh was inside-out; inverted it", stacklevel=3)
+        warnings.warn(f"{name}: mesh was inside-out; inverted it", stacklevel=4)
     size_m = float(np.linalg.norm(bbox)) * scale
     if not SIZE_WARN_MIN <= size_m <= SIZE_WARN_MAX:
         warnings.warn(
             f"{name}: the part is {size_m:.4g} m across read in {unit_name}; if that is not "
-            "its real size, give its unit with --units (m, cm, mm, in)", stacklevel=3)
-    r = prepare_surface(v, f, lab, remesh)
-    steps.extend(r.steps)
-    faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
-    neighbors = dual_graph(faces_now, name)
-    if len(faces_now) < MIN_TRIANGLES:
-        raise MeshError(
-            f"{name}: {len(faces_now)} triangles, the search needs at least {MIN_TRIANGLES}; "
-            "allow remeshing (remesh='auto')"
-        )
-    part = _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
-                  r.labels, cad_faces, scale, unit_name, name, steps, remesh)
-    if r.collision is not None:  # over-fine input: CoACD decomposes a decimated surface
-        v, f = r.collision
-    return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
-                   "unit_original_vertices": v})
+            "its real size, give its unit with --units (m, cm, mm, in)", stacklevel=4)
+    return f
 
 
 def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):

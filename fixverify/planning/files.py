@@ -17,6 +17,7 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import PlanFileError
 from ..geometry.mesh import UNITS, Part, load_part
+from ..tolerances import BARYCENTRE_RTOL, UNIT_NORMAL_TOL
 from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
@@ -147,29 +148,51 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
     raw = _need(d, "contacts", list, where)
     if len(raw) < 7:
         raise PlanFileError(f"{where}: needs at least 7 contacts, found {len(raw)}")
-    contacts = []
-    for i, c in enumerate(raw):
-        w = f"{where}: contact {i}"
-        tri = _need(c, "triangle", int, w)
-        p = _vec3(_need(c, "point", list, w), "point", w)
-        nv = _vec3(_need(c, "normal", list, w), "normal", w)
-        norm = float(np.linalg.norm(nv))
-        if abs(norm - 1.0) > 1e-6:
-            raise PlanFileError(f"{w}: normal must be a unit vector, has length {norm:.6g}")
-        face = c.get("face")
-        if face is not None and (isinstance(face, bool) or not isinstance(face, int)):
-            raise PlanFileError(f"{w}: field 'face' must be an integer, got {face!r}")
-        surface = c.get("surface")
-        if surface is not None and not isinstance(surface, str):
-            raise PlanFileError(f"{w}: field 'surface' must be a string, got {surface!r}")
-        contacts.append(Contact(tri, p, nv, face, surface))
-    s = _need(d, "search", dict, where)
+    contacts = tuple(_contact_from_dict(c, f"{where}: contact {i}") for i, c in enumerate(raw))
+    stats = _stats_from_dict(_need(d, "search", dict, where), where)
+    tv, tq = _trace_from_dict(d.get("trace"), where)
+    return Plan(
+        mesh=mesh,
+        lam=lam,
+        lam_option=str(d.get("lam_option", "number")),
+        rho=rho,
+        reference_point=ref,
+        quality=q,
+        quality_capped=qc,
+        form_closure=fc,
+        contacts=contacts,
+        search=stats,
+        trace_visit=tv,
+        trace_quality=tq,
+        pins=dict(d["pins"]) if isinstance(d.get("pins"), dict) else {},
+        objective=dict(d["objective"]) if isinstance(d.get("objective"), dict)
+        else {"objective": "quality"},
+    )
+
+
+def _contact_from_dict(c: dict, w: str) -> Contact:
+    tri = _need(c, "triangle", int, w)
+    p = _vec3(_need(c, "point", list, w), "point", w)
+    nv = _vec3(_need(c, "normal", list, w), "normal", w)
+    norm = float(np.linalg.norm(nv))
+    if abs(norm - 1.0) > UNIT_NORMAL_TOL:
+        raise PlanFileError(f"{w}: normal must be a unit vector, has length {norm:.6g}")
+    face = c.get("face")
+    if face is not None and (isinstance(face, bool) or not isinstance(face, int)):
+        raise PlanFileError(f"{w}: field 'face' must be an integer, got {face!r}")
+    surface = c.get("surface")
+    if surface is not None and not isinstance(surface, str):
+        raise PlanFileError(f"{w}: field 'surface' must be a string, got {surface!r}")
+    return Contact(tri, p, nv, face, surface)
+
+
+def _stats_from_dict(s: dict, where: str) -> SearchStats:
     stop_name = s.get("stop", "all_visited")
     try:
         stop = StopReason[str(stop_name).upper()]
     except KeyError:
         raise PlanFileError(f"{where}: search.stop {stop_name!r} is not a known reason") from None
-    stats = SearchStats(
+    return SearchStats(
         mode=str(s.get("mode", "?")),
         seed=int(s.get("seed", 0)),
         visits=int(s.get("visits", 0)),
@@ -187,7 +210,11 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         kicks=int(s.get("kicks", 0)),
         kicks_kept=int(s.get("kicks_kept", 0)),
     )
-    tr = d.get("trace", {}) if isinstance(d.get("trace"), dict) else {}
+
+
+def _trace_from_dict(tr, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """(visits (m,) int64, Q (m,) float) of the trace; empty when the file has none."""
+    tr = tr if isinstance(tr, dict) else {}
     try:
         tv = np.asarray(tr.get("visit", []), dtype=np.int64)
         tq = np.asarray(tr.get("quality", []), dtype=np.float64)
@@ -195,23 +222,7 @@ def plan_from_dict(d: dict, where: str = "plan") -> Plan:
         raise PlanFileError(f"{where}: trace must hold lists of numbers") from None
     if tv.shape != tq.shape or tv.ndim != 1:
         raise PlanFileError(f"{where}: trace.visit and trace.quality differ in length")
-    return Plan(
-        mesh=mesh,
-        lam=lam,
-        lam_option=str(d.get("lam_option", "number")),
-        rho=rho,
-        reference_point=ref,
-        quality=q,
-        quality_capped=qc,
-        form_closure=fc,
-        contacts=tuple(contacts),
-        search=stats,
-        trace_visit=tv,
-        trace_quality=tq,
-        pins=dict(d["pins"]) if isinstance(d.get("pins"), dict) else {},
-        objective=dict(d["objective"]) if isinstance(d.get("objective"), dict)
-        else {"objective": "quality"},
-    )
+    return tv, tq
 
 
 def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
@@ -233,7 +244,7 @@ def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
         raise PlanFileError(
             f"plan says {mesh.get('triangles')} triangles, the mesh has {n}; re-plan it"
         )
-    tol = 1e-6 * part.size
+    tol = BARYCENTRE_RTOL * part.size
     for i, c in enumerate(plan.contacts):
         if not 0 <= c.triangle < n:
             raise PlanFileError(

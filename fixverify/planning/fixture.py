@@ -129,6 +129,31 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     units).
     """
     path = os.fspath(path)
+    d = _read_toml(path)
+    part = _fixture_part(d, path, part)
+    units = part.source.get("units") or "m"  # given, or the file's own (STEP) or m
+    entries = _locator_entries(d, path, part.scale)
+    lam_opt = d.get("lam", "auto")
+    if lam_opt == "auto":
+        lam = 1.0 / part.rho
+    else:
+        lam = _number(lam_opt, f"{path}: lam (auto or a number in 1/{units})", 1e-300) / part.scale
+    snapped, tri, off = _snap(part, entries, path, units)
+    normals = part.normals[tri]
+    errs = tuple(None if g is None else float(np.degrees(np.arccos(np.clip(g @ n, -1, 1))))
+                 for g, n in zip(entries.normals, normals))
+    m = {"path": os.path.abspath(part.source.get("path", "")) if part.source.get("path") else None,
+         "units": units, "body": d.get("body"), "remesh": part.source.get("remesh") or "auto",
+         "triangles": part.triangle_count, "sha256": part.source.get("sha256")}
+    return Fixture(mesh=m, names=tuple(entries.names), roles=tuple(entries.roles),
+                   points=snapped, normals=normals, triangles=tri, pin_radii=entries.radii,
+                   offsets=off, normal_errors_deg=errs, lam=float(lam),
+                   lam_option="auto" if lam_opt == "auto" else "number",
+                   reference_point=tuple(map(float, part.center_mass)), part=part, source=path)
+
+
+def _read_toml(path: str) -> dict:
+    """The fixture file's table, with its format and units checked."""
     try:
         with open(path, "rb") as fh:
             d = tomllib.load(fh)
@@ -143,22 +168,43 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     units = d.get("units")
     if units is not None and units not in UNITS:
         raise PlanFileError(f"{path}: units = {units!r}; give one of {', '.join(UNITS)}")
+    return d
+
+
+def _fixture_part(d: dict, path: str, part: Part | str | None) -> Part:
+    """The part: ``part`` when given (a Part or a mesh path), else the file's mesh (relative
+    to the file), read in the file's units."""
+    units = d.get("units")
+    if isinstance(part, Part):
+        return part
+    if part is not None:
+        return load_part(os.fspath(part), units=units, body=d.get("body"))
     mesh = d.get("mesh")
-    if part is None:
-        if not isinstance(mesh, str) or not mesh:
-            raise PlanFileError(f'{path}: name the part, mesh = "part.stl" (relative to the file)')
-        mesh_path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), mesh))
-        part = load_part(mesh_path, units=units, body=d.get("body"))
-    elif not isinstance(part, Part):
-        part = load_part(os.fspath(part), units=units, body=d.get("body"))
-    units = part.source.get("units") or "m"  # given, or the file's own (STEP) or m
+    if not isinstance(mesh, str) or not mesh:
+        raise PlanFileError(f'{path}: name the part, mesh = "part.stl" (relative to the file)')
+    mesh_path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), mesh))
+    return load_part(mesh_path, units=units, body=d.get("body"))
+
+
+@dataclass(frozen=True)
+class _Entries:
+    """The [[locator]] tables as given: lengths in metres."""
+
+    names: list[str]
+    roles: list[str | None]
+    points: np.ndarray  # (k, 3) float
+    radii: np.ndarray  # (k,) float
+    normals: list[np.ndarray | None]  # unit, where given
+
+
+def _locator_entries(d: dict, path: str, scale: float) -> _Entries:
+    """Every [[locator]] checked: names unique, known keys, a point, a role, a normal."""
     entries = d.get("locator")
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
         raise PlanFileError(f"{path}: give the contacts as [[locator]] tables")
     if len(entries) < MIN_CONTACTS:
         raise PlanFileError(f"{path}: {len(entries)} contacts; frictionless form closure needs "
                             f"at least {MIN_CONTACTS}")
-    scale = part.scale  # metres per unit of the part's numbers
     default_r = _number(d.get("pin_radius", 0.0), f"{path}: pin_radius")
     names, roles, given, radii, given_normals = [], [], [], [], []
     for k, e in enumerate(entries):
@@ -188,34 +234,27 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
         given.append(_vec3(e["point"], f"{where}: point") * scale)
         radii.append(_number(e.get("pin_radius", default_r), f"{where}: pin_radius") * scale)
         given_normals.append(nv)
-    lam_opt = d.get("lam", "auto")
-    if lam_opt == "auto":
-        lam = 1.0 / part.rho
-    else:
-        lam = _number(lam_opt, f"{path}: lam (auto or a number in 1/{units})", 1e-300) / scale
-    given = np.array(given)
-    radii = np.array(radii)
+    return _Entries(names, roles, np.array(given), np.array(radii), given_normals)
+
+
+def _snap(part: Part, entries: _Entries, path: str, units: str):
+    """(points (k, 3), triangles (k,), offsets (k,)): each given point moved to the closest
+    point of the surface; an error naming the locator that lies farther than its pin radius
+    (a point contact: POINT_SNAP_RTOL of the size)."""
+    given = entries.points
     snapped, tri, off = closest_points(given, part.vertices, part.faces)
     on = off <= SNAP_EXACT_RTOL * part.size
     snapped[on], off[on] = given[on], 0.0  # on the surface already: keep the numbers as given
-    for k, name in enumerate(names):
-        allowed = radii[k] if radii[k] > 0 else POINT_SNAP_RTOL * part.size
+    for k, name in enumerate(entries.names):
+        r = entries.radii[k]
+        allowed = r if r > 0 else POINT_SNAP_RTOL * part.size
         if not off[k] <= allowed:
             raise PlanFileError(
-                f"{path}: locator {name!r} is {off[k] / scale:.4g} {units} from the part's surface, "
-                f"more than {'its pin radius' if radii[k] > 0 else 'a point contact allows'} "
-                f"({allowed / scale:.4g} {units}); move it onto the surface"
+                f"{path}: locator {name!r} is {off[k] / part.scale:.4g} {units} from the part's "
+                f"surface, more than {'its pin radius' if r > 0 else 'a point contact allows'} "
+                f"({allowed / part.scale:.4g} {units}); move it onto the surface"
             )
-    normals = part.normals[tri]
-    errs = tuple(None if g is None else float(np.degrees(np.arccos(np.clip(g @ n, -1, 1))))
-                 for g, n in zip(given_normals, normals))
-    m = {"path": os.path.abspath(part.source.get("path", "")) if part.source.get("path") else None,
-         "units": units, "body": d.get("body"), "remesh": part.source.get("remesh") or "auto",
-         "triangles": part.triangle_count, "sha256": part.source.get("sha256")}
-    return Fixture(mesh=m, names=tuple(names), roles=tuple(roles), points=snapped,
-                   normals=normals, triangles=tri, pin_radii=radii, offsets=off,
-                   normal_errors_deg=errs, lam=float(lam), lam_option="auto" if lam_opt == "auto" else "number",
-                   reference_point=tuple(map(float, part.center_mass)), part=part, source=path)
+    return snapped, tri, off
 
 
 def fixture_from_plan(plan, part: Part) -> Fixture:

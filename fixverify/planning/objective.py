@@ -24,11 +24,11 @@ import numpy as np
 from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, worst_displacement
 from ..geometry.wrench import _quality7_batch
 from ..tolerances import QUALITY_ZERO_RTOL
+from .options import OBJECTIVES
 from .pins import spaced
 
 __all__ = ["OBJECTIVES", "improve"]
 
-OBJECTIVES = ("quality", "accuracy", "bounded")
 #: Candidate triangles per pass.
 POOL = 400
 MAX_PASSES = 8

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..errors import OptionError
 from ..geometry.mesh import Part, load_part
-from ..geometry.sampling import ORDERS, SurfaceSampler
+from ..geometry.sampling import SurfaceSampler
 from ..geometry.wrench import (
     _gram_rows,
     _interior_quality,
@@ -48,20 +48,27 @@ from ..geometry.wrench import (
     contact_wrenches,
 )
 from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL, THIN_PLATE_Q, THIN_PLATE_RATIO
+from .options import (  # noqa: F401 - MODES ... MAX_CONTACTS re-exported for callers
+    ACCEPT,
+    DEFAULT_SAMPLING,
+    MAX_CONTACTS,
+    MODES,
+    SEQUENCES,
+    ContactOptions,
+    PlanOptions,
+)
 from .pins import (
     PIN_RADIUS_FLOOR,
     PIN_RADIUS_FRACTION,
+    Contactable,
     allowed_mask,
     contactable,
     on_collision_surface,
     spaced,
 )
 
-__all__ = ["MODES", "Contact", "Plan", "SearchStats", "StopReason", "plan", "resolve_lam"]
-
-MODES = ("refined", "paper")
-ACCEPT = ("equal", "strict")
-SEQUENCES = ("surface", "random")
+__all__ = ["MODES", "Contact", "Plan", "PlanOptions", "SearchOutcome", "SearchProblem",
+           "SearchState", "SearchStats", "StopReason", "plan", "resolve_lam"]
 
 #: Visits handed to the compiled sweep at a time: ~10-30 ms of work, the granularity of
 #: the progress bar, the time budget and Ctrl-C.
@@ -93,16 +100,6 @@ LARGE_MESH = 200_000
 #: triangles, hence fewer on huge meshes.
 DEFAULT_KICKS = 60
 DEFAULT_KICKS_LARGE = 5
-
-#: Sampling order by mode. The paper mode takes the order that reproduces the paper's
-#: published results (cube, lam = 100, 30 seeds: 0.286 +/- 0.011 farthest against the
-#: paper's 0.282 +/- 0.020; literal 0.242). The refined mode's 1-swap passes and kicks make
-#: the order matter little (30 kicks, 10 seeds: cube 0.3301 farthest, 0.3296 fps, 0.3304
-#: literal; sausage 0.3063, 0.3068, 0.2992), so it takes fps, whose pruned search costs
-#: milliseconds where the exact orders cost a full BFS a visit, and spends the time saved
-#: on kicks (DEFAULT_KICKS).
-DEFAULT_SAMPLING = {"paper": "farthest", "refined": "fps"}
-
 
 class StopReason(enum.Enum):
     """Why the search ended; each value carries its message."""
@@ -197,6 +194,14 @@ class Plan:
 # --------------------------------------------------------------------------------------
 # Compiled sweep
 # --------------------------------------------------------------------------------------
+# The kernels take three tuples, so that the Python side hands over named objects rather
+# than twenty arrays:
+#   surface = (wall, wall_norm, allowed, points, sep2, big): the candidates' (f, 6)
+#             wrenches, their norms, the (f,) contactable mask, the (f, 3) contact points,
+#             the squared pin spacing, and the rank of a degenerate set (SearchProblem)
+#   rule    = (best_of_all, accept_equal, min_gain, target, patience): how a swap is chosen
+#             and accepted and when to stop (SearchRule)
+#   state   = (cur, w, wn, ainv, gram, qstate, istate): the current set (SearchState)
 
 # integer state slots
 _FC, _CHANGES, _LAST_GAIN, _VISIT = 0, 1, 2, 3
@@ -214,103 +219,139 @@ def _refactor(w, ainv, gram, big):
 
 
 @numba.njit(cache=True, nogil=True)
-def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, wn, ainv,
-           gram, qstate, istate, trace, target, patience, big, allowed, cpts, sep2):
-    """Visit the triangles ``cand`` in order, updating the current set in place.
+def _clashes(points, cur, j, sep2):
+    """(how many contacts of ``cur`` lie closer than sqrt(sep2) to triangle j, the last)."""
+    clash = -1
+    nclash = 0
+    for k in range(7):
+        d2 = 0.0
+        for r in range(3):
+            e = points[j, r] - points[cur[k], r]
+            d2 += e * e
+        if d2 < sep2:
+            nclash += 1
+            clash = k
+    return nclash, clash
+
+
+@numba.njit(cache=True, nogil=True)
+def _with_row(w, i, wj, trial, s_inv, s_a, big):
+    """The objective of ``w`` with row i replaced by ``wj``."""
+    for k in range(7):
+        for r in range(6):
+            trial[k, r] = w[k, r]
+    for r in range(6):
+        trial[i, r] = wj[r]
+    return _objective7_s(trial, s_inv, s_a, big)
+
+
+@numba.njit(cache=True, nogil=True)
+def _best_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a):
+    """Refined mode: ``out[i]`` = the objective with the candidate in place of contact i
+    (only the clashing contact may go when one clashes); returns the best i."""
+    cur, w, wn, ainv, gram, qstate, istate = state
+    if istate[_FC] == 1:
+        _swap_qualities(ainv, gram, wn, wj, nj, out)
+    else:
+        for i in range(7):
+            out[i] = _with_row(w, i, wj, trial, s_inv, s_a, big)
+    if nclash == 1:
+        for i in range(7):
+            if i != clash:
+                out[i] = -np.inf
+    bi = 0
+    for i in range(1, 7):
+        if out[i] > out[bi]:
+            bi = i
+    return bi
+
+
+@numba.njit(cache=True, nogil=True)
+def _closest_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a):
+    """Paper mode, eq. (1): the contact whose wrench direction is closest to the
+    candidate's; ``out[i]`` its objective after the swap (-inf when the candidate clashes
+    with another contact). Returns i."""
+    cur, w, wn, ainv, gram, qstate, istate = state
+    bi = 0
+    bc = -np.inf
+    for i in range(7):
+        s = 0.0
+        for r in range(6):
+            s += w[i, r] * wj[r]
+        s /= wn[i]
+        if s > bc:
+            bc = s
+            bi = i
+    if nclash == 1 and bi != clash:
+        out[bi] = -np.inf  # the closest wrench's contact is not the clashing one
+    elif istate[_FC] == 1:
+        _swap_qualities(ainv, gram, wn, wj, nj, out)
+    else:
+        out[bi] = _with_row(w, bi, wj, trial, s_inv, s_a, big)
+    return bi
+
+
+@numba.njit(cache=True, nogil=True)
+def _visit(surface, rule, state, j, out, trial, s_inv, s_a):
+    """Visit triangle j: choose the swap (:func:`_best_swap` or :func:`_closest_swap`) and
+    make it when the rule accepts it."""
+    wall, wall_norm, allowed, points, sep2, big = surface
+    best_of_all, accept_equal, min_gain, target, patience = rule
+    cur, w, wn, ainv, gram, qstate, istate = state
+    istate[_VISIT] += 1
+    for k in range(7):
+        if cur[k] == j:
+            return  # a member already
+    if not allowed[j]:
+        return
+    nclash, clash = 0, -1
+    if sep2 > 0.0:
+        nclash, clash = _clashes(points, cur, j, sep2)
+    if nclash > 1:
+        return
+    wj = wall[j]
+    nj = wall_norm[j]
+    if best_of_all:
+        bi = _best_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a)
+    else:
+        bi = _closest_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a)
+    qcur = qstate[0]
+    qn = out[bi]
+    if qn > qcur + min_gain or (accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)):
+        cur[bi] = j
+        for r in range(6):
+            w[bi, r] = wj[r]
+        wn[bi] = nj
+        status, q = _refactor(w, ainv, gram, big)
+        istate[_FC] = 1 if status == 1 else 0
+        istate[_CHANGES] += 1
+        if q > qcur:
+            istate[_LAST_GAIN] = istate[_VISIT]
+        qstate[0] = q
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(surface, rule, state, cand, trace):
+    """Visit the triangles ``cand`` (m,) int64 in order, updating ``state`` in place.
 
     Only triangles with ``allowed[j]`` may become contacts, and a contact may not come
-    closer than sqrt(``sep2``) to another (``cpts`` (f, 3): contact points; pins of radius
-    r keep 2 r apart): a candidate within that distance of one contact may only replace
-    that one, of two or more none.
+    closer than sqrt(``sep2``) to another (pins of radius r keep 2 r apart): a candidate
+    within that distance of one contact may only replace that one, of two or more none.
 
     ``qstate[0]`` is the current objective (Q under form closure; below -``big`` for a set
-    whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag, changes, visit of
-    the last gain, visit count). ``trace[t]`` receives Q after visit t. Stops early when
-    Q >= target or the visits since the last gain reach ``patience`` (> 0). Returns the
-    number of candidates processed.
+    whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag,
+    changes, visit of the last gain, visit count). ``trace[t]`` (m,) float receives Q after
+    visit t. Stops early when Q >= target or the visits since the last gain reach
+    ``patience`` (> 0). Returns the number of candidates processed.
     """
+    best_of_all, accept_equal, min_gain, target, patience = rule
+    qstate, istate = state[5], state[6]
     out = np.empty(7)
     trial = np.empty((7, 6))
     s_inv = np.empty((7, 7))
     s_a = np.empty((7, 7))
     for t in range(cand.shape[0]):
-        j = cand[t]
-        istate[_VISIT] += 1
-        member = False
-        for k in range(7):
-            if cur[k] == j:
-                member = True
-        qcur = qstate[0]
-        clash = -1
-        nclash = 0
-        if not member and allowed[j] and sep2 > 0.0:
-            for k in range(7):
-                d2 = 0.0
-                for r in range(3):
-                    e = cpts[j, r] - cpts[cur[k], r]
-                    d2 += e * e
-                if d2 < sep2:
-                    nclash += 1
-                    clash = k
-        if not member and allowed[j] and nclash <= 1:
-            wj = wall[j]
-            nj = wall_norm[j]
-            if best_of_all:
-                if istate[_FC] == 1:
-                    _swap_qualities(ainv, gram, wn, wj, nj, out)
-                else:
-                    for i in range(7):
-                        for k in range(7):
-                            for r in range(6):
-                                trial[k, r] = w[k, r]
-                        for r in range(6):
-                            trial[i, r] = wj[r]
-                        out[i] = _objective7_s(trial, s_inv, s_a, big)
-                if nclash == 1:
-                    for i in range(7):
-                        if i != clash:
-                            out[i] = -np.inf
-                bi = 0
-                for i in range(1, 7):
-                    if out[i] > out[bi]:
-                        bi = i
-            else:
-                # eq. (1): the contact whose wrench direction is closest to the new one
-                bi = 0
-                bc = -np.inf
-                for i in range(7):
-                    s = 0.0
-                    for r in range(6):
-                        s += w[i, r] * wj[r]
-                    s /= wn[i]
-                    if s > bc:
-                        bc = s
-                        bi = i
-                if nclash == 1 and bi != clash:
-                    out[bi] = -np.inf  # the closest wrench's contact is not the clashing one
-                elif istate[_FC] == 1:
-                    _swap_qualities(ainv, gram, wn, wj, nj, out)
-                else:
-                    for k in range(7):
-                        for r in range(6):
-                            trial[k, r] = w[k, r]
-                    for r in range(6):
-                        trial[bi, r] = wj[r]
-                    out[bi] = _objective7_s(trial, s_inv, s_a, big)
-            qn = out[bi]
-            if qn > qcur + min_gain or (
-                accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)
-            ):
-                cur[bi] = j
-                for r in range(6):
-                    w[bi, r] = wj[r]
-                wn[bi] = nj
-                status, q = _refactor(w, ainv, gram, big)
-                istate[_FC] = 1 if status == 1 else 0
-                istate[_CHANGES] += 1
-                if q > qcur:
-                    istate[_LAST_GAIN] = istate[_VISIT]
-                qstate[0] = q
+        _visit(surface, rule, state, cand[t], out, trial, s_inv, s_a)
         trace[t] = qstate[0]
         if qstate[0] >= target:
             return t + 1
@@ -320,38 +361,188 @@ def _sweep(wall, wall_norm, cand, best_of_all, accept_equal, min_gain, cur, w, w
 
 
 # --------------------------------------------------------------------------------------
-# Driver
+# The search problem, its state, its outcome
 # --------------------------------------------------------------------------------------
 
 
-def _refine(wall, wall_norm, cur, w, wn, ainv, gram, qstate, istate, target, big, where, geo):
-    """1-swap local search over the triangles ``where`` until a full pass changes nothing.
+@dataclass(frozen=True)
+class SearchProblem:
+    """What every search over one part shares: the part, the options, the wrench of every
+    triangle in the planning frame (the input's own numbers: the same plan in any unit,
+    :meth:`Part.planning_frame`), and the budget.
 
-    Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it terminates.
+    Attributes
+    ----------
+    frame : tuple
+        (centroids (f, 3), normals (f, 3), lam, reference (3,)) in the input's unit.
+    wall : (f, 6) float
+        Every triangle's contact wrench; ``wall_norm`` (f,) float their norms.
+    points : (f, 3) float
+        Contact points in the input's unit (pin spacing is measured there).
+    big : float
+        Above every wrench norm: degenerate sets rank below all full-rank ones.
+    total : int
+        Visits the sweep may make.
+    kicks : int
+        Kicks after the 1-swap optimum (refined mode; the part's default resolved).
     """
-    everything = where
-    scratch = np.empty(len(where))
-    passes = changes = 0
-    for _ in range(REFINE_MAX_PASSES):
-        before = int(istate[_CHANGES])
-        gain = REFINE_MIN_GAIN * max(abs(float(qstate[0])), 1e-300)
-        _sweep(wall, wall_norm, everything, True, False, gain, cur, w, wn, ainv, gram,
-               qstate, istate, scratch, target, 0, big, *geo)
-        passes += 1
-        made = int(istate[_CHANGES]) - before
-        changes += made
-        if made == 0 or qstate[0] >= target:
-            break
-    return passes, changes
+
+    part: Part
+    options: PlanOptions
+    lam: float
+    frame: tuple
+    wall: np.ndarray
+    wall_norm: np.ndarray
+    points: np.ndarray
+    big: float
+    total: int
+    capped_by_work: bool
+    kicks: int
+    t0: float
+    progress: Callable[[int, int], None] | None = None
+
+    @classmethod
+    def build(cls, part: Part, options: PlanOptions, t0: float, progress=None) -> SearchProblem:
+        lam = resolve_lam(options.objective.lam, part)
+        total, capped = _visit_budget(part, options)
+        frame = part.planning_frame(lam, options.objective.lam_option == "auto")
+        wall = np.ascontiguousarray(contact_wrenches(*frame))
+        wall_norm = np.linalg.norm(wall, axis=1)
+        kicks = options.search.kicks
+        return cls(part, options, lam, frame, wall, wall_norm, np.ascontiguousarray(frame[0]),
+                   2.0 * float(wall_norm.max()), total, capped,
+                   default_kicks(part) if kicks is None else kicks, t0, progress)
+
+    def out_of_time(self) -> bool:
+        """Has the time budget run out?"""
+        budget = self.options.stopping.time_budget
+        return budget is not None and time.perf_counter() - self.t0 >= budget
+
+    def surface(self, allowed: np.ndarray, sep2: float) -> tuple:
+        """The kernels' ``surface`` tuple for contacts on ``allowed``, sqrt(sep2) apart."""
+        return (self.wall, self.wall_norm, allowed, self.points, sep2, self.big)
+
+    def sampler(self) -> Callable[[int], np.ndarray]:
+        """``take(k)``: the next k triangles of the sequence (the paper's surface sequence,
+        or a seeded random order)."""
+        s = self.options.search
+        if s.sequence == "surface":
+            return SurfaceSampler(self.part.neighbors, s.seed, s.sampling).take
+        order = np.random.default_rng(s.seed).permutation(self.part.triangle_count)
+        order = order.astype(np.int64)
+        pos = [0]
+
+        def take(k):
+            out = order[pos[0]: pos[0] + k]
+            pos[0] += len(out)
+            return out
+
+        return take
 
 
-def _separated(points, cur, i, tri, sep2) -> bool:
-    """Is ``tri`` at least sqrt(sep2) from every contact of ``cur`` but the i-th?"""
-    if sep2 <= 0.0:
-        return True
-    others = np.delete(cur, i)
-    d = points[others] - points[tri]
-    return bool(np.all(np.einsum("ij,ij->i", d, d) >= sep2))
+def default_kicks(part: Part) -> int:
+    """DEFAULT_KICKS, DEFAULT_KICKS_LARGE above LARGE_MESH triangles, none for a body of
+    revolution from the B-rep (no set has Q > 0 and kicks only search a plateau: 8.1 s
+    against 0.5 s on the corpus shaft)."""
+    if part.revolution is not None:
+        return 0
+    return DEFAULT_KICKS if part.triangle_count <= LARGE_MESH else DEFAULT_KICKS_LARGE
+
+
+def _visit_budget(part: Part, options: PlanOptions) -> tuple[int, bool]:
+    """(visits the sweep may make, whether VISIT_WORK_BUDGET capped them)."""
+    n = part.triangle_count
+    s, max_visits = options.search, options.stopping.max_visits
+    budget = VISIT_WORK_BUDGET if n <= LARGE_MESH else VISIT_WORK_BUDGET / 10
+    # only the exact orders pay a whole-mesh BFS a visit; fps and a random order do not
+    full_bfs = s.sequence == "surface" and s.sampling != "fps"
+    capped = full_bfs and max_visits is None and n * n > budget
+    if capped:
+        max_visits = max(7, int(budget // n))
+    total = n if max_visits is None else min(n, max_visits)
+    if total < 7:
+        raise OptionError(f"max_visits={max_visits}: the search needs at least 7 visits")
+    return total, capped
+
+
+@dataclass
+class SearchState:
+    """The current seven contacts and their factorisation, changed in place by the kernels.
+
+    Attributes
+    ----------
+    cur : (7,) int64
+        The contacts' triangles.
+    w, wn : (7, 6) float, (7,) float
+        Their wrenches and wrench norms.
+    ainv, gram : (7, 7) float
+        The barycentric system's inverse and its Gram rows (under form closure).
+    qstate : (1,) float
+        The objective: Q under form closure (see ``_objective7_s`` otherwise).
+    istate : (4,) int64
+        Form-closure flag, changes, visit of the last gain, visits.
+    """
+
+    cur: np.ndarray
+    w: np.ndarray
+    wn: np.ndarray
+    ainv: np.ndarray
+    gram: np.ndarray
+    qstate: np.ndarray
+    istate: np.ndarray
+
+    @classmethod
+    def start(cls, problem: SearchProblem, cur: np.ndarray, visits: int = 0) -> SearchState:
+        """The set ``cur`` factored, after ``visits`` visits."""
+        w = problem.wall[cur].copy()
+        ainv, gram = np.empty((7, 7)), np.empty((7, 7))
+        status, q = _refactor(w, ainv, gram, problem.big)
+        return cls(np.array(cur, dtype=np.int64), w, problem.wall_norm[cur].copy(), ainv, gram,
+                   np.array([q]),
+                   np.array([1 if status == 1 else 0, 0, visits, visits], dtype=np.int64))
+
+    @property
+    def q(self) -> float:
+        return float(self.qstate[0])
+
+    @property
+    def changes(self) -> int:
+        return int(self.istate[_CHANGES])
+
+    def kernel(self) -> tuple:
+        """The kernels' ``state`` tuple (views: the kernels change this object)."""
+        return (self.cur, self.w, self.wn, self.ainv, self.gram, self.qstate, self.istate)
+
+    def adopt(self, other: SearchState) -> None:
+        """Take ``other``'s set (a kept kick); this state's counts stay."""
+        self.cur[:], self.w[:], self.wn[:] = other.cur, other.w, other.wn
+        self.ainv[:], self.gram[:] = other.ainv, other.gram
+        self.qstate[0] = other.qstate[0]
+        self.istate[_FC] = other.istate[_FC]
+
+
+@dataclass
+class SearchOutcome:
+    """One search's result: the final state and how it got there."""
+
+    state: SearchState
+    trace: np.ndarray  # (visits,) float: Q after each visit (NaN before the first set)
+    visits: int
+    stop: StopReason
+    quality_after_sweep: float
+    refine_passes: int = 0
+    refine_changes: int = 0
+    kicks_kept: int = 0
+
+    @property
+    def closed(self) -> bool:
+        """Is the final set form closure (Q > 0, evaluated afresh)?"""
+        return bool(_quality7(self.state.w) > 0)
+
+
+# --------------------------------------------------------------------------------------
+# The steps of a search: initial set, sweep, refinement, kicks
+# --------------------------------------------------------------------------------------
 
 
 def _initial_set(take, allowed, points, sep2, total):
@@ -373,6 +564,134 @@ def _initial_set(take, allowed, points, sep2, total):
     return np.array(chosen, dtype=np.int64), taken
 
 
+def _sweep_sequence(problem: SearchProblem, state: SearchState, take, surface, trace,
+                    done: int) -> tuple[int, StopReason]:
+    """Paper Steps 2-6 over the rest of the sequence, a chunk at a time (progress, time
+    budget, Ctrl-C between chunks); returns (visits, why it stopped)."""
+    s, stop_opts = problem.options.search, problem.options.stopping
+    total, target = problem.total, stop_opts.target
+    rule = (s.best_of_all, s.accept == "equal", 0.0, target,
+            0 if stop_opts.patience is None else stop_opts.patience)
+    stop = StopReason.ALL_VISITED if total == problem.part.triangle_count else (
+        StopReason.WORK_CAP if problem.capped_by_work else StopReason.MAX_VISITS)
+    if stop_opts.target_q is not None and state.q >= target:
+        return done, StopReason.TARGET
+    try:
+        while done < total:
+            if problem.out_of_time():
+                return done, StopReason.TIME_BUDGET
+            cand = take(min(CHUNK, total - done))
+            k = _sweep(surface, rule, state.kernel(), cand, trace[done: done + len(cand)])
+            done += k
+            if problem.progress is not None:
+                problem.progress(done, total)
+            if k < len(cand):
+                return done, StopReason.TARGET if state.q >= target else StopReason.PATIENCE
+    except KeyboardInterrupt:
+        return done, StopReason.INTERRUPTED
+    return done, stop
+
+
+def _refine(state: SearchState, surface, where: np.ndarray, target: float) -> tuple[int, int]:
+    """1-swap local search over the triangles ``where`` (m,) int64 until a full pass
+    changes nothing. Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it
+    terminates."""
+    scratch = np.empty(len(where))
+    passes = changes = 0
+    for _ in range(REFINE_MAX_PASSES):
+        before = state.changes
+        gain = REFINE_MIN_GAIN * max(abs(state.q), 1e-300)
+        _sweep(surface, (True, False, gain, target, 0), state.kernel(), where, scratch)
+        passes += 1
+        made = state.changes - before
+        changes += made
+        if made == 0 or state.qstate[0] >= target:
+            break
+    return passes, changes
+
+
+def _separated(points, cur, i, tri, sep2) -> bool:
+    """Is ``tri`` at least sqrt(sep2) from every contact of ``cur`` but the i-th?"""
+    if sep2 <= 0.0:
+        return True
+    others = np.delete(cur, i)
+    d = points[others] - points[tri]
+    return bool(np.all(np.einsum("ij,ij->i", d, d) >= sep2))
+
+
+def _kick(problem: SearchProblem, state: SearchState, where, sep2, rng) -> SearchState:
+    """Two random contacts moved to random triangles of ``where`` (keeping form closure
+    when the set has it), factored afresh."""
+    cur, w = state.cur.copy(), state.w.copy()
+    closed = state.qstate[0] > 0  # from a form-closure set, kicks keep form closure
+    for _k in range(2):
+        i = int(rng.integers(7))
+        for _attempt in range(50):
+            tri = int(where[rng.integers(len(where))])
+            if tri in cur or not _separated(problem.points, cur, i, tri, sep2):
+                continue
+            trial = w.copy()
+            trial[i] = problem.wall[tri]
+            if not closed or _quality7(trial) > 0:
+                cur[i], w[i] = tri, problem.wall[tri]
+                break
+    return SearchState.start(problem, cur)
+
+
+def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where, kicks: int,
+                     out: SearchOutcome) -> None:
+    """Refined mode after the sweep: the 1-swap optimum, then ``kicks`` iterated-local-
+    search kicks, each kept when Q rises (counts into ``out``)."""
+    target = problem.options.stopping.target
+    out.refine_passes, out.refine_changes = _refine(state, surface, where, target)
+    rng = np.random.default_rng([problem.options.search.seed, 7919])
+    for _ in range(kicks):
+        if problem.out_of_time():
+            out.stop = StopReason.TIME_BUDGET
+            return
+        trial = _kick(problem, state, where, surface[4], rng)
+        _refine(trial, surface, where, target)
+        if trial.qstate[0] > state.qstate[0] + REFINE_MIN_GAIN * abs(state.qstate[0]):
+            state.adopt(trial)
+            out.refine_changes += trial.changes
+            out.kicks_kept += 1
+
+
+def _search(problem: SearchProblem, allowed: np.ndarray, sep2: float,
+            last: bool) -> SearchOutcome | None:
+    """One search over the ``allowed`` (f,) bool triangles, contacts sqrt(sep2) apart: the
+    initial set, the sweep, and (refined mode) refinement and kicks. None when the sequence
+    holds no seven such triangles. Unless ``last``, a search that ends the 1-swap
+    refinement without form closure stops there (a smaller pin is tried next)."""
+    take = problem.sampler()
+    cur, done = _initial_set(take, allowed, problem.points, sep2, problem.total)
+    if cur is None:
+        return None
+    state = SearchState.start(problem, cur, done)
+    trace = np.full(problem.total, np.nan)
+    trace[done - 1] = state.q
+    surface = problem.surface(allowed, sep2)
+    visits, stop = _sweep_sequence(problem, state, take, surface, trace, done)
+    out = SearchOutcome(state, trace[:visits], visits, stop, state.q)
+    target_q = problem.options.stopping.target_q
+    if problem.options.search.best_of_all and stop not in (
+            StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
+            target_q is None or state.q < target_q):
+        where = np.nonzero(allowed)[0].astype(np.int64)
+        try:
+            _refine_and_kick(problem, state, surface, where,
+                             problem.kicks if last or state.q > 0 else 0, out)
+        except KeyboardInterrupt:
+            out.stop = StopReason.INTERRUPTED
+    state.istate[_VISIT] = visits
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# The steps of a plan: pins, the radius fallback, the objective, the finish
+# --------------------------------------------------------------------------------------
+
+
 def resolve_lam(lam, part: Part) -> float:
     """The numeric lam: ``"auto"`` is 1 / rho (GraspIt's torque normalisation)."""
     if isinstance(lam, str):
@@ -388,141 +707,8 @@ def resolve_lam(lam, part: Part) -> float:
     return lam
 
 
-def _check_positive(name, value, integer=True):
-    if value is None:
-        return None
-    try:
-        v = int(value) if integer else float(value)
-    except (TypeError, ValueError):
-        raise OptionError(f"{name}={value!r}: give a positive number") from None
-    if (integer and v != value) or not (v > 0) or (not integer and not math.isfinite(v)):
-        raise OptionError(f"{name}={value!r}: give a positive {'integer' if integer else 'number'}")
-    return v
-
-
-def plan(
-    mesh_or_path,
-    *,
-    mode: str = "refined",
-    lam="auto",
-    seed: int = 0,
-    target_q: float | None = None,
-    patience: int | None = None,
-    max_visits: int | None = None,
-    time_budget: float | None = None,
-    accept: str = "equal",
-    sequence: str = "surface",
-    sampling: str | None = None,
-    pin_radius: float | None = None,
-    allow=None,
-    forbid=None,
-    allowed=None,
-    coacd=None,
-    use_cache: bool = True,
-    units: str | None = None,
-    remesh: str = "auto",
-    body: int | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    kicks: int | None = None,
-    objective: str = "quality",
-    max_displacement: float | None = None,
-    contacts: int = 7,
-) -> Plan:
-    """Plan seven (or ``contacts``) frictionless contacts that immobilise a part.
-
-    Parameters
-    ----------
-    mesh_or_path : Part or path
-        A part from :func:`fixverify.load_part`, or a mesh or STEP file (``units``,
-        ``remesh`` and ``body`` apply to files, as in :func:`fixverify.load_part`).
-    mode : {"refined", "paper"}
-        "paper" is the paper's method exactly; "refined" (default) is ours, see module doc.
-    lam : "auto" or float
-        Torque weight; "auto" = 1 / rho makes Q unit- and pose-invariant.
-    seed : int
-        First sample and tie-breaks of the sampling.
-    target_q, patience, max_visits, time_budget :
-        Finishing conditions, any combination; by default every triangle is visited.
-    accept : {"equal", "strict"}
-        Replace when Q does not drop (the paper's counts), or only when it rises.
-    sequence : {"surface", "random"}
-        The paper's uniform surface sequence, or a random order (the paper's baseline).
-    sampling : {"farthest", "literal", "fps"}, optional
-        Order of the surface sequence (:mod:`fixverify.geometry.sampling`): ``farthest``
-        (U first, ties by V; reproduces the paper's results), ``literal`` (V first, as the
-        paper's Steps 3-4 read) or ``fps`` (U only, ties at random; a pruned search that is
-        hundreds of times faster). Default: DEFAULT_SAMPLING of the mode.
-    pin_radius : float, optional
-        Radius of the locator pins, in the part's own unit (the file's numbers); every
-        contact is then a pin that fits (:mod:`fixverify.planning.pins`), pins keep 2 r
-        apart. Default PIN_RADIUS_FRACTION of the part's size, halved down to 1/8 of that
-        when no form closure exists (thin parts need thin pins). 0: point contacts, as in
-        the paper.
-    allow, forbid : list of dict, optional
-        Regions where contacts may (only) go, and where they may not: CAD faces, boxes in
-        the part's unit, normal cones (:func:`fixverify.planning.pins.region_mask`).
-    allowed : (f,) bool, optional
-        Triangles the user permits as contacts (default all), combined with the regions.
-    coacd : CoacdOptions, optional
-        The convex decomposition that verification will use (default options; cached):
-        with pins, only triangles it reproduces are contactable.
-    progress : callable(done, total), optional
-        Called after every chunk of visits.
-    kicks : int, optional
-        Refined mode: iterated-local-search kicks after the 1-swap optimum (default 60,
-        5 above LARGE_MESH triangles, none for a body of revolution from the B-rep, where
-        no set has Q > 0 and kicks only search a plateau: 8.1 s against 0.5 s on the
-        corpus shaft); 0 turns them off.
-    contacts : int
-        Contacts in the plan, 7 (default, the paper) to MAX_CONTACTS. Beyond seven, the
-        search's seven are kept and contacts are added one at a time where they raise Q
-        most, then each swapped for a better one (:func:`_add_contacts`): a thin plate
-        needs eight or more (its in-plane and out-of-plane motions four each).
-    objective : {"quality", "accuracy", "bounded"}
-        What to optimise (:mod:`fixverify.planning.objective`): Q (default, the paper),
-        the locating accuracy (worst part displacement per unit of locator error), or Q
-        among sets whose worst displacement per unit error is at most ``max_displacement``.
-
-    Returns
-    -------
-    Plan
-    """
-    t0 = time.perf_counter()
-    _check_objective(objective, max_displacement)
-    if mode not in MODES:
-        raise OptionError(f"mode={mode!r}: choose one of {', '.join(MODES)}")
-    if accept not in ACCEPT:
-        raise OptionError(f"accept={accept!r}: choose one of {', '.join(ACCEPT)}")
-    if sequence not in SEQUENCES:
-        raise OptionError(f"sequence={sequence!r}: choose one of {', '.join(SEQUENCES)}")
-    if sampling is None:
-        sampling = DEFAULT_SAMPLING[mode]
-    if sampling not in ORDERS:
-        raise OptionError(f"sampling={sampling!r}: choose one of {', '.join(ORDERS)}")
-    patience = _check_positive("patience", patience)
-    max_visits = _check_positive("max_visits", max_visits)
-    time_budget = _check_positive("time_budget", time_budget, integer=False)
-    if target_q is not None:
-        target_q = float(target_q)
-        if not math.isfinite(target_q):
-            raise OptionError(f"target_q={target_q!r}: give a finite number")
-    try:
-        seed = int(seed)
-    except (TypeError, ValueError):
-        raise OptionError(f"seed={seed!r}: give an integer") from None
-    part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
-        mesh_or_path, units=units, remesh=remesh, body=body
-    )
-    if kicks is None:
-        kicks = DEFAULT_KICKS if part.triangle_count <= LARGE_MESH else DEFAULT_KICKS_LARGE
-        if part.revolution is not None:
-            kicks = 0
-    kicks = int(kicks)
-    if kicks < 0:
-        raise OptionError(f"kicks={kicks}: give 0 or a positive count")
-    if isinstance(contacts, bool) or not isinstance(contacts, (int, np.integer)) or not (
-            7 <= contacts <= MAX_CONTACTS):
-        raise OptionError(f"contacts={contacts!r}: give a whole number from 7 to {MAX_CONTACTS}")
+def _warn_free_motion(part: Part) -> float:
+    """Warn when no frictionless fixture can hold the part; returns the free-motion ratio."""
     ratio, _ = part.free_motion()
     if part.revolution is not None:
         point, axis = part.revolution
@@ -531,151 +717,56 @@ def plan(
             f"axis through ({', '.join(f'{x:.6g}' for x in point)}) m along "
             f"({', '.join(f'{x:.6g}' for x in axis)}): no frictionless contact resists a spin "
             "about it, so no fixture of this kind can hold the part",
-            stacklevel=2,
+            stacklevel=3,
         )
     elif ratio < FREE_MOTION_RTOL:
         warnings.warn(
             f"{part.source.get('path')}: the surface nearly admits a free motion (ratio "
             f"{ratio:.3g} < {FREE_MOTION_RTOL:g}; a body of revolution?): frictionless "
             "contacts cannot hold the real part, and any Q comes from the mesh's facets",
-            stacklevel=2,
+            stacklevel=3,
         )
-    lam_v = resolve_lam(lam, part)
-    lam_option = "auto" if isinstance(lam, str) and lam == "auto" else "number"
+    return ratio
+
+
+def _user_mask(part: Part, contacts: ContactOptions) -> np.ndarray:
+    """(f,) bool: the triangles the user allows (mask and regions)."""
     n = part.triangle_count
-    budget = VISIT_WORK_BUDGET if n <= LARGE_MESH else VISIT_WORK_BUDGET / 10
-    # only the exact orders pay a whole-mesh BFS a visit; fps and a random order do not
-    full_bfs = sequence == "surface" and sampling != "fps"
-    capped_by_work = full_bfs and max_visits is None and n * n > budget
-    if capped_by_work:
-        max_visits = max(7, int(budget // n))
-    total = n if max_visits is None else min(n, max_visits)
-    if total < 7:
-        raise OptionError(f"max_visits={max_visits}: the search needs at least 7 visits")
+    mask = np.ones(n, bool) if contacts.allowed is None else np.asarray(contacts.allowed, bool)
+    if mask.shape != (n,):
+        raise OptionError(f"allowed must have one flag per triangle ({n}), got {mask.shape}")
+    return mask & allowed_mask(part, contacts.allow, contacts.forbid)
 
-    # wrenches from the input's own numbers: the same plan in any unit (Part.planning_frame)
-    frame = part.planning_frame(lam_v, lam_option == "auto")
-    wall = np.ascontiguousarray(contact_wrenches(*frame))
-    wall_norm = np.linalg.norm(wall, axis=1)
-    cpts = np.ascontiguousarray(frame[0])
-    # above every wrench norm: degenerate sets rank below all full-rank ones
-    big = 2.0 * float(wall_norm.max())
-    target = np.inf if target_q is None else target_q
-    best_of_all = mode == "refined"
 
-    def attempt(allowed, sep2, last):
-        """One search over the ``allowed`` triangles, contacts sqrt(sep2) apart; None when
-        the sequence holds no seven such triangles. Unless ``last``, a search that ends the
-        1-swap refinement without form closure stops there (a smaller pin is tried next)."""
-        if sequence == "surface":
-            take = SurfaceSampler(part.neighbors, seed, sampling).take
-        else:
-            order = np.random.default_rng(seed).permutation(n).astype(np.int64)
-            pos = [0]
+def _pin_radii(part: Part, pin_radius: float | None) -> list[float]:
+    """The radii to try, in the part's unit: the given one, or the default halved down to
+    PIN_RADIUS_FLOOR of it (only the default for a body of revolution: no pin, however
+    thin, holds it)."""
+    if pin_radius is not None:
+        return [pin_radius]
+    verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
+    radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))
+    radii = [radius_unit * PIN_RADIUS_FLOOR ** (k / 3.0) for k in range(4)]
+    return radii[:1] if part.revolution is not None else radii
 
-            def take(k):
-                out = order[pos[0]: pos[0] + k]
-                pos[0] += len(out)
-                return out
 
-        cur, done = _initial_set(take, allowed, cpts, sep2, total)
-        if cur is None:
-            return None
-        w = wall[cur].copy()
-        wn = wall_norm[cur].copy()
-        ainv = np.empty((7, 7))
-        gram = np.empty((7, 7))
-        status, q0 = _refactor(w, ainv, gram, big)
-        qstate = np.array([q0])
-        istate = np.array([1 if status == 1 else 0, 0, done, done], dtype=np.int64)
-        trace = np.full(total, np.nan)
-        trace[done - 1] = q0
-        stop = StopReason.ALL_VISITED if total == n else (
-            StopReason.WORK_CAP if capped_by_work else StopReason.MAX_VISITS
-        )
-        geo = (allowed, cpts, sep2)
-        if target_q is not None and q0 >= target:
-            stop = StopReason.TARGET
-        else:
-            try:
-                while done < total:
-                    if time_budget is not None and time.perf_counter() - t0 >= time_budget:
-                        stop = StopReason.TIME_BUDGET
-                        break
-                    cand = take(min(CHUNK, total - done))
-                    k = _sweep(wall, wall_norm, cand, best_of_all, accept == "equal", 0.0, cur,
-                               w, wn, ainv, gram, qstate, istate, trace[done: done + len(cand)],
-                               target, 0 if patience is None else patience, big, *geo)
-                    done += k
-                    if progress is not None:
-                        progress(done, total)
-                    if k < len(cand):
-                        stop = StopReason.TARGET if qstate[0] >= target else StopReason.PATIENCE
-                        break
-            except KeyboardInterrupt:
-                stop = StopReason.INTERRUPTED
-        visits = done
-        q_sweep = float(qstate[0])
-        refine_passes = refine_changes = kicks_kept = 0
-        if best_of_all and stop not in (StopReason.INTERRUPTED, StopReason.TIME_BUDGET) and (
-            target_q is None or qstate[0] < target
-        ):
-            where = np.nonzero(allowed)[0].astype(np.int64)
-            try:
-                refine_passes, refine_changes = _refine(wall, wall_norm, cur, w, wn, ainv, gram,
-                                                        qstate, istate, target, big, where, geo)
-                krng = np.random.default_rng([seed, 7919])
-                for _ in range(kicks if last or qstate[0] > 0 else 0):
-                    if time_budget is not None and time.perf_counter() - t0 >= time_budget:
-                        stop = StopReason.TIME_BUDGET
-                        break
-                    c2, w2, wn2 = cur.copy(), w.copy(), wn.copy()
-                    closed = qstate[0] > 0  # from a form-closure set, kicks keep form closure
-                    for _k in range(2):
-                        i = int(krng.integers(7))
-                        for _attempt in range(50):
-                            tri = int(where[krng.integers(len(where))])
-                            if tri in c2 or not _separated(cpts, c2, i, tri, sep2):
-                                continue
-                            trial = w2.copy()
-                            trial[i] = wall[tri]
-                            if not closed or _quality7(trial) > 0:
-                                c2[i], w2[i], wn2[i] = tri, wall[tri], wall_norm[tri]
-                                break
-                    a2, g2 = np.empty((7, 7)), np.empty((7, 7))
-                    st2, q2 = _refactor(w2, a2, g2, big)
-                    qs2 = np.array([q2])
-                    is2 = np.array([1 if st2 == 1 else 0, 0, 0, 0], dtype=np.int64)
-                    _refine(wall, wall_norm, c2, w2, wn2, a2, g2, qs2, is2, target, big, where, geo)
-                    if qs2[0] > qstate[0] + REFINE_MIN_GAIN * abs(qstate[0]):
-                        cur[:], w[:], wn[:], ainv[:], gram[:] = c2, w2, wn2, a2, g2
-                        qstate[0] = qs2[0]
-                        istate[_FC] = is2[_FC]
-                        refine_changes += int(is2[_CHANGES])
-                        kicks_kept += 1
-            except KeyboardInterrupt:
-                stop = StopReason.INTERRUPTED
-        istate[_VISIT] = visits
-        return (cur, trace[:visits], visits, istate, stop, refine_passes, refine_changes,
-                q_sweep, kicks_kept)
+@dataclass
+class _PinSearch:
+    """The pin-radius fallback's result: the search kept, at which radius, what was tried."""
 
-    allowed_user = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
-    if allowed_user.shape != (n,):
-        raise OptionError(f"allowed must have one flag per triangle ({n}), got {allowed_user.shape}")
-    allowed_user = allowed_user & allowed_mask(part, allow, forbid)
-    if pin_radius is None:
-        verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
-        radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))
-        radii = [radius_unit * PIN_RADIUS_FLOOR ** (k / 3.0) for k in range(4)]
-        if part.revolution is not None:
-            radii = radii[:1]  # a body of revolution: no pin, however thin, holds it
-    else:
-        pin_radius = float(pin_radius)
-        if not (math.isfinite(pin_radius) and pin_radius >= 0):
-            raise OptionError(f"pin_radius={pin_radius!r}: give 0 (point contacts) or a "
-                              "positive radius in the part's unit")
-        radii = [pin_radius]
-    tried = []
+    outcome: SearchOutcome
+    contactable: Contactable
+    tried: list[float]
+    collision: np.ndarray | None
+
+
+def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: bool) -> _PinSearch:
+    """Search at each pin radius in turn until one gives form closure (the last result with
+    a set is kept otherwise); point contacts, with a warning, when no default radius fits
+    seven separated places; OptionError when nothing does."""
+    part, pin_radius = problem.part, problem.options.contacts.pin_radius
+    radii = _pin_radii(part, pin_radius)
+    tried: list[float] = []
     result = cont = None
     collision = pieces = None  # where the collision model reproduces the surface: any radius
     if radii[0] > 0:
@@ -684,13 +775,13 @@ def plan(
         pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
         collision = on_collision_surface(part, pieces)
     for k, r_unit in enumerate(radii):
-        cont = contactable(part, r_unit * part.scale, allowed_user, unit_radius=r_unit,
+        cont = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
                            collision=collision, pieces=pieces if collision is not None else None)
-        res = attempt(cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
+        res = _search(problem, cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
         tried.append(r_unit * part.scale)
         if res is not None:
             result = res
-            if _quality7(wall[res[0]]) > 0:
+            if res.closed:
                 break
     if result is None and pin_radius is None:
         # a scan is rough at every pin's scale (facet normals scatter by more than the
@@ -698,9 +789,9 @@ def plan(
         warnings.warn(
             f"{part.source.get('path')}: no pin of radius {tried[-1]:.3g} m or more fits on "
             f"seven separated places ({100 * cont.share:.3g} % of the surface takes it; a rough "
-            "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=2)
-        cont = contactable(part, 0.0, allowed_user)
-        result = attempt(cont.mask, 0.0, True)
+            "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=3)
+        cont = contactable(part, 0.0, user)
+        result = _search(problem, cont.mask, 0.0, True)
         tried.append(0.0)
     if result is None:
         raise OptionError(
@@ -708,48 +799,131 @@ def plan(
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    cur, trace, visits, istate, stop, refine_passes, refine_changes, q_sweep, kicks_kept = result
-    goal = {"objective": "quality"}
-    if objective != "quality" and _quality7(wall[cur]) > 0:
-        from .objective import improve
+    return _PinSearch(result, cont, tried, collision)
 
-        cur, goal = improve(cur, objective=objective, max_displacement=max_displacement,
-                            points=cpts, normals=part.normals, wall=wall, reference=frame[3],
-                            vertices=part.unit_vertices if part.unit_vertices is not None
-                            else part.vertices,
-                            rho=part.unit_rho if part.unit_rho is not None else part.rho,
-                            allowed=cont.mask, sep2=(2.0 * cont.radius / part.scale) ** 2,
-                            seed=seed)
-        if not goal["bound_met"]:
-            warnings.warn(
-                f"{part.source.get('path')}: no contact set found with a worst displacement of "
-                f"at most {max_displacement:g} per unit of locator error; the best has "
-                f"{goal['worst_displacement_per_unit']:.4g}", stacklevel=2)
-    if contacts > 7:
-        cur = _add_contacts(cur, contacts - 7, wall, cont.mask, cpts,
-                            (2.0 * cont.radius / part.scale) ** 2, seed)
-    else:
-        _warn_thin_plate(part, _quality7(wall[cur]))
+
+def _sep2(problem: SearchProblem, cont: Contactable) -> float:
+    """The squared pin spacing (2 r) in the input's unit."""
+    return (2.0 * cont.radius / problem.part.scale) ** 2
+
+
+def _apply_objective(problem: SearchProblem, cur: np.ndarray,
+                     cont: Contactable) -> tuple[np.ndarray, dict]:
+    """The accuracy or bounded objective's local search from the Q-optimal ``cur``
+    (:mod:`fixverify.planning.objective`); the quality objective keeps ``cur``."""
+    part, opts = problem.part, problem.options.objective
+    if opts.objective == "quality" or not _quality7(problem.wall[cur]) > 0:
+        return cur, {"objective": "quality"}
+    from .objective import improve
+
+    cur, goal = improve(cur, objective=opts.objective, max_displacement=opts.max_displacement,
+                        points=problem.points, normals=part.normals, wall=problem.wall,
+                        reference=problem.frame[3],
+                        vertices=part.unit_vertices if part.unit_vertices is not None
+                        else part.vertices,
+                        rho=part.unit_rho if part.unit_rho is not None else part.rho,
+                        allowed=cont.mask, sep2=_sep2(problem, cont),
+                        seed=problem.options.search.seed)
+    if not goal["bound_met"]:
+        warnings.warn(
+            f"{part.source.get('path')}: no contact set found with a worst displacement of "
+            f"at most {opts.max_displacement:g} per unit of locator error; the best has "
+            f"{goal['worst_displacement_per_unit']:.4g}", stacklevel=3)
+    return cur, goal
+
+
+def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, coacd) -> dict:
+    """The plan's ``pins`` record: radius, shares of the surface, radii tried, the CoACD
+    options the contactable surface came from, whether a smaller pin is needed."""
+    part, cont = problem.part, found.contactable
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
-    pins["radii_tried"] = tried
-    pins["default_radius"] = pin_radius is None
-    if collision is not None:  # the decomposition the contactable surface came from
+    pins["radii_tried"] = found.tried
+    pins["default_radius"] = problem.options.contacts.pin_radius is None
+    if found.collision is not None:  # the decomposition the contactable surface came from
         from dataclasses import asdict
 
         from ..geometry.decompose import CoacdOptions
 
         pins["coacd"] = asdict(coacd or CoacdOptions())
-    pins["needs_smaller_pin"] = (not bool(_quality7(wall[cur]) > 0) and len(tried) > 1
-                                 and part.revolution is None)
-    return _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate,
-                      mode, seed, accept, sequence, sampling, stop, refine_passes, refine_changes,
-                      q_sweep, time.perf_counter() - t0, kicks if best_of_all else 0, kicks_kept,
-                      ratio, pins, goal)
+    pins["needs_smaller_pin"] = (not bool(_quality7(problem.wall[cur]) > 0)
+                                 and len(found.tried) > 1 and part.revolution is None)
+    return pins
 
 
-#: Most contacts a plan may have (N-contact Q is tested against LPs up to 20).
-MAX_CONTACTS = 20
+def plan(
+    mesh_or_path,
+    options: PlanOptions | None = None,
+    *,
+    coacd=None,
+    use_cache: bool = True,
+    units: str | None = None,
+    remesh: str = "auto",
+    body: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **flat,
+) -> Plan:
+    """Plan seven (or more) frictionless contacts that immobilise a part.
+
+    Parameters
+    ----------
+    mesh_or_path : Part or path
+        A part from :func:`fixverify.load_part`, or a mesh or STEP file (``units``,
+        ``remesh`` and ``body`` apply to files, as in :func:`fixverify.load_part`).
+    options : PlanOptions, optional
+        Every planning option (:mod:`fixverify.planning.options`); default the defaults.
+    coacd : CoacdOptions, optional
+        The convex decomposition that verification will use (default options; cached):
+        with pins, only triangles it reproduces are contactable.
+    progress : callable(done, total), optional
+        Called after every chunk of visits.
+    **flat
+        Any option by its flat name, set on top of ``options``
+        (:meth:`PlanOptions.from_flat`): ``mode`` ("refined" or "paper"), ``lam``,
+        ``seed``, the finishing conditions ``target_q``, ``patience``, ``max_visits``,
+        ``time_budget`` (any combination; by default every triangle is visited),
+        ``accept``, ``sequence``, ``sampling``, ``kicks``; ``pin_radius`` (the part's unit;
+        default PIN_RADIUS_FRACTION of its size, halved down to 1/8 of that when no form
+        closure exists; 0: point contacts, as in the paper), ``allow``, ``forbid``,
+        ``allowed``, ``contacts`` (7 to MAX_CONTACTS: beyond seven, the search's seven are
+        kept and contacts added where they raise Q most, :func:`_add_contacts`; a thin
+        plate needs eight or more); ``objective`` ("quality", "accuracy" or "bounded") and
+        ``max_displacement``.
+
+    Returns
+    -------
+    Plan
+        The contacts, Q and Q_capped, and how the search went.
+
+    Examples
+    --------
+    >>> import fixverify
+    >>> from fixverify.geometry.mesh import part_from_arrays
+    >>> from fixverify.shapes import cube
+    >>> part = part_from_arrays(*cube(10), remesh="never")   # 1,200 triangles
+    >>> p = fixverify.plan(part, pin_radius=0, kicks=5)
+    >>> len(p.contacts), p.form_closure, round(p.quality, 2)
+    (7, True, 0.12)
+    """
+    t0 = time.perf_counter()
+    options = PlanOptions.from_flat(options, **flat)
+    part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
+        mesh_or_path, units=units, remesh=remesh, body=body)
+    ratio = _warn_free_motion(part)
+    problem = SearchProblem.build(part, options, t0, progress)
+    found = _search_pins(problem, _user_mask(part, options.contacts), coacd, use_cache)
+    cur, goal = _apply_objective(problem, found.outcome.state.cur, found.contactable)
+    if options.contacts.count > 7:
+        cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
+                            found.contactable.mask, problem.points,
+                            _sep2(problem, found.contactable), options.search.seed)
+    else:
+        _warn_thin_plate(part, _quality7(problem.wall[cur]))
+    pins = _pins_summary(problem, found, cur, coacd)
+    return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
+                      time.perf_counter() - t0)
+
+
 #: Candidate triangles for the contacts added beyond seven (drawn with the plan's seed).
 ADD_POOL = 300
 
@@ -812,27 +986,9 @@ def _warn_thin_plate(part: Part, q: float) -> None:
         "clamps in a fixture file and verify that (fixverify verify --fixture FILE)", stacklevel=3)
 
 
-def _check_objective(objective, max_displacement) -> None:
-    from .objective import OBJECTIVES
-
-    if objective not in OBJECTIVES:
-        raise OptionError(f"objective={objective!r}: choose one of {', '.join(OBJECTIVES)}")
-    if objective == "bounded":
-        if max_displacement is None:
-            raise OptionError("objective='bounded' needs max_displacement (worst part "
-                              "displacement per unit of locator error, e.g. 5)")
-        if not (math.isfinite(float(max_displacement)) and float(max_displacement) > 0):
-            raise OptionError(f"max_displacement={max_displacement!r}: give a positive number")
-
-
-def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode, seed, accept,
-               sequence, sampling, stop, refine_passes, refine_changes, q_sweep, seconds, kicks,
-               kicks_kept, free_motion_ratio, pins, goal=None) -> Plan:
-    pts = part.centroids[cur]
-    nrm = part.normals[cur]
-    centroids, normals, lam_frame, reference = frame
-    wq = assess(centroids[cur], normals[cur], lam_frame, reference)
-    final_q = wq.quality
+def _trace_summary(trace: np.ndarray, visits: int, final_q: float):
+    """(visits where Q changed, Q from then on, visits to 90 % of the final Q, Q after
+    10 % of the visits) from the per-visit trace (visits,) float."""
     tv = np.arange(1, visits + 1)
     valid = ~np.isnan(trace)  # before the first seven contactable samples: no set yet
     tq = trace[valid]
@@ -848,43 +1004,45 @@ def _make_plan(part, frame, lam_v, lam_option, cur, trace, visits, istate, mode,
     k10 = max(7, int(math.ceil(0.1 * visits)))
     if k10 <= visits and not np.isnan(trace[k10 - 1]):
         q10 = float(trace[k10 - 1])
+    return tvis[change].astype(np.int64), tq[change].astype(np.float64), v90, q10
+
+
+def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
+               free_motion_ratio: float, pins: dict, goal: dict, seconds: float) -> Plan:
+    """The Plan of the contacts ``cur`` (k,) int64, evaluated exactly in the planning
+    frame, with the search's statistics and trace."""
+    part, opts = problem.part, problem.options
+    centroids, normals, lam_frame, reference = problem.frame
+    wq = assess(centroids[cur], normals[cur], lam_frame, reference)
+    trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, wq.quality)
+    s = opts.search
     stats = SearchStats(
-        mode=mode,
-        seed=seed,
-        visits=int(visits),
-        changes=int(istate[_CHANGES]),
-        visits_to_90pct=v90,
-        quality_at_10pct=q10,
-        seconds=float(seconds),
-        stop=stop,
-        accept=accept,
-        sequence=sequence,
-        sampling=sampling,
-        refine_passes=refine_passes,
-        refine_changes=refine_changes,
-        quality_after_sweep=q_sweep,
-        kicks=int(kicks),
-        kicks_kept=int(kicks_kept),
+        mode=s.mode, seed=s.seed, visits=int(out.visits), changes=out.state.changes,
+        visits_to_90pct=v90, quality_at_10pct=q10, seconds=float(seconds), stop=out.stop,
+        accept=s.accept, sequence=s.sequence, sampling=s.sampling,
+        refine_passes=out.refine_passes, refine_changes=out.refine_changes,
+        quality_after_sweep=out.quality_after_sweep,
+        kicks=int(problem.kicks if s.best_of_all else 0), kicks_kept=int(out.kicks_kept),
     )
     contacts = tuple(
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)), *part.surface_of(int(t)))
-        for t, p, nv in zip(cur, pts, nrm)
+        for t, p, nv in zip(cur, part.centroids[cur], part.normals[cur])
     )
     mesh_info = dict(part.source)
     mesh_info["free_motion_ratio"] = free_motion_ratio
     return Plan(
         mesh=mesh_info,
-        lam=float(lam_v),
-        lam_option=lam_option,
+        lam=float(problem.lam),
+        lam_option=opts.objective.lam_option,
         rho=float(part.rho),
         reference_point=tuple(map(float, part.center_mass)),
-        quality=float(final_q),
+        quality=float(wq.quality),
         quality_capped=float(wq.quality_capped),
         form_closure=bool(wq.form_closure),
         contacts=contacts,
         search=stats,
-        trace_visit=tvis[change].astype(np.int64),
-        trace_quality=tq[change].astype(np.float64),
+        trace_visit=trace_visit,
+        trace_quality=trace_quality,
         pins=pins,
-        objective=dict(goal or {"objective": "quality"}),
+        objective=dict(goal),
     )

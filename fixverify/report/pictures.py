@@ -116,6 +116,9 @@ MIN_PIXELS = 25
 _COVER_SIZE = (200, 150)
 _LOCATOR_RGBA = (0.85, 0.12, 0.08, 1.0)
 _CLAMP_RGBA = (0.95, 0.55, 0.05, 1.0)
+_PART_RGBA = (0.66, 0.71, 0.78, 1.0)
+#: The picture's directional lights: (direction, diffuse grey level).
+_LIGHTS = (((-0.35, -0.55, -0.76), 0.45), ((0.6, 0.3, 0.74), 0.3), ((0.1, 0.7, -0.3), 0.15))
 
 
 def fixture_names(plan) -> list[str]:
@@ -214,28 +217,38 @@ def _fit(points: np.ndarray, view: _View, fovy_deg: float, margin: float = 1.08)
     return c, distance
 
 
-def _scene_xml(part: Part, plan, width: int, height: int) -> tuple[str, dict]:
-    from ..sim.scene import _stl, _vec
+def _picture_spec(part: Part, plan, width: int, height: int):
+    """The picture's MuJoCo model (:mod:`fixverify.sim.model`, the scene's builder): the
+    part as one mesh, each fixture a cylinder (locators red, clamps orange), a light
+    background and soft lights; nothing collides."""
+    import mujoco
 
+    from ..sim.model import add_meshes, add_pin, new_spec
+
+    spec = new_spec(offwidth=width, offheight=height)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+    spec.visual.quality.shadowsize = 0
+    sky = spec.add_texture()
+    sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
+    sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+    sky.rgb1, sky.rgb2 = [1.0, 1.0, 1.0], [0.86, 0.88, 0.91]
+    sky.width = sky.height = 64
+    for direction, diffuse in _LIGHTS:
+        light = spec.worldbody.add_light()
+        light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        light.dir = direction
+        light.diffuse = [diffuse] * 3
+        light.castshadow = False
     c = part.center_mass
+    add_meshes(spec, spec.worldbody, [(part.vertices - c, part.faces)], "part",
+               rgba=_PART_RGBA)
     _, r, length = _pin_geometry(part, plan)
     loc, _ = _roles(plan)
-    fx = []
     for k, (p, n) in enumerate(zip(plan.points, plan.normals)):
-        rgba = " ".join(f"{x:g}" for x in (_LOCATOR_RGBA if k in loc else _CLAMP_RGBA))
-        fx.append(f'<geom name="f{k}" type="cylinder" size="{r:.6g}" '
-                  f'fromto="{_vec(p - c)} {_vec(p - n * length - c)}" rgba="{rgba}"/>')
-    xml = f"""<mujoco><visual><global offwidth="{width}" offheight="{height}"/>
-<headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35"/><quality shadowsize="0"/></visual>
-<asset><mesh name="part" file="part.stl"/>
-<texture type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.86 0.88 0.91" width="64" height="64"/></asset>
-<worldbody>
-<light directional="true" dir="-0.35 -0.55 -0.76" diffuse="0.45 0.45 0.45" castshadow="false"/>
-<light directional="true" dir="0.6 0.3 0.74" diffuse="0.3 0.3 0.3" castshadow="false"/>
-<light directional="true" dir="0.1 0.7 -0.3" diffuse="0.15 0.15 0.15" castshadow="false"/>
-<geom type="mesh" mesh="part" rgba="0.66 0.71 0.78 1" contype="0" conaffinity="0"/>
-{''.join(fx)}</worldbody></mujoco>"""
-    return xml, {"part.stl": _stl(part.vertices - c, part.faces)}
+        add_pin(spec.worldbody, p - c, p - n * length - c, radius=r, shaft=f"f{k}",
+                rgba=_LOCATOR_RGBA if k in loc else _CLAMP_RGBA, group=0)
+    return spec
 
 
 def _render_mujoco(part: Part, plan, views, width: int, height: int,
@@ -247,8 +260,7 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     RGB view too (one scene and camera for both)."""
     import mujoco
 
-    xml, assets = _scene_xml(part, plan, width, height)
-    m = mujoco.MjModel.from_xml_string(xml, assets)
+    m = _picture_spec(part, plan, width, height).compile()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     c = part.center_mass

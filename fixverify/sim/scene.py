@@ -25,18 +25,18 @@ contact time constant 4 timesteps, so a 20 mm part and a 2 m part behave alike.
 
 from __future__ import annotations
 
-import io
 import os
-import struct
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from ..atomic import write_atomic
 from ..errors import OptionError
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
 from ..planning.pins import PIN_LENGTH
+from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec, to_xml
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
@@ -86,6 +86,11 @@ MAX_IMPEDANCE = 0.9999
 #: on the + side let the part fall freely for one step under gravity, a transient of
 #: 1e-5 L (0.6 of the rigid drift bound) that the sign of a rounding error decided.
 PLACE_DEPTH = 1e-8
+#: Newton solver tolerance: far below any drift bound, so the solver's residual is never
+#: what a check measures.
+SOLVER_TOLERANCE = 1e-12
+#: Colour of a fixture's pin in the scene.
+PIN_RGBA = (0.85, 0.2, 0.15, 1.0)
 #: Ray start distance outside the planned point / L (beyond any CoACD hull deviation).
 RAY_BACKOFF = 0.1
 
@@ -143,23 +148,11 @@ def sim_settings(part: Part, mass: float, force: float, capped: bool = False,
     )
 
 
-def _stl(vertices: np.ndarray, faces: np.ndarray) -> bytes:
-    tri = vertices[faces].astype("<f4")
-    rec = np.zeros(len(faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
-    rec["v"] = tri
-    return b"fixverify convex piece".ljust(80, b" ") + struct.pack("<I", len(faces)) + rec.tobytes()
-
-
-def _vec(v) -> str:
-    return " ".join(f"{float(x):.17g}" for x in v)
-
-
 @dataclass
 class Scene:
     """A compiled scene and what placing the fixtures found."""
 
-    xml: str
-    assets: dict
+    spec: mujoco.MjSpec
     model: mujoco.MjModel
     data: mujoco.MjData
     settings: SimSettings
@@ -177,6 +170,11 @@ class Scene:
     #: index, "body" or "tip", world point (3,), distance), see the module doc
     stray: tuple = ()
 
+    @property
+    def xml(self) -> str:
+        """The scene as MJCF, its meshes inline (``fixverify scene`` writes it)."""
+        return to_xml(self.spec)
+
 
 def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
     """(k,) tip radii, m: the pins' own, FIXTURE_RADIUS L for point contacts."""
@@ -187,99 +185,94 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
     return out
 
 
-def _xml(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
-         gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None,
-         pin_radii=None) -> tuple[str, dict]:
+def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
+          gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None,
+          pin_radii=None) -> mujoco.MjSpec:
+    """The scene's MjSpec (module doc): options and contact defaults, the part body with
+    its pieces, a fixed pin or a plunger per contact, the plungers' actuators."""
     s = settings
-    c = part.center_mass
-    assets = {}
-    mesh_xml = []
-    geom_xml = []
-    for i, (pv, pf) in enumerate(pieces):
-        name = f"piece{i}.stl"
-        assets[name] = _stl(pv - c, pf)
-        mesh_xml.append(f'    <mesh name="piece{i}" file="{name}"/>')
-        geom_xml.append(
-            f'      <geom name="part_piece{i}" type="mesh" mesh="piece{i}" group="0" '
-            f'contype="1" conaffinity="0" rgba="0.7 0.72 0.75 1"/>'
-        )
-    i3 = inertia
-    full = f"{i3[0, 0]:.17g} {i3[1, 1]:.17g} {i3[2, 2]:.17g} {i3[0, 1]:.17g} {i3[0, 2]:.17g} {i3[1, 2]:.17g}"
-    fx = []
-    acts = []
+    spec = new_spec()
+    _options(spec, s, gravity)
+    light = spec.worldbody.add_light()
+    light.pos = [0.0, 0.0, float(f"{3 * s.size:.6g}")]
+    light.dir = [0.0, 0.0, -1.0]
+    light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    body = spec.worldbody.add_body()
+    body.name = "part"
+    body.pos = part.center_mass
+    body.add_freejoint().name = "part"
+    body.explicitinertial = True
+    body.ipos = [0.0, 0.0, 0.0]  # unset (NaN), MuJoCo would take the body's own position
+    body.mass = s.mass
+    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
+                        inertia[0, 2], inertia[1, 2]]
+    add_meshes(spec, body, [(pv - part.center_mass, pf) for pv, pf in pieces], "piece",
+               contype=1, conaffinity=0)
     radii = _radii(settings, len(centres), pin_radii)
-    collide = f'contype="0" conaffinity="1" margin="0" gap="{s.margin:.17g}"'
-
-    def geoms(k, origin, n) -> str:
-        r = radii[k]
-        tip = (f'<geom name="fixture{k}" type="sphere" size="{r:.17g}" pos="{_vec(origin)}" '
-               f'group="1" {collide} rgba="0.85 0.2 0.15 1"/>')
-        if pin_radii is None or not pin_radii[k] > 0:
-            return tip
-        end = origin - n * (PIN_LENGTH - 1.0) * r  # the body: up to PIN_LENGTH r above the surface
-        return tip + (f'\n      <geom name="pin{k}" type="cylinder" size="{r:.17g}" '
-                      f'fromto="{_vec(origin)} {_vec(end)}" group="1" {collide} '
-                      f'rgba="0.85 0.2 0.15 1"/>')
-
     for k, (pc, n) in enumerate(zip(centres, normals)):
-        r = radii[k]
-        if k in clamps or capped:  # a plunger on a slide along the normal
-            if k in clamps:  # a clamp, pushed by a preload (qfrc_applied)
-                mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
-            else:
-                mp = s.plunger_mass
-            fx.append(
-                f'    <body name="{"clamp" if k in clamps else "plunger"}{k}" pos="{_vec(pc)}" '
-                f'gravcomp="1">\n'
-                f'      <joint name="slide{k}" type="slide" axis="{_vec(n)}" damping="{2 * np.sqrt(s.plunger_kp * mp):.17g}"/>\n'
-                f'      <inertial pos="0 0 0" mass="{mp:.17g}" diaginertia="{mp * r * r:.17g} {mp * r * r:.17g} {mp * r * r:.17g}"/>\n'
-                f'      {geoms(k, np.zeros(3), n)}\n'
-                f"    </body>"
-            )
-            if k not in clamps:
-                acts.append(
-                    f'    <position name="push{k}" joint="slide{k}" kp="{s.plunger_kp:.17g}" '
-                    f'forcelimited="true" forcerange="0 {s.force:.17g}"/>'
-                )
+        if k in clamps or capped:
+            _plunger(spec, k, pc, n, radii[k], s, pin_radii, k in clamps, clamp_mass)
         else:
-            fx.append(f'    {geoms(k, pc, n)}')
-    grav = "0 0 -9.81" if gravity else "0 0 0"
-    xml = f"""<mujoco model="fixverify">
-  <compiler angle="radian" balanceinertia="false"/>
-  <option timestep="{s.timestep:.17g}" integrator="{s.integrator}" solver="Newton"
-          iterations="100" tolerance="1e-12" gravity="{grav}" cone="pyramidal"/>
-  <default>
-    <geom condim="1" solref="{s.solref[0]:.17g} {s.solref[1]:.17g}"
-          solimp="{s.solimp[0]:.17g} {s.solimp[1]:.17g} {s.solimp[2]:.17g}"/>
-  </default>
-  <visual>
-    <global offwidth="1280" offheight="960"/>
-  </visual>
-  <asset>
-{chr(10).join(mesh_xml)}
-  </asset>
-  <worldbody>
-    <light pos="0 0 {3 * s.size:.6g}" dir="0 0 -1" directional="true"/>
-    <body name="part" pos="{_vec(c)}">
-      <freejoint name="part"/>
-      <inertial pos="0 0 0" mass="{s.mass:.17g}" fullinertia="{full}"/>
-{chr(10).join(geom_xml)}
-    </body>
-{chr(10).join(fx)}
-  </worldbody>
-  <actuator>
-{chr(10).join(acts)}
-  </actuator>
-</mujoco>
-"""
-    return xml, assets
+            _pin(spec.worldbody, k, pc, n, radii[k], s, pin_radii)
+    return spec
 
 
-def _compile(xml: str, assets: dict) -> mujoco.MjModel:
-    try:
-        return mujoco.MjModel.from_xml_string(xml, assets)
-    except ValueError as exc:  # MuJoCo compile errors are ValueError
-        raise OptionError(f"MuJoCo rejected the scene: {str(exc).splitlines()[0]}") from None
+def _options(spec: mujoco.MjSpec, s: SimSettings, gravity: bool) -> None:
+    """Solver options, and every geom's defaults: frictionless, stiff (module doc)."""
+    o = spec.option
+    o.timestep = s.timestep
+    o.integrator = INTEGRATORS[s.integrator]
+    o.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    o.iterations = 100
+    o.tolerance = SOLVER_TOLERANCE
+    o.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
+    o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    g = spec.default.geom
+    g.condim = 1
+    g.solref = list(s.solref)
+    g.solimp = list(s.solimp) + [0.5, 2.0]  # MuJoCo's default midpoint and power
+
+
+def _pin(body, k: int, origin, n, r: float, s: SimSettings, pin_radii) -> None:
+    """Fixture k's pin on ``body``: the ball tip ``fixture{k}`` at ``origin`` and, for a
+    pin of the plan's radius, its shaft ``pin{k}`` up to PIN_LENGTH r above the surface."""
+    shaft = pin_radii is not None and pin_radii[k] > 0
+    end = origin - n * (PIN_LENGTH - 1.0) * r if shaft else None
+    add_pin(body, origin, end, radius=r, rgba=PIN_RGBA, tip=f"fixture{k}", shaft=f"pin{k}",
+            collide={"contype": 0, "conaffinity": 1, "margin": 0.0, "gap": s.margin})
+
+
+def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, pin_radii,
+             clamp: bool, clamp_mass: float | None) -> None:
+    """Fixture k as a plunger: a body on a slide along the normal carrying the pin, driven
+    by a position actuator capped at F that can only push; a clamp has no actuator (its
+    preload comes through ``qfrc_applied``)."""
+    if clamp:
+        mp = PLUNGER_MASS * s.mass if clamp_mass is None else clamp_mass
+    else:
+        mp = s.plunger_mass
+    body = spec.worldbody.add_body()
+    body.name = f"{'clamp' if clamp else 'plunger'}{k}"
+    body.pos = centre
+    body.gravcomp = 1.0
+    joint = body.add_joint()
+    joint.name = f"slide{k}"
+    joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+    joint.axis = n
+    joint.damping = [2 * np.sqrt(s.plunger_kp * mp), 0.0, 0.0]
+    body.explicitinertial = True
+    body.ipos = [0.0, 0.0, 0.0]
+    body.mass = mp
+    body.inertia = [mp * r * r] * 3
+    _pin(body, k, np.zeros(3), n, r, s, pin_radii)
+    if not clamp:
+        act = spec.add_actuator()
+        act.name = f"push{k}"
+        act.target = f"slide{k}"
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_position(kp=s.plunger_kp)
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [0.0, s.force]
 
 
 def _place(part: Part, pieces, settings, points, normals, inertia, pin_radii=None):
@@ -287,9 +280,8 @@ def _place(part: Part, pieces, settings, points, normals, inertia, pin_radii=Non
     s = settings
     radii = _radii(s, len(points), pin_radii)
     provisional = points - normals * (radii + s.margin)[:, None]
-    xml, assets = _xml(part, pieces, s, provisional, normals, False, False, inertia,
-                       pin_radii=radii)
-    m = _compile(xml, assets)
+    m = compile_spec(_spec(part, pieces, s, provisional, normals, False, False, inertia,
+                           pin_radii=radii))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     part_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 1]
@@ -429,14 +421,14 @@ def assemble_scene(
         centres, gaps = _place(part, pieces, s, points, normals, inertia, pin_radii)
     else:
         gaps = np.zeros(len(points))
-    xml, assets = _xml(part, pieces, s, centres, normals, capped, gravity, inertia,
-                       clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
-                       pin_radii=pin_radii)
-    m = _compile(xml, assets)
+    spec = _spec(part, pieces, s, centres, normals, capped, gravity, inertia,
+                 clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
+                 pin_radii=pin_radii)
+    m = compile_spec(spec)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     fixture_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"fixture{k}") for k in range(len(points))]
-    scene = Scene(xml, assets, m, d, s, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "part"),
+    scene = Scene(spec, m, d, s, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "part"),
                   fixture_geoms, centres, normals, capped, gaps=gaps)
     sp, sn, sk = sim_contacts(scene)
     scene.sim_points, scene.sim_normals, scene.sim_fixture = sp, sn, sk
@@ -498,20 +490,15 @@ def quality_sim(scene: Scene, lam: float, reference):
 
 
 def write_scene(scene: Scene, folder: str) -> str:
-    """Write ``folder/scene.xml`` and its mesh files; returns the XML path.
-
-    Files go to temporary names first and are renamed, so the folder never holds a
-    scene.xml whose meshes are missing.
-    """
+    """Write ``folder/scene.xml`` (MJCF, meshes inline, for ``python -m mujoco.viewer
+    --mjcf``; MuJoCo's writer keeps 6 significant digits of each number) and
+    ``folder/scene.mjb`` (the compiled model, bit for bit the one the trials ran:
+    ``mujoco.MjModel.from_binary_path``). Each is written to a temporary name and renamed.
+    Returns the XML's path."""
     os.makedirs(folder, exist_ok=True)
-    for name, data in scene.assets.items():
-        tmp = os.path.join(folder, f".{name}.tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, os.path.join(folder, name))
     path = os.path.join(folder, "scene.xml")
-    tmp = path + ".tmp"
-    with io.open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(scene.xml)
-    os.replace(tmp, path)
+    buffer = np.zeros(mujoco.mj_sizeModel(scene.model), dtype=np.uint8)
+    mujoco.mj_saveModel(scene.model, None, buffer)
+    write_atomic(os.path.join(folder, "scene.mjb"), buffer.tobytes())
+    write_atomic(path, scene.xml)
     return path
