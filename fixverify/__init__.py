@@ -20,6 +20,7 @@ import os as _os
 # before any submodule imports mujoco. A user's own MUJOCO_GL is respected.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
+from .bundled import bundled
 from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
 from .geometry.locating import Accuracy, accuracy
 from .geometry.mesh import Part, load_part
@@ -27,6 +28,7 @@ from .geometry.sampling import random_sequence, surface_sequence
 from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
 from .planning.files import read_plan, write_plan
 from .planning.fixture import Fixture, read_fixture, write_fixture
+from .planning.options import PlanOptions
 from .planning.search import Contact, Plan, SearchStats, StopReason, plan
 
 __version__ = "0.1.0"
@@ -53,6 +55,7 @@ __all__ = [
     "OptionError",
     "Part",
     "Plan",
+    "PlanOptions",
     "PlanFileError",
     "Reason",
     "Report",
@@ -63,6 +66,7 @@ __all__ = [
     "accuracy",
     "assess",
     "build_scene",
+    "bundled",
     "contact_wrenches",
     "escape_wrench",
     "load_part",

@@ -17,8 +17,6 @@ from typing import Callable
 
 from .errors import FixverifyError, OptionError
 
-BUNDLED_CUBE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes", "cube.stl")
-
 
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line usage error (exit 2) instead of usage + error."""
@@ -68,7 +66,9 @@ def _lam_arg(text: str):
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
     from .geometry.mesh import REMESH_CHOICES, UNITS
     from .geometry.sampling import ORDERS
-    from .planning.search import ACCEPT, MODES, SEQUENCES
+    from .planning.options import ACCEPT, MAX_CONTACTS, MODES, SEQUENCES
+    from .planning.pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, REGION_NORMAL_DEG
+    from .planning.search import DEFAULT_KICKS
 
     g = p.add_argument_group("planning")
     g.add_argument("--mode", choices=MODES, default="refined",
@@ -90,8 +90,10 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "paper's steps read) or fps (U only, ties at random; hundreds of "
                         "times faster; refined mode's default)")
     g.add_argument("--pin-radius", type=float, default=None,
-                   help="locator pin radius in the part's unit (default 1.5 %% of its size, "
-                        "smaller for thin parts; 0 = point contacts, as in the paper)")
+                   help=f"locator pin radius in the part's unit (default "
+                        f"{100 * PIN_RADIUS_FRACTION:g} %% of its size, down to "
+                        f"{PIN_RADIUS_FLOOR:g} of that for thin parts; 0 = point contacts, "
+                        "as in the paper)")
     for verb in ("allow", "forbid"):
         g.add_argument(f"--{verb}-face", action="append", default=None, metavar="K[,K...]",
                        help=f"{verb} contacts on these CAD faces (STEP parts; repeatable)")
@@ -99,7 +101,8 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                        help=f"{verb} contacts in this box, in the part's unit (repeatable; write "
                             f"--{verb}-box=-1,... when it starts with a minus)")
         g.add_argument(f"--{verb}-normal", action="append", default=None, metavar="X,Y,Z[,DEG]",
-                       help=f"{verb} contacts whose outward normal is within DEG (default 10) of "
+                       help=f"{verb} contacts whose outward normal is within DEG (default "
+                            f"{REGION_NORMAL_DEG:g}) of "
                             "this direction (repeatable)")
     g.add_argument("--objective", choices=["quality", "accuracy", "bounded"], default="quality",
                    help="what to optimise: quality (Q, default), accuracy (worst part "
@@ -109,9 +112,10 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                    help="--objective bounded: the largest worst-case displacement of the part "
                         "per unit of locator error (e.g. 5)")
     g.add_argument("--kicks", type=int, default=None,
-                   help="refined mode: iterated-local-search kicks (default 60; 0 = none)")
+                   help=f"refined mode: iterated-local-search kicks (default {DEFAULT_KICKS}; "
+                        "0 = none)")
     g.add_argument("--contacts", type=int, default=7, metavar="N",
-                   help="contacts in the plan, 7 (default, the paper) to 20: a thin plate "
+                   help=f"contacts in the plan, 7 (default, the paper) to {MAX_CONTACTS}: a thin plate "
                         "needs 8 or more")
     g.add_argument("--units", choices=list(UNITS), default=None,
                    help="length unit of the file's numbers (default: m for meshes, the file's "
@@ -133,6 +137,8 @@ def _numbers(text: str, counts: tuple[int, ...], flag: str) -> list[float]:
 
 
 def _regions(a, verb: str):
+    from .planning.pins import REGION_NORMAL_DEG
+
     out = []
     for text in getattr(a, f"{verb}_face") or []:
         try:
@@ -144,7 +150,7 @@ def _regions(a, verb: str):
         out.append({"box": [v[:3], v[3:]]})
     for text in getattr(a, f"{verb}_normal") or []:
         v = _numbers(text, (3, 4), f"--{verb}-normal")
-        out.append({"normal": v[:3], "angle": v[3] if len(v) == 4 else 10.0})
+        out.append({"normal": v[:3], "angle": v[3] if len(v) == 4 else REGION_NORMAL_DEG})
     return out or None
 
 
@@ -205,13 +211,17 @@ def _print_plan(plan, out) -> None:
 
 
 def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
+    from .sim.defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
+
     g = p.add_argument_group("verification")
     g.add_argument("--force", type=float, default=None,
                    help="fixture force budget F in newtons (default: the part's weight m g)")
     g.add_argument("--mass", type=float, default=None, help="part mass in kg")
-    g.add_argument("--density", type=float, default=1000.0,
-                   help="part density in kg/m^3 when --mass is not given (default 1000)")
-    g.add_argument("--trials", type=int, default=12, help="random trials per mode (default 12)")
+    g.add_argument("--density", type=float, default=DEFAULT_DENSITY,
+                   help="part density in kg/m^3 when --mass is not given "
+                        f"(default {DEFAULT_DENSITY:g})")
+    g.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
+                   help=f"random trials per mode (default {DEFAULT_TRIALS})")
     g.add_argument(*seed_flags, dest="verify_seed", type=int, default=0,
                    help="seed of the trial directions (default 0)")
     g.add_argument("--scale", type=float, default=1.0,
@@ -234,15 +244,21 @@ def _coacd(a):
         return None
     from .geometry.decompose import CoacdOptions
 
-    return CoacdOptions(threshold=0.05 if a.coacd_threshold is None else a.coacd_threshold,
-                        seed=0 if a.coacd_seed is None else a.coacd_seed).check()
+    default = CoacdOptions()
+    return CoacdOptions(
+        threshold=default.threshold if a.coacd_threshold is None else a.coacd_threshold,
+        seed=default.seed if a.coacd_seed is None else a.coacd_seed).check()
 
 
 def _coacd_args(g) -> None:
+    from .geometry.decompose import CoacdOptions
+
+    default = CoacdOptions()
     g.add_argument("--coacd-threshold", type=float, default=None,
-                   help="CoACD concavity threshold (default: the plan's, else 0.05; lower "
-                        "follows the mesh closer)")
-    g.add_argument("--coacd-seed", type=int, default=None, help="CoACD seed (default 0)")
+                   help=f"CoACD concavity threshold (default: the plan's, else "
+                        f"{default.threshold:g}; lower follows the mesh closer)")
+    g.add_argument("--coacd-seed", type=int, default=None,
+                   help=f"CoACD seed (default: the plan's, else {default.seed})")
 
 
 def _verify_kwargs(a) -> dict:
@@ -333,7 +349,9 @@ def cmd_run(a) -> int:
     from .sim.verify import verify
 
     kw = _plan_kwargs(a)
-    part = load_part(a.mesh or BUNDLED_CUBE, units=kw.pop("units"), remesh=kw.pop("remesh"),
+    from .bundled import bundled
+
+    part = load_part(a.mesh or bundled(), units=kw.pop("units"), remesh=kw.pop("remesh"),
                      body=kw.pop("body"))
     result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a), **kw)
     if a.plan_output:
@@ -446,19 +464,25 @@ def cmd_check(a) -> int:
                     "seconds": round(r.seconds, 3)} for r in results], sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(f"{'part':12s} {'baseline Q':>11s} {'Q now':>11s} {'delta':>10s}  verdict")
-        for r in results:
-            q = "-" if r.quality is None else f"{r.quality:.6g}"
-            dq = "-" if r.delta is None else f"{r.delta:+.2e}"
-            v = "ERROR" if r.error else ("ok" if r.ok else "FAIL")
-            extra = f" (verify {r.verdict})" if r.verdict else ""
-            print(f"{r.part.name:12s} {r.part.quality:11.6g} {q:>11s} {dq:>10s}  {v}{extra}"
-                  + ("" if r.ok else f": {r.message}"))
+        print_gate(results)
         if a.update:
             print(f"updated {a.baseline}")
     if a.update and not any(r.error for r in results):
         return 0
     return _gate_exit(results)
+
+
+def print_gate(results, out=None) -> None:
+    """The gate's table: a row per part with its baseline, today's Q, the delta, the verdict."""
+    out = out or sys.stdout
+    print(f"{'part':12s} {'baseline Q':>11s} {'Q now':>11s} {'delta':>10s}  verdict", file=out)
+    for r in results:
+        q = "-" if r.quality is None else f"{r.quality:.6g}"
+        dq = "-" if r.delta is None else f"{r.delta:+.2e}"
+        v = "ERROR" if r.error else ("ok" if r.ok else "FAIL")
+        extra = f" (verify {r.verdict})" if r.verdict else ""
+        print(f"{r.part.name:12s} {r.part.quality:11.6g} {q:>11s} {dq:>10s}  {v}{extra}"
+              + ("" if r.ok else f": {r.message}"), file=out)
 
 
 def _init_baseline(a) -> int:
@@ -591,10 +615,10 @@ COMMANDS = (
             "Does this fixture hold the part, and how precisely does it locate it? Rigid and "
             "force-capped trials, controls that must fail, locating accuracy. Exit 0 PASS, "
             "1 FAIL.", verify_args, cmd_verify),
-    Command("run", "plan and verify in one go (default part: scenes/cube.stl)",
+    Command("run", "plan and verify in one go (default part: the bundled cube)",
             "Plan seven contacts and verify them in MuJoCo.", run_args, cmd_run),
     Command("scene", "write the MuJoCo scene of a plan",
-            "Write DIR/scene.xml and its meshes for the MuJoCo viewer.", scene_args, cmd_scene),
+            "Write DIR/scene.xml (for the MuJoCo viewer) and DIR/scene.mjb (the compiled model).", scene_args, cmd_scene),
     Command("render", "picture of the part and its fixtures (PNG)",
             "Render the part and its fixtures.", render_args, cmd_render),
     Command("plot", "Q against visits (PNG), like the paper's Fig. 6",

@@ -2,7 +2,7 @@
 
 All functions return ``(vertices (v, 3) float, faces (f, 3) int)``, closed, outward,
 deterministic (the same arrays on every run), so ``scripts/make_scenes.py`` rebuilds the
-files in ``scenes/`` byte for byte.
+files in ``fixverify/scenes/`` byte for byte.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ import warnings
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
-BUNDLED = [("scenes/cube.stl", None), ("scenes/sausage.stl", None), ("scenes/bracket.stl", None)]
+BUNDLED = [("fixverify/scenes/cube.stl", None), ("fixverify/scenes/sausage.stl", None), ("fixverify/scenes/bracket.stl", None)]
 CORPUS = [(f"tests/data/corpus/{n}", None) for n in ("block_bores.step", "housing.step", "tray.step",
                                                     "engraved.step", "calib_cube.step",
                                                     "ring_bracket.step")]
@@ -34,7 +34,7 @@ def proof() -> None:
 
     print(f"{'part':32s} {'contacts':>8s} {'worst':>7s} {'RMS':>6s} {'sim error':>9s} "
           f"{'control':>8s} {'verdict':8s} {'s':>5s}")
-    targets = [(p, u) for p, u in BUNDLED + CORPUS] + [("scenes/block_fixture.toml", None)]
+    targets = [(p, u) for p, u in BUNDLED + CORPUS] + [("fixverify/scenes/block_fixture.toml", None)]
     for path, units in targets:
         t = time.perf_counter()
         full = os.path.join(ROOT, path)

@@ -3,14 +3,14 @@
     python scripts/bench.py                       # everything, ~2 minutes
     python scripts/bench.py --skip-sizes          # without the 5k/20k/80k growth runs
 
-1. A whole paper-mode run on scenes/cube.stl (21,168 visits), median of --repeat runs after
+1. A whole paper-mode run on fixverify/scenes/cube.stl (21,168 visits), median of --repeat runs after
    one warm-up (the warm-up includes loading numba's compiled cache), and time per visit.
 2. Q evaluations per second on the same random 7-sets: our compiled exact evaluator (fresh
    factorisation per set), our rank-one swap evaluator (seven swaps of a sample at once, as
    the search uses it), and scipy's ConvexHull per set (how GraspIt and Dex-Net do it).
 3. The whole paper-mode run on cube meshes of 4,800, 20,172 and 80,688 triangles, for each
    sampling order: the exact orders pay one BFS a visit (the run grows as F^2), fps does not.
-4. Process wall of a whole paper-mode cube run (`fixverify plan scenes/cube.stl --mode
+4. Process wall of a whole paper-mode cube run (`fixverify plan fixverify/scenes/cube.stl --mode
    paper`, every triangle visited), for each sampling order, against the plain
    one-BFS-a-visit sampler (the literal order) timed in the same run.
 """
@@ -47,8 +47,8 @@ def bench_run(part, mode: str, repeat: int, sampling=None):
 
 
 def bench_process(sampling: str, repeat: int) -> float:
-    """Median wall time of `fixverify plan scenes/cube.stl --mode paper` in a new process."""
-    cmd = [sys.executable, "-m", "fixverify.cli", "plan", os.path.join(ROOT, "scenes", "cube.stl"),
+    """Median wall time of `fixverify plan fixverify/scenes/cube.stl --mode paper` in a new process."""
+    cmd = [sys.executable, "-m", "fixverify.cli", "plan", os.path.join(ROOT, "fixverify", "scenes", "cube.stl"),
            "--mode", "paper", "--sampling", sampling, "-q"]
     subprocess.run(cmd, check=True, capture_output=True)  # warm numba's cache
     times = []
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
     except ImportError:
         blas = "n/a"
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; BLAS {blas}")
-    part = load_part(os.path.join(ROOT, "scenes", "cube.stl"))
+    part = load_part(os.path.join(ROOT, "fixverify", "scenes", "cube.stl"))
     for mode in ("paper", "refined"):
         for sampling in ORDERS:
             med, lo, hi, p = bench_run(part, mode, a.repeat, sampling)

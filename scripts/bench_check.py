@@ -25,7 +25,7 @@ import time
 ROOT = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 CORPUS = ("block_bores", "bracket_boss", "calib_cube", "engraved", "housing", "plate_holes",
           "ring_bracket", "shaft", "tray", "block_inch")
-PARTS = ["scenes/cube.stl", "scenes/sausage.stl", "scenes/bracket.stl"] + [
+PARTS = ["fixverify/scenes/cube.stl", "fixverify/scenes/sausage.stl", "fixverify/scenes/bracket.stl"] + [
     f"tests/data/corpus/{n}.{ext}" for n in CORPUS for ext in ("step", "stl")]
 SMALL = PARTS[:3] + [f"tests/data/corpus/{n}.step"
                      for n in ("block_bores", "housing", "tray", "engraved", "calib_cube")]

@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-100k", action="store_true")
     ap.add_argument("--skip-1m", action="store_true")
     a = ap.parse_args(argv)
-    plan(load_part(os.path.join(os.path.dirname(__file__), "..", "scenes", "cube.stl")), max_visits=20)
+    plan(load_part(os.path.join(os.path.dirname(__file__), "..", "fixverify", "scenes", "cube.stl")), max_visits=20)
     with tempfile.TemporaryDirectory() as tmp:
         if not a.skip_1m:
             path = os.path.join(tmp, "scan1m.stl")

@@ -1,6 +1,6 @@
-"""Build the bundled parts in scenes/ byte for byte.
+"""Build the bundled parts in fixverify/scenes/ byte for byte.
 
-    python scripts/make_scenes.py            # writes scenes/cube.stl, sausage.stl, bracket.stl, block.stl
+    python scripts/make_scenes.py            # writes fixverify/scenes/cube.stl, sausage.stl, bracket.stl, block.stl
     python scripts/make_scenes.py --check    # rebuilds in memory, exit 1 if a file differs
 
 * cube.stl: side 1 centred at the origin, each face a 42 x 42 grid of squares split in two
@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from fixverify.shapes import bracket, chamfered_block, cube, sausage, stl_bytes  # noqa: E402
 
-SCENES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes")
+SCENES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fixverify", "scenes")
 
 PARTS = {"cube.stl": cube, "sausage.stl": sausage, "bracket.stl": bracket,
          "block.stl": chamfered_block}
@@ -35,7 +35,7 @@ PARTS = {"cube.stl": cube, "sausage.stl": sausage, "bracket.stl": bracket,
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--check", action="store_true", help="compare with the files on disk")
-    ap.add_argument("--out", default=SCENES, help="folder (default: scenes/)")
+    ap.add_argument("--out", default=SCENES, help="folder (default: fixverify/scenes/)")
     args = ap.parse_args(argv)
     bad = 0
     for name, make in PARTS.items():

@@ -41,7 +41,7 @@ def _trial(args):
     part_name, mode, order, seed, lam = args
     from fixverify import load_part, plan
 
-    part = load_part(os.path.join(ROOT, "scenes", f"{part_name}.stl"))
+    part = load_part(os.path.join(ROOT, "fixverify", "scenes", f"{part_name}.stl"))
     p = plan(part, mode=mode, lam=lam, seed=seed, sampling=order)
     dense = np.full(p.search.visits, np.nan)
     for v, q in zip(p.trace_visit, p.trace_quality):
@@ -74,7 +74,7 @@ def draw_cover(path: str) -> None:
     from fixverify import load_part
     from fixverify.geometry.sampling import SurfaceSampler
 
-    part = load_part(os.path.join(ROOT, "scenes", "cube.stl"))
+    part = load_part(os.path.join(ROOT, "fixverify", "scenes", "cube.stl"))
     view = np.array([1.0, -1.3, 0.9])
     view /= np.linalg.norm(view)
     front = (-part.normals) @ view > 0  # faces towards the camera: no sorting needed

@@ -11,7 +11,7 @@ from fixverify.geometry.mesh import part_from_arrays
 from fixverify.shapes import cube, sausage, stl_bytes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCENES = os.path.join(ROOT, "scenes")
+SCENES = os.path.join(ROOT, "fixverify", "scenes")
 
 # A cache of our own per test session: CI starts cold, and tests never touch ~/.cache.
 os.environ.setdefault("FIXVERIFY_CACHE", os.path.join(ROOT, ".pytest_cache", "fixverify"))
@@ -42,3 +42,12 @@ def write_stl(path, v, f):
     with open(path, "wb") as fh:
         fh.write(stl_bytes(np.asarray(v, float), np.asarray(f)))
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def shipped_gate_serial():
+    """The shipped baseline's gate, run serially once per session (its parts plan and
+    verify in about 13 s): the results the cluster and CLI tests compare against."""
+    from fixverify.gate.check import read_baseline, run_check
+
+    return run_check(read_baseline(os.path.join(SCENES, "baseline.toml")), jobs=1)

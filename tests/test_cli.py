@@ -79,7 +79,7 @@ def test_plan_file_finds_its_mesh_from_any_folder(small_cube_stl, tmp_path, monk
 
 
 BLOCK_FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                             "scenes", "block_fixture.toml")
+                             "fixverify", "scenes", "block_fixture.toml")
 
 
 def test_verify_fixture_exit_codes_and_json(tmp_path):

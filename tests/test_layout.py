@@ -1,4 +1,4 @@
-"""The staged layout of ARCHITECTURE.md: every module imports only from its own stage and
+"""The staged layout of docs/architecture.md: every module imports only from its own stage and
 the stages below, and no modules import each other in a circle (lazy imports included)."""
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from fixverify import plan
 from fixverify.geometry.decompose import cache_dir, decompose
@@ -53,6 +54,7 @@ def test_corrupt_cache_entry_is_recomputed(small_cube, tmp_path, monkeypatch):
     np.testing.assert_array_equal(again[0][0], pieces[0][0])
 
 
+@pytest.mark.slow
 def test_plan_file_byte_identical_across_processes_and_threads(small_cube_stl, tmp_path):
     texts = []
     for threads in ("1", "2"):

@@ -261,6 +261,18 @@ def load_part(
     body : int, optional
         Which body of a file that holds several (largest first); by default such a file is
         refused with the list of its bodies.
+
+    Returns
+    -------
+    Part
+        The checked (closed, one body, outward), remeshed part, in metres.
+
+    Examples
+    --------
+    >>> import fixverify
+    >>> part = fixverify.load_part(fixverify.bundled("block.stl"), units="mm")
+    >>> part.triangle_count >= 5000, round(part.size, 4)   # remeshed; diagonal in metres
+    (True, 0.1204)
     """
     from .cad import is_step, read_step
 

@@ -7,7 +7,7 @@ nearest sampled one). The first sample is random (seeded). Three orders:
 * ``"farthest"`` (default): the unvisited triangle of highest U, ties by highest V,
   remaining ties uniformly at random. This is the paper's sentence ("the triangle of the
   mesh that is the farthest from all the previous triangles") and its Fig. 2, and it
-  reproduces the paper's published cube results (DESIGN.md, "Sampling").
+  reproduces the paper's published cube results (docs/conventions.md, docs/paper.md).
 * ``"literal"``: highest V first, ties by U, as the text's Steps 3-4 read. It piles samples
   on edges and corners (V peaks where triangles are far from everything on average).
 * ``"fps"``: farthest-point sampling, highest U with ties at random (no V). U only ever
@@ -297,6 +297,17 @@ def surface_sequence(mesh, count: int | None = None, seed: int = 0,
     -------
     (k,) int64
         Triangle indices in sampling order, without repetition.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fixverify import surface_sequence
+    >>> from fixverify.geometry.mesh import part_from_arrays
+    >>> from fixverify.shapes import cube
+    >>> part = part_from_arrays(*cube(10), remesh="never")
+    >>> seq = surface_sequence(part, count=50, seed=0)
+    >>> len(seq), len(np.unique(seq))
+    (50, 50)
     """
     nb = _neighbors_of(mesh)
     n = nb.shape[0]

@@ -1,6 +1,6 @@
 """Wrench space: contact wrenches, the quality Q, the capped quality Q_capped, escape wrenches.
 
-Conventions (DESIGN.md):
+Conventions (docs/conventions.md):
 
 * contact i pushes the part at ``p_i`` along the unit *inward* normal ``n_i``; its wrench is
   ``w_i = (n_i, lam * (p_i - c) x n_i)``;
@@ -484,6 +484,12 @@ def contact_wrenches(points, normals, lam: float, reference) -> np.ndarray:
     -------
     wrenches : (k, 6) float
         ``(n_i, lam * (p_i - reference) x n_i)``.
+
+    Examples
+    --------
+    >>> from fixverify import contact_wrenches
+    >>> contact_wrenches([[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]], 2.0, [0.0, 0.0, 0.0])
+    array([[0., 1., 0., 0., 0., 2.]])
     """
     p = _as_array(points, (3,), "points")
     n = _as_array(normals, (3,), "normals")
@@ -591,6 +597,17 @@ def escape_wrench(wrenches) -> np.ndarray | None:
         half-space ``u . w >= 0``, so a push of the part along ``+u`` is never cancelled
         (the part escapes along it). From the min-norm point when the origin is outside
         the hull; from the null space or a supporting facet when it is on it.
+
+    Examples
+    --------
+    Two pushes along +x and +y leave the part free to move along -x, -y (and more):
+
+    >>> import numpy as np
+    >>> from fixverify import contact_wrenches, escape_wrench
+    >>> w = contact_wrenches([[0, 0, 0], [0, 0, 0]], [[1, 0, 0], [0, 1, 0]], 1.0, [0, 0, 0])
+    >>> u = escape_wrench(w)
+    >>> bool(np.all(w @ u >= -1e-12)), round(float(np.linalg.norm(u)), 6)
+    (True, 1.0)
     """
     w = np.ascontiguousarray(_as_array(wrenches, (6,), "wrenches"))
     if quality_of_wrenches(w) > 0:
@@ -632,6 +649,21 @@ def assess(points, normals, lam: float, reference) -> WrenchQuality:
     normals : (k, 3) float, unit inward
     lam : float
     reference : (3,) float
+
+    Returns
+    -------
+    WrenchQuality
+
+    Examples
+    --------
+    >>> from fixverify import assess
+    >>> points = [[0.5, 0.75, 0], [0.25, 0.25, 1], [0, 0.75, 0.75], [1, 0.25, 0.5],
+    ...           [0.75, 0, 0.25], [0.25, 1, 0.25], [0.25, 0, 0.75]]
+    >>> normals = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0],
+    ...            [0, 1, 0]]
+    >>> wq = assess(points, normals, 1.0, [0.5, 0.5, 0.5])
+    >>> wq.form_closure, wq.quality <= wq.quality_capped, wq.escape is None
+    (True, True, True)
     """
     w = contact_wrenches(points, normals, lam, reference)
     q = quality_of_wrenches(w)
@@ -647,7 +679,7 @@ def assess(points, normals, lam: float, reference) -> WrenchQuality:
 
 
 def quality(points, normals, lam: float, reference) -> float:
-    """Signed quality Q of frictionless contacts (DESIGN.md, paper eq. 2-4).
+    """Signed quality Q of frictionless contacts (docs/conventions.md, paper eq. 2-4).
 
     Parameters
     ----------
@@ -665,6 +697,21 @@ def quality(points, normals, lam: float, reference) -> float:
     float
         Q > 0 for form closure (largest perturbation wrench resisted in every direction),
         Q <= 0 otherwise. Never raises on degenerate sets.
+
+    Examples
+    --------
+    Seven contacts on the faces of a unit cube, torques about its centre:
+
+    >>> import numpy as np
+    >>> from fixverify import quality
+    >>> points = [[0.5, 0.75, 0], [0.25, 0.25, 1], [0, 0.75, 0.75], [1, 0.25, 0.5],
+    ...           [0.75, 0, 0.25], [0.25, 1, 0.25], [0.25, 0, 0.75]]
+    >>> normals = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0],
+    ...            [0, 1, 0]]
+    >>> round(quality(points, normals, 1.0, [0.5, 0.5, 0.5]), 4)
+    0.0481
+    >>> quality(points[:6], normals[:6], 1.0, [0.5, 0.5, 0.5]) <= 0   # six cannot hold
+    True
     """
     return quality_of_wrenches(contact_wrenches(points, normals, lam, reference))
 

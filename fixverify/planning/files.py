@@ -289,7 +289,18 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
 
 def write_plan(plan: Plan, path: str | os.PathLike) -> None:
     """Write the plan file; the mesh path is stored relative to the plan file's folder, so
-    the pair can move together (read_plan resolves it back)."""
+    the pair can move together (read_plan resolves it back).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import fixverify
+    >>> p = fixverify.plan(fixverify.bundled("bracket.stl"), kicks=2)
+    >>> path = os.path.join(tempfile.mkdtemp(), "plan.json")
+    >>> fixverify.write_plan(p, path)
+    >>> fixverify.read_plan(path).contacts == p.contacts
+    True
+    """
     d = plan_to_dict(plan)
     mesh_path = d["mesh"].get("path")
     if mesh_path and os.path.exists(mesh_path):

@@ -127,6 +127,13 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
 
     ``part`` overrides the mesh the file names (a Part, or a mesh path read in the file's
     units).
+
+    Examples
+    --------
+    >>> import fixverify
+    >>> f = fixverify.read_fixture(fixverify.bundled("block_fixture.toml"))
+    >>> f.count, f.names[:3], f.unit
+    (7, ('A1', 'A2', 'A3'), 'mm')
     """
     path = os.fspath(path)
     d = _read_toml(path)

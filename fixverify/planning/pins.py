@@ -54,6 +54,12 @@ PIN_RADIUS_FRACTION = 0.015
 #: When no form closure exists at a radius, the planner halves it, down to this fraction
 #: of the default (then it says the part needs a smaller pin).
 PIN_RADIUS_FLOOR = 1.0 / 8.0
+#: A normal region takes outward normals within this many degrees of its direction unless
+#: it says otherwise: a face of a CAD part is within rounding of one direction, and 10 deg
+#: still takes a slightly drafted face.
+REGION_NORMAL_DEG = 10.0
+#: A normal exactly on a region's cone counts as inside (cosines rounded by ~1e-16).
+REGION_COS_TOL = 1e-12
 
 
 def default_pin_radius(part: Part) -> float:
@@ -451,13 +457,13 @@ def region_mask(part: Part, regions, where: str = "region") -> np.ndarray:
             inside |= np.all((c >= lo) & (c <= hi), axis=1)
         else:
             d = np.asarray(reg["normal"], dtype=np.float64)
-            angle = reg.get("angle", 10.0)
+            angle = reg.get("angle", REGION_NORMAL_DEG)
             if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
                 raise OptionError(f"{what}: normal must be a non-zero [x, y, z]")
             if isinstance(angle, bool) or not isinstance(angle, (int, float)) or not 0 <= angle <= 180:
                 raise OptionError(f"{what}: angle must be a number of degrees in [0, 180]")
             d = d / np.linalg.norm(d)
-            inside |= (-part.normals) @ d >= math.cos(math.radians(angle)) - 1e-12
+            inside |= (-part.normals) @ d >= math.cos(math.radians(angle)) - REGION_COS_TOL
     return inside
 
 

@@ -28,11 +28,20 @@ from ..geometry.wrench import (
     escape_wrench,
     quality,
 )
-from ..planning.fixture import Fixture
+from ..planning.fixture import NORMAL_WARN_DEG, Fixture
 from ..planning.pins import pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .reasons import Reason
-from .scene import MAX_STIFFENING, Scene, SimSettings, assemble_scene, sim_contacts, sim_settings
+from .scene import (
+    GAP_BOUND,
+    GRAVITY,
+    MAX_STIFFENING,
+    Scene,
+    SimSettings,
+    assemble_scene,
+    sim_contacts,
+    sim_settings,
+)
 
 __all__ = ["CHECKS", "CheckResult", "Context", "TrialResult"]
 
@@ -72,6 +81,16 @@ HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
 #: the push to within this fraction (the plungers sit at their cap F there, exactly; the
 #: soft contacts and the last step's motion leave ~1e-6).
 RESEAT_RTOL = 1e-3
+#: A control pushes with Q F, and never less than this fraction of F: a barely-closed
+#: fixture's Q would push so gently that a part free to move could not cover MOVED_STOP
+#: within the hold time.
+CONTROL_PUSH_MIN = 0.05
+#: The unbalanced push that sets a hold time is taken as at least this fraction of F, so
+#: that a push which exactly balances the fixture still gets a finite hold.
+MIN_EXCESS = 1e-12
+#: The first random trial pushes with the full Q F; the others with U(this, 1] Q F, so
+#: that the trials also see loads below the limit.
+TRIAL_MAGNITUDE_MIN = 0.5
 
 
 @dataclass(frozen=True)
@@ -153,9 +172,9 @@ class Context:
 
     @property
     def push(self) -> float:
-        """Magnitude of the control pushes: Q (at least 5 % of F)."""
+        """Magnitude of the control pushes: Q (at least CONTROL_PUSH_MIN F)."""
         base = self.q_sim if (self.q_sim is not None and self.q_sim > 0) else max(self.quality, 0.0)
-        return max(base, 0.05) * self.scale
+        return max(base, CONTROL_PUSH_MIN) * self.scale
 
     @cached_property
     def amplification(self) -> float:
@@ -178,7 +197,7 @@ class Context:
         by ``excess`` F moves RESOLUTION bounds (``x = excess (F / m) t^2 / 2``; a free
         rotation moves rho * angle at least as far, the radius of gyration being <= rho)."""
         s = self.settings
-        a = max(excess, 1e-12) * s.force / s.mass
+        a = max(excess, MIN_EXCESS) * s.force / s.mass
         return max(base, float(np.sqrt(2.0 * RESOLUTION * bound / a)) / s.time_scale)
 
     def wrenches(self, points, normals) -> np.ndarray:
@@ -197,7 +216,7 @@ class Context:
 def a_max(force: float, mass: float, magnitude: float, gravity: bool) -> float:
     """Largest acceleration the fixtures must stop: a push of ``magnitude`` F (needing a
     total contact force of at most that), plus the weight under gravity."""
-    return (force * magnitude + (9.81 * mass if gravity else 0.0)) / mass
+    return (force * magnitude + (GRAVITY * mass if gravity else 0.0)) / mass
 
 
 def penetration(s: SimSettings, acceleration: float) -> float:
@@ -323,7 +342,7 @@ def buildable(ctx: Context) -> CheckResult:
     faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces)
     unit, scale = f.unit, ctx.part.scale
     for k, err in enumerate(f.normal_errors_deg):
-        if err is not None and err > 5.0 and faults[k] is None:
+        if err is not None and err > NORMAL_WARN_DEG and faults[k] is None:
             faults[k] = (f"its axis is {err:.1f} deg from the surface normal: a frictionless "
                          "pin pushes along the normal, not its axis")
     stray = {}  # MuJoCo's own word: the pin, placed, touches the part away from its contact
@@ -353,7 +372,7 @@ def buildable(ctx: Context) -> CheckResult:
 def placement(ctx: Context) -> CheckResult:
     """The fixtures touch the collision surface, and MuJoCo's contacts are form closure."""
     sc = ctx.scene
-    bound = 1e-5 * ctx.settings.size
+    bound = GAP_BOUND * ctx.settings.size
     gap = float(np.max(np.abs(sc.gaps))) if len(sc.gaps) else 0.0
     q_sim = ctx.q_sim
     qc_sim = None if ctx.wq_sim is None else ctx.wq_sim.quality_capped
@@ -365,11 +384,11 @@ def placement(ctx: Context) -> CheckResult:
         notes.append(f"Q from MuJoCo's contacts is {q_sim:.4g} against {q:.4g} planned: the convex "
                      f"pieces tilt the contact normals by up to {sc.normal_deviation_deg:.2g} deg; "
                      "a lower --coacd-threshold follows the mesh more closely")
-    if ctx.gravity and qc_sim is not None and 9.81 * ctx.mass / ctx.force > qc_sim:
-        w = 9.81 * ctx.mass / ctx.force
+    if ctx.gravity and qc_sim is not None and GRAVITY * ctx.mass / ctx.force > qc_sim:
+        w = GRAVITY * ctx.mass / ctx.force
         holds = _capped_holds(ctx, w)
         notes.append(
-            f"with gravity the weight alone ({9.81 * ctx.mass:.4g} N) is {w:.3g} F, more than "
+            f"with gravity the weight alone ({GRAVITY * ctx.mass:.4g} N) is {w:.3g} F, more than "
             f"force-capped fixtures resist in their weakest direction (Q_capped = {qc_sim:.3g}); "
             + ("they can hold the weight itself, but perturbations on top of it may slip" if holds
                else "they cannot hold even the weight: expect capped slips") + "; raise --force")
@@ -397,7 +416,8 @@ def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
     """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
     dirs = ctx.rng.normal(size=(ctx.trials, 6))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    mags = ctx.quality * ctx.scale * np.concatenate([[1.0], ctx.rng.uniform(0.5, 1.0, ctx.trials - 1)])
+    mags = ctx.quality * ctx.scale * np.concatenate(
+        [[1.0], ctx.rng.uniform(TRIAL_MAGNITUDE_MIN, 1.0, ctx.trials - 1)])
     out = []
     for u, mg in zip(dirs, mags):
         out.append(run_trial(ctx, scene, mode, u, mg, bound, ctx.hold_time(HOLD_T, bound, mg),
@@ -488,7 +508,7 @@ def _capacity_where_it_settled(ctx: Context, scene: Scene, direction) -> float |
     w = contact_wrenches(pts, nrm, ctx.fixture.lam, centre)
     load = None
     if ctx.gravity:
-        load = np.array([0.0, 0.0, -9.81 * ctx.mass / ctx.force, 0.0, 0.0, 0.0])
+        load = np.array([0.0, 0.0, -GRAVITY * ctx.mass / ctx.force, 0.0, 0.0, 0.0])
     return capped_capacity(w, direction, groups=who, load=load)
 
 

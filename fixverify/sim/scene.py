@@ -86,6 +86,8 @@ MAX_IMPEDANCE = 0.9999
 #: on the + side let the part fall freely for one step under gravity, a transient of
 #: 1e-5 L (0.6 of the rigid drift bound) that the sign of a rounding error decided.
 PLACE_DEPTH = 1e-8
+#: Standard gravity, m/s^2: the default fixture force F is the part's weight m g.
+GRAVITY = 9.81
 #: Newton solver tolerance: far below any drift bound, so the solver's residual is never
 #: what a check measures.
 SOLVER_TOLERANCE = 1e-12
@@ -225,7 +227,7 @@ def _options(spec: mujoco.MjSpec, s: SimSettings, gravity: bool) -> None:
     o.solver = mujoco.mjtSolver.mjSOL_NEWTON
     o.iterations = 100
     o.tolerance = SOLVER_TOLERANCE
-    o.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
+    o.gravity = [0.0, 0.0, -GRAVITY] if gravity else [0.0, 0.0, 0.0]
     o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     g = spec.default.geom
     g.condim = 1
@@ -476,7 +478,7 @@ def build_scene(
     if mass is None:
         mass = density * part.volume
     if force is None:
-        force = 9.81 * mass
+        force = GRAVITY * mass
     r = float((plan.pins or {}).get("pin_radius", 0.0) or 0.0)
     return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
                           capped=capped, gravity=gravity, pin_radii=np.full(len(plan.points), r))

@@ -5,7 +5,7 @@ A verification is the sequence of named checks in :data:`fixverify.sim.checks.CH
 ``verify`` builds their shared context, runs them, and takes the verdict's reason from the
 first failure in precedence order (:data:`fixverify.sim.reasons.REASON_ORDER`).
 
-Modes (DESIGN.md, "Verification in MuJoCo"):
+Modes (docs/verification.md):
 
 * rigid: fixed fixtures; random wrench directions, magnitudes up to Q; the part must stay
   within the drift bound ``10 (1 - d_min) tau^2 a A``: MuJoCo's steady-state soft-contact
@@ -60,8 +60,9 @@ from .checks import (
     TrialResult,
     stiffness_for,
 )
+from .defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
 from .reasons import REASON_ORDER, Reason, Verdict
-from .scene import assemble_scene, quality_sim
+from .scene import GRAVITY, assemble_scene, quality_sim
 
 __all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
 
@@ -193,7 +194,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
     if not isinstance(ratio, (int, float)):  # fixture files, and plans from before the ratio
         ratio, _ = part.free_motion()
     mass = density * part.volume if mass is None else mass
-    force = mass * 9.81 if force is None else force
+    force = mass * GRAVITY if force is None else force
     if coacd is None and fixture.coacd:  # a plan verifies on the pieces it was planned on
         coacd = CoacdOptions.from_dict(fixture.coacd)
     pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
@@ -221,8 +222,8 @@ def verify(
     part: Part | None = None,
     force: float | None = None,
     mass: float | None = None,
-    density: float = 1000.0,
-    trials: int = 12,
+    density: float = DEFAULT_DENSITY,
+    trials: int = DEFAULT_TRIALS,
     seed: int = 0,
     scale: float = 1.0,
     gravity: bool = False,
@@ -234,12 +235,47 @@ def verify(
 ) -> Report:
     """Verify a plan or a designer's fixture in MuJoCo physics (module doc).
 
-    ``target`` is a Plan, a Fixture, or the path of a plan (.json) or fixture (.toml) file;
-    ``part`` the part when already loaded. F = ``force`` N (default the weight m g, m from
-    ``mass`` or ``density`` kg/m^3); ``trials`` random directions per mode; ``scale``
-    multiplies every perturbation; ``gravity`` adds the weight; ``locator_tolerance`` (part
-    unit) adds the displacement it causes to the accuracy check; ``prove_accuracy``
-    displaces each locator in MuJoCo and compares the part's motion with G^-1 dh.
+    Parameters
+    ----------
+    target : Plan, Fixture or path
+        A plan, a fixture, or the path of a plan (.json) or fixture (.toml) file.
+    part : Part, optional
+        The part when already loaded (else read from the plan or fixture).
+    force, mass, density : float, optional
+        The fixture force budget F in N (default the part's weight m g), the part's mass in
+        kg, or its density in kg/m^3 when no mass is given (default DEFAULT_DENSITY).
+    trials : int
+        Random perturbation directions per mode (default DEFAULT_TRIALS).
+    seed : int
+        Seed of the trial directions.
+    scale : float
+        Multiplies every perturbation (above 1: probe the margin; a correct Q then fails).
+    gravity : bool
+        Add the part's weight to every trial.
+    coacd : CoacdOptions, optional
+        The decomposition (default: the plan's own, else the defaults; cached on disk).
+    locator_tolerance : float, optional
+        Locator position tolerance in the part's unit: the accuracy check also reports the
+        part displacement it causes.
+    prove_accuracy : bool
+        Displace each locator in MuJoCo and compare the part's motion with G^-1 dh.
+    progress : callable(done, total), optional
+        Called after every trial.
+
+    Returns
+    -------
+    Report
+        The verdict and its reason, one CheckResult a check, the trials and the notes.
+
+    Examples
+    --------
+    >>> import fixverify
+    >>> from fixverify.geometry.mesh import part_from_arrays
+    >>> from fixverify.shapes import cube
+    >>> part = part_from_arrays(*cube(8), remesh="never")
+    >>> report = fixverify.verify(fixverify.plan(part, seed=1, kicks=5), part=part, trials=3)
+    >>> report.verdict.name, [c.name for c in report.checks][:4]
+    ('PASS', ['claimed', 'closure', 'buildable', 'placement'])
     """
     _check_options(trials, scale, density, mass)
     t0 = time.perf_counter()

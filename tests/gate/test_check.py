@@ -33,6 +33,7 @@ max_visits = 600
     return str(path)
 
 
+@pytest.mark.slow
 def test_shipped_baseline_passes(capsys):
     assert main(["check", f"{SCENES}/baseline.toml", "-j", "2"]) == 0
     out = capsys.readouterr().out

@@ -29,11 +29,6 @@ def _same(a, b):
 
 
 @pytest.fixture(scope="module")
-def serial():
-    return run_check(read_baseline(BASELINE), jobs=1)
-
-
-@pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """`dask scheduler` and two `dask worker` processes (nannies restart killed workers);
     the scheduler gives up on a task after its first dead worker, so the retry is ours."""
@@ -66,7 +61,9 @@ def cluster(tmp_path_factory):
                 p.kill()
 
 
-def test_gate_on_scheduler_and_two_workers_equals_serial(cluster, serial):
+@pytest.mark.slow
+def test_gate_on_scheduler_and_two_workers_equals_serial(cluster, shipped_gate_serial):
+    serial = shipped_gate_serial
     sfile, client = cluster
     parts = read_baseline(BASELINE)
     got = run_on_cluster(parts, sfile, client=client)
@@ -75,7 +72,9 @@ def test_gate_on_scheduler_and_two_workers_equals_serial(cluster, serial):
     assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
 
 
-def test_killed_worker_loses_no_part(cluster, serial):
+@pytest.mark.slow
+def test_killed_worker_loses_no_part(cluster, shipped_gate_serial):
+    serial = shipped_gate_serial
     sfile, client = cluster
     parts = read_baseline(BASELINE)
     pids = client.run(os.getpid)
@@ -107,20 +106,31 @@ def _strip_times(text: str) -> str:
     return re.sub(r' time="[0-9.]+"', "", text)
 
 
-def test_cli_cluster_and_serial_outputs_identical(cluster, tmp_path):
+@pytest.mark.slow
+def test_cli_cluster_and_serial_outputs_identical(cluster, shipped_gate_serial, tmp_path):
+    """The cluster's table and JUnit file are the serial run's (the session's serial
+    results, written by the functions `fixverify check -j 1` writes them with)."""
+    import io
+
+    from fixverify.cli import print_gate
+    from fixverify.gate.check import write_junit
+
     sfile, _ = cluster
     cli = [sys.executable, "-m", "fixverify.cli", "check", BASELINE, "-q"]
     a = subprocess.run(cli + ["--scheduler", sfile, "--junit", str(tmp_path / "a.xml")],
                        capture_output=True, text=True, timeout=600)
-    b = subprocess.run(cli + ["-j", "1", "--junit", str(tmp_path / "b.xml")],
-                       capture_output=True, text=True, timeout=600)
-    assert a.returncode == b.returncode == 0, a.stderr + b.stderr
-    assert a.stdout == b.stdout
+    assert a.returncode == 0, a.stderr
+    table = io.StringIO()
+    print_gate(shipped_gate_serial, table)
+    write_junit(str(tmp_path / "b.xml"), shipped_gate_serial)
+    assert a.stdout == table.getvalue()
     assert _strip_times((tmp_path / "a.xml").read_text()) == _strip_times((tmp_path / "b.xml").read_text())
     assert "decomposition cache: shared by all 2 workers" in a.stderr
 
 
-def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path):
+@pytest.mark.slow
+def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path,
+                                                         shipped_gate_serial):
     import fixverify.gate.check as check
 
     parts = read_baseline(BASELINE)[:2]
@@ -139,4 +149,6 @@ def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path)
     check.write_junit(str(out), results)
     text = out.read_text()
     assert 'errors="1"' in text and 'failures="0"' in text and "<error " in text
-    assert check_part(parts[1]).ok
+    assert _same(results[1:], shipped_gate_serial[1:2])  # the next part as in a clean run
+    monkeypatch.undo()
+    assert check.check_part is check_part and check._check_one is real

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 from fixverify.gate.check import read_baseline
 
 from ..conftest import SCENES
@@ -17,6 +19,7 @@ def _cli(*args, cwd=None):
                           text=True, timeout=600, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_init_writes_the_parts_that_plan_and_lists_the_rest(tmp_path):
     parts = tmp_path / "parts"
     (parts / "sub").mkdir(parents=True)

@@ -94,6 +94,7 @@ def test_planning_inputs_identical_in_every_unit(path):
         np.testing.assert_allclose(p.vertices / p.scale, ref.vertices / ref.scale, rtol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["bracket_boss.stl", "ring_bracket.step"])
 def test_plans_identical_across_units(name):
     plans = [plan(_load(os.path.join(CORPUS, name), units=u), kicks=5) for u in UNITS]
@@ -149,6 +150,7 @@ def _decimated_well(r, v, f, size):
     return hausdorff(r.vertices, r.faces, v, f, max_points=None) / size
 
 
+@pytest.mark.slow
 def test_dense_scan_like_mesh_is_decimated_into_bounds_and_onto_the_scan():
     # a 300k-triangle scan of the machined block: vertices of the dense export moved along
     # their normals by seeded noise of 2e-5 of the size (at most 9.5e-5 of it)
@@ -162,6 +164,7 @@ def test_dense_scan_like_mesh_is_decimated_into_bounds_and_onto_the_scan():
     assert hausdorff(r.vertices, r.faces, m.vertices, m.faces, max_points=None) <= 1e-4 * size
 
 
+@pytest.mark.slow
 def test_dense_export_is_decimated_with_its_flat_faces_flat():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -190,6 +193,7 @@ def test_dense_export_is_decimated_with_its_flat_faces_flat():
     assert a[over & (dev > 1e-9)].sum() <= 1e-3 * a[over].sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,tolerance", [("bracket_boss", (2e-3, 0.01)),
                                             ("block_bores", (1e-3, 0.004))])
 def test_fine_cad_exports_are_brought_into_bounds(name, tolerance):
@@ -211,6 +215,7 @@ def test_fine_cad_exports_are_brought_into_bounds(name, tolerance):
     assert _decimated_well(r, v, f, np.linalg.norm(np.ptp(v, axis=0))) <= 1e-4
 
 
+@pytest.mark.slow
 def test_step_faces_reach_the_contacts_with_exact_normals():
     part = _load(os.path.join(CORPUS, "block_bores.step"))
     assert part.face_ids is not None and len(part.face_ids) == part.triangle_count
@@ -241,6 +246,7 @@ def test_step_unit_is_honoured_and_units_override_it():
     np.testing.assert_allclose(np.ptp(mm.vertices, axis=0), [0.08, 0.05, 0.03], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_step_part_unit_is_the_files_own_for_pins_boxes_and_fixtures():
     """A STEP drawn in mm: the part's unit is mm (as for its STL export read --units mm),
     so a 2 mm pin is 2 mm, not 2 m, and a fixture file in mm lands on the surface."""

@@ -82,6 +82,7 @@ def test_octahedron_worked_by_hand():
     assert bfs(nb, third)[fourth] == 3  # V = 6 only at the antipode of the third
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", ["literal", "farthest"])
 def test_sequence_matches_scalar_reference(small_cube, order):
     for seed in (0, 1, 7):
@@ -121,6 +122,7 @@ def _covering_radius(neighbors, seq, k):
     return int(_distances(neighbors, seq[:k]).min(axis=0).max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mesh", ["cube", "sausage", "irregular"])
 def test_farthest_covers_no_worse_than_random(small_cube, small_sausage, mesh):
     if mesh == "irregular":

@@ -79,6 +79,7 @@ def random_sets(seed: int, count: int):
         yield w
 
 
+@pytest.mark.slow
 def test_quality_agrees_with_independent_formulations():
     n_pos = n_neg = n_zero = 0
     for w in random_sets(seed=1, count=3000):

@@ -152,6 +152,7 @@ def _check_quality(kind, w, rng):
     return "on_hull"
 
 
+@pytest.mark.slow
 def test_quality_matches_lp_on_3000_sets():
     rng = np.random.default_rng(20261216)
     seen = {}
@@ -171,6 +172,7 @@ def test_quality_matches_lp_on_3000_sets():
     assert seen.get(("on_hull", "inside"), 0) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [7, 8, 12, 20])
 def test_quality_capped_matches_lp(n):
     rng = np.random.default_rng(n)

@@ -30,6 +30,7 @@ def _worst(p, part):
                     locators=loc).worst_displacement_per_unit
 
 
+@pytest.mark.slow
 def test_accuracy_objective_trades_q_for_accuracy(bracket):
     part, plans = bracket
     q, a, b = plans["quality"], plans["accuracy"], plans["bounded"]

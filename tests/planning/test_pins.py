@@ -87,6 +87,7 @@ def assert_buildable(part, p):
     assert d.min() >= 2 * r * (1 - 1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["block_bores.step", "housing.stl", "engraved.step",
                                   "bracket_boss.step", "tray.step"])
 def test_corpus_contacts_are_buildable(name):
@@ -123,6 +124,7 @@ def _segment_distance_all(points, segs):
     return np.array([_segment_distance(p, segs).min() for p in points])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dims", [(100, 50, 30), (4572, 305, 2438), (355, 355, 3), (150, 100, 3)])
 @pytest.mark.parametrize("mode", ["refined", "paper"])
 def test_prismatic_parts_leave_the_plateau(dims, mode):
@@ -144,6 +146,7 @@ def test_too_large_pin_is_explained():
         plan(part, pin_radius=40.0)
 
 
+@pytest.mark.slow
 def test_forbidden_regions_keep_contacts_out():
     part = _load(os.path.join(CORPUS, "block_bores.step"))
     top = {"normal": [0, 0, 1], "angle": 10}
@@ -164,6 +167,7 @@ def test_forbidden_regions_keep_contacts_out():
         plan(_load(os.path.join(CORPUS, "tray.stl"), units="mm"), forbid=[{"face": [0]}])
 
 
+@pytest.mark.slow
 def test_region_flags_on_the_command_line(tmp_path, capsys):
     import json
 

@@ -126,6 +126,7 @@ def test_plan_records_its_decomposition_and_verify_uses_it(tmp_path):
     assert r.settings["coacd"]["key"] != decompose_part(part)[1]["key"]
 
 
+@pytest.mark.slow
 def test_a_plate_takes_nine_contacts_where_seven_barely_hold():
     # seven frictionless contacts hold a 3 mm plate only through the edge pins' offset from
     # its mid-plane: the planner says so; a 3-2-1 with three clamps holds it well
@@ -144,6 +145,7 @@ def test_a_plate_takes_nine_contacts_where_seven_barely_hold():
     assert r.check("closure").data["contacts"] == 9 and r.check("closure").data["quality"] > 0.1
 
 
+@pytest.mark.slow
 def test_a_plate_planned_with_more_contacts_passes(tmp_path):
     # --contacts 8: the search's seven and one more where it raises Q most, then each
     # swapped for a better one; the plate's Q rises ~50x and verification passes

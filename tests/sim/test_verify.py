@@ -181,6 +181,7 @@ def test_reasons_name_the_real_cause():
     assert r.verdict is Verdict.FAIL and r.reason is Reason.FREE_MOTION
 
 
+@pytest.mark.slow
 def test_seven_pins_on_a_thin_plate_are_judged_in_a_stiffer_scene():
     # seven pins hold a 3 mm plate (Q = 0.0011) and move it ~400 times as far as their
     # contacts give: at the default stiffness the drift bounds would be 7e-3 L and 0.05 L,
@@ -247,6 +248,7 @@ def test_ordinary_fixtures_keep_the_default_stiffness(cube_case):
     assert 1.0 <= r.check("rigid").data["amplification"] < 3.0
 
 
+@pytest.mark.slow
 def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
     # the corpus block as a CAD system writes a fine STL (OpenCASCADE at a 0.001 mm chord,
     # float32, mm): 113,032 triangles. Decimated for the planner, decimated further for
