@@ -185,6 +185,12 @@ def _print_plan(plan, out) -> None:
             if pins.get("needs_smaller_pin") else ""
         print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin fits "
               f"on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
+        trials = pins.get("radius_trials") or []
+        if len(trials) > 1:
+            scale = plan.mesh.get("scale") or 1.0
+            print("          " + "; ".join(
+                f"{t['radius'] / scale:.4g} {unit}: {'kept, ' if t.get('kept') else ''}{t['why']}"
+                for t in trials), file=out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
         bound = goal.get("max_displacement")

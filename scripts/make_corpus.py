@@ -57,7 +57,13 @@ def parts():
         Text,
         chamfer,
         extrude,
+        BuildLine,
+        PolarLocations,
+        Polygon,
+        Polyline,
+        SlotCenterToCenter,
         fillet,
+        make_face,
         offset,
         revolve,
     )
@@ -156,7 +162,69 @@ def parts():
         with Locations((40, 0, 0)):
             Box(10, 30, 20)
     out["two_blocks"] = p.part
+
+    # the third wave: parts made the way sheet-metal, extrusion and turning CAD makes them
+    with BuildPart() as p:  # a hat-section extrusion: 2 mm walls, 20 mm flanges
+        with BuildSketch(Plane.XZ):
+            Polygon(*HAT, align=None)
+        extrude(amount=100)
+    out["hat_bracket"] = p.part
+
+    with BuildPart() as p:  # bent sheet metal, inch: 0.06 in sheet, two bends, slots, a hole
+        with BuildSketch(Plane.XZ):
+            with BuildLine():
+                Polyline(*SHEET_PATH)
+            make_face()
+        extrude(amount=-4 * inch)  # along +y
+        for (x, z), r in SHEET_BENDS:
+            fillet(p.edges().filter_by(Axis.Y).filter_by(
+                lambda e, x=x, z=z: abs(e.center().X - x) < 1e-6 and abs(e.center().Z - z) < 1e-6),
+                radius=r)
+        with BuildSketch(Plane.XY):
+            with Locations(*[(x * inch, 2 * inch) for x in (5, 9, 13)]):
+                SlotCenterToCenter(1.0 * inch, 0.3 * inch, rotation=90)
+        extrude(amount=1 * inch, both=True, mode=Mode.SUBTRACT)
+        with BuildSketch(Plane.YZ):
+            with Locations((2 * inch, 1.8 * inch)):
+                Circle(0.2 * inch)
+        extrude(amount=1 * inch, both=True, mode=Mode.SUBTRACT)
+    out["sheet_bracket_inch"] = p.part
+
+    with BuildPart() as p:  # a thin key, inch: 5 x 1.9 x 0.5 in, a rounded bow and a hole
+        with BuildSketch():
+            with Locations((-1.55 * inch, 0)):
+                Circle(0.95 * inch)
+            with Locations((0.95 * inch, 0)):
+                Rectangle(3.2 * inch, 0.7 * inch)
+            with Locations((2.3 * inch, -0.25 * inch)):
+                Rectangle(0.5 * inch, 0.25 * inch, mode=Mode.SUBTRACT)
+            with Locations((-1.85 * inch, 0)):
+                Circle(0.3 * inch, mode=Mode.SUBTRACT)
+        extrude(amount=0.5 * inch)
+    out["thin_key_inch"] = p.part
+
+    with BuildPart() as p:  # a flange: hub with a bore, a bolt-hole circle
+        Cylinder(60, 12)
+        with Locations((0, 0, 16)):
+            Cylinder(25, 20)
+        Hole(15, 60)
+        with PolarLocations(45, 6):
+            Hole(5, 60)
+    out["flange"] = p.part
     return out
+
+
+#: The hat section (x, z) in mm: flanges 20 wide, walls 30 high, 2 thick, a 40 mm top.
+HAT = [(-40, 0), (-20, 0), (-20, 28), (20, 28), (20, 0), (40, 0), (40, 2), (22, 2), (22, 30),
+       (-22, 30), (-22, 2), (-40, 2)]
+#: The bent sheet's section (x, z) in mm: 0.06 in thick, a 19 in web, flanges of 3 in and
+#: 2 in, each bend an inner radius of 0.06 in (one thickness, a common press-brake die).
+_T, _IN = 0.06 * 25.4, 25.4
+SHEET_PATH = [(0, 0), (19 * _IN, 0), (19 * _IN, 2 * _IN), (19 * _IN - _T, 2 * _IN),
+              (19 * _IN - _T, _T), (_T, _T), (_T, 3 * _IN), (0, 3 * _IN), (0, 0)]
+#: The bend edges (x, z) and their radii: outer = inner + thickness.
+SHEET_BENDS = [((0, 0), 2 * _T), ((_T, _T), _T), ((19 * _IN, 0), 2 * _T),
+               ((19 * _IN - _T, _T), _T)]
 
 
 def _to_inch(path: str) -> None:
@@ -179,11 +247,15 @@ def _to_inch(path: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", default=OUT)
+    ap.add_argument("--only", nargs="+", metavar="NAME",
+                    help="write these parts only (the others' files stay as committed)")
     a = ap.parse_args(argv)
     from build123d import Unit, export_step, export_stl, scale
 
     os.makedirs(a.out, exist_ok=True)
     for name, shape in parts().items():
+        if a.only and name not in a.only:
+            continue
         inch = name.endswith("_inch")
         step = os.path.join(a.out, f"{name}.step")
         export_step(scale(shape, 1 / 25.4) if inch else shape, step, unit=Unit.MM,

@@ -104,8 +104,9 @@ def test_no_import_cycles():
     assert not cycles, cycles
 
 
-#: Longest function, in lines (docstring included): a reader sees one on a screen. Longer
-#: work is a list of named steps (planning/search.py's plan(), sim/checks.py's CHECKS).
+#: Longest function body, in lines (its signature and docstring left out: a numpydoc
+#: docstring with examples is welcome at any length): a reader sees the code on one screen.
+#: Longer work is a list of named steps (planning/search.py's plan(), sim/checks.py's CHECKS).
 MAX_FUNCTION_LINES = 80
 #: The functions allowed to be longer, and why: compiled kernels only, where numba works
 #: best on one loop over local arrays.
@@ -125,10 +126,20 @@ def _functions():
                 yield f"{module}.{node.name}", node
 
 
+def _body_lines(node) -> int:
+    """Lines of a function's body, its docstring left out."""
+    body = node.body
+    if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None),
+                                                             ast.Constant) \
+            and isinstance(body[0].value.value, str):
+        body = body[1:] or body
+    return node.end_lineno - body[0].lineno + 1
+
+
 def test_no_function_is_longer_than_a_screen():
     long = []
     for name, node in _functions():
-        lines = node.end_lineno - node.lineno + 1
+        lines = _body_lines(node)
         if lines > MAX_FUNCTION_LINES and name not in LONG_KERNELS:
             long.append(f"{name}: {lines} lines (at most {MAX_FUNCTION_LINES}; split it into "
                         "named steps)")
@@ -141,4 +152,4 @@ def test_every_long_kernel_is_compiled_and_still_long():
     for name, node in found.items():
         decorators = [ast.unparse(d) for d in node.decorator_list]
         assert any(d.startswith("numba.") for d in decorators), f"{name} is not a numba kernel"
-        assert node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES, f"{name} fits now: drop it"
+        assert _body_lines(node) > MAX_FUNCTION_LINES, f"{name} fits now: drop it"

@@ -752,22 +752,66 @@ def _pin_radii(part: Part, pin_radius: float | None) -> list[float]:
 
 @dataclass
 class _PinSearch:
-    """The pin-radius fallback's result: the search kept, at which radius, what was tried."""
+    """The pin-radius fallback's result: the search kept, at which radius, what was tried
+    (each radius in metres, its Q and what was decided: ``radii``)."""
 
     outcome: SearchOutcome
     contactable: Contactable
     tried: list[float]
     collision: np.ndarray | None
+    radii: list[dict] = field(default_factory=list)
+    point_quality: float | None = None
+
+
+class _QualityFloor:
+    """Is a pin radius's Q a real fixture, or a closure at rounding level?
+
+    Q at or above PIN_Q_SURE of the largest contact wrench is real (every part of the
+    corpus but the thin plate plans far above it, and pays nothing more). Below it, Q must
+    reach PIN_Q_FLOOR of the point-contact Q (the best seven points of the same surface,
+    searched once, with FLOOR_KICKS kicks): a hat-section STL export planned Q = 7e-7 with
+    the default pin where its points give 0.166, and failed in MuJoCo; the 3 mm plate's
+    seven pins give 7 % of its points' Q and do hold it.
+    """
+
+    def __init__(self, problem: SearchProblem, user: np.ndarray):
+        self.problem, self.user = problem, user
+        self.sure = PIN_Q_SURE * float(problem.wall_norm.max())
+        self.point_quality: float | None = None
+
+    def _point(self) -> float:
+        if self.point_quality is None:
+            from dataclasses import replace
+
+            quick = replace(self.problem, kicks=min(self.problem.kicks, FLOOR_KICKS),
+                            progress=None)
+            out = _search(quick, self.user, 0.0, True)
+            self.point_quality = 0.0 if out is None else max(out.state.q, 0.0)
+        return self.point_quality
+
+    def judge(self, q: float) -> tuple[bool, str]:
+        """(real, why) for a form-closure Q."""
+        if q >= self.sure:
+            return True, f"Q {q:.3g} >= {PIN_Q_SURE:g} of the largest contact wrench"
+        qp = self._point()
+        if q >= PIN_Q_FLOOR * qp:
+            return True, (f"Q {q:.3g} is {100 * q / qp:.3g} % of the point-contact Q {qp:.3g} "
+                          f"(at least {100 * PIN_Q_FLOOR:g} %)")
+        return False, (f"Q {q:.3g} is below {100 * PIN_Q_FLOOR:g} % of the point-contact Q "
+                       f"{qp:.3g}: a closure at rounding level, not a fixture")
 
 
 def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: bool) -> _PinSearch:
-    """Search at each pin radius in turn until one gives form closure (the last result with
-    a set is kept otherwise); point contacts, with a warning, when no default radius fits
-    seven separated places; OptionError when nothing does."""
+    """Search at each pin radius in turn until one gives a form closure that is a real
+    fixture (:class:`_QualityFloor`; the best closure below the floor is kept when no
+    radius passes it, else the last result with a set); point contacts, with a warning,
+    when no default radius fits seven separated places; OptionError when nothing does."""
     part, pin_radius = problem.part, problem.options.contacts.pin_radius
     radii = _pin_radii(part, pin_radius)
+    floor = _QualityFloor(problem, user) if len(radii) > 1 else None
     tried: list[float] = []
-    result = cont = None
+    trials: list[dict] = []
+    result = cont = below = None
     collision = pieces = None  # where the collision model reproduces the surface: any radius
     if radii[0] > 0:
         from ..geometry.decompose import decompose_part
@@ -775,14 +819,35 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
         pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
         collision = on_collision_surface(part, pieces)
     for k, r_unit in enumerate(radii):
-        cont = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
-                           collision=collision, pieces=pieces if collision is not None else None)
-        res = _search(problem, cont.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
+        c = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
+                        collision=collision, pieces=pieces if collision is not None else None)
+        res = _search(problem, c.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
         tried.append(r_unit * part.scale)
-        if res is not None:
+        cont = c
+        if res is None:
+            trials.append({"radius": tried[-1], "quality": None,
+                           "why": "no seven separated places take the pin"})
+            continue
+        q = res.state.q
+        if not res.closed:
             result = res
-            if res.closed:
-                break
+            trials.append({"radius": tried[-1], "quality": float(_quality7(res.state.w)),
+                           "why": "no form closure"})
+            continue
+        real, why = (True, "the radius given") if floor is None else floor.judge(q)
+        trials.append({"radius": tried[-1], "quality": q, "why": why, "kept": real})
+        if real:
+            result, below = res, None
+            break
+        if below is None or q > below[0].state.q:
+            below = (res, c)
+    if below is not None:  # closures at rounding level only: keep the best, and say so
+        result, cont = below
+        warnings.warn(
+            f"{part.source.get('path')}: every pin radius down to {tried[-1]:.3g} m gives a "
+            f"form closure at rounding level only (best Q {result.state.q:.3g}, point contacts "
+            f"{floor.point_quality:.3g}); give a smaller --pin-radius, more contacts "
+            "(--contacts 9), or a fixture of your own", stacklevel=3)
     if result is None and pin_radius is None:
         # a scan is rough at every pin's scale (facet normals scatter by more than the
         # disc allows): plan point contacts rather than nothing, and say so
@@ -799,7 +864,8 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    return _PinSearch(result, cont, tried, collision)
+    return _PinSearch(result, cont, tried, collision, trials,
+                      None if floor is None else floor.point_quality)
 
 
 def _sep2(problem: SearchProblem, cont: Contactable) -> float:
@@ -846,8 +912,12 @@ def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, co
         from ..geometry.decompose import CoacdOptions
 
         pins["coacd"] = asdict(coacd or CoacdOptions())
-    pins["needs_smaller_pin"] = (not bool(_quality7(problem.wall[cur]) > 0)
-                                 and len(found.tried) > 1 and part.revolution is None)
+    pins["needs_smaller_pin"] = (len(found.tried) > 1 and part.revolution is None and (
+        not bool(_quality7(problem.wall[cur]) > 0) or not any(
+            t.get("kept") for t in found.radii)))
+    pins["radius_trials"] = found.radii
+    if found.point_quality is not None:
+        pins["point_quality"] = found.point_quality
     return pins
 
 
@@ -923,6 +993,16 @@ def plan(
     return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
                       time.perf_counter() - t0)
 
+
+#: A pin radius's form closure with Q at or above this fraction of the largest contact
+#: wrench (lam = auto: of order 1) is a real fixture without more ado (_QualityFloor).
+PIN_Q_SURE = 0.01
+#: Below PIN_Q_SURE, a pin radius's Q must reach this fraction of the point-contact Q of
+#: the same surface, or the next smaller radius is tried (_QualityFloor): pins give 68-96 %
+#: of the point Q on the corpus, 7 % on the 3 mm plate; 7e-7 of 0.166 is rounding.
+PIN_Q_FLOOR = 0.01
+#: Kicks of the point-contact search that sets the floor (a reference, not the plan).
+FLOOR_KICKS = 5
 
 #: Candidate triangles for the contacts added beyond seven (drawn with the plan's seed).
 ADD_POOL = 300

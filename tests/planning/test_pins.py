@@ -13,6 +13,7 @@ import trimesh
 from fixverify import load_part, plan
 from fixverify.geometry.mesh import part_from_arrays
 from fixverify.planning.pins import PIN_LENGTH, contactable
+from fixverify.planning.search import PIN_Q_SURE
 
 from ..conftest import ROOT
 
@@ -233,3 +234,29 @@ def test_collision_surface_kernel_matches_the_dense_formulation():
     np.testing.assert_array_equal(on, (np.abs(dist) <= tol) & facing)
     np.testing.assert_array_equal(buried, dist < -tol)
     assert 100 < on.sum() < 2900 and buried.sum() > 100  # every branch is taken
+
+
+def test_a_closure_at_rounding_level_is_not_a_pin_radius_worth_keeping(small_cube):
+    from fixverify.planning.options import PlanOptions
+    from fixverify.planning.search import PIN_Q_FLOOR, SearchProblem, _QualityFloor
+
+    problem = SearchProblem.build(small_cube, PlanOptions.from_flat(kicks=2), 0.0)
+    floor = _QualityFloor(problem, np.ones(small_cube.triangle_count, bool))
+    real, why = floor.judge(0.05)  # above PIN_Q_SURE of the wrenches: no point search
+    assert real and "largest contact wrench" in why and floor.point_quality is None
+    real, why = floor.judge(7e-7)  # the hat-section STL's Q
+    assert not real and "rounding level" in why
+    assert floor.point_quality > 0.1  # the cube's seven points
+    assert floor.judge(2 * PIN_Q_FLOOR * floor.point_quality)[0]
+
+
+@pytest.mark.slow
+def test_the_plate_keeps_its_pin_radius_and_says_why():
+    # seven pins on the 3 mm plate: Q 0.0011, below PIN_Q_SURE, so the point-contact Q
+    # (0.0153) is asked, and 7 % of it is a real fixture (it PASSes in MuJoCo)
+    p = plan(os.path.join(CORPUS, "plate_holes.step"), kicks=5)
+    *before, kept = p.pins["radius_trials"]
+    assert [t["why"] for t in before] == ["no form closure"]
+    assert kept["kept"] and "% of the point-contact Q" in kept["why"]
+    assert 0 < p.quality < PIN_Q_SURE and p.pins["point_quality"] > p.quality
+    assert p.pins["pin_radius"] == kept["radius"] and not p.pins["needs_smaller_pin"]
