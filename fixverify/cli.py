@@ -183,13 +183,28 @@ def _print_plan(plan, out) -> None:
             smaller = f"; tried {tried} {unit}"
         need = "; NO form closure even at the smallest: the part needs a smaller pin (--pin-radius)" \
             if pins.get("needs_smaller_pin") else ""
-        print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin fits "
-              f"on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
+        if pins.get("free_motion"):
+            need = "; NO form closure: the surface pins can touch admits a free motion (above)"
+        if pins.get("mixed"):
+            scale = plan.mesh.get("scale") or 1.0
+            radii = pins["contact_radii"]
+            print(f"pins      mixed radii {min(radii) / scale:.4g} to {max(radii) / scale:.4g} "
+                  f"{unit} ({how}{smaller}, then each contact the largest pin that fits there); "
+                  f"a pin fits on {100 * pins['contactable_share']:.1f} % of the surface{need}",
+                  file=out)
+            own = ", ".join(f"c{k + 1} {r / scale:.3g}" for k, r in enumerate(radii))
+            print(f"          {own} {unit}", file=out)
+        else:
+            print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin "
+                  f"fits on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
         trials = pins.get("radius_trials") or []
         if len(trials) > 1:
             scale = plan.mesh.get("scale") or 1.0
+            def radius(r):
+                return r if isinstance(r, str) else f"{r / scale:.4g} {unit}"
+
             print("          " + "; ".join(
-                f"{t['radius'] / scale:.4g} {unit}: {'kept, ' if t.get('kept') else ''}{t['why']}"
+                f"{radius(t['radius'])}: {'kept, ' if t.get('kept') else ''}{t['why']}"
                 for t in trials), file=out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
@@ -204,8 +219,10 @@ def _print_plan(plan, out) -> None:
     print(f"search    {s.mode}, {order}, seed {s.seed}: {s.visits} visits, {s.changes} changes, "
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)
     if s.refine_passes:
+        stalled = "; stopped: no progress toward form closure" if s.stalled else ""
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
-              f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g})", file=out)
+              f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g}){stalled}",
+              file=out)
     cad = any(c.face is not None for c in plan.contacts)
     print("contacts  name  triangle  point (m)                          inward normal"
           + ("            CAD face" if cad else ""), file=out)

@@ -24,6 +24,15 @@ Parts (mm unless named):
                  inches, STL with coordinates in inches
   shaft          a turned shaft (a body of revolution: every face is coaxial)
   two_blocks     an assembly of two separate blocks (STEP only)
+  hat_bracket    a hat-section extrusion 80 x 100 x 30: 2 mm walls, 20 mm flanges
+  sheet_bracket_inch  bent sheet metal, 0.06 in: a 19 x 4 in web with flanges of 3 and 2 in,
+                 bends of inner radius one thickness, three slots, a hole (inch)
+  thin_key_inch  a flat key 5 x 1.9 x 0.5 in: a round bow with a hole, a notched blade (inch)
+  flange         a flange: disc 120 x 12, hub 50 x 20, bore 30, six 10 mm bolt holes on a
+                 90 mm circle (near a body of revolution: only its holes break it)
+
+Written with build123d 0.13 (the third wave; the first two with the version named in the
+commit that added them): `--only NAME...` writes just those, the others stay as committed.
 """
 
 from __future__ import annotations

@@ -78,6 +78,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             else _r(s.quality_after_sweep),
             "kicks": s.kicks,
             "kicks_kept": s.kicks_kept,
+            "stalled": s.stalled,
         },
         "pins": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.pins.items()},
         "objective": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.objective.items()},
@@ -209,6 +210,7 @@ def _stats_from_dict(s: dict, where: str) -> SearchStats:
         quality_after_sweep=s.get("quality_after_sweep"),
         kicks=int(s.get("kicks", 0)),
         kicks_kept=int(s.get("kicks_kept", 0)),
+        stalled=bool(s.get("stalled", False)),
     )
 
 

@@ -267,11 +267,10 @@ def _snap(part: Part, entries: _Entries, path: str, units: str):
 def fixture_from_plan(plan, part: Part) -> Fixture:
     """A plan's contacts as a fixture (names c1..c7; roles left to conditioning)."""
     k = len(plan.contacts)
-    r = float(plan.pins.get("pin_radius", 0.0) or 0.0)
     return Fixture(mesh=dict(plan.mesh), names=tuple(f"c{i + 1}" for i in range(k)),
                    roles=(None,) * k, points=plan.points, normals=plan.normals,
                    triangles=np.array([c.triangle for c in plan.contacts]),
-                   pin_radii=np.full(k, r), offsets=np.zeros(k), normal_errors_deg=(None,) * k,
+                   pin_radii=plan.pin_radii, offsets=np.zeros(k), normal_errors_deg=(None,) * k,
                    lam=plan.lam, lam_option=plan.lam_option,
                    reference_point=tuple(plan.reference_point), part=part,
                    claimed_quality=float(plan.quality),

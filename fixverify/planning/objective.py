@@ -70,7 +70,7 @@ class _Evaluator:
 
 
 def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, points,
-            normals, wall, reference, vertices, rho, allowed: np.ndarray, sep2: float,
+            normals, wall, reference, vertices, rho, allowed: np.ndarray, radii: np.ndarray,
             seed: int) -> tuple[np.ndarray, dict]:
     """Local search from the Q-optimal set ``cur`` (module doc); returns the new set and a
     summary (the objective, the displacement and Q before and after, the bound met)."""
@@ -99,7 +99,7 @@ def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, 
             passes += 1
             changed = False
             for i in range(7):
-                cand = spaced(pool, points, np.delete(cur, i), sep2, exclude=cur)
+                cand = spaced(pool, points, np.delete(cur, i), radii, exclude=cur)
                 if not len(cand):
                     continue
                 sets = np.repeat(cur[None], len(cand), axis=0)

@@ -67,15 +67,18 @@ def default_pin_radius(part: Part) -> float:
     return PIN_RADIUS_FRACTION * part.size
 
 
-def spaced(pool: np.ndarray, points: np.ndarray, others, sep2: float, exclude=None) -> np.ndarray:
-    """The triangles of ``pool`` at least sqrt(``sep2``) from every contact of ``others``
-    (``points``: (f, 3) contact points), and not in ``exclude`` (default ``others``)."""
+def spaced(pool: np.ndarray, points: np.ndarray, others, radii: np.ndarray,
+           exclude=None) -> np.ndarray:
+    """The triangles of ``pool`` whose pin keeps apart from the pin of every contact of
+    ``others`` (at least ``radii[a] + radii[b]``; ``points``: (f, 3) contact points,
+    ``radii``: (f,) pin radii), and not in ``exclude`` (default ``others``)."""
     others = np.asarray(others, dtype=np.int64)
     exclude = others if exclude is None else np.asarray(exclude, dtype=np.int64)
     if not len(others):
         return pool[~np.isin(pool, exclude)]
-    d2 = np.min(np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2), axis=1)
-    return pool[(d2 >= sep2) & ~np.isin(pool, exclude)]
+    d2 = np.sum((points[pool][:, None] - points[others][None]) ** 2, axis=2)
+    need = (radii[pool][:, None] + radii[others][None]) ** 2
+    return pool[np.all(d2 >= need, axis=1) & ~np.isin(pool, exclude)]
 
 
 @dataclass(frozen=True)

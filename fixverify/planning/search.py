@@ -78,6 +78,14 @@ CHUNK = 512
 #: rounding-level "gains" cannot cycle.
 REFINE_MIN_GAIN = 1e-12
 REFINE_MAX_PASSES = 200
+#: A refinement pass that leaves the set without form closure and gains less than this
+#: fraction of the wrench scale (``big``: distances to the hull are at most it) ends the
+#: refinement: no progress is being made (see _refine).
+STALL_GAIN = 1e-3
+#: Kicks from a set without form closure end after this many in a row gain nothing: on
+#: the flange of the corpus (its normals nearly all meet the axis) 60 such kicks took 180 s
+#: and none gained; from a form-closure set every kick is made (they are how Q climbs).
+OPEN_KICK_PATIENCE = 3
 
 #: Default bound on the sampling work, in BFS node visits (visits x triangles): one BFS a
 #: visit costs ~4 ns a triangle while the mesh's arrays fit in cache, so 2.5e9 is ~15 s.
@@ -147,6 +155,7 @@ class SearchStats:
     quality_after_sweep: float | None = None
     kicks: int = 0
     kicks_kept: int = 0
+    stalled: bool = False  # refinement or kicks ended: no progress toward form closure
 
     @property
     def complete(self) -> bool:
@@ -186,6 +195,15 @@ class Plan:
         return np.array([c.normal for c in self.contacts], dtype=np.float64)
 
     @property
+    def pin_radii(self) -> np.ndarray:
+        """(k,) float pin radius of each contact, metres (0: point contacts): the plan's one
+        radius, or each contact's own where the plan mixes them (``pins["contact_radii"]``)."""
+        own = (self.pins or {}).get("contact_radii")
+        if own is not None and len(own) == len(self.contacts):
+            return np.asarray(own, dtype=np.float64)
+        return np.full(len(self.contacts), float((self.pins or {}).get("pin_radius", 0.0) or 0.0))
+
+    @property
     def wrenches(self) -> np.ndarray:
         """(k, 6) float contact wrenches in the plan's lam metric."""
         return contact_wrenches(self.points, self.normals, self.lam, self.reference_point)
@@ -196,9 +214,10 @@ class Plan:
 # --------------------------------------------------------------------------------------
 # The kernels take three tuples, so that the Python side hands over named objects rather
 # than twenty arrays:
-#   surface = (wall, wall_norm, allowed, points, sep2, big): the candidates' (f, 6)
+#   surface = (wall, wall_norm, allowed, points, radii, spaced, big): the candidates' (f, 6)
 #             wrenches, their norms, the (f,) contactable mask, the (f, 3) contact points,
-#             the squared pin spacing, and the rank of a degenerate set (SearchProblem)
+#             the (f,) pin radius each triangle takes (two pins keep r_i + r_j apart),
+#             whether any radius is > 0, and the rank of a degenerate set (SearchProblem)
 #   rule    = (best_of_all, accept_equal, min_gain, target, patience): how a swap is chosen
 #             and accepted and when to stop (SearchRule)
 #   state   = (cur, w, wn, ainv, gram, qstate, istate): the current set (SearchState)
@@ -219,8 +238,9 @@ def _refactor(w, ainv, gram, big):
 
 
 @numba.njit(cache=True, nogil=True)
-def _clashes(points, cur, j, sep2):
-    """(how many contacts of ``cur`` lie closer than sqrt(sep2) to triangle j, the last)."""
+def _clashes(points, cur, j, radii):
+    """(how many contacts of ``cur`` lie closer than their pins' radii and triangle j's to
+    it, the last)."""
     clash = -1
     nclash = 0
     for k in range(7):
@@ -228,7 +248,8 @@ def _clashes(points, cur, j, sep2):
         for r in range(3):
             e = points[j, r] - points[cur[k], r]
             d2 += e * e
-        if d2 < sep2:
+        gap = radii[j] + radii[cur[k]]
+        if d2 < gap * gap:
             nclash += 1
             clash = k
     return nclash, clash
@@ -295,7 +316,7 @@ def _closest_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a):
 def _visit(surface, rule, state, j, out, trial, s_inv, s_a):
     """Visit triangle j: choose the swap (:func:`_best_swap` or :func:`_closest_swap`) and
     make it when the rule accepts it."""
-    wall, wall_norm, allowed, points, sep2, big = surface
+    wall, wall_norm, allowed, points, radii, spaced, big = surface
     best_of_all, accept_equal, min_gain, target, patience = rule
     cur, w, wn, ainv, gram, qstate, istate = state
     istate[_VISIT] += 1
@@ -305,8 +326,8 @@ def _visit(surface, rule, state, j, out, trial, s_inv, s_a):
     if not allowed[j]:
         return
     nclash, clash = 0, -1
-    if sep2 > 0.0:
-        nclash, clash = _clashes(points, cur, j, sep2)
+    if spaced:
+        nclash, clash = _clashes(points, cur, j, radii)
     if nclash > 1:
         return
     wj = wall[j]
@@ -334,9 +355,10 @@ def _visit(surface, rule, state, j, out, trial, s_inv, s_a):
 def _sweep(surface, rule, state, cand, trace):
     """Visit the triangles ``cand`` (m,) int64 in order, updating ``state`` in place.
 
-    Only triangles with ``allowed[j]`` may become contacts, and a contact may not come
-    closer than sqrt(``sep2``) to another (pins of radius r keep 2 r apart): a candidate
-    within that distance of one contact may only replace that one, of two or more none.
+    Only triangles with ``allowed[j]`` may become contacts, and two contacts keep their
+    pins' radii apart (``radii[i] + radii[j]``; pins of one radius r keep 2 r apart): a
+    candidate within that distance of one contact may only replace that one, of two or
+    more none.
 
     ``qstate[0]`` is the current objective (Q under form closure; below -``big`` for a set
     whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag,
@@ -418,9 +440,11 @@ class SearchProblem:
         budget = self.options.stopping.time_budget
         return budget is not None and time.perf_counter() - self.t0 >= budget
 
-    def surface(self, allowed: np.ndarray, sep2: float) -> tuple:
-        """The kernels' ``surface`` tuple for contacts on ``allowed``, sqrt(sep2) apart."""
-        return (self.wall, self.wall_norm, allowed, self.points, sep2, self.big)
+    def surface(self, allowed: np.ndarray, radii: np.ndarray) -> tuple:
+        """The kernels' ``surface`` tuple for contacts on ``allowed`` (f,) bool with pins of
+        ``radii`` (f,) float (the input's unit)."""
+        return (self.wall, self.wall_norm, allowed, self.points, radii,
+                bool(np.max(radii) > 0.0), self.big)
 
     def sampler(self) -> Callable[[int], np.ndarray]:
         """``take(k)``: the next k triangles of the sequence (the paper's surface sequence,
@@ -533,6 +557,9 @@ class SearchOutcome:
     refine_passes: int = 0
     refine_changes: int = 0
     kicks_kept: int = 0
+    stalled: bool = False  # refinement stopped: no progress toward form closure
+    kicks_made: int = 0
+    free_motion: str | None = None  # why no set on the contactable surface can close
 
     @property
     def closed(self) -> bool:
@@ -545,9 +572,10 @@ class SearchOutcome:
 # --------------------------------------------------------------------------------------
 
 
-def _initial_set(take, allowed, points, sep2, total):
-    """The first seven samples that are allowed and pairwise sqrt(sep2) apart, and how many
-    samples that took; (None, taken) when the first ``total`` samples hold no seven."""
+def _initial_set(take, allowed, points, radii, total):
+    """The first seven samples that are allowed and whose pins (``radii`` (f,)) keep apart,
+    and how many samples that took; (None, taken) when the first ``total`` samples hold no
+    seven."""
     chosen: list[int] = []
     taken = 0
     while len(chosen) < 7 and taken < total:
@@ -556,8 +584,8 @@ def _initial_set(take, allowed, points, sep2, total):
             break
         taken += 1
         j = int(batch[0])
-        if allowed[j] and all(float(np.sum((points[j] - points[c]) ** 2)) >= sep2
-                              for c in chosen):
+        if allowed[j] and all(float(np.sum((points[j] - points[c]) ** 2))
+                              >= float(radii[j] + radii[c]) ** 2 for c in chosen):
             chosen.append(j)
     if len(chosen) < 7:
         return None, taken
@@ -592,14 +620,18 @@ def _sweep_sequence(problem: SearchProblem, state: SearchState, take, surface, t
     return done, stop
 
 
-def _refine(state: SearchState, surface, where: np.ndarray, target: float) -> tuple[int, int]:
+def _refine(state: SearchState, surface, where: np.ndarray, target: float) -> tuple[int, int, bool]:
     """1-swap local search over the triangles ``where`` (m,) int64 until a full pass
-    changes nothing. Returns (passes, changes). Strict gains only (REFINE_MIN_GAIN), so it
-    terminates."""
+    changes nothing. Returns (passes, changes, stalled). Strict gains only
+    (REFINE_MIN_GAIN), so it terminates; and a pass that leaves the set without form
+    closure and brings it less than STALL_GAIN of the wrench scale closer ends it
+    (``stalled``): on a plateau of sets that cannot close (a flange whose normals nearly
+    all meet its axis) a pass of 26,000 triangles costs seconds and gains ~1e-6."""
     scratch = np.empty(len(where))
+    big = surface[6]
     passes = changes = 0
     for _ in range(REFINE_MAX_PASSES):
-        before = state.changes
+        before, q_before = state.changes, state.q
         gain = REFINE_MIN_GAIN * max(abs(state.q), 1e-300)
         _sweep(surface, (True, False, gain, target, 0), state.kernel(), where, scratch)
         passes += 1
@@ -607,19 +639,19 @@ def _refine(state: SearchState, surface, where: np.ndarray, target: float) -> tu
         changes += made
         if made == 0 or state.qstate[0] >= target:
             break
-    return passes, changes
+        if state.istate[_FC] == 0 and state.q - q_before < STALL_GAIN * big:
+            return passes, changes, True
+    return passes, changes, False
 
 
-def _separated(points, cur, i, tri, sep2) -> bool:
-    """Is ``tri`` at least sqrt(sep2) from every contact of ``cur`` but the i-th?"""
-    if sep2 <= 0.0:
-        return True
+def _separated(points, cur, i, tri, radii) -> bool:
+    """Does a pin on ``tri`` keep apart from every contact of ``cur`` but the i-th?"""
     others = np.delete(cur, i)
     d = points[others] - points[tri]
-    return bool(np.all(np.einsum("ij,ij->i", d, d) >= sep2))
+    return bool(np.all(np.einsum("ij,ij->i", d, d) >= (radii[others] + radii[tri]) ** 2))
 
 
-def _kick(problem: SearchProblem, state: SearchState, where, sep2, rng) -> SearchState:
+def _kick(problem: SearchProblem, state: SearchState, where, radii, rng) -> SearchState:
     """Two random contacts moved to random triangles of ``where`` (keeping form closure
     when the set has it), factored afresh."""
     cur, w = state.cur.copy(), state.w.copy()
@@ -628,7 +660,7 @@ def _kick(problem: SearchProblem, state: SearchState, where, sep2, rng) -> Searc
         i = int(rng.integers(7))
         for _attempt in range(50):
             tri = int(where[rng.integers(len(where))])
-            if tri in cur or not _separated(problem.points, cur, i, tri, sep2):
+            if tri in cur or not _separated(problem.points, cur, i, tri, radii):
                 continue
             trial = w.copy()
             trial[i] = problem.wall[tri]
@@ -641,36 +673,45 @@ def _kick(problem: SearchProblem, state: SearchState, where, sep2, rng) -> Searc
 def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where, kicks: int,
                      out: SearchOutcome) -> None:
     """Refined mode after the sweep: the 1-swap optimum, then ``kicks`` iterated-local-
-    search kicks, each kept when Q rises (counts into ``out``)."""
+    search kicks, each kept when Q rises (counts into ``out``). Kicks from a set without
+    form closure stop after OPEN_KICK_PATIENCE in a row gain nothing (``out.stalled``)."""
     target = problem.options.stopping.target
-    out.refine_passes, out.refine_changes = _refine(state, surface, where, target)
+    out.refine_passes, out.refine_changes, out.stalled = _refine(state, surface, where, target)
     rng = np.random.default_rng([problem.options.search.seed, 7919])
+    idle = 0
     for _ in range(kicks):
         if problem.out_of_time():
             out.stop = StopReason.TIME_BUDGET
             return
+        if state.istate[_FC] == 0 and idle >= OPEN_KICK_PATIENCE:
+            out.stalled = True
+            return
         trial = _kick(problem, state, where, surface[4], rng)
+        out.kicks_made += 1
         _refine(trial, surface, where, target)
         if trial.qstate[0] > state.qstate[0] + REFINE_MIN_GAIN * abs(state.qstate[0]):
             state.adopt(trial)
             out.refine_changes += trial.changes
             out.kicks_kept += 1
+            idle = 0
+        else:
+            idle += 1
 
 
-def _search(problem: SearchProblem, allowed: np.ndarray, sep2: float,
+def _search(problem: SearchProblem, allowed: np.ndarray, radii: np.ndarray,
             last: bool) -> SearchOutcome | None:
-    """One search over the ``allowed`` (f,) bool triangles, contacts sqrt(sep2) apart: the
+    """One search over the ``allowed`` (f,) bool triangles, pins of ``radii`` (f,): the
     initial set, the sweep, and (refined mode) refinement and kicks. None when the sequence
     holds no seven such triangles. Unless ``last``, a search that ends the 1-swap
     refinement without form closure stops there (a smaller pin is tried next)."""
     take = problem.sampler()
-    cur, done = _initial_set(take, allowed, problem.points, sep2, problem.total)
+    cur, done = _initial_set(take, allowed, problem.points, radii, problem.total)
     if cur is None:
         return None
     state = SearchState.start(problem, cur, done)
     trace = np.full(problem.total, np.nan)
     trace[done - 1] = state.q
-    surface = problem.surface(allowed, sep2)
+    surface = problem.surface(allowed, radii)
     visits, stop = _sweep_sequence(problem, state, take, surface, trace, done)
     out = SearchOutcome(state, trace[:visits], visits, stop, state.q)
     target_q = problem.options.stopping.target_q
@@ -752,15 +793,18 @@ def _pin_radii(part: Part, pin_radius: float | None) -> list[float]:
 
 @dataclass
 class _PinSearch:
-    """The pin-radius fallback's result: the search kept, at which radius, what was tried
-    (each radius in metres, its Q and what was decided: ``radii``)."""
+    """The pin-radius fallback's result: the search kept, the contactable surface and the
+    pin radius of every triangle (``radii`` (f,), the input's unit) it ran on, the radii
+    tried (metres) and, for each, its Q and what was decided (``trials``)."""
 
     outcome: SearchOutcome
     contactable: Contactable
+    radii: np.ndarray
     tried: list[float]
     collision: np.ndarray | None
-    radii: list[dict] = field(default_factory=list)
+    trials: list[dict] = field(default_factory=list)
     point_quality: float | None = None
+    mixed: bool = False
 
 
 class _QualityFloor:
@@ -785,7 +829,7 @@ class _QualityFloor:
 
             quick = replace(self.problem, kicks=min(self.problem.kicks, FLOOR_KICKS),
                             progress=None)
-            out = _search(quick, self.user, 0.0, True)
+            out = _search(quick, self.user, np.zeros(len(self.user)), True)
             self.point_quality = 0.0 if out is None else max(out.state.q, 0.0)
         return self.point_quality
 
@@ -803,51 +847,63 @@ class _QualityFloor:
 
 def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: bool) -> _PinSearch:
     """Search at each pin radius in turn until one gives a form closure that is a real
-    fixture (:class:`_QualityFloor`; the best closure below the floor is kept when no
-    radius passes it, else the last result with a set); point contacts, with a warning,
-    when no default radius fits seven separated places; OptionError when nothing does."""
+    fixture (:class:`_QualityFloor`); then, for a part no single default radius holds,
+    mixed pins (:func:`_mixed_pins`); the best closure below the floor is kept when nothing
+    passes it, else the last result with a set; point contacts, with a warning, when no
+    default radius fits seven separated places; OptionError when nothing does."""
     part, pin_radius = problem.part, problem.options.contacts.pin_radius
-    radii = _pin_radii(part, pin_radius)
-    floor = _QualityFloor(problem, user) if len(radii) > 1 else None
+    n = part.triangle_count
+    ladder = _pin_radii(part, pin_radius)
+    floor = _QualityFloor(problem, user) if len(ladder) > 1 else None
+    mixed_next = floor is not None and part.revolution is None
     tried: list[float] = []
     trials: list[dict] = []
-    result = cont = below = None
+    result = below = None  # (outcome, contactable, radii): the last with a set; the best closure
     collision = pieces = None  # where the collision model reproduces the surface: any radius
-    if radii[0] > 0:
+    if ladder[0] > 0:
         from ..geometry.decompose import decompose_part
 
         pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
         collision = on_collision_surface(part, pieces)
-    for k, r_unit in enumerate(radii):
-        c = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
-                        collision=collision, pieces=pieces if collision is not None else None)
-        res = _search(problem, c.mask, (2.0 * r_unit) ** 2, k == len(radii) - 1)
+    masks = []
+    cont = free_first = None
+    for k, r_unit in enumerate(ladder):
+        cont = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
+                           collision=collision, pieces=pieces if collision is not None else None)
+        masks.append(cont)
+        radii = np.full(n, r_unit)
         tried.append(r_unit * part.scale)
-        cont = c
-        if res is None:
-            trials.append({"radius": tried[-1], "quality": None,
-                           "why": "no seven separated places take the pin"})
+        free = _free_motion(problem, cont.mask)
+        if free is not None:  # no set on this surface can close: no search (fails fast)
+            trials.append({"radius": tried[-1], "quality": None, "why": free[0]})
+            free_first = free_first or (free, cont, radii)
             continue
-        q = res.state.q
-        if not res.closed:
-            result = res
-            trials.append({"radius": tried[-1], "quality": float(_quality7(res.state.w)),
-                           "why": "no form closure"})
-            continue
-        real, why = (True, "the radius given") if floor is None else floor.judge(q)
-        trials.append({"radius": tried[-1], "quality": q, "why": why, "kept": real})
-        if real:
-            result, below = res, None
-            break
-        if below is None or q > below[0].state.q:
-            below = (res, c)
+        res = _search(problem, cont.mask, radii, k == len(ladder) - 1 and not mixed_next)
+        kept, below, result = _judge(res, cont, radii, tried[-1], floor, trials, below, result)
+        if kept is not None:
+            return _PinSearch(*kept, tried, collision, trials, _floor_q(floor))
+    mixed_res = None
+    mixed = _mixed_pins(problem, user, ladder, masks, collision, pieces) if mixed_next else None
+    if mixed is not None:
+        c, radii = mixed
+        free = _free_motion(problem, c.mask)
+        if free is not None:
+            trials.append({"radius": "mixed", "quality": None, "why": free[0]})
+        else:
+            res = mixed_res = _search(problem, c.mask, radii, True)
+            kept, below, result = _judge(res, c, radii, "mixed", floor, trials, below, result)
+            if kept is not None:
+                return _PinSearch(*kept, tried, collision, trials, _floor_q(floor), mixed=True)
+    if result is None and below is None and free_first is not None:
+        return _held_by_nothing(problem, free_first, tried, collision, trials, floor)
     if below is not None:  # closures at rounding level only: keep the best, and say so
-        result, cont = below
         warnings.warn(
             f"{part.source.get('path')}: every pin radius down to {tried[-1]:.3g} m gives a "
-            f"form closure at rounding level only (best Q {result.state.q:.3g}, point contacts "
-            f"{floor.point_quality:.3g}); give a smaller --pin-radius, more contacts "
+            f"form closure at rounding level only (best Q {below[0].state.q:.3g}, point "
+            f"contacts {floor.point_quality:.3g}); give a smaller --pin-radius, more contacts "
             "(--contacts 9), or a fixture of your own", stacklevel=3)
+        return _PinSearch(*below, tried, collision, trials, _floor_q(floor),
+                          mixed=below[0] is mixed_res)
     if result is None and pin_radius is None:
         # a scan is rough at every pin's scale (facet normals scatter by more than the
         # disc allows): plan point contacts rather than nothing, and say so
@@ -856,25 +912,135 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
             f"seven separated places ({100 * cont.share:.3g} % of the surface takes it; a rough "
             "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=3)
         cont = contactable(part, 0.0, user)
-        result = _search(problem, cont.mask, 0.0, True)
+        radii = np.zeros(n)
+        result = (_search(problem, cont.mask, radii, True), cont, radii)
         tried.append(0.0)
+        if result[0] is None:
+            result = None
     if result is None:
         raise OptionError(
             f"{part.source.get('path')}: no seven contactable triangles {2 * tried[-1]:.3g} m "
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    return _PinSearch(result, cont, tried, collision, trials,
-                      None if floor is None else floor.point_quality)
+    return _PinSearch(*result, tried, collision, trials, _floor_q(floor))
 
 
-def _sep2(problem: SearchProblem, cont: Contactable) -> float:
-    """The squared pin spacing (2 r) in the input's unit."""
-    return (2.0 * cont.radius / problem.part.scale) ** 2
+#: A contactable surface whose every contact wrench lies within this fraction of the
+#: largest wrench norm of one hyperplane through the origin admits a free motion (the
+#: hyperplane's normal): every contact set on it has Q at most that (its hull lies in the
+#: slab), so no search is made. 1e-4: the corpus plate's seven pins hold at 1.1e-3 and a
+#: real fixture is far above; a flange whose holes take no pin is at 1e-15 (its faces are
+#: surfaces of revolution, their normals exact).
+FREE_SLAB_RTOL = 1e-4
+
+
+def _free_motion(problem: SearchProblem, mask: np.ndarray) -> tuple[str, np.ndarray] | None:
+    """(why, twist (6,)) when no contact set on the triangles ``mask`` can hold the part:
+    their contact wrenches all lie within FREE_SLAB_RTOL of one hyperplane (the smallest
+    right singular vector of their matrix), so every set on them has Q at most that (a
+    B-rep's surfaces of revolution, whose normals are exact; a part whose other faces take
+    no pin). Else None. Sound, not complete: an area-weighted test (:meth:`Part.free_motion`
+    on these triangles) would also catch a faceted flange STL, but it skips the 3 mm plate,
+    whose thin edges hold it for real."""
+    w = problem.wall[mask]
+    if len(w) < 7:
+        return None
+    u = np.linalg.svd(w, full_matrices=False)[2][-1]
+    slab = float(np.max(np.abs(w @ u)))
+    wmax = float(problem.wall_norm[mask].max())
+    if slab > FREE_SLAB_RTOL * wmax:
+        return None
+    return (f"the surface a pin can touch admits a free motion, {_describe_twist(u)} (every "
+            f"contact wrench within {slab / wmax:.2g} of one hyperplane: Q at most that)", u)
+
+
+def _describe_twist(u: np.ndarray) -> str:
+    """A twist (force part, torque part) in words: a translation or a spin, with its axis."""
+    f, t = u[:3], u[3:]
+    spin = np.linalg.norm(t) >= np.linalg.norm(f)
+    d = (t if spin else f) / np.linalg.norm(t if spin else f)
+    kind = "a spin about an axis along" if spin else "a translation along"
+    return f"{kind} ({', '.join(f'{x:+.3f}' for x in d)})"
+
+
+def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _PinSearch:
+    """Every contactable surface admits a free motion: one quick search (no kicks) at the
+    first, for a plan that says it is not form closure, and a warning naming the motion
+    and the remedies."""
+    from dataclasses import replace
+
+    (why, _), cont, radii = free_first
+    res = _search(replace(problem, kicks=0), cont.mask, radii, True)
+    res.free_motion = why
+    warnings.warn(
+        f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
+        f"part: at every pin radius down to {tried[-1]:.3g} m, {why}. Remedies: locate it in "
+        "its holes or slots (a round and a diamond pin; fixverify does not plan those yet), "
+        "give a smaller --pin-radius, allow more of the surface, or design a fixture of your "
+        "own (fixverify verify --fixture FILE)", stacklevel=4)
+    return _PinSearch(res, cont, radii, tried, collision, trials, _floor_q(floor))
+
+
+def _floor_q(floor) -> float | None:
+    return None if floor is None else floor.point_quality
+
+
+def _judge(res, cont, radii, radius, floor, trials, below, result):
+    """One radius's search judged: (kept, best closure below the floor, last result with a
+    set), each (outcome, contactable, radii) or None; a line in ``trials``."""
+    entry = {"radius": radius}
+    trials.append(entry)
+    if res is None:
+        entry.update(quality=None, why="no seven separated places take the pin")
+        return None, below, result
+    if not res.closed:
+        entry.update(quality=float(_quality7(res.state.w)), why="no form closure")
+        return None, below, (res, cont, radii)
+    q = res.state.q
+    real, why = (True, "the radius given") if floor is None else floor.judge(q)
+    entry.update(quality=q, why=why, kept=real)
+    if real:
+        return (res, cont, radii), None, result
+    if below is None or q > below[0].state.q:
+        below = (res, cont, radii)
+    return None, below, result
+
+
+#: Mixed pins go down to the default radius times this: 1/32 of 1.5 % of the size is 0.23
+#: mm on a 485 mm sheet-metal bracket, whose 1.52 mm edges take pins of 0.47 mm.
+MIXED_RADIUS_FLOOR = 1.0 / 32.0
+
+
+def _mixed_pins(problem: SearchProblem, user, ladder, masks, collision, pieces):
+    """Each triangle its largest pin, down to MIXED_RADIUS_FLOOR of the default radius: a
+    sheet's broad faces keep the default pin and its edges, too thin for it, get thin ones
+    (a toolmaker's choice too). Returns (Contactable of the union, radii (f,) in the input's
+    unit, 0 where no pin fits) or None when no triangle takes any pin."""
+    part = problem.part
+    steps = int(round(math.log2(1.0 / MIXED_RADIUS_FLOOR)))
+    thinner = [ladder[0] * 0.5 ** k for k in range(4, steps + 1)]
+    conts = list(masks) + [
+        contactable(part, r * part.scale, user, unit_radius=r, collision=collision,
+                    pieces=pieces if collision is not None else None) for r in thinner]
+    radii_ladder = list(ladder) + thinner
+    radii = np.zeros(part.triangle_count)
+    for r, c in zip(radii_ladder[::-1], conts[::-1]):  # the largest that fits, last written
+        radii[c.mask] = r
+    mask = radii > 0
+    if not mask.any():
+        return None
+    first = conts[0]
+    union = Contactable(float(radii.max() * part.scale), mask,
+                        np.logical_or.reduce([c.disc for c in conts]),
+                        np.logical_or.reduce([c.collision for c in conts]),
+                        np.logical_or.reduce([c.approach for c in conts]), first.allowed,
+                        float(part.areas[mask].sum() / part.areas.sum()))
+    return union, radii
 
 
 def _apply_objective(problem: SearchProblem, cur: np.ndarray,
-                     cont: Contactable) -> tuple[np.ndarray, dict]:
+                     found: _PinSearch) -> tuple[np.ndarray, dict]:
     """The accuracy or bounded objective's local search from the Q-optimal ``cur``
     (:mod:`fixverify.planning.objective`); the quality objective keeps ``cur``."""
     part, opts = problem.part, problem.options.objective
@@ -888,7 +1054,7 @@ def _apply_objective(problem: SearchProblem, cur: np.ndarray,
                         vertices=part.unit_vertices if part.unit_vertices is not None
                         else part.vertices,
                         rho=part.unit_rho if part.unit_rho is not None else part.rho,
-                        allowed=cont.mask, sep2=_sep2(problem, cont),
+                        allowed=found.contactable.mask, radii=found.radii,
                         seed=problem.options.search.seed)
     if not goal["bound_met"]:
         warnings.warn(
@@ -912,12 +1078,18 @@ def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, co
         from ..geometry.decompose import CoacdOptions
 
         pins["coacd"] = asdict(coacd or CoacdOptions())
-    pins["needs_smaller_pin"] = (len(found.tried) > 1 and part.revolution is None and (
+    pins["needs_smaller_pin"] = (len(found.tried) > 1 and part.revolution is None
+                                 and found.outcome.free_motion is None and (
         not bool(_quality7(problem.wall[cur]) > 0) or not any(
-            t.get("kept") for t in found.radii)))
-    pins["radius_trials"] = found.radii
+            t.get("kept") for t in found.trials)))
+    if found.outcome.free_motion is not None:
+        pins["free_motion"] = found.outcome.free_motion
+    pins["radius_trials"] = found.trials
     if found.point_quality is not None:
         pins["point_quality"] = found.point_quality
+    if found.mixed:  # each contact its own pin: the largest that fits there
+        pins["mixed"] = True
+        pins["contact_radii"] = [float(found.radii[t]) * part.scale for t in cur]
     return pins
 
 
@@ -982,11 +1154,11 @@ def plan(
     ratio = _warn_free_motion(part)
     problem = SearchProblem.build(part, options, t0, progress)
     found = _search_pins(problem, _user_mask(part, options.contacts), coacd, use_cache)
-    cur, goal = _apply_objective(problem, found.outcome.state.cur, found.contactable)
+    cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
-                            found.contactable.mask, problem.points,
-                            _sep2(problem, found.contactable), options.search.seed)
+                            found.contactable.mask, problem.points, found.radii,
+                            options.search.seed)
     else:
         _warn_thin_plate(part, _quality7(problem.wall[cur]))
     pins = _pins_summary(problem, found, cur, coacd)
@@ -1008,7 +1180,7 @@ FLOOR_KICKS = 5
 ADD_POOL = 300
 
 
-def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int) -> np.ndarray:
+def _add_contacts(cur, extra: int, wall, allowed, points, radii, seed: int) -> np.ndarray:
     """The set ``cur`` with ``extra`` contacts more: each added where it raises Q most,
     then one pass swapping each contact for the pool's best (pin spacing kept; Q compared
     after rounding to EQUAL_Q_RTOL, ties to the lower triangle index)."""
@@ -1026,7 +1198,7 @@ def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int
         return int(cand[k]), float(q[k])
 
     for _ in range(extra):
-        cand = spaced(pool, points, cur, sep2)
+        cand = spaced(pool, points, cur, radii)
         if not len(cand):
             raise OptionError(f"contacts={len(cur) + extra}: no room for contact {len(cur) + 1} "
                               "at the pin spacing (2 pin radii); give fewer contacts or a smaller "
@@ -1035,7 +1207,7 @@ def _add_contacts(cur, extra: int, wall, allowed, points, sep2: float, seed: int
     q_cur = quality_of_wrenches(wall[cur])
     for i in range(len(cur)):
         others = cur[:i] + cur[i + 1:]
-        cand = spaced(pool, points, others, sep2)
+        cand = spaced(pool, points, others, radii)
         if not len(cand):
             continue
         t, q = best(others, cand)
@@ -1102,7 +1274,7 @@ def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
         accept=s.accept, sequence=s.sequence, sampling=s.sampling,
         refine_passes=out.refine_passes, refine_changes=out.refine_changes,
         quality_after_sweep=out.quality_after_sweep,
-        kicks=int(problem.kicks if s.best_of_all else 0), kicks_kept=int(out.kicks_kept),
+        kicks=int(out.kicks_made), kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled),
     )
     contacts = tuple(
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)), *part.surface_of(int(t)))

@@ -138,11 +138,11 @@ def _roles(plan) -> tuple[set[int], set[int]]:
     return loc, set(range(k)) - loc
 
 
-def _pin_geometry(part: Part, plan) -> tuple[float, float, float]:
-    """(real radius, drawn radius, drawn length), metres."""
-    r = float((plan.pins or {}).get("pin_radius", 0.0) or 0.0)
-    drawn = max(r, MIN_DRAWN_RADIUS * part.size)
-    return r, drawn, max(4.0 * drawn, MIN_DRAWN_LENGTH * part.size)
+def _pin_geometry(part: Part, plan) -> tuple[np.ndarray, np.ndarray, float]:
+    """(real radii (k,), drawn radii (k,), drawn length), metres."""
+    real = plan.pin_radii
+    drawn = np.maximum(real, MIN_DRAWN_RADIUS * part.size)
+    return real, drawn, max(4.0 * float(drawn.max()), MIN_DRAWN_LENGTH * part.size)
 
 
 class _View:
@@ -246,7 +246,7 @@ def _picture_spec(part: Part, plan, width: int, height: int):
     _, r, length = _pin_geometry(part, plan)
     loc, _ = _roles(plan)
     for k, (p, n) in enumerate(zip(plan.points, plan.normals)):
-        add_pin(spec.worldbody, p - c, p - n * length - c, radius=r, shaft=f"f{k}",
+        add_pin(spec.worldbody, p - c, p - n * length - c, radius=r[k], shaft=f"f{k}",
                 rgba=_LOCATOR_RGBA if k in loc else _CLAMP_RGBA, group=0)
     return spec
 
@@ -437,12 +437,17 @@ def _title(part: Part, plan, verdict: str | None, visible: np.ndarray | None) ->
     """(title, note) of the picture."""
     name = os.path.basename(str(plan.mesh.get("path") or "part"))
     unit = plan.mesh.get("units") or "m"
-    real, drawn, _ = _pin_geometry(part, plan)
+    reals, drawns, _ = _pin_geometry(part, plan)
+    real, drawn = float(reals.max()), float(drawns.max())
     closure = "" if plan.form_closure else " (NOT form closure)"
     title = f"{name}: Q = {plan.quality:.4g}{closure}"
     if verdict:
         title += f", verify {verdict}"
-    if real > 0:
+    if reals.min() > 0 and reals.min() < real:  # mixed pins: each its own radius
+        pin = f"pins r = {reals.min() / part.scale:.3g} to {real / part.scale:.3g} {unit}"
+        if np.any(drawns > reals * (1 + 1e-9)):
+            pin += f" (the thinnest drawn {drawns.min() / reals.min():.2g}x thicker)"
+    elif real > 0:
         pin = f"pins r = {real / part.scale:.3g} {unit}"
         if drawn > real * (1 + 1e-9):
             pin += f" (drawn {drawn / real:.2g}x thicker)"

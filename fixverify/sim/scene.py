@@ -479,9 +479,8 @@ def build_scene(
         mass = density * part.volume
     if force is None:
         force = GRAVITY * mass
-    r = float((plan.pins or {}).get("pin_radius", 0.0) or 0.0)
     return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                          capped=capped, gravity=gravity, pin_radii=np.full(len(plan.points), r))
+                          capped=capped, gravity=gravity, pin_radii=plan.pin_radii)
 
 
 def quality_sim(scene: Scene, lam: float, reference):

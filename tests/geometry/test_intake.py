@@ -52,6 +52,30 @@ def test_every_corpus_part_loads_bounded_and_near_equal_area(path):
     np.testing.assert_allclose(part.size, np.linalg.norm(np.ptp(part.vertices, axis=0)))
 
 
+def _triangle_distance_bound(p, tri):
+    """(n,) an upper bound of the distance from p (n, 3) to triangles tri (n, 3, 3), well
+    conditioned on needles: to the plane where the projection is inside, else to the
+    nearest edge."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    n = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(n, axis=1)
+    n = n / area2[:, None]
+    plane = np.abs(np.einsum("ij,ij->i", p - a, n))
+    q = p - np.einsum("ij,ij->i", p - a, n)[:, None] * n
+    inside = np.ones(len(p), bool)
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("ij,ij->i", np.cross(v - u, q - u), n) >= -1e-12 * area2
+    edges = np.min([_segment_distances(p, u, v) for u, v in ((a, b), (b, c), (c, a))], axis=0)
+    return np.where(inside, plane, edges)
+
+
+def _segment_distances(p, a, b):
+    """(n,) distance from each point p (n, 3) to its segment a-b (n, 3) each."""
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    return np.linalg.norm(p - (a + ab * t[:, None]), axis=1)
+
+
 @pytest.mark.parametrize("path", STL, ids=os.path.basename)
 def test_remeshing_keeps_the_surface_and_flat_faces_exactly(path):
     m = trimesh.load(path, force="mesh")  # trimesh's merge: the exporter's shared vertices
@@ -67,7 +91,11 @@ def test_remeshing_keeps_the_surface_and_flat_faces_exactly(path):
 
         p = r.vertices[r.faces[:, corner]]
         q = _closest_on_triangles(p, parent[:, 0], parent[:, 1], parent[:, 2])
-        assert np.linalg.norm(p - q, axis=1).max() <= 1e-10 * size  # rounding of slivers
+        # the closest point on a needle (a bent sheet's bend: 10 x 0.0013 in) loses digits:
+        # a point inside it (signed sub-areas) is as far as its plane, one outside as its
+        # nearest edge; each is an upper bound of the exact distance, as the routine's is
+        d = np.minimum(np.linalg.norm(p - q, axis=1), _triangle_distance_bound(p, parent))
+        assert d.max() <= 1e-10 * size  # rounding of slivers
     covered = np.bincount(r.labels, weights=areas_of(r.vertices, r.faces), minlength=len(f))
     np.testing.assert_allclose(covered, areas_of(v, f), rtol=1e-9)
     # every new triangle lies on its parent's plane: normals unchanged to 1e-9

@@ -68,12 +68,14 @@ def _ray_hits(part, origin, direction, length):
 def assert_buildable(part, p):
     """The issue's test: every contact takes the pin, >= r from any feature edge in front of
     its plane (an edge behind it, across a thin wall, cannot touch a disc lying on it),
-    clears its approach cylinder (rays on its axis and rim), and pairs keep >= 2 r apart."""
-    r = p.pins["pin_radius"]
-    assert r > 0
+    clears its approach cylinder (rays on its axis and rim), and pairs keep >= r_i + r_j
+    apart (r: each contact's pin, one radius or mixed)."""
+    radii = p.pin_radii
+    assert np.all(radii > 0)
     pts, outward = p.points, -p.normals
     edges = _feature_edges(part)
     for i, (c, o) in enumerate(zip(pts, outward)):
+        r = radii[i]
         front = edges[np.einsum("ijk,k->ij", edges - c, o).max(axis=1) > -1e-6 * part.size]
         if len(front):
             assert _segment_distance(c, front).min() >= r * (1 - 1e-9), f"contact {i} near an edge"
@@ -84,8 +86,8 @@ def assert_buildable(part, p):
             for rad in (0.0, 0.98 * r):
                 start = c + o * 0.06 * r + rad * (np.cos(ang) * side + np.sin(ang) * up)
                 assert not _ray_hits(part, start, o, (PIN_LENGTH - 0.06) * r), f"contact {i} blocked"
-    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(7) * 1e9
-    assert d.min() >= 2 * r * (1 - 1e-9)
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts)) * 1e9
+    assert np.all(d >= (radii[:, None] + radii[None]) * (1 - 1e-9))
 
 
 @pytest.mark.slow
@@ -256,7 +258,40 @@ def test_the_plate_keeps_its_pin_radius_and_says_why():
     # (0.0153) is asked, and 7 % of it is a real fixture (it PASSes in MuJoCo)
     p = plan(os.path.join(CORPUS, "plate_holes.step"), kicks=5)
     *before, kept = p.pins["radius_trials"]
-    assert [t["why"] for t in before] == ["no form closure"]
+    # the default pin fits only the two big faces: an in-plane slide is free, no search
+    assert len(before) == 1 and "admits a free motion, a translation" in before[0]["why"]
     assert kept["kept"] and "% of the point-contact Q" in kept["why"]
     assert 0 < p.quality < PIN_Q_SURE and p.pins["point_quality"] > p.quality
     assert p.pins["pin_radius"] == kept["radius"] and not p.pins["needs_smaller_pin"]
+
+
+@pytest.mark.slow
+def test_sheet_metal_takes_thin_pins_on_its_edges_and_the_default_on_its_faces():
+    # a bent 0.06 in sheet, 19 in long: its 1.5 mm edges, the only faces that stop a slide
+    # along the bend lines, take no pin of the default radius (7.5 mm) nor of 1/8 of it
+    part = _load(os.path.join(CORPUS, "sheet_bracket_inch.step"))
+    p = plan(part, kicks=10)
+    assert p.form_closure and p.pins["mixed"]
+    assert [t["why"] for t in p.pins["radius_trials"][:-1]] == ["no form closure"] * 4 or all(
+        "free motion" in t["why"] or t["why"] == "no form closure"
+        for t in p.pins["radius_trials"][:-1])
+    assert p.pins["radius_trials"][-1]["radius"] == "mixed" and p.pins["radius_trials"][-1]["kept"]
+    radii = p.pin_radii
+    assert radii.max() > 4 * radii.min()  # thin pins where the sheet needs them only
+    thickness = 0.06 * 0.0254
+    assert radii.min() < thickness / 2
+    assert_buildable(part, p)
+
+
+@pytest.mark.slow
+def test_a_part_whose_pinnable_faces_all_turn_about_an_axis_fails_fast_and_says_why():
+    # a flange: hub, bore and six bolt holes; no pin fits in a hole, and every face a pin
+    # can touch is a plane or a cylinder about the axis: nothing resists the spin
+    part = _load(os.path.join(CORPUS, "flange.step"))
+    with pytest.warns(UserWarning, match="no fixture of pins on its faces can hold this part"):
+        p = plan(part)
+    assert not p.form_closure and p.search.kicks == 0
+    assert all("admits a free motion" in t["why"] for t in p.pins["radius_trials"])
+    assert "spin about an axis along (+0.000, +0.000, " in p.pins["free_motion"] or \
+        "translation" in p.pins["free_motion"]
+    assert not p.pins["needs_smaller_pin"]
