@@ -113,6 +113,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--skip-sizes", action="store_true")
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 41, 82],
                     help="cube grid n (12 n^2 triangles): 20 -> 4,800; 41 -> 20,172; 82 -> 80,688")
     a = ap.parse_args(argv)
@@ -124,18 +125,25 @@ def main(argv=None) -> int:
         blas = "n/a"
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; BLAS {blas}")
     part = load_part(os.path.join(ROOT, "fixverify", "scenes", "cube.stl"))
+    rows = []
     for mode in ("paper", "refined"):
         for sampling in ORDERS:
             med, lo, hi, p = bench_run(part, mode, a.repeat, sampling)
+            rows.append([f"whole {mode} run, cube, {sampling}", round(med, 3),
+                         f"min {lo:.3f}, max {hi:.3f}, {a.repeat} runs; Q {p.quality:.4f}"])
             print(f"cube {part.triangle_count} triangles, {mode:7s} {sampling:8s}: whole run median "
                   f"{med:.3f} s (min {lo:.3f}, max {hi:.3f}, {a.repeat} runs) = "
                   f"{1e3 * med / p.search.visits:.4f} ms/visit; Q = {p.quality:.4f}")
     plain = bench_process("literal", a.repeat)
     for sampling in ORDERS:
         wall = plain if sampling == "literal" else bench_process(sampling, a.repeat)
+        rows.append([f"process wall, paper mode, cube, {sampling}", round(wall, 2),
+                     f"{wall / plain:.2f} of the plain one-BFS-a-visit sampler (literal)"])
         print(f"process wall, paper mode, cube, {sampling:8s}: {wall:.2f} s = {wall / plain:.2f} of the "
               "plain one-BFS-a-visit sampler (literal)")
     ours, swaps, qhull, agree = bench_quality(200_000, 2_000)
+    rows.append(["Q evaluations a second: fresh exact / rank-one swaps / scipy ConvexHull",
+                 f"{ours:,.0f} / {swaps:,.0f} / {qhull:,.0f}", f"max dQ vs qhull {agree:.1e}"])
     print(f"Q evaluations/s: ours (fresh, exact) {ours:,.0f}; ours (rank-one swaps) {swaps:,.0f}; "
           f"scipy ConvexHull per set {qhull:,.0f} -> {ours / qhull:,.0f}x and {swaps / qhull:,.0f}x "
           f"(max |dQ| vs qhull {agree:.1e})")
@@ -148,8 +156,18 @@ def main(argv=None) -> int:
                 t = time.perf_counter()
                 r = plan(pp, mode="paper", sampling=sampling, max_visits=pp.triangle_count)
                 dt = time.perf_counter() - t
+                rows.append([f"paper-mode run, {pp.triangle_count} triangles, {sampling}",
+                             round(dt, 2), f"{1e3 * dt / r.search.visits:.3f} ms a visit"])
                 print(f"size {pp.triangle_count:7d} triangles, {sampling:8s}: paper-mode run "
                       f"{dt:7.2f} s ({1e3 * dt / r.search.visits:.3f} ms/visit)")
+    if not a.no_json:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from perf import write_record
+
+        path = write_record("bench", "python scripts/bench.py" + (
+            " --skip-sizes" if a.skip_sizes else ""), ["what", "seconds (or rate)", "detail"],
+            rows, f"BLAS {blas}.")
+        print(f"wrote {os.path.relpath(path, ROOT)}")
     return 0
 
 

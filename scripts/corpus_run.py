@@ -4,6 +4,9 @@
     python scripts/corpus_run.py --warm     # with the user's decomposition cache
     python scripts/corpus_run.py --fine     # also fine CAD STL exports of three parts
 
+Writes docs/perf/corpus.json (or --json PATH; --no-json: none), which
+`python scripts/perf.py` shows in docs/performance.md.
+
 For each corpus file (not the assembly): the default plan (locator pins), its Q, pin radius
 and the contactable share of the surface; the point-contact Q (pin radius 0) for
 comparison; the verdict of `verify`, the number of convex pieces, the fixture's
@@ -26,6 +29,7 @@ import warnings
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # perf.py
 
 #: (part, chord mm, angle rad) of the fine exports
 FINE = (("block_bores", 3e-4, 0.003), ("bracket_boss", 2e-3, 0.01), ("housing", 2e-3, 0.01))
@@ -59,6 +63,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--warm", action="store_true")
     ap.add_argument("--fine", action="store_true")
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     a = ap.parse_args(argv)
     if not a.warm:
         os.environ["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
@@ -71,6 +76,7 @@ def main(argv=None) -> int:
         files += _fine_exports(tempfile.mkdtemp(prefix="fixverify-fine-"))
     print(f"{'part':26s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "
           f"{'reason':18s} {'pieces':>6s} {'amplif':>6s} {'stiff':>5s} {'plan+verify s':>13s}")
+    rows = []
     for path in files:
         name = os.path.basename(path)
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
@@ -85,6 +91,23 @@ def main(argv=None) -> int:
               f"{r.reason.name.lower():18s} {r.part['pieces']:6d} "
               f"{r.check('rigid').data.get('amplification', float('nan')):6.3g} "
               f"{r.settings['stiffening']:5.3g} {dt:13.1f}", flush=True)
+        radii = p.pin_radii / part.scale
+        pin = (f"{radii.min():.3g}-{radii.max():.3g}" if p.pins.get("mixed")
+               else f"{p.pins['pin_radius_units']:.3g}")
+        rows.append([name, round(p.quality, 4), pin, round(p.pins["contactable_share"], 2),
+                     round(q0, 4), r.verdict.name, r.reason.name.lower(), r.part["pieces"],
+                     round(dt, 1)])
+    if not a.no_json:
+        from perf import write_record
+
+        cmd = "python scripts/corpus_run.py" + (" --warm" if a.warm else "") + (
+            " --fine" if a.fine else "")
+        path = write_record(
+            "corpus", cmd, ["part", "Q (pins)", "pin r (part unit)", "pin share", "Q (points)",
+                            "verdict", "reason", "convex pieces",
+                            "plan + verify s" + (" (warm)" if a.warm else " (cold)")], rows,
+            "Every corpus file but the assembly: the default plan, verified in MuJoCo.")
+        print(f"wrote {os.path.relpath(path, ROOT)}")
     return 0
 
 

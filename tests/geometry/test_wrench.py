@@ -19,31 +19,33 @@ from fixverify.geometry.wrench import (
     quality_of_wrenches,
 )
 
-SUBSETS = [np.array(s) for r in range(1, 8) for s in itertools.combinations(range(7), r)]
+#: the subsets of seven rows by size: (m, k) index arrays, every face candidate at once
+SUBSETS_BY_SIZE = [np.array(list(itertools.combinations(range(7), r))) for r in range(1, 8)]
 
 
 def reference_distance(w: np.ndarray) -> float:
     """Distance from the origin to conv(w) by enumerating every face (exact, slow).
 
-    For each subset, the nearest point of its affine hull is found by least squares; it
-    is a candidate when its affine weights are non-negative. The true nearest point lies in
-    the relative interior of some face, so the minimum over candidates is exact.
+    For each subset, the nearest point of its affine hull is found by least squares (the
+    pseudo-inverse of its KKT system: the minimum-norm solution, as lstsq gives, so
+    dependent subsets are covered); it is a candidate when its affine weights are
+    non-negative. The true nearest point lies in the relative interior of some face, so the
+    minimum over candidates is exact. All subsets of one size are solved as one stack.
     """
     best = np.inf
-    for s in SUBSETS:
-        p = w[s]
-        k = len(s)
-        # KKT of min |p^T lam|^2 s.t. sum(lam) = 1 (lstsq also covers dependent subsets)
-        kkt = np.zeros((k + 1, k + 1))
-        kkt[:k, :k] = p @ p.T
-        kkt[:k, k] = kkt[k, :k] = 1.0
+    for idx in SUBSETS_BY_SIZE:
+        p = w[idx]  # (m, k, 6)
+        m, k = idx.shape
+        kkt = np.zeros((m, k + 1, k + 1))
+        kkt[:, :k, :k] = p @ p.transpose(0, 2, 1)
+        kkt[:, :k, k] = kkt[:, k, :k] = 1.0
         rhs = np.zeros(k + 1)
         rhs[k] = 1.0
-        sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=None)
-        lam = sol[:k]
-        if abs(lam.sum() - 1.0) > 1e-9 or np.any(lam < -1e-12):
-            continue
-        best = min(best, float(np.linalg.norm(lam @ p)))
+        lam = (np.linalg.pinv(kkt) @ rhs)[:, :k]
+        ok = (np.abs(lam.sum(axis=1) - 1.0) <= 1e-9) & np.all(lam >= -1e-12, axis=1)
+        if ok.any():
+            best = min(best, float(np.linalg.norm(np.einsum("mk,mkd->md", lam[ok], p[ok]),
+                                                  axis=1).min()))
     return best
 
 
