@@ -1,6 +1,7 @@
 """fixverify: plan seven frictionless fixtures that immobilise a part, and prove them in MuJoCo.
 
-Exit codes: 0 passed, 1 verification failed or quality regressed, 2 bad input or usage.
+Exit codes: 0 passed, 1 verification failed or quality regressed, 2 bad input or usage,
+3 the simulator cannot judge the fixture (verdict INCONCLUSIVE).
 """
 # Every subcommand is a Command in COMMANDS (at the end): its name, help, the function that
 # declares its arguments and the function that runs it.
@@ -354,6 +355,18 @@ def _write_plan_fixture(result, path) -> None:
     write_fixture(fixture_from_plan(result, part_for_plan(result)), path)
 
 
+#: Exit code of a verification the simulator cannot judge (INCONCLUSIVE): not a pass, and
+#: not the fixture's failure either.
+EXIT_INCONCLUSIVE = 3
+
+
+def _verdict_exit(report) -> int:
+    """0 PASS, 1 FAIL, 3 INCONCLUSIVE."""
+    if report.passed:
+        return 0
+    return EXIT_INCONCLUSIVE if report.verdict.name == "INCONCLUSIVE" else 1
+
+
 def cmd_verify(a) -> int:
     from .sim.verify import verify
 
@@ -362,7 +375,7 @@ def cmd_verify(a) -> int:
     _report_out(a, report, report.as_dict())
     if not a.json:
         print_report(report)
-    return 0 if report.passed else 1
+    return _verdict_exit(report)
 
 
 def cmd_run(a) -> int:
@@ -390,7 +403,7 @@ def cmd_run(a) -> int:
     if not a.json:
         _print_plan(result, sys.stdout)
         print_report(report)
-    return 0 if report.passed else 1
+    return _verdict_exit(report)
 
 
 def cmd_scene(a) -> int:

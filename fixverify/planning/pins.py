@@ -33,7 +33,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
-           "pin_faults", "spaced", "tip_clear"]
+           "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -386,26 +386,36 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     return Contactable(float(radius), mask, disc, collision, approach, allow, share)
 
 
-def pin_faults(part: Part, points, normals, triangles, radii, pieces=None) -> list[str | None]:
+#: Kinds of a pin fault (:func:`pin_faults`): the pin cannot be built there, or it can but
+#: the collision model MuJoCo simulates departs from the surface there.
+BUILD, MODEL = "build", "model"
+
+
+def pin_faults(part: Part, points, normals, triangles, radii, pieces=None,
+               kinds: list | None = None) -> list[str | None]:
     """Why a pin of radius ``radii[k]`` (metres) at each contact (points, inward normals,
     the triangles they lie on) cannot be built as the simulation models it; None where it
-    can. The checks of :func:`contactable`, at the given points instead of barycentres."""
+    can. The checks of :func:`contactable`, at the given points instead of barycentres.
+    ``kinds``, when given, receives each fault's kind: BUILD (the pin does not fit: its
+    disc, its body) or MODEL (it fits, but the convex pieces do not reproduce the surface
+    there: the simulator's limit, not the fixture's); a BUILD fault wins."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     verts, _, scale = _frame(part)
     faults: list[str | None] = [None] * len(points)
+    kind: list[str | None] = [None] * len(points)
     if pieces is not None:
         on = on_collision_surface(part, pieces, points, normals)
         for k in np.nonzero(~on)[0]:
-            faults[k] = ("the convex pieces MuJoCo collides with do not reproduce the surface "
-                         "there (a bridged hole or pocket?)")
+            faults[k], kind[k] = ("the convex pieces MuJoCo collides with do not reproduce the "
+                                  "surface there (a bridged hole or pocket?)"), MODEL
         pinned = np.flatnonzero(on & (np.asarray(radii, dtype=np.float64) > 0))
         tip = tip_clear(part, pieces, points[pinned], -normals[pinned],
                         np.asarray(radii, dtype=np.float64)[pinned])
         for k in pinned[~tip]:
-            faults[k] = ("the pin's ball tip would touch the convex pieces MuJoCo collides "
-                         "with beside the contact, not at it (a neighbouring feature or piece "
-                         "rises within its radius)")
+            faults[k], kind[k] = ("the pin's ball tip would touch the convex pieces MuJoCo "
+                                  "collides with beside the contact, not at it (a neighbouring "
+                                  "feature or piece rises within its radius)"), MODEL
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     tri = np.ascontiguousarray(verts[part.faces])
     for r in sorted(set(float(x) for x in radii if x > 0)):
@@ -420,9 +430,13 @@ def pin_faults(part: Part, points, normals, triangles, radii, pieces=None) -> li
             if not d_ok:
                 faults[k] = (f"the pin's disc (radius {r / part.scale:.4g} {part.source.get('units') or 'm'}) "
                              f"crosses an edge or a fillet: the surface within it is not flat to {PIN_NORMAL_DEG:g} deg")
+                kind[k] = BUILD
             elif not a_ok:
                 faults[k] = (f"the pin's body ({PIN_LENGTH:g} radii along the normal) runs into "
                              "the part: the contact is inside a bore, pocket or recess narrower than the pin")
+                kind[k] = BUILD
+    if kinds is not None:
+        kinds[:] = kind
     return faults
 
 

@@ -29,7 +29,7 @@ from ..geometry.wrench import (
     quality,
 )
 from ..planning.fixture import NORMAL_WARN_DEG, Fixture
-from ..planning.pins import pin_faults
+from ..planning.pins import BUILD, MODEL, pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .reasons import Reason
 from .scene import (
@@ -339,12 +339,15 @@ def buildable(ctx: Context) -> CheckResult:
     its radius (the fixture reader already refused worse), and in MuJoCo, where each pin is
     a ball-nosed pin with its body, no pin touches the part away from its contact."""
     f = ctx.fixture
-    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces)
+    kinds: list = []
+    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces,
+                        kinds=kinds)
     unit, scale = f.unit, ctx.part.scale
     for k, err in enumerate(f.normal_errors_deg):
         if err is not None and err > NORMAL_WARN_DEG and faults[k] is None:
             faults[k] = (f"its axis is {err:.1f} deg from the surface normal: a frictionless "
                          "pin pushes along the normal, not its axis")
+            kinds[k] = BUILD
     stray = {}  # MuJoCo's own word: the pin, placed, touches the part away from its contact
     for k, what, pos, _ in ctx.scene.stray:
         stray.setdefault(k, (what, pos))
@@ -353,12 +356,19 @@ def buildable(ctx: Context) -> CheckResult:
         msg = (f"in MuJoCo its {'body' if what == 'body' else 'tip'} touches the part at "
                f"({where}) {unit}, away from its contact")
         faults[k] = msg if faults[k] is None else f"{faults[k]}; {msg}"
+        kinds[k] = kinds[k] or BUILD  # beside a contact the model reproduces: a real wall
     rows = [{"name": f.names[k], "offset": float(f.offsets[k] / scale),
              "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k],
-             "touches_elsewhere_in_mujoco": k in stray}
+             "fault_kind": kinds[k], "touches_elsewhere_in_mujoco": k in stray}
             for k in range(f.count)]
     bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
     data = {"locators": rows, "unit": unit}
+    if bad and all(kinds[k] == MODEL for k in range(f.count) if faults[k]):
+        notes = tuple(f"locator {n!r} cannot be simulated faithfully: {why}" for n, why in bad)
+        return CheckResult("buildable", "fail", f"{len(bad)} of {f.count} contacts lie where the "
+                           "collision model departs from the surface: "
+                           f"{', '.join(n for n, _ in bad)} (the simulator's limit)",
+                           (Reason.NOT_SIMULABLE,), data, notes=notes)
     if bad:
         notes = tuple(f"locator {n!r} cannot be built as simulated: {why}" for n, why in bad)
         return CheckResult("buildable", "fail", f"{len(bad)} of {f.count} locators cannot be "

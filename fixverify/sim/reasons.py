@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["REASON_ORDER", "Reason", "Verdict"]
+__all__ = ["INCONCLUSIVE_REASONS", "REASON_ORDER", "Reason", "Verdict"]
 
 
 class Verdict(enum.Enum):
     PASS = "the fixture holds the part"
     FAIL = "the fixture does not hold the part, or the evidence is not trustworthy"
+    INCONCLUSIVE = ("the simulator cannot judge this fixture: where a contact lies, the convex "
+                    "pieces MuJoCo collides with depart from the part's surface (its limit, not "
+                    "the fixture's fault)")
 
     @property
     def message(self) -> str:
@@ -22,6 +25,7 @@ class Reason(enum.Enum):
     OK = "every trial held and every control moved"
     NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
     QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
+    NOT_SIMULABLE = "a contact lies where the convex pieces MuJoCo collides with do not reproduce the part's surface: the trials there would judge the approximation, not the fixture (lower --coacd-threshold, or move the contact)"
     NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a bridged pocket, or its axis off the normal): see the buildable check"
     NOT_LOCATED = "the six locators leave a motion free: they do not determine the part's pose"
     PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
@@ -41,10 +45,16 @@ class Reason(enum.Enum):
 
 
 #: The verdict's reason is the first of these that a check reports: what undermines the
-#: evidence most comes first.
+#: evidence most comes first. The analytic failures (no form closure, a free motion, a
+#: claim that does not add up) are proven without the simulator; after them a contact the
+#: collision model cannot reproduce makes every simulated outcome unreliable:
+#: INCONCLUSIVE_REASONS give the verdict INCONCLUSIVE, every other reason FAIL.
 REASON_ORDER = (
     Reason.QUALITY_MISMATCH, Reason.NOT_FORM_CLOSURE, Reason.FREE_MOTION,
-    Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
+    Reason.NOT_SIMULABLE, Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
     Reason.NOT_BUILDABLE, Reason.NOT_LOCATED, Reason.BOUND_TOO_LOOSE, Reason.RIGID_DRIFT,
     Reason.CAPPED_SLIP, Reason.THRESHOLD, Reason.ACCURACY_MISMATCH,
 )
+
+#: Reasons that make the verdict INCONCLUSIVE rather than FAIL.
+INCONCLUSIVE_REASONS = frozenset({Reason.NOT_SIMULABLE})

@@ -61,7 +61,7 @@ from .checks import (
     stiffness_for,
 )
 from .defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
-from .reasons import REASON_ORDER, Reason, Verdict
+from .reasons import INCONCLUSIVE_REASONS, REASON_ORDER, Reason, Verdict
 from .scene import GRAVITY, assemble_scene, quality_sim
 
 __all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
@@ -297,7 +297,8 @@ def verify(
         found.add(Reason.SIM_WARNING)
     reason = next((r for r in REASON_ORDER if r in found), Reason.OK)
     return Report(
-        verdict=Verdict.PASS if reason is Reason.OK else Verdict.FAIL,
+        verdict=Verdict.PASS if reason is Reason.OK else (
+            Verdict.INCONCLUSIVE if reason in INCONCLUSIVE_REASONS else Verdict.FAIL),
         reason=reason,
         checks=tuple(results),
         settings=_settings(ctx),

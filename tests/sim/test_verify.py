@@ -278,3 +278,54 @@ def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
     assert p.pins["pin_radius"] > 0 and p.pins["contactable_share"] > 0.5
     r = verify(p, part=part, trials=4)
     assert r.verdict is Verdict.PASS, (r.reason, r.notes)
+
+
+def test_a_contact_the_collision_model_cannot_reproduce_is_inconclusive(cube_case, monkeypatch,
+                                                                      tmp_path, small_cube_stl):
+    # the simulator's limit is not the fixture's fault: where the convex pieces depart from
+    # the surface under a contact, the verdict says the simulation cannot judge it (exit 3)
+    import fixverify.planning.pins as pins
+    from fixverify.cli import EXIT_INCONCLUSIVE, main
+    from fixverify.planning.files import write_plan
+
+    part, p = cube_case
+    real = pins.on_collision_surface
+
+    def departs_at_c1(part, pieces, points=None, normals=None):
+        on = real(part, pieces, points, normals)
+        if points is not None:
+            on = on.copy()
+            on[0] = False
+        return on
+
+    monkeypatch.setattr(pins, "on_collision_surface", departs_at_c1)
+    r = verify(p, part=part, trials=2)
+    assert r.verdict is Verdict.INCONCLUSIVE and r.reason is Reason.NOT_SIMULABLE
+    b = r.check("buildable")
+    assert b.status == "fail" and b.data["locators"][0]["fault_kind"] == "model"
+    assert all(row["fault"] is None for row in b.data["locators"][1:])
+    assert not r.passed and "cannot be simulated faithfully" in " ".join(r.notes)
+    path = tmp_path / "p.json"
+    write_plan(plan(small_cube_stl, kicks=2), path)
+    assert main(["verify", str(path), "-q", "--trials", "2"]) == EXIT_INCONCLUSIVE
+
+
+def test_a_pin_that_does_not_fit_still_fails_when_the_model_departs_elsewhere(
+        cube_case, monkeypatch):
+    import fixverify.planning.pins as pins
+
+    part, p = cube_case
+    real_faults = pins.pin_faults
+
+    def two_faults(*args, kinds=None, **kw):
+        faults = real_faults(*args, kinds=kinds, **kw)
+        faults[0], faults[1] = "the pin's disc crosses an edge", "the pieces depart there"
+        if kinds is not None:
+            kinds[0], kinds[1] = pins.BUILD, pins.MODEL
+        return faults
+
+    import fixverify.sim.checks as checks
+
+    monkeypatch.setattr(checks, "pin_faults", two_faults)
+    r = verify(p, part=part, trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_BUILDABLE
