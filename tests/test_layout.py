@@ -115,6 +115,10 @@ LONG_KERNELS = {
         "Wolfe's min-norm-point algorithm: the major and minor cycles share the active set "
         "and its barycentric weights in local arrays; split into functions, every cycle "
         "would pass and copy them",
+    "fixverify.planning.search._sweep_kernel":
+        "the search's visit loop: split into small functions taking the named tuples, numba "
+        "passed their array descriptors at every visit and the refined cube plan's sweeps "
+        "took 2.3 s instead of 1.35 s; the Python side still passes named tuples (_sweep)",
 }
 
 

@@ -212,8 +212,8 @@ class Plan:
 # --------------------------------------------------------------------------------------
 # Compiled sweep
 # --------------------------------------------------------------------------------------
-# The kernels take three tuples, so that the Python side hands over named objects rather
-# than twenty arrays:
+# The Python side hands the sweep three named tuples rather than twenty arrays; _sweep
+# unpacks them for the compiled loop (_sweep_kernel), which takes them flat:
 #   surface = (wall, wall_norm, allowed, points, radii, spaced, big): the candidates' (f, 6)
 #             wrenches, their norms, the (f,) contactable mask, the (f, 3) contact points,
 #             the (f,) pin radius each triangle takes (two pins keep r_i + r_j apart),
@@ -237,121 +237,6 @@ def _refactor(w, ainv, gram, big):
     return status, _objective7_s(w, np.empty((7, 7)), np.empty((7, 7)), big)
 
 
-@numba.njit(cache=True, nogil=True)
-def _clashes(points, cur, j, radii):
-    """(how many contacts of ``cur`` lie closer than their pins' radii and triangle j's to
-    it, the last)."""
-    clash = -1
-    nclash = 0
-    for k in range(7):
-        d2 = 0.0
-        for r in range(3):
-            e = points[j, r] - points[cur[k], r]
-            d2 += e * e
-        gap = radii[j] + radii[cur[k]]
-        if d2 < gap * gap:
-            nclash += 1
-            clash = k
-    return nclash, clash
-
-
-@numba.njit(cache=True, nogil=True)
-def _with_row(w, i, wj, trial, s_inv, s_a, big):
-    """The objective of ``w`` with row i replaced by ``wj``."""
-    for k in range(7):
-        for r in range(6):
-            trial[k, r] = w[k, r]
-    for r in range(6):
-        trial[i, r] = wj[r]
-    return _objective7_s(trial, s_inv, s_a, big)
-
-
-@numba.njit(cache=True, nogil=True)
-def _best_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a):
-    """Refined mode: ``out[i]`` = the objective with the candidate in place of contact i
-    (only the clashing contact may go when one clashes); returns the best i."""
-    cur, w, wn, ainv, gram, qstate, istate = state
-    if istate[_FC] == 1:
-        _swap_qualities(ainv, gram, wn, wj, nj, out)
-    else:
-        for i in range(7):
-            out[i] = _with_row(w, i, wj, trial, s_inv, s_a, big)
-    if nclash == 1:
-        for i in range(7):
-            if i != clash:
-                out[i] = -np.inf
-    bi = 0
-    for i in range(1, 7):
-        if out[i] > out[bi]:
-            bi = i
-    return bi
-
-
-@numba.njit(cache=True, nogil=True)
-def _closest_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a):
-    """Paper mode, eq. (1): the contact whose wrench direction is closest to the
-    candidate's; ``out[i]`` its objective after the swap (-inf when the candidate clashes
-    with another contact). Returns i."""
-    cur, w, wn, ainv, gram, qstate, istate = state
-    bi = 0
-    bc = -np.inf
-    for i in range(7):
-        s = 0.0
-        for r in range(6):
-            s += w[i, r] * wj[r]
-        s /= wn[i]
-        if s > bc:
-            bc = s
-            bi = i
-    if nclash == 1 and bi != clash:
-        out[bi] = -np.inf  # the closest wrench's contact is not the clashing one
-    elif istate[_FC] == 1:
-        _swap_qualities(ainv, gram, wn, wj, nj, out)
-    else:
-        out[bi] = _with_row(w, bi, wj, trial, s_inv, s_a, big)
-    return bi
-
-
-@numba.njit(cache=True, nogil=True)
-def _visit(surface, rule, state, j, out, trial, s_inv, s_a):
-    """Visit triangle j: choose the swap (:func:`_best_swap` or :func:`_closest_swap`) and
-    make it when the rule accepts it."""
-    wall, wall_norm, allowed, points, radii, spaced, big = surface
-    best_of_all, accept_equal, min_gain, target, patience = rule
-    cur, w, wn, ainv, gram, qstate, istate = state
-    istate[_VISIT] += 1
-    for k in range(7):
-        if cur[k] == j:
-            return  # a member already
-    if not allowed[j]:
-        return
-    nclash, clash = 0, -1
-    if spaced:
-        nclash, clash = _clashes(points, cur, j, radii)
-    if nclash > 1:
-        return
-    wj = wall[j]
-    nj = wall_norm[j]
-    if best_of_all:
-        bi = _best_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a)
-    else:
-        bi = _closest_swap(state, wj, nj, clash, nclash, big, out, trial, s_inv, s_a)
-    qcur = qstate[0]
-    qn = out[bi]
-    if qn > qcur + min_gain or (accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)):
-        cur[bi] = j
-        for r in range(6):
-            w[bi, r] = wj[r]
-        wn[bi] = nj
-        status, q = _refactor(w, ainv, gram, big)
-        istate[_FC] = 1 if status == 1 else 0
-        istate[_CHANGES] += 1
-        if q > qcur:
-            istate[_LAST_GAIN] = istate[_VISIT]
-        qstate[0] = q
-
-
-@numba.njit(cache=True, nogil=True)
 def _sweep(surface, rule, state, cand, trace):
     """Visit the triangles ``cand`` (m,) int64 in order, updating ``state`` in place.
 
@@ -364,16 +249,103 @@ def _sweep(surface, rule, state, cand, trace):
     whose hull has no interior, see ``_objective7_s``); ``istate`` holds (form-closure flag,
     changes, visit of the last gain, visit count). ``trace[t]`` (m,) float receives Q after
     visit t. Stops early when Q >= target or the visits since the last gain reach
-    ``patience`` (> 0). Returns the number of candidates processed.
+    ``patience`` (> 0). Returns the number of candidates processed. (The named tuples are
+    unpacked here for :func:`_sweep_kernel`, which takes them flat.)
     """
-    best_of_all, accept_equal, min_gain, target, patience = rule
-    qstate, istate = state[5], state[6]
+    return _sweep_kernel(*surface, *rule, *state, cand, trace)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep_kernel(wall, wall_norm, allowed, points, radii, spaced, big, best_of_all,
+                  accept_equal, min_gain, target, patience, cur, w, wn, ainv, gram, qstate,
+                  istate, cand, trace):
+    """:func:`_sweep`'s loop, one compiled function with flat arguments: split into small
+    functions taking the tuples, numba passed their array descriptors by value at every
+    visit and the whole refined cube plan took 1.4 times as long (2.3 s against 1.35 s in
+    the sweeps)."""
     out = np.empty(7)
     trial = np.empty((7, 6))
     s_inv = np.empty((7, 7))
     s_a = np.empty((7, 7))
     for t in range(cand.shape[0]):
-        _visit(surface, rule, state, cand[t], out, trial, s_inv, s_a)
+        j = cand[t]
+        istate[_VISIT] += 1
+        member = False
+        for k in range(7):
+            if cur[k] == j:
+                member = True
+        qcur = qstate[0]
+        clash = -1
+        nclash = 0
+        if not member and allowed[j] and spaced:
+            for k in range(7):
+                d2 = 0.0
+                for r in range(3):
+                    e = points[j, r] - points[cur[k], r]
+                    d2 += e * e
+                gap = radii[j] + radii[cur[k]]
+                if d2 < gap * gap:
+                    nclash += 1
+                    clash = k
+        if not member and allowed[j] and nclash <= 1:
+            wj = wall[j]
+            nj = wall_norm[j]
+            if best_of_all:
+                if istate[_FC] == 1:
+                    _swap_qualities(ainv, gram, wn, wj, nj, out)
+                else:
+                    for i in range(7):
+                        for k in range(7):
+                            for r in range(6):
+                                trial[k, r] = w[k, r]
+                        for r in range(6):
+                            trial[i, r] = wj[r]
+                        out[i] = _objective7_s(trial, s_inv, s_a, big)
+                if nclash == 1:
+                    for i in range(7):
+                        if i != clash:
+                            out[i] = -np.inf
+                bi = 0
+                for i in range(1, 7):
+                    if out[i] > out[bi]:
+                        bi = i
+            else:
+                # eq. (1): the contact whose wrench direction is closest to the new one
+                bi = 0
+                bc = -np.inf
+                for i in range(7):
+                    sc = 0.0
+                    for r in range(6):
+                        sc += w[i, r] * wj[r]
+                    sc /= wn[i]
+                    if sc > bc:
+                        bc = sc
+                        bi = i
+                if nclash == 1 and bi != clash:
+                    out[bi] = -np.inf  # the closest wrench's contact is not the clashing one
+                elif istate[_FC] == 1:
+                    _swap_qualities(ainv, gram, wn, wj, nj, out)
+                else:
+                    for k in range(7):
+                        for r in range(6):
+                            trial[k, r] = w[k, r]
+                    for r in range(6):
+                        trial[bi, r] = wj[r]
+                    out[bi] = _objective7_s(trial, s_inv, s_a, big)
+            qn = out[bi]
+            if qn > qcur + min_gain or (
+                accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)
+            ):
+                cur[bi] = j
+                for r in range(6):
+                    w[bi, r] = wj[r]
+                wn[bi] = nj
+                status, q = _refactor(w, ainv, gram, big)
+                istate[_FC] = 1 if status == 1 else 0
+                istate[_CHANGES] += 1
+                if q > qcur:
+                    istate[_LAST_GAIN] = istate[_VISIT]
+                qstate[0] = q
         trace[t] = qstate[0]
         if qstate[0] >= target:
             return t + 1
