@@ -176,37 +176,32 @@ def _print_plan(plan, out) -> None:
     pins = plan.pins
     if pins:
         unit = plan.mesh.get("units") or "m"
+        scale = plan.mesh.get("scale") or 1.0
         how = "default" if pins.get("default_radius") else "given"
         smaller = ""
         if len(pins.get("radii_tried", [])) > 1:
-            scale = plan.mesh.get("scale") or 1.0
             tried = ", ".join(f"{r / scale:.4g}" for r in pins["radii_tried"])
             smaller = f"; tried {tried} {unit}"
         need = "; NO form closure even at the smallest: the part needs a smaller pin (--pin-radius)" \
             if pins.get("needs_smaller_pin") else ""
         if pins.get("free_motion"):
-            need = "; NO form closure: the surface pins can touch admits a free motion (above)"
+            need = "; NO form closure: the surface pins can touch admits a free motion (below)"
         if pins.get("mixed"):
-            scale = plan.mesh.get("scale") or 1.0
-            radii = pins["contact_radii"]
-            print(f"pins      mixed radii {min(radii) / scale:.4g} to {max(radii) / scale:.4g} "
+            radii = plan.pin_radii / scale
+            print(f"pins      mixed radii {radii.min():.4g} to {radii.max():.4g} "
                   f"{unit} ({how}{smaller}, then each contact the largest pin that fits there); "
                   f"a pin fits on {100 * pins['contactable_share']:.1f} % of the surface{need}",
                   file=out)
-            own = ", ".join(f"c{k + 1} {r / scale:.3g}" for k, r in enumerate(radii))
+            own = ", ".join(f"c{k + 1} {r:.3g}" for k, r in enumerate(radii))
             print(f"          {own} {unit}", file=out)
         else:
             print(f"pins      radius {pins['pin_radius_units']:.4g} {unit} ({how}{smaller}); a pin "
                   f"fits on {100 * pins['contactable_share']:.1f} % of the surface{need}", file=out)
         trials = pins.get("radius_trials") or []
         if len(trials) > 1:
-            scale = plan.mesh.get("scale") or 1.0
-            def radius(r):
-                return r if isinstance(r, str) else f"{r / scale:.4g} {unit}"
-
             print("          " + "; ".join(
-                f"{radius(t['radius'])}: {'kept, ' if t.get('kept') else ''}{t['why']}"
-                for t in trials), file=out)
+                f"{_radius_text(t['radius'], scale, unit)}: "
+                f"{'kept, ' if t.get('kept') else ''}{t['why']}" for t in trials), file=out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
         bound = goal.get("max_displacement")
@@ -232,6 +227,11 @@ def _print_plan(plan, out) -> None:
         n = " ".join(f"{v + 0.0:+.3f}" for v in c.normal)
         face = f"  {c.face:4d} {c.surface}" if c.face is not None else ""
         print(f"          c{k + 1:<3d} {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
+
+
+def _radius_text(radius, scale: float, unit: str) -> str:
+    """A tried radius as the plan records it: metres, or "mixed"."""
+    return radius if isinstance(radius, str) else f"{radius / scale:.4g} {unit}"
 
 
 def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:

@@ -48,15 +48,7 @@ from ..geometry.wrench import (
     contact_wrenches,
 )
 from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL, THIN_PLATE_Q, THIN_PLATE_RATIO
-from .options import (  # noqa: F401 - MODES ... MAX_CONTACTS re-exported for callers
-    ACCEPT,
-    DEFAULT_SAMPLING,
-    MAX_CONTACTS,
-    MODES,
-    SEQUENCES,
-    ContactOptions,
-    PlanOptions,
-)
+from .options import MODES, ContactOptions, PlanOptions
 from .pins import (
     PIN_RADIUS_FLOOR,
     PIN_RADIUS_FRACTION,
@@ -101,7 +93,7 @@ LARGE_MESH = 200_000
 
 #: Refined mode, after the 1-swap optimum: this many kicks (two contacts moved to random
 #: triangles that keep form closure, then 1-swap refinement; kept only when Q rises).
-#: Measured at lam = 100, 10 seeds, fps sampling (scripts: see DEFAULT_SAMPLING): cube
+#: Measured at lam = 100, 10 seeds, fps sampling (scripts: see options.DEFAULT_SAMPLING): cube
 #: 0.3296 (30 kicks, 0.9 s), 0.3304 (60, 2.2 s), 0.3308 (100, 2.8 s); sausage 0.3068,
 #: 0.3086, 0.3105. 60 matches the literal order with 30 kicks (cube 0.3304 in 3.4 s,
 #: sausage 0.2992 in 2.8 s) in less time. Each kick costs a few passes over all
@@ -817,6 +809,49 @@ class _QualityFloor:
                        f"{qp:.3g}: a closure at rounding level, not a fixture")
 
 
+class _Ladder:
+    """What the pin-radius fallback has found so far: a line in ``trials`` per surface
+    tried; the last search with a set (``result``) and the best closure below the quality
+    floor (``below``), each (outcome, contactable, radii); the first radius whose surface
+    admits a free motion (``free``: (why, contactable, radii))."""
+
+    def __init__(self, problem: SearchProblem, floor: _QualityFloor | None):
+        self.problem, self.floor = problem, floor
+        self.trials: list[dict] = []
+        self.result = self.below = self.free = None
+
+    def attempt(self, cont: Contactable, radii: np.ndarray, label, last: bool,
+                remember_free: bool = True):
+        """Search the surface ``cont`` with pins ``radii`` (f,), unless it admits a free
+        motion; (outcome, contactable, radii) when its closure is a real fixture, else
+        None. ``label``: the radius (m) or "mixed", as the plan records it."""
+        entry = {"radius": label}
+        self.trials.append(entry)
+        why = _free_motion(self.problem, cont.mask)
+        if why is not None:  # no set on this surface can close: no search (fails fast)
+            entry.update(quality=None, why=why)
+            if remember_free and self.free is None:
+                self.free = (why, cont, radii)
+            return None
+        res = _search(self.problem, cont.mask, radii, last)
+        if res is None:
+            entry.update(quality=None, why="no seven separated places take the pin")
+            return None
+        if not res.closed:
+            entry.update(quality=float(_quality7(res.state.w)), why="no form closure")
+            self.result = (res, cont, radii)
+            return None
+        q = res.state.q
+        real, why = (True, "the radius given") if self.floor is None else self.floor.judge(q)
+        entry.update(quality=q, why=why, kept=real)
+        if real:
+            self.below = None
+            return res, cont, radii
+        if self.below is None or q > self.below[0].state.q:
+            self.below = (res, cont, radii)
+        return None
+
+
 def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: bool) -> _PinSearch:
     """Search at each pin radius in turn until one gives a form closure that is a real
     fixture (:class:`_QualityFloor`); then, for a part no single default radius holds,
@@ -828,54 +863,40 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
     ladder = _pin_radii(part, pin_radius)
     floor = _QualityFloor(problem, user) if len(ladder) > 1 else None
     mixed_next = floor is not None and part.revolution is None
+    found = _Ladder(problem, floor)
     tried: list[float] = []
-    trials: list[dict] = []
-    result = below = None  # (outcome, contactable, radii): the last with a set; the best closure
     collision = pieces = None  # where the collision model reproduces the surface: any radius
     if ladder[0] > 0:
         from ..geometry.decompose import decompose_part
 
         pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
         collision = on_collision_surface(part, pieces)
-    masks = []
-    cont = free_first = None
+    conts = []
     for k, r_unit in enumerate(ladder):
         cont = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
                            collision=collision, pieces=pieces if collision is not None else None)
-        masks.append(cont)
-        radii = np.full(n, r_unit)
+        conts.append(cont)
         tried.append(r_unit * part.scale)
-        free = _free_motion(problem, cont.mask)
-        if free is not None:  # no set on this surface can close: no search (fails fast)
-            trials.append({"radius": tried[-1], "quality": None, "why": free[0]})
-            free_first = free_first or (free, cont, radii)
-            continue
-        res = _search(problem, cont.mask, radii, k == len(ladder) - 1 and not mixed_next)
-        kept, below, result = _judge(res, cont, radii, tried[-1], floor, trials, below, result)
+        kept = found.attempt(cont, np.full(n, r_unit), tried[-1],
+                             k == len(ladder) - 1 and not mixed_next)
         if kept is not None:
-            return _PinSearch(*kept, tried, collision, trials, _floor_q(floor))
-    mixed_res = None
-    mixed = _mixed_pins(problem, user, ladder, masks, collision, pieces) if mixed_next else None
+            return _PinSearch(*kept, tried, collision, found.trials, _floor_q(floor))
+    mixed = _mixed_pins(problem, user, ladder, conts, collision, pieces) if mixed_next else None
     if mixed is not None:
-        c, radii = mixed
-        free = _free_motion(problem, c.mask)
-        if free is not None:
-            trials.append({"radius": "mixed", "quality": None, "why": free[0]})
-        else:
-            res = mixed_res = _search(problem, c.mask, radii, True)
-            kept, below, result = _judge(res, c, radii, "mixed", floor, trials, below, result)
-            if kept is not None:
-                return _PinSearch(*kept, tried, collision, trials, _floor_q(floor), mixed=True)
-    if result is None and below is None and free_first is not None:
-        return _held_by_nothing(problem, free_first, tried, collision, trials, floor)
+        kept = found.attempt(*mixed, "mixed", True, remember_free=False)
+        if kept is not None:
+            return _PinSearch(*kept, tried, collision, found.trials, _floor_q(floor), mixed=True)
+    result, below = found.result, found.below
+    if result is None and below is None and found.free is not None:
+        return _held_by_nothing(problem, found.free, tried, collision, found.trials, floor)
     if below is not None:  # closures at rounding level only: keep the best, and say so
         warnings.warn(
             f"{part.source.get('path')}: every pin radius down to {tried[-1]:.3g} m gives a "
             f"form closure at rounding level only (best Q {below[0].state.q:.3g}, point "
             f"contacts {floor.point_quality:.3g}); give a smaller --pin-radius, more contacts "
             "(--contacts 9), or a fixture of your own", stacklevel=3)
-        return _PinSearch(*below, tried, collision, trials, _floor_q(floor),
-                          mixed=below[0] is mixed_res)
+        return _PinSearch(*below, tried, collision, found.trials, _floor_q(floor),
+                          mixed=mixed is not None and below[2] is mixed[1])
     if result is None and pin_radius is None:
         # a scan is rough at every pin's scale (facet normals scatter by more than the
         # disc allows): plan point contacts rather than nothing, and say so
@@ -885,17 +906,16 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
             "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=3)
         cont = contactable(part, 0.0, user)
         radii = np.zeros(n)
-        result = (_search(problem, cont.mask, radii, True), cont, radii)
+        res = _search(problem, cont.mask, radii, True)
+        result = None if res is None else (res, cont, radii)
         tried.append(0.0)
-        if result[0] is None:
-            result = None
     if result is None:
         raise OptionError(
             f"{part.source.get('path')}: no seven contactable triangles {2 * tried[-1]:.3g} m "
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    return _PinSearch(*result, tried, collision, trials, _floor_q(floor))
+    return _PinSearch(*result, tried, collision, found.trials, _floor_q(floor))
 
 
 #: A contactable surface whose every contact wrench lies within this fraction of the
@@ -907,8 +927,8 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
 FREE_SLAB_RTOL = 1e-4
 
 
-def _free_motion(problem: SearchProblem, mask: np.ndarray) -> tuple[str, np.ndarray] | None:
-    """(why, twist (6,)) when no contact set on the triangles ``mask`` can hold the part:
+def _free_motion(problem: SearchProblem, mask: np.ndarray) -> str | None:
+    """Why no contact set on the triangles ``mask`` can hold the part, naming the motion:
     their contact wrenches all lie within FREE_SLAB_RTOL of one hyperplane (the smallest
     right singular vector of their matrix), so every set on them has Q at most that (a
     B-rep's surfaces of revolution, whose normals are exact; a part whose other faces take
@@ -924,7 +944,7 @@ def _free_motion(problem: SearchProblem, mask: np.ndarray) -> tuple[str, np.ndar
     if slab > FREE_SLAB_RTOL * wmax:
         return None
     return (f"the surface a pin can touch admits a free motion, {_describe_twist(u)} (every "
-            f"contact wrench within {slab / wmax:.2g} of one hyperplane: Q at most that)", u)
+            f"contact wrench within {slab / wmax:.2g} of one hyperplane: Q at most that)")
 
 
 def _describe_twist(u: np.ndarray) -> str:
@@ -942,7 +962,7 @@ def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _P
     and the remedies."""
     from dataclasses import replace
 
-    (why, _), cont, radii = free_first
+    why, cont, radii = free_first
     res = _search(replace(problem, kicks=0), cont.mask, radii, True)
     res.free_motion = why
     warnings.warn(
@@ -955,28 +975,8 @@ def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _P
 
 
 def _floor_q(floor) -> float | None:
+    """The point-contact Q the floor asked for, if it did."""
     return None if floor is None else floor.point_quality
-
-
-def _judge(res, cont, radii, radius, floor, trials, below, result):
-    """One radius's search judged: (kept, best closure below the floor, last result with a
-    set), each (outcome, contactable, radii) or None; a line in ``trials``."""
-    entry = {"radius": radius}
-    trials.append(entry)
-    if res is None:
-        entry.update(quality=None, why="no seven separated places take the pin")
-        return None, below, result
-    if not res.closed:
-        entry.update(quality=float(_quality7(res.state.w)), why="no form closure")
-        return None, below, (res, cont, radii)
-    q = res.state.q
-    real, why = (True, "the radius given") if floor is None else floor.judge(q)
-    entry.update(quality=q, why=why, kept=real)
-    if real:
-        return (res, cont, radii), None, result
-    if below is None or q > below[0].state.q:
-        below = (res, cont, radii)
-    return None, below, result
 
 
 #: Mixed pins go down to the default radius times this: 1/32 of 1.5 % of the size is 0.23
@@ -984,7 +984,7 @@ def _judge(res, cont, radii, radius, floor, trials, below, result):
 MIXED_RADIUS_FLOOR = 1.0 / 32.0
 
 
-def _mixed_pins(problem: SearchProblem, user, ladder, masks, collision, pieces):
+def _mixed_pins(problem: SearchProblem, user, ladder, conts, collision, pieces):
     """Each triangle its largest pin, down to MIXED_RADIUS_FLOOR of the default radius: a
     sheet's broad faces keep the default pin and its edges, too thin for it, get thin ones
     (a toolmaker's choice too). Returns (Contactable of the union, radii (f,) in the input's
@@ -992,7 +992,7 @@ def _mixed_pins(problem: SearchProblem, user, ladder, masks, collision, pieces):
     part = problem.part
     steps = int(round(math.log2(1.0 / MIXED_RADIUS_FLOOR)))
     thinner = [ladder[0] * 0.5 ** k for k in range(4, steps + 1)]
-    conts = list(masks) + [
+    conts = list(conts) + [
         contactable(part, r * part.scale, user, unit_radius=r, collision=collision,
                     pieces=pieces if collision is not None else None) for r in thinner]
     radii_ladder = list(ladder) + thinner

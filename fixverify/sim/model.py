@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import OptionError
 
-__all__ = ["add_meshes", "add_pin", "compile_spec", "float32_mesh", "new_spec", "to_xml"]
+__all__ = ["add_meshes", "add_pin", "compile_spec", "float32_mesh", "new_spec"]
 
 INTEGRATORS = {"discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
@@ -115,9 +115,3 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as exc:  # MuJoCo compile errors are ValueError
         raise OptionError(f"MuJoCo rejected the scene: {str(exc).splitlines()[0]}") from None
-
-
-def to_xml(spec: mujoco.MjSpec) -> str:
-    """The spec as MJCF (meshes inline), for ``python -m mujoco.viewer --mjcf``; the spec
-    must have been compiled."""
-    return spec.to_xml()

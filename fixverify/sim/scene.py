@@ -36,7 +36,7 @@ from ..errors import OptionError
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
 from ..planning.pins import PIN_LENGTH
-from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec, to_xml
+from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
@@ -175,7 +175,7 @@ class Scene:
     @property
     def xml(self) -> str:
         """The scene as MJCF, its meshes inline (``fixverify scene`` writes it)."""
-        return to_xml(self.spec)
+        return self.spec.to_xml()  # after compile_spec: MuJoCo writes the compiled values
 
 
 def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
