@@ -24,6 +24,7 @@ Contacts of one plan also keep >= 2 r apart (the search enforces it).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -213,18 +214,34 @@ def _approach_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
     tree = cKDTree(points)
     half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
     reach = math.hypot(radius, half)
-    ok = np.zeros(len(centres), bool)
     near = tree.query_ball_point(centres + outward * (APPROACH_START * radius + half), reach,
                                  return_sorted=False)
-    for j, pts in enumerate(near):
-        if not pts:
-            ok[j] = True
-            continue
-        d = points[pts] - centres[j]
-        h = d @ outward[j]
-        radial = np.linalg.norm(d - np.outer(h, outward[j]), axis=1)
-        inside = (h > APPROACH_START * radius) & (h < PIN_LENGTH * radius) & (radial < radius)
-        ok[j] = not inside.any()
+    counts = np.fromiter(map(len, near), np.int64, len(near))
+    flat = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(counts.sum()))
+    return _cylinders_empty(points, flat, np.cumsum(counts), np.ascontiguousarray(centres),
+                            np.ascontiguousarray(outward), APPROACH_START * radius,
+                            PIN_LENGTH * radius, radius)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cylinders_empty(points, flat, ends, centres, outward, lo, hi, radius):
+    """(q,) bool: no point ``points[flat[ends[j-1]:ends[j]]]`` lies in the open cylinder of
+    centre ``j``: axial offset along ``outward[j]`` in (lo, hi), radial distance < radius."""
+    ok = np.ones(centres.shape[0], np.bool_)
+    start = 0
+    for j in range(centres.shape[0]):
+        ox, oy, oz = outward[j, 0], outward[j, 1], outward[j, 2]
+        for k in range(start, ends[j]):
+            p = flat[k]
+            dx = points[p, 0] - centres[j, 0]
+            dy = points[p, 1] - centres[j, 1]
+            dz = points[p, 2] - centres[j, 2]
+            h = dx * ox + dy * oy + dz * oz
+            ex, ey, ez = dx - h * ox, dy - h * oy, dz - h * oz
+            if lo < h < hi and math.sqrt(ex * ex + ey * ey + ez * ez) < radius:
+                ok[j] = False
+                break
+        start = ends[j]
     return ok
 
 
