@@ -10,9 +10,11 @@
    the search uses it), and scipy's ConvexHull per set (how GraspIt and Dex-Net do it).
 3. The whole paper-mode run on cube meshes of 4,800, 20,172 and 80,688 triangles, for each
    sampling order: the exact orders pay one BFS a visit (the run grows as F^2), fps does not.
-4. Process wall of a whole paper-mode cube run (`fixverify plan fixverify/scenes/cube.stl --mode
-   paper`, every triangle visited), for each sampling order, against the plain
-   one-BFS-a-visit sampler (the literal order) timed in the same run.
+4. Process wall of `fixverify plan fixverify/scenes/cube.stl` as a user runs it: the default
+   (refined, fps) and the whole paper-mode run (`--mode paper`, every triangle visited) for
+   each sampling order, against the plain one-BFS-a-visit sampler
+   (scripts/plain_sampler.py: the paper's process written the plain way) timed as a process
+   in the same run. Targets (issue 19): the default at most 0.5 of it, paper mode at most 1.0.
 """
 
 from __future__ import annotations
@@ -46,10 +48,16 @@ def bench_run(part, mode: str, repeat: int, sampling=None):
     return statistics.median(times), min(times), max(times), p
 
 
-def bench_process(sampling: str, repeat: int) -> float:
-    """Median wall time of `fixverify plan fixverify/scenes/cube.stl --mode paper` in a new process."""
-    cmd = [sys.executable, "-m", "fixverify.cli", "plan", os.path.join(ROOT, "fixverify", "scenes", "cube.stl"),
-           "--mode", "paper", "--sampling", sampling, "-q"]
+CUBE = os.path.join(ROOT, "fixverify", "scenes", "cube.stl")
+
+
+def bench_process(args: list[str], repeat: int) -> float:
+    """Median wall time of `fixverify plan fixverify/scenes/cube.stl ARGS` in a new process
+    (``args`` None: the plain sampler, scripts/plain_sampler.py, on the same cube)."""
+    if args is None:
+        cmd = [sys.executable, os.path.join(ROOT, "scripts", "plain_sampler.py"), CUBE]
+    else:
+        cmd = [sys.executable, "-m", "fixverify.cli", "plan", CUBE, *args, "-q"]
     subprocess.run(cmd, check=True, capture_output=True)  # warm numba's cache
     times = []
     for _ in range(repeat):
@@ -124,7 +132,7 @@ def main(argv=None) -> int:
     except ImportError:
         blas = "n/a"
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; BLAS {blas}")
-    part = load_part(os.path.join(ROOT, "fixverify", "scenes", "cube.stl"))
+    part = load_part(CUBE)
     rows = []
     for mode in ("paper", "refined"):
         for sampling in ORDERS:
@@ -134,13 +142,19 @@ def main(argv=None) -> int:
             print(f"cube {part.triangle_count} triangles, {mode:7s} {sampling:8s}: whole run median "
                   f"{med:.3f} s (min {lo:.3f}, max {hi:.3f}, {a.repeat} runs) = "
                   f"{1e3 * med / p.search.visits:.4f} ms/visit; Q = {p.quality:.4f}")
-    plain = bench_process("literal", a.repeat)
-    for sampling in ORDERS:
-        wall = plain if sampling == "literal" else bench_process(sampling, a.repeat)
-        rows.append([f"process wall, paper mode, cube, {sampling}", round(wall, 2),
-                     f"{wall / plain:.2f} of the plain one-BFS-a-visit sampler (literal)"])
-        print(f"process wall, paper mode, cube, {sampling:8s}: {wall:.2f} s = {wall / plain:.2f} of the "
-              "plain one-BFS-a-visit sampler (literal)")
+    plain = bench_process(None, a.repeat)
+    rows.append(["process wall, plain one-BFS-a-visit sampler, cube", round(plain, 2),
+                 "scripts/plain_sampler.py (the baseline)"])
+    print(f"process wall, plain one-BFS-a-visit sampler (scripts/plain_sampler.py): {plain:.2f} s")
+    runs = [("default (refined, fps)", [], 0.5)] + [
+        (f"paper mode, {sampling}", ["--mode", "paper", "--sampling", sampling], 1.0)
+        for sampling in ORDERS]
+    for what, args, target in runs:
+        wall = bench_process(args, a.repeat)
+        rows.append([f"process wall, {what}, cube", round(wall, 2),
+                     f"{wall / plain:.2f} of the plain sampler (target at most {target})"])
+        print(f"process wall, {what:26s}: {wall:.2f} s = {wall / plain:.2f} of the plain sampler "
+              f"(target at most {target})")
     ours, swaps, qhull, agree = bench_quality(200_000, 2_000)
     rows.append(["Q evaluations a second: fresh exact / rank-one swaps / scipy ConvexHull",
                  f"{ours:,.0f} / {swaps:,.0f} / {qhull:,.0f}", f"max dQ vs qhull {agree:.1e}"])
