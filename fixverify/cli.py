@@ -259,6 +259,9 @@ def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
     g.add_argument("--prove-accuracy", action="store_true",
                    help="displace each locator in MuJoCo and compare the part's motion with the "
                         "locating-accuracy prediction (about 16 settles)")
+    g.add_argument("--simulate-always", action="store_true",
+                   help="run the rigid and capped trials even when the analytic checks say "
+                        "the set cannot hold (research; the verdict still counts those checks)")
 
 
 def _coacd(a):
@@ -290,7 +293,7 @@ def _verify_kwargs(a) -> dict:
                 seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
                 coacd=_coacd(a),
                 use_cache=not a.no_cache, locator_tolerance=a.locator_tolerance,
-                prove_accuracy=a.prove_accuracy)
+                prove_accuracy=a.prove_accuracy, simulate_always=a.simulate_always)
 
 
 def print_report(r, out=sys.stdout) -> None:

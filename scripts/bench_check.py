@@ -62,6 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cold", action="store_true")
     ap.add_argument("--small", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each, alternating; medians")
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     a = ap.parse_args(argv)
     parts = SMALL if a.small else PARTS
     folder = tempfile.mkdtemp(prefix="fixverify-bench-check-")
@@ -87,8 +88,24 @@ def main(argv=None) -> int:
         print(f"{label:24s} median {med[label]:6.1f} s  ({', '.join(f'{x:.1f}' for x in v)})")
     ts, tc = med.values()
     same = len(set(outs.values())) == 1
-    print(f"speed-up {ts / tc:.2f}x on {len(parts)} parts ({'cold' if a.cold else 'warm'} cache); "
+    cache = "cold" if a.cold else "warm"
+    print(f"speed-up {ts / tc:.2f}x on {len(parts)} parts ({cache} cache); "
           f"tables {'identical' if same else 'DIFFER'}")
+    if not a.no_json:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from perf import write_record
+
+        flags = (" --cold" if a.cold else "") + (" --small" if a.small else "") + \
+            (f" --repeat {a.repeat}" if a.repeat != 3 else "")
+        rows = [[f"fixverify check {label}", round(med[label], 1),
+                 ", ".join(f"{x:.1f}" for x in v)] for label, v in times.items()]
+        rows.append(["speed-up", f"{ts / tc:.2f}x", f"tables {'identical' if same else 'DIFFER'}"])
+        path = write_record("gate" + flags.replace(" --", "_").replace(" ", "_"),
+                            "python scripts/bench_check.py" + flags,
+                            ["run", "median s", "runs"], rows,
+                            f"{len(parts)} parts, every one verified, {cache} decomposition cache; "
+                            "whole processes (imports, cluster start-up and shutdown included).")
+        print(f"wrote {os.path.relpath(path, ROOT)}")
     return 0 if same else 1
 
 

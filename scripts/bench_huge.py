@@ -42,7 +42,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--skip-100k", action="store_true")
     ap.add_argument("--skip-1m", action="store_true")
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     a = ap.parse_args(argv)
+    rows = []
     plan(load_part(os.path.join(os.path.dirname(__file__), "..", "fixverify", "scenes", "cube.stl")), max_visits=20)
     with tempfile.TemporaryDirectory() as tmp:
         if not a.skip_1m:
@@ -57,6 +59,8 @@ def main(argv=None) -> int:
             print(f"1M scan-like, default intake: {part.triangle_count} triangles after "
                   f"preprocessing; load+check+remesh {t_load:.1f} s, plan {p.search.seconds:.1f} s, "
                   f"total {total:.1f} s; Q = {p.quality:.4f}")
+            rows.append(["1M scan-like, default intake", part.triangle_count, round(t_load, 1),
+                         round(p.search.seconds, 1), round(total, 1), "", round(p.quality, 4)])
             t = time.perf_counter()
             part = load_part(path, remesh="never")
             t_load = time.perf_counter() - t
@@ -68,6 +72,9 @@ def main(argv=None) -> int:
                   f"{peak:.2f} GiB; visits {p.search.visits}, refine passes {p.search.refine_passes}, "
                   f"kicks {p.search.kicks}; Q = {p.quality:.4f} (after the sweep "
                   f"{p.search.quality_after_sweep:.4f}); stop: {p.search.stop.message}")
+            rows.append(["1M scan-like, remesh never, point contacts", part.triangle_count,
+                         round(t_load, 1), round(p.search.seconds, 1), round(total, 1),
+                         f"{p.search.visits} visits; peak RSS {peak:.2f} GiB", round(p.quality, 4)])
         if not a.skip_100k:
             path = os.path.join(tmp, "scan100k.stl")
             with open(path, "wb") as fh:
@@ -87,6 +94,18 @@ def main(argv=None) -> int:
                 print(f"100k ({part.triangle_count} triangles), {label:22s}: visits {p.search.visits}, "
                       f"Q seeds 0-2 = {', '.join(f'{q:.4f}' for q in qs)} (mean {np.mean(qs):.4f}), "
                       f"{np.mean(ts):.1f} s a run")
+                rows.append([f"100k, {label}", part.triangle_count, "", round(float(np.mean(ts)), 1),
+                             "", f"{p.search.visits} visits; Q seeds 0-2 "
+                             f"{', '.join(f'{q:.4f}' for q in qs)}", round(float(np.mean(qs)), 4)])
+    if not a.no_json and rows:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from perf import write_record
+
+        flags = (" --skip-100k" if a.skip_100k else "") + (" --skip-1m" if a.skip_1m else "")
+        path = write_record("huge", "python scripts/bench_huge.py" + flags,
+                            ["run", "triangles", "load s", "plan s", "total s", "detail", "Q"],
+                            rows, "Scan-like cube grids with 10 % edge noise (seeded).")
+        print(f"wrote {os.path.relpath(path, os.path.join(os.path.dirname(__file__), '..'))}")
     return 0
 
 

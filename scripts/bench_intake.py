@@ -42,10 +42,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--plans", action="store_true")
     ap.add_argument("--rough", action="store_true")
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     load_part(os.path.join(ROOT, "tests", "data", "corpus", "tray.step"))  # warm imports
     files = sorted(glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*")))
+    rows = []
     print(f"{'file':20s} {'in':>6s} {'out':>6s} {'max/med':>7s} {'load s':>6s}  units  same plan in m/cm/mm/in")
     for path in files:
         name = os.path.basename(path)
@@ -66,6 +68,8 @@ def main(argv=None) -> int:
         ratio = part.areas.max() / np.median(part.areas)
         print(f"{name:20s} {n_in:>6s} {part.triangle_count:6d} {ratio:7.2f} {dt:6.2f}  "
               f"{part.source['units']:5s}  {same}")
+        rows.append([name, n_in, part.triangle_count, round(float(ratio), 2), round(dt, 2),
+                     part.source["units"], same or "not planned (--plans)"])
     import io
 
     import cascadio
@@ -100,8 +104,21 @@ def main(argv=None) -> int:
             extra = f" ({hausdorff(r.vertices, r.faces, *clean, max_points=None) / size:.2e})"
         print(f"{name:24s} {len(f):7d} {len(r.faces):6d} {ar.max() / np.median(ar):7.2f} {dt:5.2f}  "
               f"{h:.2e}{extra}")
+        rows.append([name, len(f), len(r.faces), round(float(ar.max() / np.median(ar)), 2),
+                     round(dt, 2), "", f"Hausdorff/size {h:.2e}{extra}"])
     if a.rough:
         _rough(corpus)
+    if not a.no_json:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from perf import write_record
+
+        path = write_record("intake", "python scripts/bench_intake.py" + (
+            " --plans" if a.plans else ""), ["mesh", "triangles in", "out", "max/median area",
+                                            "load s", "unit", "plans / distance"], rows,
+            "Corpus files as a user loads them, then over-fine meshes through prepare_surface; "
+            "the distance is the exact Hausdorff distance over the size (in brackets: to the "
+            "part scanned).")
+        print(f"wrote {os.path.relpath(path, ROOT)}")
     return 0
 
 

@@ -121,7 +121,9 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", default=os.path.join(ROOT, "docs", "sampling_cover.png"))
     ap.add_argument("--no-figure", action="store_true", help="skip the Fig. 2 drawing")
     ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--no-json", action="store_true", help="write no docs/perf record")
     a = ap.parse_args(argv)
+    rows = []
     os.makedirs(a.out, exist_ok=True)
     trials = {"cube": a.cube_trials, "sausage": a.trials}
     jobs = [(p, m, o, s, a.lam) for p in a.parts for m, o in ROWS for s in range(trials[p])]
@@ -141,6 +143,8 @@ def main(argv=None) -> int:
         lines.append(f"{part:8s} {'(paper)':8s} {'':9s} {10:3d} {pq[0]:8.3f} +/- {pq[1]:.3f} {'':6s} "
                      f"{pq10[0]:8.3f} +/- {pq10[1]:.3f} | {pbest[0]:17.3f} {pbest[1]:7d} "
                      f"{pbest[2]:6d}  ({PAPER[part]['tri']} triangles)")
+        rows.append([part, "(paper)", "", 10, f"{pq[0]:.3f} +/- {pq[1]:.3f}", "",
+                     f"{pq10[0]:.3f} +/- {pq10[1]:.3f}", f"{pbest[0]:.3f}", pbest[1], pbest[2], ""])
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for i, (mode, order) in enumerate(ROWS):
             rs = [r for r in results if r["part"] == part and r["mode"] == mode and r["order"] == order]
@@ -152,6 +156,9 @@ def main(argv=None) -> int:
             lines.append(f"{part:8s} {mode:8s} {order:9s} {len(rs):3d} {m:8.3f} +/- {h:.3f} {qmin:6.3f} "
                          f"{m10:8.3f} +/- {h10:.3f} | {best['q']:17.3f} {best['changes']:7d} "
                          f"{best['v90'] or 0:6d}  {secs:7.2f}  ({rs[0]['triangles']} triangles)")
+            rows.append([part, mode, order, len(rs), f"{m:.3f} +/- {h:.3f}", round(qmin, 3),
+                         f"{m10:.3f} +/- {h10:.3f}", f"{best['q']:.3f}", best["changes"],
+                         best["v90"] or 0, round(float(secs), 2)])
             traces = np.array([r["trace"] for r in rs])
             n = traces.shape[1]
             with open(os.path.join(a.out, f"{part}_{mode}_{order}.csv"), "w", newline="") as fh:
@@ -183,6 +190,21 @@ def main(argv=None) -> int:
     with open(os.path.join(a.out, "table.txt"), "w") as fh:
         fh.write(text + "\n")
     print(f"curves and CSV in {a.out}", file=sys.stderr)
+    if not a.no_json:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from perf import write_record
+
+        command = "python scripts/reproduce_paper.py" + "".join(
+            f" {flag} {v}" for flag, v, d in (("--trials", a.trials, 10),
+                                              ("--cube-trials", a.cube_trials, 30),
+                                              ("--lam", a.lam, 100.0)) if v != d)
+        if a.parts != ["cube", "sausage"]:
+            command += " --parts " + " ".join(a.parts)
+        path = write_record("paper", command, ["part", "mode", "sampling", "trials",
+                                               "final Q (95 % CI)", "min Q", "Q at 10 % of visits",
+                                               "best Q", "best: changes", "best: visits to 90 %",
+                                               "s a trial"], rows, lines[0] + ".")
+        print(f"wrote {os.path.relpath(path, ROOT)}", file=sys.stderr)
     if not a.no_figure:
         draw_cover(a.figure)
         print(f"Fig. 2 in {a.figure}", file=sys.stderr)

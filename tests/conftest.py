@@ -15,6 +15,33 @@ SCENES = os.path.join(ROOT, "fixverify", "scenes")
 
 # A cache of our own per test session: CI starts cold, and tests never touch ~/.cache.
 os.environ.setdefault("FIXVERIFY_CACHE", os.path.join(ROOT, ".pytest_cache", "fixverify"))
+SEEDS = os.path.join(ROOT, "tests", "data", "coacd_cache")
+
+
+def _seed_cache() -> None:
+    """Copy the seeded decompositions (scripts/seed_test_cache.py) into the session's cache
+    where it lacks them: CoACD is most of a cold suite's time. Each copy lands by rename,
+    so the xdist workers, copying at once, never read half a file. FIXVERIFY_TEST_SEED=0
+    leaves the cache as it is (a cold run)."""
+    import shutil
+    import tempfile
+
+    if os.environ.get("FIXVERIFY_TEST_SEED") == "0" or not os.path.isdir(SEEDS):
+        return
+    target = os.path.join(os.environ["FIXVERIFY_CACHE"], "coacd")
+    for folder, _, names in os.walk(SEEDS):
+        for name in names:
+            src = os.path.join(folder, name)
+            dst = os.path.join(target, os.path.relpath(src, SEEDS))
+            if name.endswith(".npz") and not os.path.exists(dst):
+                os.makedirs(os.path.dirname(dst), exist_ok=True)
+                fd, tmp = tempfile.mkstemp(dir=os.path.dirname(dst), suffix=".tmp")
+                os.close(fd)
+                shutil.copyfile(src, tmp)
+                os.replace(tmp, dst)
+
+
+_seed_cache()
 
 
 @pytest.fixture(scope="session")

@@ -54,6 +54,33 @@ def test_corrupt_cache_entry_is_recomputed(small_cube, tmp_path, monkeypatch):
     np.testing.assert_array_equal(again[0][0], pieces[0][0])
 
 
+def test_seeded_decomposition_is_what_coacd_makes_today(tmp_path, monkeypatch):
+    """tests/data/coacd_cache (scripts/seed_test_cache.py) stands in for CoACD in the
+    suite: the bundled bracket's entry must be there (else the seeds are stale: intake or
+    the options changed, and the suite decomposes everything again) and equal, bit for
+    bit, a fresh decomposition."""
+    from fixverify import load_part
+    from fixverify.geometry.decompose import CoacdOptions, _key, _load, decompose_part
+
+    from .conftest import SCENES, SEEDS
+
+    part = load_part(os.path.join(SCENES, "bracket.stl"))
+    own = part.unit_original_vertices is not None  # decompose_part's frame
+    key = _key(part.unit_original_vertices if own else part.vertices,
+               part.original_faces if own else part.faces, CoacdOptions())
+    seeded = os.path.join(SEEDS, key[:2], key + ".npz")
+    assert os.path.exists(seeded), "stale seeds: run python scripts/seed_test_cache.py"
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    fresh, info = decompose_part(part)
+    assert not info["cached"] and info["key"] == key
+    old = _load(seeded)
+    assert len(old) == len(fresh)
+    scale = part.scale if own else 1.0
+    for (ov, of), (nv, nf) in zip(old, fresh):
+        np.testing.assert_array_equal(ov * scale, nv)
+        np.testing.assert_array_equal(of, nf)
+
+
 @pytest.mark.slow
 def test_plan_file_byte_identical_across_processes_and_threads(small_cube_stl, tmp_path):
     texts = []

@@ -34,7 +34,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
-           "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
+           "on_model", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -390,17 +390,39 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     nrm = np.ascontiguousarray(part.normals)
     disc = _disc_ok(tri, np.ascontiguousarray(centroids), nrm, np.arange(n), nrm,
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
+    every = np.ones(n, bool)
+    approach = _approach_ok(part, r, disc & allow)
+    mask = disc & approach & allow
+    share = float(part.areas[mask].sum() / part.areas.sum())
+    geometric = Contactable(float(radius), mask, disc, every, approach, allow, share)
+    if pieces is None and collision is None:
+        return geometric
+    return on_model(part, geometric, pieces, collision, unit_radius=r)
+
+
+def on_model(part: Part, geometric: Contactable, pieces, collision=None,
+             unit_radius: float | None = None) -> Contactable:
+    """The surface ``geometric`` (:func:`contactable` without a collision model) cut down
+    to where the convex ``pieces`` reproduce it (``collision``, :func:`on_collision_surface`
+    of them, when the caller has it) and the pin's ball tip lands on the contact, not
+    beside it. A subset of ``geometric``: a free motion there is one here too, so the
+    planner tests that before it pays for the decomposition. Each triangle's disc and
+    approach tests do not depend on the others, so this equals :func:`contactable` given
+    the pieces."""
+    _, _, scale = _frame(part)
+    r = geometric.radius / scale if unit_radius is None else float(unit_radius)
     if collision is None:
-        collision = np.ones(n, bool) if pieces is None else on_collision_surface(part, pieces)
+        collision = on_collision_surface(part, pieces)
     if pieces is not None:  # and the ball tip lands on the contact, not beside it
         collision = collision.copy()
-        at = np.flatnonzero(collision & disc & allow)
+        at = np.flatnonzero(collision & geometric.disc & geometric.allowed)
         collision[at] = tip_clear(part, pieces, part.centroids[at], -part.normals[at],
                                   r * scale)
-    approach = _approach_ok(part, r, disc & allow & collision)
-    mask = disc & collision & approach & allow
+    approach = geometric.approach & collision
+    mask = geometric.mask & collision
     share = float(part.areas[mask].sum() / part.areas.sum())
-    return Contactable(float(radius), mask, disc, collision, approach, allow, share)
+    return Contactable(geometric.radius, mask, geometric.disc, collision, approach,
+                       geometric.allowed, share)
 
 
 #: Kinds of a pin fault (:func:`pin_faults`): the pin cannot be built there, or it can but

@@ -56,6 +56,7 @@ from .pins import (
     allowed_mask,
     contactable,
     on_collision_surface,
+    on_model,
     spaced,
 )
 
@@ -907,23 +908,18 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
     mixed_next = floor is not None and part.revolution is None
     found = _Ladder(problem, floor)
     tried: list[float] = []
-    collision = pieces = None  # where the collision model reproduces the surface: any radius
-    if ladder[0] > 0:
-        from ..geometry.decompose import decompose_part
-
-        pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
-        collision = on_collision_surface(part, pieces)
+    surfaces = _Surfaces(problem, user, coacd, use_cache, model=ladder[0] > 0)
     conts = []
     for k, r_unit in enumerate(ladder):
-        cont = contactable(part, r_unit * part.scale, user, unit_radius=r_unit,
-                           collision=collision, pieces=pieces if collision is not None else None)
+        cont = surfaces.for_search(r_unit)
         conts.append(cont)
         tried.append(r_unit * part.scale)
         kept = found.attempt(cont, np.full(n, r_unit), tried[-1],
                              k == len(ladder) - 1 and not mixed_next)
         if kept is not None:
-            return _PinSearch(*kept, tried, collision, found.trials, _floor_q(floor))
-    mixed = _mixed_pins(problem, user, ladder, conts, collision, pieces) if mixed_next else None
+            return _PinSearch(*kept, tried, surfaces.collision, found.trials, _floor_q(floor))
+    mixed = _mixed_pins(problem, ladder, surfaces) if mixed_next else None
+    collision = surfaces.collision
     if mixed is not None:
         kept = found.attempt(*mixed, "mixed", True, remember_free=False)
         if kept is not None:
@@ -998,14 +994,30 @@ def _describe_twist(u: np.ndarray) -> str:
     return f"{kind} ({', '.join(f'{x:+.3f}' for x in d)})"
 
 
+#: Visits of the one search on a surface that admits a free motion (no set on it can
+#: close): enough for a plan with seven separated contacts to show, not a search for Q.
+#: Visiting all 26,000 triangles of the flange's plane faces took 48 s, 2,000 took 7.4 s (a visit
+#: evaluates seven sets without form closure, each a min-norm-point problem).
+FREE_PLAN_VISITS = 500
+
+
 def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _PinSearch:
-    """Every contactable surface admits a free motion: one quick search (no kicks) at the
-    first, for a plan that says it is not form closure, and a warning naming the motion
-    and the remedies."""
+    """Every contactable surface admits a free motion: one short search (no kicks, at
+    most FREE_PLAN_VISITS visits) at the first, for a plan that says it is not form
+    closure, and a warning naming the motion and the remedies."""
     from dataclasses import replace
 
     why, cont, radii = free_first
-    res = _search(replace(problem, kicks=0), cont.mask, radii, True)
+    res = _search(replace(problem, kicks=0, total=min(problem.total, FREE_PLAN_VISITS)),
+                  cont.mask, radii, True)
+    if res is None and problem.total > FREE_PLAN_VISITS:  # seven places take more visits
+        res = _search(replace(problem, kicks=0), cont.mask, radii, True)
+    if res is None:
+        raise OptionError(
+            f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
+            f"part ({why}), and {problem.total} visits found no seven separated places for "
+            f"a pin of radius {tried[0]:.3g} m; allow more visits (--max-visits), locate it "
+            "in its holes, or design a fixture of your own")
     res.free_motion = why
     warnings.warn(
         f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
@@ -1026,31 +1038,78 @@ def _floor_q(floor) -> float | None:
 MIXED_RADIUS_FLOOR = 1.0 / 32.0
 
 
-def _mixed_pins(problem: SearchProblem, user, ladder, conts, collision, pieces):
+def _mixed_pins(problem: SearchProblem, ladder, surfaces: _Surfaces):
     """Each triangle its largest pin, down to MIXED_RADIUS_FLOOR of the default radius: a
     sheet's broad faces keep the default pin and its edges, too thin for it, get thin ones
     (a toolmaker's choice too). Returns (Contactable of the union, radii (f,) in the input's
-    unit, 0 where no pin fits) or None when no triangle takes any pin."""
-    part = problem.part
+    unit, 0 where no pin fits) or None when no triangle takes any pin. The union is formed
+    first on the surfaces before the collision model cuts them, and only cut when it admits
+    no free motion (``surfaces.for_search``)."""
     steps = int(round(math.log2(1.0 / MIXED_RADIUS_FLOOR)))
-    thinner = [ladder[0] * 0.5 ** k for k in range(4, steps + 1)]
-    conts = list(conts) + [
-        contactable(part, r * part.scale, user, unit_radius=r, collision=collision,
-                    pieces=pieces if collision is not None else None) for r in thinner]
-    radii_ladder = list(ladder) + thinner
+    radii_ladder = list(ladder) + [ladder[0] * 0.5 ** k for k in range(4, steps + 1)]
+    union = _union(problem.part, radii_ladder, [surfaces.geometric(r) for r in radii_ladder])
+    if union is None or not surfaces.model_wanted or _free_motion(problem, union[0].mask):
+        return union
+    return _union(problem.part, radii_ladder, [surfaces.on_model(r) for r in radii_ladder])
+
+
+def _union(part: Part, radii_ladder, conts):
+    """(Contactable, radii (f,)): each triangle the largest radius of ``radii_ladder`` whose
+    surface in ``conts`` takes it; None when no triangle takes any."""
     radii = np.zeros(part.triangle_count)
     for r, c in zip(radii_ladder[::-1], conts[::-1]):  # the largest that fits, last written
         radii[c.mask] = r
     mask = radii > 0
     if not mask.any():
         return None
-    first = conts[0]
     union = Contactable(float(radii.max() * part.scale), mask,
                         np.logical_or.reduce([c.disc for c in conts]),
                         np.logical_or.reduce([c.collision for c in conts]),
-                        np.logical_or.reduce([c.approach for c in conts]), first.allowed,
+                        np.logical_or.reduce([c.approach for c in conts]), conts[0].allowed,
                         float(part.areas[mask].sum() / part.areas.sum()))
     return union, radii
+
+
+class _Surfaces:
+    """The contactable surface at each pin radius (the input's unit), before and after the
+    collision model cuts it (:func:`~fixverify.planning.pins.on_model`), the model (CoACD's
+    pieces) made on first need: a surface that admits a free motion before the cut admits
+    it after, so such a part fails fast without a decomposition (the flange of the corpus:
+    45 s of CoACD on a cold cache, for a plan that cannot close)."""
+
+    def __init__(self, problem: SearchProblem, user, coacd, use_cache: bool, model: bool):
+        self.problem, self.user, self.coacd, self.use_cache = problem, user, coacd, use_cache
+        self.model_wanted = model
+        self.collision = self._pieces = None
+        self._geometric: dict[float, Contactable] = {}
+        self._cut: dict[float, Contactable] = {}
+
+    def geometric(self, r_unit: float) -> Contactable:
+        if r_unit not in self._geometric:
+            part = self.problem.part
+            self._geometric[r_unit] = contactable(part, r_unit * part.scale, self.user,
+                                                  unit_radius=r_unit)
+        return self._geometric[r_unit]
+
+    def on_model(self, r_unit: float) -> Contactable:
+        if r_unit not in self._cut:
+            part = self.problem.part
+            if self._pieces is None:
+                from ..geometry.decompose import decompose_part
+
+                self._pieces, _ = decompose_part(part, self.coacd, use_cache=self.use_cache)
+                self.collision = on_collision_surface(part, self._pieces)
+            self._cut[r_unit] = on_model(part, self.geometric(r_unit), self._pieces,
+                                         self.collision, unit_radius=r_unit)
+        return self._cut[r_unit]
+
+    def for_search(self, r_unit: float) -> Contactable:
+        """The surface to search at ``r_unit``: cut by the model, unless it admits a free
+        motion before the cut (then the search is skipped on it anyway)."""
+        loose = self.geometric(r_unit)
+        if not self.model_wanted or _free_motion(self.problem, loose.mask) is not None:
+            return loose
+        return self.on_model(r_unit)
 
 
 def _apply_objective(problem: SearchProblem, cur: np.ndarray,

@@ -152,6 +152,7 @@ class Context:
     coacd_info: dict = field(default_factory=dict)  # what decompose_part said
     results: dict = field(default_factory=dict)  # name -> CheckResult, of earlier checks
     capped_scene: Scene | None = None  # built by the first capped check that needs it
+    simulate_always: bool = False  # run the trials whatever the analytic checks say
 
     @property
     def settings(self) -> SimSettings:
@@ -169,6 +170,18 @@ class Context:
     def simulable(self) -> bool:
         """Form closure on the mesh and on MuJoCo's contacts: the trials can run."""
         return self.quality > 0 and self.q_sim is not None and self.q_sim > 0
+
+    @property
+    def runs_trials(self) -> bool:
+        """The rigid and capped trials run: the set is simulable, or the caller asked for
+        them whatever the analytic checks say (``simulate_always``)."""
+        return self.simulable or self.simulate_always
+
+    @property
+    def trial_push(self) -> float:
+        """The largest trial magnitude (units of F): Q times the scale when the trials can
+        run; for a set that is not form closure (``simulate_always``), the controls' push."""
+        return self.quality * self.scale if self.simulable else self.push
 
     @property
     def push(self) -> float:
@@ -426,7 +439,7 @@ def _random_trials(ctx: Context, scene: Scene, mode: str, bound: float):
     """Random directions; magnitudes Q*scale (first) and U(0.5, 1] Q*scale."""
     dirs = ctx.rng.normal(size=(ctx.trials, 6))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    mags = ctx.quality * ctx.scale * np.concatenate(
+    mags = ctx.trial_push * np.concatenate(
         [[1.0], ctx.rng.uniform(TRIAL_MAGNITUDE_MIN, 1.0, ctx.trials - 1)])
     out = []
     for u, mg in zip(dirs, mags):
@@ -468,7 +481,7 @@ def _skipped(name: str, why: str = "needs form closure on the mesh and on MuJoCo
 
 def rigid(ctx: Context) -> CheckResult:
     """Random wrenches within Q against fixed fixtures: the part stays within the bound."""
-    if not ctx.simulable:
+    if not ctx.runs_trials:
         return _skipped("rigid")
     bound = ctx.rigid_bound(ctx.scale)
     trials = _random_trials(ctx, ctx.scene, "rigid", bound)
@@ -478,8 +491,17 @@ def rigid(ctx: Context) -> CheckResult:
         notes = (f"this fixture moves the part {ctx.amplification:.3g} times as far as its "
                  f"contacts give (Q = {ctx.quality:.3g}): MuJoCo's contacts and plungers were "
                  f"made {stiff:.3g} times stiffer to keep the drift bounds near {BOUND_TARGET:g} L",)
+    if not ctx.simulable:
+        held = sum(t.held for t in trials)
+        notes += (f"simulate_always: the set is not form closure (Q = {ctx.quality:.3g} on the "
+                  f"mesh, {ctx.q_sim if ctx.q_sim is not None else float('nan'):.3g} on MuJoCo's "
+                  f"contacts), pushed up to {ctx.trial_push:.3g} F: {held} of {len(trials)} "
+                  "trials held" + (" (theory and simulation disagree)" if held == len(trials)
+                                   else ""),)
     return _mode_result(ctx, "rigid", trials, bound, Reason.RIGID_DRIFT,
-                        extra={"amplification": ctx.amplification}, notes=notes)
+                        extra={"amplification": ctx.amplification,
+                               "analytic_gate": "off" if not ctx.simulable else "passed"},
+                        notes=notes)
 
 
 def _capped_scene(ctx: Context) -> Scene:
@@ -498,8 +520,10 @@ def _capped_bound(ctx: Context) -> float:
 
 def capped(ctx: Context) -> CheckResult:
     """Random wrenches within Q against plungers capped at F: the part stays put."""
-    if not ctx.simulable:
+    if not ctx.runs_trials:
         return _skipped("capped")
+    if ctx.wq_sim is None or not ctx.wq_sim.quality_capped > 0:  # simulate_always
+        return _skipped("capped", "MuJoCo's contacts have no Q_capped: no capped drift bound")
     bound = _capped_bound(ctx)
     trials = _random_trials(ctx, _capped_scene(ctx), "capped", bound)
     return _mode_result(ctx, "capped", trials, bound, Reason.CAPPED_SLIP)

@@ -231,6 +231,7 @@ def verify(
     use_cache: bool = True,
     locator_tolerance: float | None = None,
     prove_accuracy: bool = False,
+    simulate_always: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> Report:
     """Verify a plan or a designer's fixture in MuJoCo physics (module doc).
@@ -259,6 +260,11 @@ def verify(
         part displacement it causes.
     prove_accuracy : bool
         Displace each locator in MuJoCo and compare the part's motion with G^-1 dh.
+    simulate_always : bool
+        Run the rigid and capped trials even when the set is not form closure on the mesh
+        or on MuJoCo's contacts (their push is then CONTROL_PUSH_MIN F at least): what the
+        simulation does where theory says the part moves, for research and for
+        ``scripts/validate_verifier.py``. The verdict still counts every check.
     progress : callable(done, total), optional
         Called after every trial.
 
@@ -284,6 +290,7 @@ def verify(
                    scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
                    locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,
                    progress=progress)
+    ctx.simulate_always = bool(simulate_always)
     seconds = {"setup": time.perf_counter() - t0}
     results = []
     for check in CHECKS:
@@ -314,7 +321,8 @@ def _settings(ctx: Context) -> dict:
     s = ctx.settings.as_dict()
     s.update({"density": ctx.mass / ctx.part.volume, "gravity": bool(ctx.gravity),
               "coacd": ctx.coacd_info, "ramp_T": RAMP_T, "hold_T": HOLD_T,
-              "threshold_hold_T": THRESHOLD_HOLD_T, "lam": ctx.fixture.lam})
+              "threshold_hold_T": THRESHOLD_HOLD_T, "lam": ctx.fixture.lam,
+              "simulate_always": bool(ctx.simulate_always)})
     return s
 
 

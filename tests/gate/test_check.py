@@ -34,11 +34,19 @@ max_visits = 600
 
 
 @pytest.mark.slow
-def test_shipped_baseline_passes(capsys):
+@pytest.mark.xdist_group("gate")  # with the other users of the session's serial gate run
+def test_shipped_baseline_passes(capsys, shipped_gate_serial):
+    import io
+
+    from fixverify.cli import print_gate
+
     assert main(["check", f"{SCENES}/baseline.toml", "-j", "2"]) == 0
     out = capsys.readouterr().out
     for name in ("cube", "sausage", "bracket"):
         assert name in out
+    table = io.StringIO()
+    print_gate(shipped_gate_serial, table)
+    assert out == table.getvalue()  # two processes print what one does
 
 
 def test_regression_fails_with_junit(tmp_path, small_cube_stl, capsys):

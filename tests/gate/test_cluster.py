@@ -20,6 +20,9 @@ from fixverify.gate.cluster import cache_sharing, run_on_cluster  # noqa: E402
 from ..conftest import SCENES  # noqa: E402
 
 BASELINE = os.path.join(SCENES, "baseline.toml")
+# one worker runs these and test_check's shipped gate: the session's serial gate run
+# (conftest.shipped_gate_serial) is then made once, not once per worker
+pytestmark = pytest.mark.xdist_group("gate")
 
 
 def _same(a, b):

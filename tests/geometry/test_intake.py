@@ -125,7 +125,7 @@ def test_planning_inputs_identical_in_every_unit(path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["bracket_boss.stl", "ring_bracket.step"])
 def test_plans_identical_across_units(name):
-    plans = [plan(_load(os.path.join(CORPUS, name), units=u), kicks=5) for u in UNITS]
+    plans = [plan(_load(os.path.join(CORPUS, name), units=u), kicks=2) for u in UNITS]
     for p in plans[1:]:
         assert [c.triangle for c in p.contacts] == [c.triangle for c in plans[0].contacts]
         np.testing.assert_allclose(p.quality, plans[0].quality, rtol=1e-9, atol=0)

@@ -68,6 +68,16 @@ def test_not_form_closure_fails_with_escape_reason(cube_case):
     assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_FORM_CLOSURE
     (escape,) = r.controls
     assert not escape.held and escape.max_translation > 0.005 * part.size
+    assert r.check("rigid").status == "skip"
+    # simulate_always runs the trials anyway: seven pushes up from below cannot stop a
+    # push with a downward part, and the verdict still counts the closure check
+    s = verify(plan_from_dict(d), part=part, trials=6, simulate_always=True)
+    assert s.verdict is Verdict.FAIL and s.reason is Reason.NOT_FORM_CLOSURE
+    rigid = s.check("rigid")
+    assert rigid.status == "fail" and rigid.data["analytic_gate"] == "off"
+    assert rigid.data["trials"] == 6 and rigid.data["held"] < 6
+    assert s.settings["simulate_always"] is True
+    assert any("simulate_always" in n for n in rigid.notes)
 
 
 def test_inflated_quality_fails(cube_case):
