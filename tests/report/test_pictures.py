@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import io
 import os
 import re
@@ -66,6 +67,17 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
     body = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
     assert not re.search(r"(https?:)?//[a-z]", body)
     assert not re.search(r"<(script|link|iframe)", text)
+    # every check with its status and line, the contacts by the names the pictures use
+    # (roles as conditioning chose them), settings with units, no absolute path
+    for c in r.checks:
+        assert f"<td>{c.name}</td>" in body and html.escape(c.line) in body
+    for k in range(len(p.contacts)):
+        assert f"<tr><td>c{k + 1}</td>" in body
+    assert "locator (chosen)" in body and "clamp (chosen)" in body
+    assert "<td>part mass m</td>" in body and "<td>kg</td>" in body
+    assert "{'" not in body  # no raw Python dict
+    rel = os.path.relpath(part.source["path"], tmp_path)
+    assert f"<h1>fixverify: {rel}</h1>" in body and "<title>fixverify: bracket.stl</title>" in body
 
 
 def test_every_fixture_is_visible_in_the_picture(bracket_plan):
