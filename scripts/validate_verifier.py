@@ -135,18 +135,53 @@ def _fixture(part, pts, nrm, tri):
                    part=part)
 
 
+class _Late(Exception):
+    """A verification ran past --timeout."""
+
+
+def _verify_within(limit: float, *args, **kw):
+    """verify(), or _Late after ``limit`` seconds (a timer signal: MuJoCo steps return to
+    Python between steps, so the alarm lands there)."""
+    import signal
+
+    from fixverify import verify
+
+    def late(signum, frame):
+        raise _Late()
+
+    old = signal.signal(signal.SIGALRM, late)
+    signal.setitimer(signal.ITIMER_REAL, limit)
+    try:
+        return verify(*args, **kw)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
 def run_part(job) -> list[dict]:
-    """Draw and verify one part's fixtures (a worker process)."""
-    path, units, kind, count, seed, trials = job
+    """Draw and verify one part's fixtures (a worker process). A verification that runs
+    past the timeout is a row of its own (verdict TIMEOUT): the verifier has no time
+    budget, and some low-Q fixtures take minutes (tiny Q: stiffened contacts, small steps)."""
+    path, units, kind, count, seed, trials, limit = job
     warnings.simplefilter("ignore")
-    from fixverify import load_part, verify
+    from fixverify import load_part
 
     part = load_part(os.path.join(ROOT, path), units=units)
     rows = []
     for i, (pts, nrm, tri, label, t) in enumerate(draw_fixtures(part, count, seed)):
         t0 = time.perf_counter()
-        r = verify(_fixture(part, pts, nrm, tri), part=part, trials=trials, seed=i,
-                   simulate_always=True)
+        try:
+            r = _verify_within(limit, _fixture(part, pts, nrm, tri), part=part, trials=trials,
+                               seed=i, simulate_always=True)
+        except _Late:
+            rows.append({
+                "part": os.path.basename(path), "kind": kind, "index": i, "contacts": len(tri),
+                "lp_closure": label, "lp_t": t, "quality": float("nan"),
+                "quality_capped": float("nan"), "sim_held": False, "sim_ran": False,
+                "verdict": "TIMEOUT", "reason": f"over {limit:g} s", "threshold_hold": None,
+                "threshold_slip": None, "failed": "", "placement": "",
+                "seconds": time.perf_counter() - t0})
+            continue
         rigid = r.check("rigid")
         thr = r.check("threshold")
         hold = slip = None
@@ -170,7 +205,9 @@ def _bin(q: float) -> str:
 
 
 def tables(rows: list[dict]) -> str:
-    """The page's tables as markdown."""
+    """The page's tables as markdown (verifications past the timeout counted apart)."""
+    late = [r for r in rows if r["verdict"] == "TIMEOUT"]
+    rows = [r for r in rows if r["verdict"] != "TIMEOUT"]
     out = []
     out.append("| Q bin | theory closure, sim held | closure, sim moved | non-closure, sim "
                "held (false PASS risk) | non-closure, sim moved |")
@@ -205,6 +242,9 @@ def tables(rows: list[dict]) -> str:
                f"{sum(r['verdict'] == 'PASS' and not r['lp_closure'] for r in rows)}; "
                f"non-closures the trials held with the gate off: "
                f"{sum(r['sim_held'] and not r['lp_closure'] for r in rows)}.")
+    out.append(f"Verifications past the timeout (not in the tables above): {len(late)} "
+               f"({sum(r['lp_closure'] for r in late)} of them LP closures"
+               + (", on " + ", ".join(sorted({r['part'] for r in late})) if late else "") + ").")
     out.append(f"Threshold (capped pins, along the weakest capped direction): held at 0.95 "
                f"Q_capped F and slipped at 1.05 in {sum(r['threshold_hold'] and r['threshold_slip'] for r in thr)} "
                f"of {len(thr)} fixtures whose threshold ran: the slip force lies in (0.95, 1.05] "
@@ -213,7 +253,7 @@ def tables(rows: list[dict]) -> str:
 
 
 def disagreements(rows: list[dict]) -> str:
-    bad = [r for r in rows if r["lp_closure"] != r["sim_held"] or (
+    bad = [r for r in rows if r["verdict"] == "TIMEOUT" or r["lp_closure"] != r["sim_held"] or (
         r["lp_closure"] and r["quality"] >= 1e-2 and r["verdict"] != "PASS")]
     if not bad:
         return "None."
@@ -233,6 +273,8 @@ def plots(rows: list[dict], folder: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     os.makedirs(folder, exist_ok=True)
+    secs = [r["seconds"] for r in rows]
+    rows = [r for r in rows if r["verdict"] != "TIMEOUT"]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     q = np.array([r["quality"] for r in rows if r["lp_closure"]])
     held = np.array([r["sim_held"] for r in rows if r["lp_closure"]])
@@ -244,8 +286,8 @@ def plots(rows: list[dict], folder: str) -> list[str]:
     ax[0].set_ylabel("fixtures")
     ax[0].set_title("LP closures: what the simulation did")
     ax[0].legend()
-    secs = [r["seconds"] for r in rows]
     ax[1].hist(secs, bins=30)
+    ax[1].set_yscale("log")
     ax[1].set_xlabel("seconds a verification")
     ax[1].set_title(f"time per verification (median {np.median(secs):.2f} s)")
     fig.tight_layout()
@@ -285,11 +327,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--parts", type=int, default=len(PARTS), help="the first N parts only")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="seconds a verification may take before it counts as TIMEOUT")
     ap.add_argument("--no-page", action="store_true", help="write nothing under docs/")
     a = ap.parse_args(argv)
     parts = PARTS[:a.parts]
     per = max(2, a.fixtures // len(parts))
-    jobs = [(p, u, kind, per, a.seed + 1000 * i, a.trials) for i, (p, u, kind) in enumerate(parts)]
+    jobs = [(p, u, kind, per, a.seed + 1000 * i, a.trials, a.timeout)
+            for i, (p, u, kind) in enumerate(parts)]
     t0 = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
@@ -314,7 +359,8 @@ def main(argv=None) -> int:
         os.replace(os.path.join(folder, "fixtures.csv.tmp"), os.path.join(folder, "fixtures.csv"))
         command = "python scripts/validate_verifier.py" + (
             f" --fixtures {a.fixtures}" if a.fixtures != 2000 else "") + (
-            f" --trials {a.trials}" if a.trials != 12 else "")
+            f" --trials {a.trials}" if a.trials != 12 else "") + (
+            f" --timeout {a.timeout:g}" if a.timeout != 600.0 else "")
         write_atomic(os.path.join(ROOT, "docs", "validation.md"), page(rows, command, seconds, images))
         print("wrote docs/validation.md")
     return 0

@@ -16,7 +16,7 @@ validate = pytest.importorskip("validate_verifier")
 
 @pytest.mark.slow
 def test_sample_of_the_study_on_the_cube_agrees_with_theory():
-    rows = validate.run_part(("fixverify/scenes/cube.stl", None, "convex", 6, 0, 3))
+    rows = validate.run_part(("fixverify/scenes/cube.stl", None, "convex", 6, 0, 3, 600.0))
     assert len(rows) == 6 and sum(r["lp_closure"] for r in rows) == 3  # half closures
     for r in rows:
         assert r["sim_ran"]  # simulate_always: the trials ran whatever the theory said
