@@ -170,33 +170,28 @@ def run_part(job) -> list[dict]:
     rows = []
     for i, (pts, nrm, tri, label, t) in enumerate(draw_fixtures(part, count, seed)):
         t0 = time.perf_counter()
+        row = {"part": os.path.basename(path), "kind": kind, "index": i, "contacts": len(tri),
+               "lp_closure": label, "lp_t": t, "quality": float("nan"),
+               "quality_capped": float("nan"), "sim_held": False, "sim_ran": False,
+               "verdict": "TIMEOUT", "reason": f"over {limit:g} s", "threshold_hold": None,
+               "threshold_slip": None, "failed": "", "placement": ""}
         try:
             r = _verify_within(limit, _fixture(part, pts, nrm, tri), part=part, trials=trials,
                                seed=i, simulate_always=True)
         except _Late:
-            rows.append({
-                "part": os.path.basename(path), "kind": kind, "index": i, "contacts": len(tri),
-                "lp_closure": label, "lp_t": t, "quality": float("nan"),
-                "quality_capped": float("nan"), "sim_held": False, "sim_ran": False,
-                "verdict": "TIMEOUT", "reason": f"over {limit:g} s", "threshold_hold": None,
-                "threshold_slip": None, "failed": "", "placement": "",
-                "seconds": time.perf_counter() - t0})
+            rows.append({**row, "seconds": time.perf_counter() - t0})
             continue
-        rigid = r.check("rigid")
-        thr = r.check("threshold")
-        hold = slip = None
+        rigid, thr, closure = r.check("rigid"), r.check("threshold"), r.check("closure")
+        row.update(
+            quality=closure.data["quality"], quality_capped=closure.data["quality_capped"],
+            sim_ran=rigid.status != "skip",
+            sim_held=rigid.status != "skip" and rigid.data["held"] == rigid.data["trials"],
+            verdict=r.verdict.name, reason=r.reason.name,
+            failed=" ".join(c.name for c in r.checks if c.status == "fail"),
+            placement=r.check("placement").line)
         if thr.status != "skip":
-            hold, slip = thr.trials[0].held, not thr.trials[1].held
-        rows.append({
-            "part": os.path.basename(path), "kind": kind, "index": i, "contacts": len(tri),
-            "lp_closure": label, "lp_t": t, "quality": r.check("closure").data["quality"],
-            "quality_capped": r.check("closure").data["quality_capped"],
-            "sim_held": rigid.status != "skip" and rigid.data["held"] == rigid.data["trials"],
-            "sim_ran": rigid.status != "skip", "verdict": r.verdict.name,
-            "reason": r.reason.name, "threshold_hold": hold, "threshold_slip": slip,
-            "failed": " ".join(c.name for c in r.checks if c.status == "fail"),
-            "placement": r.check("placement").line,
-            "seconds": time.perf_counter() - t0})
+            row.update(threshold_hold=thr.trials[0].held, threshold_slip=not thr.trials[1].held)
+        rows.append({**row, "seconds": time.perf_counter() - t0})
     return rows
 
 

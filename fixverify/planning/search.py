@@ -40,6 +40,7 @@ from ..geometry.sampling import SurfaceSampler
 from ..geometry.wrench import (
     _gram_rows,
     _interior_quality,
+    _nearest_facet,
     _objective7_s,
     _quality7,
     _simplex_state,
@@ -232,33 +233,6 @@ def _refactor(w, ainv, gram, big):
         _gram_rows(ainv, gram)
         return status, _interior_quality(ainv)
     return status, _objective7_s(w, np.empty((7, 7)), np.empty((7, 7)), big)
-
-
-@numba.njit(cache=True, nogil=True)
-def _nearest_facet(ainv):
-    """The vertex k of a form-closure 7-set whose opposite facet is nearest the origin
-    (Q = beta_k / |g_k|, rows of ``ainv`` as in ``_simplex_state``).
-
-    Replacing any member by a wrench x leaves Q at most max(Q, n . x) with n that facet's
-    outward unit normal (the new set's support in direction n), and n . x = Q -
-    lambda_k(x) / |g_k|, lambda_k(x) = g_k . x + beta_k. So a swap gains more than ``g``
-    only when lambda_k(x) < -g |g_k|: a candidate on the inner side of the nearest facet's
-    plane gains nothing, whichever member it replaces. The sweep skips those when only
-    gains above ``min_gain`` |Q| count (refinement), testing at half of it so that rounding
-    of lambda cannot skip a swap the full evaluation would take: the plans are the same as
-    without the test, and the default cube plan's refinement takes 0.55 of the time.
-    """
-    best = np.inf
-    kb = 0
-    for k in range(7):
-        g2 = 0.0
-        for r in range(6):
-            g2 += ainv[k, r] * ainv[k, r]
-        v = ainv[k, 6] / np.sqrt(g2)
-        if v < best:
-            best = v
-            kb = k
-    return kb
 
 
 def _sweep(surface, rule, state, cand, trace):
