@@ -400,7 +400,7 @@ def cmd_run(a) -> int:
     report = _with_progress(a, "trials", "trial", verify, result, part=part, **_verify_kwargs(a))
     _report_out(a, report, {"plan": plan_to_dict(result), "report": report.as_dict()})
     if a.html:
-        from .report.pictures import write_html
+        from .report.page import write_html
 
         write_html(a.html, result, report, part)
     if not a.json:
@@ -491,9 +491,14 @@ def cmd_check(a) -> int:
         raise OptionError("-o/--output goes with --init (the baseline to write)")
     if not a.baseline:
         raise OptionError("give a baseline TOML, or --init DIR -o baseline.toml to write one")
-    results = _run_gate(a, read_baseline(a.baseline))
+    parts = read_baseline(a.baseline)
+    if a.html:
+        parts = _with_pages(parts, a.html)
+    results = _run_gate(a, parts)
     if a.junit:
         write_junit(a.junit, results)
+    if a.html:
+        _write_gate_pages(a.html, results, a.baseline)
     if a.update:
         update_baseline(a.baseline, results)
     if a.json:
@@ -509,6 +514,30 @@ def cmd_check(a) -> int:
     if a.update and not any(r.error for r in results):
         return 0
     return _gate_exit(results)
+
+
+def _with_pages(parts, index: str):
+    """The parts, each asking for its page beside the gate's page: INDEX_parts/NAME.html."""
+    import dataclasses
+    import re
+
+    folder = os.path.splitext(index)[0] + "_parts"
+    return [dataclasses.replace(p, page=os.path.join(folder, re.sub(r"[^A-Za-z0-9_.-]", "_", p.name)
+                                                     + ".html")) for p in parts]
+
+
+def _write_gate_pages(index: str, results, baseline: str) -> None:
+    """The gate's page and each part's page (atomically; a part that errored has none)."""
+    from .atomic import write_atomic
+    from .report.page import gate_html
+
+    pages = {}
+    for r in results:
+        if r.page is not None:
+            os.makedirs(os.path.dirname(r.part.page) or ".", exist_ok=True)
+            write_atomic(r.part.page, r.page.encode("utf-8"))
+            pages[r.part.name] = r.part.page
+    write_atomic(index, gate_html(index, results, pages, os.path.basename(baseline)).encode("utf-8"))
 
 
 def print_gate(results, out=None) -> None:
@@ -618,6 +647,9 @@ def plot_args(p) -> None:
 def check_args(p) -> None:
     p.add_argument("baseline", nargs="?", help="baseline TOML (see fixverify.check)")
     p.add_argument("--junit", help="write JUnit XML")
+    p.add_argument("--html", metavar="PAGE",
+                   help="write one HTML page for the run (a row per part) and each part's own "
+                        "report beside it, in PAGE's name + _parts/")
     p.add_argument("--update", action="store_true", help="rewrite the baseline with today's Q")
     p.add_argument("-j", "--jobs", type=int, default=0,
                    help="parallel parts, or workers of --scheduler local (default: cores)")

@@ -60,6 +60,9 @@ class BaselinePart:
     tolerance: float
     verify: bool
     plan: dict
+    #: where this part's HTML report will be written (``check --html``): the check makes
+    #: the page's text and returns it; the caller writes it
+    page: str | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,7 @@ class CheckResult:
     message: str
     seconds: float
     error: bool = False  # the check itself raised: a JUnit error, exit code 2
+    page: str | None = None  # the part's HTML report, when its baseline entry asked for it
 
     @property
     def delta(self) -> float | None:
@@ -170,7 +174,7 @@ def _check_one(bp: BaselinePart) -> CheckResult:
         p = plan(bp.mesh, **bp.plan)
     except FixverifyError as exc:
         return CheckResult(bp, None, None, False, f"cannot plan: {exc}", time.perf_counter() - t)
-    verdict = None
+    verdict = r = None
     ok = p.quality >= bp.quality - bp.tolerance
     msg = "ok" if ok else f"Q {p.quality:.6g} < baseline {bp.quality:.6g} - {bp.tolerance:g}"
     if bp.verify:
@@ -181,7 +185,12 @@ def _check_one(bp: BaselinePart) -> CheckResult:
         if not r.passed:
             ok = False
             msg = (msg + "; " if msg != "ok" else "") + f"verify {verdict}: {r.reason.message}"
-    return CheckResult(bp, p.quality, verdict, ok, msg, time.perf_counter() - t)
+    page = None
+    if bp.page:
+        from ..report.page import page_html
+
+        page = page_html(bp.page, p, r)
+    return CheckResult(bp, p.quality, verdict, ok, msg, time.perf_counter() - t, page=page)
 
 
 def run_check(parts: list[BaselinePart], jobs: int = 1, progress=None) -> list[CheckResult]:

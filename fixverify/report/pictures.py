@@ -1,4 +1,4 @@
-"""Pictures and pages: the fixture picture, the Q-trace plot, the self-contained HTML report.
+"""Pictures: the fixture picture and the Q-trace plot (the HTML page is :mod:`.page`).
 
 The picture is rendered headless with MuJoCo's renderer (``MUJOCO_GL=egl`` works on a
 CPU-only machine through Mesa); where no GL context can be made it falls back to
@@ -8,8 +8,6 @@ one camera (a greedy cover over 26 directions).
 
 from __future__ import annotations
 
-import base64
-import html
 import io
 import os
 from dataclasses import dataclass
@@ -19,7 +17,7 @@ import numpy as np
 from ..atomic import write_atomic
 from ..geometry.mesh import Part
 
-__all__ = ["Picture", "cover_views", "draw_plan", "plot_trace", "render_plan", "write_html"]
+__all__ = ["Picture", "cover_views", "draw_plan", "plot_trace", "render_plan"]
 
 _VIEW_DIRS = np.array(
     [d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], dtype=float
@@ -624,117 +622,3 @@ def plot_trace(plan, path: str | None = None) -> bytes:
     if path:
         write_atomic(path, data)
     return data
-
-
-#: The report's settings as the page shows them: (label, unit); unlisted keys are shown
-#: under their own name, without a unit.
-SETTING_UNITS = {
-    "size": ("part size L (bounding-box diagonal)", "m"), "mass": ("part mass m", "kg"),
-    "force": ("force budget F", "N"), "density": ("density", "kg/m^3"),
-    "time_scale": ("time unit T", "s"), "timestep": ("MuJoCo timestep", "s"),
-    "integrator": ("integrator", ""), "solref": ("contact solref (time constant, damping)", "s, -"),
-    "solimp": ("contact solimp", "-, -, m"), "fixture_radius": ("fixture tip radius", "m"),
-    "margin": ("contact margin", "m"), "plunger_kp": ("plunger stiffness", "N/m"),
-    "plunger_mass": ("plunger mass", "kg"), "stiffening": ("stiffening of contacts", "x"),
-    "gravity": ("gravity", ""), "ramp_T": ("push ramp", "T"), "hold_T": ("push hold", "T"),
-    "threshold_hold_T": ("threshold hold", "T"), "lam": ("lam (torque weight)", "1/m"),
-    "simulate_always": ("trials whatever the analytic checks say", ""),
-}
-
-
-def _cell(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, (list, tuple)):
-        return ", ".join(_cell(x) for x in v)
-    return html.escape(str(v))
-
-
-def _html_tables(plan, rd: dict) -> dict:
-    """The page's tables (HTML rows): contacts by their names and roles, every check with
-    its status, the trials, the controls, the settings with their units."""
-    names = rd["contacts"]["names"] or [f"c{i + 1}" for i in range(len(plan.contacts))]
-    roles = list(rd["contacts"].get("roles") or [None] * len(names))
-    acc = next((c.get("accuracy") for c in rd["checks"] if c["name"] == "accuracy"), None) or {}
-    for kind, label in (("locators", "locator"), ("clamps", "clamp")):  # chosen by conditioning
-        for n in acc.get(kind, ()):
-            if n in names and roles[names.index(n)] is None:
-                roles[names.index(n)] = f"{label} (chosen)"
-    radii = plan.pin_radii
-    contacts = "".join(
-        f"<tr><td>{html.escape(n)}</td><td>{html.escape(r or '')}</td><td>{c.triangle}</td>"
-        f"<td>{' '.join(f'{v:+.4f}' for v in c.point)}</td>"
-        f"<td>{' '.join(f'{v + 0.0:+.3f}' for v in c.normal)}</td><td>{rad:.4g}</td></tr>"
-        for n, r, c, rad in zip(names, roles, plan.contacts, radii))
-    mark = {"pass": "pass", "fail": "FAIL", "skip": "skip"}
-    checks = "".join(
-        f'<tr class="{c["status"]}"><td>{html.escape(c["name"])}</td><td>{mark[c["status"]]}</td>'
-        f"<td>{html.escape(c['line'])}</td></tr>" for c in rd["checks"])
-    modes = ""
-    for m in ("rigid", "capped"):
-        if rd[m]:
-            x = rd[m]
-            modes += (f"<tr><td>{m}</td><td>{x['held']}/{x['trials']}</td>"
-                      f"<td>{x['max_translation_fraction']:.2g} L</td><td>{x['max_rotation']:.2g} rad</td>"
-                      f"<td>{x['drift_bound_fraction']:.2g} L</td><td>{x['max_fixture_force']:.3g} N</td></tr>")
-    ctrl = "".join(f"<tr><td>{html.escape(c['kind'])}</td><td>{'moved' if not c['held'] else 'HELD'}</td>"
-                   f"<td>{c['max_translation']:.3g} m</td></tr>" for c in rd["controls"] + rd["threshold"])
-    settings = "".join(
-        f"<tr><td>{html.escape(SETTING_UNITS.get(k, (k, ''))[0])}</td><td>{_cell(v)}</td>"
-        f"<td>{html.escape(SETTING_UNITS.get(k, (k, ''))[1])}</td></tr>"
-        for k, v in rd["settings"].items() if k != "coacd")
-    coacd = rd["settings"].get("coacd") or {}
-    settings += (f"<tr><td>convex pieces (CoACD)</td><td>{_cell(coacd.get('pieces'))}"
-                 f"{' (the convex hull)' if coacd.get('convex') else ''}</td><td></td></tr>")
-    return {"contacts": contacts, "checks": checks, "modes": modes, "controls": ctrl,
-            "settings": settings}
-
-
-def _relative(target, page_path: str) -> str:
-    """``target`` relative to the page's folder (the page is kept and moved with its part)."""
-    if not target:
-        return "(in memory)"
-    try:
-        return os.path.relpath(os.path.abspath(str(target)), os.path.dirname(os.path.abspath(page_path)))
-    except ValueError:  # another drive
-        return os.path.basename(str(target))
-
-
-def write_html(path: str, plan, report, part: Part | None = None) -> None:
-    """One self-contained page: the verdict and its reason, every check line and note,
-    the contacts by name, the trials, the pictures and the settings with their units (no
-    network; the part's path relative to the page)."""
-    picture, backend = render_plan(plan, part=part, verdict=report.verdict.name)
-    trace = plot_trace(plan)
-    rd = report.as_dict()
-    e = html.escape
-    t = _html_tables(plan, rd)
-
-    def img(data):
-        return f'<img alt="" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
-
-    name = _relative(plan.mesh.get("path"), path)
-    colour = "#1a7f37" if report.passed else "#cf222e"
-    q_sim = rd["quality_sim"]
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>fixverify: {e(os.path.basename(name))}</title>
-<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}
-table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:3px 8px;font-size:90%}}
-tr.fail td{{background:#ffebe9}}tr.skip td{{color:#888}}
-img{{max-width:100%}}.v{{font-size:150%;color:{colour};font-weight:bold}}</style></head><body>
-<h1>fixverify: {e(name)}</h1>
-<p class="v">{e(rd['verdict'])}: {e(rd['reason_message'])}</p>
-<p>Q = {plan.quality:.6g}, Q_capped = {plan.quality_capped:.6g}, Q from MuJoCo's contacts = {'none' if q_sim is None else format(q_sim, '.6g')};
-lam = {plan.lam:.6g} ({e(plan.lam_option)}); {plan.mesh.get('triangles')} triangles;
-search {e(plan.search.mode)}, seed {plan.search.seed}, {plan.search.visits} visits, {plan.search.changes} changes.</p>
-<h2>Checks</h2><table><tr><th>check</th><th>status</th><th>what it found</th></tr>{t['checks']}</table>
-{''.join(f'<p>note: {e(n)}</p>' for n in rd['notes'])}
-<h2>Fixtures</h2>{img(picture)}<p>rendered with {e(backend)}</p>
-<table><tr><th>name</th><th>role</th><th>triangle</th><th>point (m)</th><th>inward normal</th><th>pin radius (m)</th></tr>{t['contacts']}</table>
-<h2>Trials</h2><table><tr><th>mode</th><th>held</th><th>max drift</th><th>max rotation</th><th>bound</th><th>max fixture force</th></tr>{t['modes']}</table>
-<table><tr><th>control / threshold</th><th>outcome</th><th>max translation</th></tr>{t['controls']}</table>
-<h2>Search</h2>{img(trace)}
-<h2>Settings</h2><table><tr><th>setting</th><th>value</th><th>unit</th></tr>{t['settings']}</table>
-<p>MuJoCo {e(rd['mujoco_version'])}</p>
-</body></html>
-"""
-    write_atomic(path, page.encode("utf-8"))

@@ -104,13 +104,15 @@ class TrialResult:
     max_fixture_force: float  # N
     warnings: int
     hold_T: float = HOLD_T  # how long the full push was held, in T
+    #: (k,) normal force on each fixture at the trial's last step, N (the report's arrows)
+    fixture_forces: tuple[float, ...] = ()
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "direction": list(self.direction),
                 "magnitude": self.magnitude, "held": self.held,
                 "max_translation": self.max_translation, "max_rotation": self.max_rotation,
                 "max_fixture_force": self.max_fixture_force, "warnings": self.warnings,
-                "hold_T": self.hold_T}
+                "hold_T": self.hold_T, "fixture_forces": list(self.fixture_forces)}
 
 
 @dataclass(frozen=True)
@@ -302,7 +304,23 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
             break
     held = max_t <= bound and rho * max_r <= bound
     return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
-                       max_r, max_f, int(np.sum(d.warning.number)), float(hold_t))
+                       max_r, max_f, int(np.sum(d.warning.number)), float(hold_t),
+                       fixture_forces(scene))
+
+
+def fixture_forces(scene: Scene) -> tuple[float, ...]:
+    """(k,) the normal force each fixture's geom carries now, N (summed over its contacts)."""
+    m, d = scene.model, scene.data
+    index = {g: k for k, g in enumerate(scene.fixture_geoms)}
+    out = np.zeros(len(scene.fixture_geoms))
+    force6 = np.empty(6)
+    for c in range(d.ncon):
+        con = d.contact[c]
+        k = index.get(int(con.geom1), index.get(int(con.geom2)))
+        if k is not None and con.efc_address >= 0:
+            mujoco.mj_contactForce(m, d, c, force6)
+            out[k] += float(force6[0])
+    return tuple(float(x) for x in out)
 
 
 # --------------------------------------------------------------------------------------

@@ -65,6 +65,26 @@ def test_regression_fails_with_junit(tmp_path, small_cube_stl, capsys):
     assert "FAIL" in capsys.readouterr().out
 
 
+def test_gate_page_links_every_part(tmp_path, small_cube_stl):
+    # a regressed (plan-only) part and one that cannot plan (its mesh is missing): the page
+    # says so, the part that planned links its own report, the other has none
+    path = _baseline(tmp_path, small_cube_stl, 0.5, extra="")
+    with open(path, "a") as fh:
+        fh.write('\n[[part]]\nname = "gone"\nmesh = "nothere.stl"\nquality = 0.1\n')
+    page = tmp_path / "out" / "gate.html"
+    page.parent.mkdir()
+    assert main(["check", path, "--html", str(page), "-q", "-j", "1"]) == 1
+    text = page.read_text()
+    assert "2 of 2 parts failed" in text and "cannot plan" in text
+    assert '<a href="gate_parts/small.html">small</a>' in text
+    assert "<td>gone</td>" in text and "nothere.stl" in text
+    assert text.count('<tr class="fail">') == 2
+    own = (tmp_path / "out" / "gate_parts" / "small.html").read_text()
+    assert "planned, not verified" in own and 'data-fv' not in own.split("<script>")[0]
+    assert "FV.start(" in own  # its 3-D view
+    assert not (tmp_path / "out" / "gate_parts" / "gone.html").exists()
+
+
 @pytest.mark.parametrize("text, message", [
     ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 'high'\n", "'quality' must be"),
     ("[[part]]\nname = 'a'\nmesh = 'c.stl'\n", "missing 'quality'"),

@@ -13,7 +13,8 @@ import pytest
 
 from fixverify import plan
 from fixverify.geometry.mesh import load_part
-from fixverify.report.pictures import choose_views, plot_trace, render_plan, write_html
+from fixverify.report.page import write_html
+from fixverify.report.pictures import choose_views, plot_trace, render_plan
 from fixverify.sim.verify import verify
 
 from ..conftest import ROOT, SCENES
@@ -64,9 +65,13 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
     write_html(str(path), p, r, part)
     text = path.read_text()
     assert "data:image/png;base64," in text and r.verdict.name in text
+    # the page's own HTML, without its embedded script, pictures and scene (the browser
+    # test, test_page_browser.py, shows that no request leaves the page)
     body = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
+    body = re.sub(r"<script>.*?</script>", "", body, flags=re.S)
     assert not re.search(r"(https?:)?//[a-z]", body)
-    assert not re.search(r"<(script|link|iframe)", text)
+    assert not re.search(r"<(script|link|iframe)[ >]", body)
+    assert not re.search(r"<script [^>]*src=|<link ", text)  # nothing loaded from outside
     # every check with its status and line, the contacts by the names the pictures use
     # (roles as conditioning chose them), settings with units, no absolute path
     for c in r.checks:
@@ -78,6 +83,30 @@ def test_html_is_self_contained(bracket_plan, tmp_path):
     assert "{'" not in body  # no raw Python dict
     rel = os.path.relpath(part.source["path"], tmp_path)
     assert f"<h1>fixverify: {rel}</h1>" in body and "<title>fixverify: bracket.stl</title>" in body
+
+
+def test_the_scene_of_the_3d_view_names_its_nodes_as_the_table(bracket_plan):
+    # the GLB the page embeds: node "part" and c1..c7, pins in their roles' colours
+    import trimesh
+
+    from fixverify.report.page import contact_roles, scene_glb
+
+    part, p = bracket_plan
+    r = verify(p, part=part, trials=1)
+    names = [f"c{k + 1}" for k in range(7)]
+    roles = contact_roles(p, r.as_dict())
+    scene = trimesh.load(io.BytesIO(scene_glb(part, p, names, roles)), file_type="glb")
+    assert set(scene.graph.nodes_geometry) == {"part", *names}
+    body = scene.geometry["part"]
+    assert len(body.faces) == part.triangle_count
+    assert np.allclose(body.vertices, part.vertices - part.center_mass, atol=1e-6)
+    for k, n in enumerate(names):
+        pin = scene.geometry[n]
+        # the pin starts at its contact and runs out along the outward normal
+        axis = pin.vertices - (p.points[k] - part.center_mass)
+        assert np.all(axis @ p.normals[k] <= 1e-6)
+        red = pin.visual.material.baseColorFactor[1] < 100
+        assert red == roles[k].startswith("locator")
 
 
 def test_every_fixture_is_visible_in_the_picture(bracket_plan):
