@@ -376,6 +376,11 @@ def cmd_verify(a) -> int:
     target = _verify_target(a)
     report = _with_progress(a, "trials", "trial", verify, target, **_verify_kwargs(a))
     _report_out(a, report, report.as_dict())
+    if a.html:
+        from .planning.fixture import Fixture
+        from .report.page import FixtureView, write_html
+
+        write_html(a.html, FixtureView(target) if isinstance(target, Fixture) else target, report)
     if not a.json:
         print_report(report)
     return _verdict_exit(report)
@@ -609,6 +614,7 @@ def verify_args(p) -> None:
                    help="verify a fixture you designed (fixverify.fixture/1 TOML; README, "
                         "\"Verify your own fixture\")")
     _output_args(p, "the report (fixverify.report/1 JSON)")
+    p.add_argument("--html", help="write a self-contained HTML report (docs/report.md)")
     _add_verify_options(p, seed_flags=("--seed", "--verify-seed"))
 
 

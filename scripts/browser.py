@@ -14,6 +14,7 @@ import argparse
 import base64
 import io
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -103,7 +104,7 @@ def main(argv=None) -> int:
     ap.add_argument("--trial", type=int, help="show this trial's contact forces")
     ap.add_argument("--page", action="store_true", help="the whole window, not just the view")
     a = ap.parse_args(argv)
-    why = missing()
+    why = missing() or (None if os.path.isfile(a.report) else f"{a.report}: no such file")
     if why:
         print(f"error: {why}", file=sys.stderr)
         return 2

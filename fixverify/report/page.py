@@ -19,7 +19,8 @@ import base64
 import html
 import json
 import os
-from functools import lru_cache
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
 from importlib import resources
 
 import numpy as np
@@ -33,11 +34,13 @@ from .pictures import (
     _pin_geometry,
     _roles,
     fixture_names,
+    part_of,
     plot_trace,
     render_plan,
 )
 
-__all__ = ["SETTING_UNITS", "contact_roles", "gate_html", "page_html", "scene_glb", "write_html"]
+__all__ = ["SETTING_UNITS", "FixtureView", "contact_roles", "gate_html", "page_html",
+           "scene_glb", "write_html"]
 
 #: The report's settings as the page shows them: (label, unit); unlisted keys are shown
 #: under their own name, without a unit.
@@ -55,6 +58,49 @@ SETTING_UNITS = {
 }
 #: The 3-D view shows the contact forces of at most this many trials of each mode.
 VIEW_TRIALS = 5
+
+
+@dataclass(frozen=True)
+class FixtureView:
+    """A designer's fixture (:class:`fixverify.planning.fixture.Fixture`) as the page and
+    the pictures read a plan: its own names and roles, its Q, no search."""
+
+    fixture: object
+
+    @cached_property
+    def contacts(self) -> tuple:
+        from ..planning.search import Contact
+
+        f = self.fixture
+        return tuple(Contact(int(t), tuple(map(float, p)), tuple(map(float, n)))
+                     for t, p, n in zip(f.triangles, f.points, f.normals))
+
+    def __getattr__(self, name):  # points, normals, pin_radii, names, lam, reference_point...
+        if name == "fixture":  # not set yet (a copy being made)
+            raise AttributeError(name)
+        return getattr(self.fixture, name)
+
+    @property
+    def quality(self) -> float:
+        return self.fixture.wrench_quality.quality
+
+    @property
+    def quality_capped(self) -> float:
+        return self.fixture.wrench_quality.quality_capped
+
+    @property
+    def form_closure(self) -> bool:
+        return self.fixture.wrench_quality.form_closure
+
+    @property
+    def rho(self) -> float:
+        return self.fixture.part.rho
+
+    @property
+    def mesh(self) -> dict:
+        return dict(self.fixture.mesh, triangles=self.fixture.part.triangle_count)
+
+    search = None
 
 
 def _hex(rgba) -> str:
@@ -206,12 +252,9 @@ img{max-width:100%}.v{font-size:150%;font-weight:bold}.pass{color:#1a7f37}.FAIL,
 def page_html(path: str, plan, report=None, part: Part | None = None, view: bool = True) -> str:
     """The page :func:`write_html` writes, as text (``path`` is where it will live: paths on
     it are relative to it). Without a ``report`` the page shows the plan alone."""
-    from ..planning.files import part_for_plan
-
-    part = part_for_plan(plan, part)
+    part = part_of(plan, part)
     verdict = report.verdict.name if report is not None else None
     picture, backend = render_plan(plan, part=part, verdict=verdict)
-    trace = plot_trace(plan)
     rd = report.as_dict() if report is not None else _plan_only(plan)
     e = html.escape
     names = list(rd["contacts"]["names"] or fixture_names(plan))
@@ -230,6 +273,14 @@ def page_html(path: str, plan, report=None, part: Part | None = None, view: bool
         head = (f'<p class="v {"pass" if report.passed else rd["verdict"]}">{e(rd["verdict"])}: '
                 f'{e(rd["reason_message"])}</p>')
         sim_q = f", Q from MuJoCo's contacts = {'none' if q_sim is None else format(q_sim, '.6g')}"
+    if plan.search is None:  # a designer's fixture
+        src = plan.fixture.source
+        search_line = f"the fixture file {e(_relative(src, path) if src else '(in memory)')}."
+        search = ""
+    else:
+        s = plan.search
+        search_line = f"search {e(s.mode)}, seed {s.seed}, {s.visits} visits, {s.changes} changes."
+        search = f"<h2>Search</h2>{img(plot_trace(plan))}"
     view_html = (f"<h2>3-D view</h2><p>Drag to orbit, wheel to zoom, right-drag to pan; a "
                  f"button frames its pin; hover a pin for its name.</p>"
                  f"{_viewer(part, plan, report, names, roles)}") if view else ""
@@ -249,13 +300,13 @@ def page_html(path: str, plan, report=None, part: Part | None = None, view: bool
 {head}
 <p>Q = {plan.quality:.6g}, Q_capped = {plan.quality_capped:.6g}{sim_q};
 lam = {plan.lam:.6g} ({e(plan.lam_option)}); {plan.mesh.get('triangles')} triangles;
-search {e(plan.search.mode)}, seed {plan.search.seed}, {plan.search.visits} visits, {plan.search.changes} changes.</p>
+{search_line}</p>
 {checks}
 {view_html}
 <h2>Fixtures</h2>{img(picture)}<p>rendered with {e(backend)}</p>
 <table><tr><th>name</th><th>role</th><th>triangle</th><th>point (m)</th><th>inward normal</th><th>pin radius (m)</th></tr>{t['contacts']}</table>
 {trials}
-<h2>Search</h2>{img(trace)}
+{search}
 {settings}
 </body></html>
 """

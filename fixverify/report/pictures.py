@@ -120,14 +120,29 @@ _LIGHTS = (((-0.35, -0.55, -0.76), 0.45), ((0.6, 0.3, 0.74), 0.3), ((0.1, 0.7, -
 
 
 def fixture_names(plan) -> list[str]:
-    """Names of the fixtures, as a fixture file written from the plan calls them."""
-    return [f"c{k + 1}" for k in range(len(plan.contacts))]
+    """Names of the fixtures: a designer's fixture's own (``plan.names``), else c1..ck, as a
+    fixture file written from the plan calls them."""
+    names = getattr(plan, "names", None)
+    return list(names) if names else [f"c{k + 1}" for k in range(len(plan.contacts))]
+
+
+def part_of(plan, part: Part | None = None) -> Part:
+    """The part a plan's contacts lie on (checked against the plan), or a designer's
+    fixture's own part (``plan.part``: its contacts are snapped, not barycentres)."""
+    from ..planning.files import part_for_plan
+
+    own = getattr(plan, "part", None)
+    return own if own is not None else part_for_plan(plan, part)
 
 
 def _roles(plan) -> tuple[set[int], set[int]]:
-    """(locators, clamps): the six best-conditioned contacts locate, the rest clamp."""
+    """(locators, clamps): a designer's fixture's own roles (its ``locators_and_clamps``),
+    else the six best-conditioned contacts locate and the rest clamp."""
     from ..geometry.locating import choose_locators
 
+    if hasattr(plan, "locators_and_clamps"):
+        loc, clamps = plan.locators_and_clamps()
+        return set(loc), set(clamps)
     k = len(plan.contacts)
     if k < 6:
         return set(range(k)), set()
@@ -339,9 +354,7 @@ def visible_fixtures(plan, part: Part | None = None, width: int = 640,
                      height: int = 480, views: np.ndarray | None = None) -> set[int]:
     """Indices of the fixtures that own at least MIN_PIXELS pixels in some view of the
     picture (MuJoCo segmentation rendering at the picture's size)."""
-    from ..planning.files import part_for_plan
-
-    part = part_for_plan(plan, part)
+    part = part_of(plan, part)
     if views is None:
         views = cover_views(plan, part)
     px = _visibility(part, plan, views, width, height)
@@ -551,9 +564,7 @@ def draw_plan(plan, part: Part | None = None, backend: str = "auto", width: int 
     so that every fixture shows in some tile), each fixture named where its tile shows it
     (c1..c7, as in a fixture file written from the plan), an axis triad and a scale bar per
     tile, Q (and ``verdict`` when given) in the title."""
-    from ..planning.files import part_for_plan
-
-    part = part_for_plan(plan, part)
+    part = part_of(plan, part)
     images, used, cameras, visible = None, backend, [], None
     if backend == "mujoco" or (backend == "auto" and not _GL_FAILED):
         try:

@@ -174,3 +174,25 @@ def test_picture_shows_every_fixture_on_a_housing():
     assert pic.hidden == () and 2 <= len(pic.views) <= 4
     cols = {2: 2, 3: 3, 4: 2}[len(pic.views)]  # no empty tile
     assert _pixels(pic.png).shape[1] == 640 * cols
+
+
+def test_a_designers_fixture_keeps_its_names_on_the_page(tmp_path):
+    # fixverify verify --fixture F --html: the file's names and roles in the table, the
+    # 3-D view's scene and buttons; no search section (nothing was searched)
+    import json
+
+    from fixverify.cli import main
+
+    page = tmp_path / "f.html"
+    code = main(["verify", "--fixture", f"{SCENES}/block_fixture.toml", "--trials", "2",
+                 "--html", str(page), "-o", str(tmp_path / "r.json")])
+    assert code == 0
+    text = page.read_text()
+    names = ["A1", "A2", "A3", "B1", "B2", "C1", "K1"]
+    for n, role in zip(names, ["locator"] * 6 + ["clamp"]):
+        assert f"<tr><td>{n}</td><td>{role}</td>" in text
+    meta = json.loads(re.search(r'"fv-view"\), "[^"]+", (\{.*\})\);</script>', text).group(1))
+    assert [c["name"] for c in meta["contacts"]] == names
+    assert [c["role"] for c in meta["contacts"]] == ["locator"] * 6 + ["clamp"]
+    assert json.loads((tmp_path / "r.json").read_text())["contacts"]["names"] == names
+    assert "<h2>Search</h2>" not in text and "block_fixture.toml" in text
