@@ -340,15 +340,44 @@ def cmd_plan(a) -> int:
         write_plan(result, a.output)
     if a.fixture_out:
         _write_plan_fixture(result, a.fixture_out)
+    holes = _holes(result) if a.holes else None
     if a.json:
-        json.dump(plan_to_dict(result), sys.stdout, indent=1)
+        doc = plan_to_dict(result)
+        if holes is not None:
+            doc["holes"] = holes
+        json.dump(doc, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         _print_plan(result, sys.stdout)
+        if holes is not None:
+            _print_holes(holes, result.mesh.get("units") or "m")
         for path in (a.output, a.fixture_out):
             if path:
                 print(f"wrote     {path}", file=sys.stdout)
     return 0
+
+
+def _holes(result) -> list[dict]:
+    """The part's holes (fixverify.geometry.holes), in its own unit."""
+    from .geometry.holes import find_holes
+    from .planning.files import part_for_plan
+
+    part = part_for_plan(result)
+    return [h.as_dict(part.scale) for h in find_holes(part)]
+
+
+def _print_holes(holes: list[dict], unit: str) -> None:
+    if not holes:
+        print("holes     none (no concave cylindrical wall runs all the way round an axis)")
+        return
+    print(f"holes     {len(holes)}: kind, diameter and depth ({unit}), entry point, axis into "
+          "the part, from")
+    for k, h in enumerate(holes):
+        print(f"          h{k + 1:<3d} {h['kind']:7s} D {h['diameter']:<9.5g} depth {h['depth']:<9.5g} "
+              f"at {' '.join(f'{v:+.4g}' for v in h['entry'])}  axis "
+              f"{' '.join(f'{v + 0.0:+.3f}' for v in h['direction'])}  "
+              + (f"CAD faces {', '.join(map(str, h['cad_faces']))}" if h["cad_faces"]
+                 else f"fitted to {h['triangles']} triangles"))
 
 
 def _write_plan_fixture(result, path) -> None:
@@ -602,6 +631,9 @@ def plan_args(p) -> None:
     p.add_argument("mesh", help="part mesh or CAD file (STL, OBJ, PLY, OFF, STEP, ...)")
     _output_args(p, "the plan file (fixverify.plan/1 JSON)")
     _fixture_out_arg(p)
+    p.add_argument("--holes", action="store_true",
+                   help="also list the part's holes: through or blind, diameter, depth, axis "
+                        "(from the CAD faces of a STEP file, fitted on a mesh)")
     _add_plan_options(p)
     _coacd_args(p.add_argument_group("collision model (pins must land where it reproduces the surface)"))
 

@@ -1,0 +1,252 @@
+"""Holes in a part: bores a locating pin can go into (issue 22's first step).
+
+A hole is a concave cylindrical wall that runs all the way round its axis: the part's
+outward normals point at the axis (material outside the cylinder, air inside), and its
+triangles cover the whole circle. A boss, a shaft or a fillet is convex or covers an arc
+only, and is not a hole.
+
+Where the walls come from:
+
+* **STEP**: the CAD faces. Every cylindrical face carries its axis and radius; faces that
+  share an axis and a radius are one hole (OpenCASCADE splits a bore at its seam, and a
+  cross hole splits it again). Axis and radius are the CAD's, exact.
+* **Meshes**: the surface is cut into smooth regions (neighbouring triangles whose normals
+  differ by less than SMOOTH_DEG), and a cylinder is fitted to each: its axis is the
+  direction the region's normals are all perpendicular to (the least eigenvector of their
+  area-weighted scatter), its centre and radius a least-squares circle through the
+  vertices projected across the axis (Kasa's algebraic fit). A region is a cylinder when
+  every normal is within CYLINDER_NORMAL_DEG of perpendicular to the axis and the radial
+  residual is within CYLINDER_RESIDUAL of the radius.
+
+Depth is the wall's extent along the axis. An end is *open* when a ray along the axis from
+the hole's middle leaves the part's surface alone for the half depth plus one radius (a
+drill point's cone or a flat floor closes it); a hole is *through* when both ends are
+open and *blind* when one is. Both closed is a cavity, not a hole, and is left out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh import Part
+
+__all__ = ["Hole", "find_holes"]
+
+#: Neighbouring triangles whose normals differ by less than this belong to one smooth
+#: region of a mesh (a CAD export facets a bore at 10-30 degrees a facet; the rim between
+#: a bore and its face, 90 degrees, or a 45-degree chamfer, separates them).
+SMOOTH_DEG = 35.0
+#: A region is a cylinder when every normal is this close to perpendicular to its axis.
+CYLINDER_NORMAL_DEG = 5.0
+#: ... and its vertices lie within this share of the radius from the fitted circle (a bore
+#: faceted at 30 degrees has its facets' midpoints 3.4 % inside its vertices' circle).
+CYLINDER_RESIDUAL = 0.02
+#: A wall is a whole bore when the largest angular gap between its vertices about the
+#: axis is below this (a bore faceted at 30 degrees leaves 30-degree gaps).
+MAX_GAP_DEG = 60.0
+#: Smallest region (triangles) a mesh hole is fitted to.
+MIN_TRIANGLES = 6
+#: Coaxial CAD faces: axes parallel within this (radians), lines and radii within this
+#: share of the radius.
+COAXIAL_RTOL = 1e-3
+
+
+@dataclass(frozen=True)
+class Hole:
+    """A bore in the part: lengths in metres, in the part's frame.
+
+    ``entry`` is the axis point where a pin goes in (for a through hole, the end a
+    positive ``direction`` enters from), ``direction`` the unit axis from the entry into
+    the part, ``triangles`` the wall's triangles, ``faces`` its CAD faces (STEP) and
+    ``source`` "cad" or "fit" (with the fit's radial residual over the radius).
+    """
+
+    entry: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    radius: float
+    depth: float
+    through: bool
+    triangles: tuple[int, ...]
+    faces: tuple[int, ...] = ()
+    source: str = "fit"
+    residual: float = 0.0
+
+    def as_dict(self, scale: float = 1.0) -> dict:
+        """In the part's own unit (``scale`` metres per unit)."""
+        return {"entry": [x / scale + 0.0 for x in self.entry], "direction": list(self.direction),
+                "radius": self.radius / scale, "diameter": 2 * self.radius / scale,
+                "depth": self.depth / scale, "kind": "through" if self.through else "blind",
+                "triangles": len(self.triangles), "cad_faces": list(self.faces),
+                "source": self.source, "residual": self.residual}
+
+
+def find_holes(part: Part) -> list[Hole]:
+    """Every hole of ``part`` (module doc), largest radius first, then by position."""
+    if part.face_ids is not None and part.cad_faces is not None:
+        walls = _cad_walls(part)
+    else:
+        walls = _fitted_walls(part)
+    holes = [h for h in (_classify(part, *w) for w in walls) if h is not None]
+    return sorted(holes, key=lambda h: (-round(h.radius / part.size, 9), h.entry))
+
+
+# --------------------------------------------------------------------------------------
+# Candidate walls: (triangles, axis point, unit axis, radius, faces, source, residual)
+# --------------------------------------------------------------------------------------
+
+
+def _cad_walls(part: Part) -> list:
+    groups: list[list] = []  # [point, axis, radius, [face indices]]
+    for d in part.cad_faces:
+        if d.get("type") != "cylinder":
+            continue
+        c, a, r = np.array(d["origin"], float), np.array(d["axis"], float), float(d["radius"])
+        a /= np.linalg.norm(a)
+        for g in groups:
+            off = (c - g[0]) - ((c - g[0]) @ g[1]) * g[1]
+            if (abs(abs(a @ g[1]) - 1.0) < COAXIAL_RTOL and abs(r - g[2]) < COAXIAL_RTOL * r
+                    and np.linalg.norm(off) < COAXIAL_RTOL * r):
+                g[3].append(int(d["index"]))
+                break
+        else:
+            groups.append([c, a, r, [int(d["index"])]])
+    out = []
+    for c, a, r, faces in groups:
+        tri = np.flatnonzero(np.isin(part.face_ids, faces))
+        if len(tri):
+            out.append((tri, c, a, r, tuple(faces), "cad", 0.0))
+    return out
+
+
+def _smooth_regions(part: Part) -> list[np.ndarray]:
+    """Triangles grouped by connected smooth neighbourhoods (normals within SMOOTH_DEG)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = part.triangle_count
+    i = np.repeat(np.arange(f), 3)
+    j = part.neighbors.reshape(-1)
+    keep = j >= 0
+    i, j = i[keep], j[keep]
+    smooth = np.einsum("ij,ij->i", part.normals[i], part.normals[j]) > np.cos(np.radians(SMOOTH_DEG))
+    graph = coo_matrix((np.ones(int(smooth.sum())), (i[smooth], j[smooth])), shape=(f, f))
+    n, labels = connected_components(graph, directed=False)
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n + 1))
+    return [order[bounds[k]:bounds[k + 1]] for k in range(n)
+            if bounds[k + 1] - bounds[k] >= MIN_TRIANGLES]
+
+
+def _fitted_walls(part: Part) -> list:
+    out = []
+    for tri in _smooth_regions(part):
+        fit = _fit_cylinder(part, tri)
+        if fit is not None:
+            c, a, r, residual = fit
+            out.append((tri, c, a, r, (), "fit", residual))
+    return out
+
+
+def _tessellation_vertices(part: Part, tri: np.ndarray) -> np.ndarray:
+    """The region's vertices that the input itself had: a CAD export puts those on the
+    bore, while remeshing adds chord midpoints inside it (which would shrink the fitted
+    radius by up to 1 - cos(pi / facets)). All of them when too few are the input's."""
+    pts = part.vertices[np.unique(part.faces[tri])]
+    if part.original_vertices is None or len(part.original_vertices) == len(part.vertices):
+        return pts
+    own = np.ascontiguousarray(part.original_vertices)
+    view = np.dtype((np.void, own.dtype.itemsize * 3))
+    mine = np.isin(np.ascontiguousarray(pts).view(view).ravel(), own.view(view).ravel())
+    return pts[mine] if mine.sum() >= 6 else pts
+
+
+def _fit_cylinder(part: Part, tri: np.ndarray):
+    """(point on axis, unit axis, radius, residual / radius) of the region, or None."""
+    n, w = part.normals[tri], part.areas[tri]
+    scatter = (n * w[:, None]).T @ n
+    _, vecs = np.linalg.eigh(scatter)
+    a = vecs[:, 0]
+    if np.max(np.abs(n @ a)) > np.sin(np.radians(CYLINDER_NORMAL_DEG)):
+        return None  # a plane, a cone, a sphere: not every normal is across one axis
+    pts = _tessellation_vertices(part, tri)
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    x, y = pts @ u, pts @ v
+    # Kasa: x^2 + y^2 = 2 cx x + 2 cy y + k, in least squares
+    m = np.column_stack([2 * x, 2 * y, np.ones_like(x)])
+    (cx, cy, k), *_ = np.linalg.lstsq(m, x * x + y * y, rcond=None)
+    r2 = k + cx * cx + cy * cy
+    if r2 <= 0:
+        return None
+    r = float(np.sqrt(r2))
+    residual = float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2))) / r
+    if residual > CYLINDER_RESIDUAL or r > part.size:
+        return None
+    return cx * u + cy * v, a, r, residual
+
+
+# --------------------------------------------------------------------------------------
+# Is a candidate wall a hole, and which kind
+# --------------------------------------------------------------------------------------
+
+
+def _classify(part: Part, tri, c, a, r, faces, source, residual) -> Hole | None:
+    pts = part.vertices[np.unique(part.faces[tri])]
+    t = (pts - c) @ a
+    radial = (pts - c) - np.outer(t, a)
+    # concave: at the wall's centroids the outward normal points at the axis (the part's
+    # normals are inward, into the material: away from the axis)
+    cen = part.centroids[tri]
+    tc = (cen - c) @ a
+    away = (cen - c) - np.outer(tc, a)
+    away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-300)
+    if np.average(np.einsum("ij,ij->i", part.normals[tri], away), weights=part.areas[tri]) < 0.9:
+        return None  # a boss, a shaft, a convex fillet
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    ang = np.sort(np.arctan2(radial @ np.cross(a, u), radial @ u))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    if gaps.max() > np.radians(MAX_GAP_DEG):
+        return None  # an arc: a fillet or a slot's end, not a whole bore
+    t0, t1 = float(t.min()), float(t.max())
+    depth = t1 - t0
+    mid = c + a * (0.5 * (t0 + t1))
+    reach = 0.5 * depth + r
+    open_plus = _first_hit(part, mid, a) > reach
+    open_minus = _first_hit(part, mid, -a) > reach
+    if not (open_plus or open_minus):
+        return None  # closed at both ends: a cavity
+    # a canonical axis sign (largest component positive) so that a through hole's entry
+    # does not depend on the CAD's face orientation
+    sign = 1.0 if a[np.argmax(np.abs(a))] > 0 else -1.0
+    if open_plus and open_minus:
+        d = a * sign
+    else:
+        d = -a if open_plus else a  # from the open end into the part
+    entry = mid - d * (0.5 * depth)
+    entry = np.where(np.abs(entry) < 1e-12 * part.size, 0.0, entry)  # no -0.0, no 5e-15
+    return Hole(tuple(float(x) + 0.0 for x in entry), tuple(float(x) + 0.0 for x in d), float(r),
+                float(depth), bool(open_plus and open_minus), tuple(int(k) for k in tri),
+                tuple(faces), source, float(residual))
+
+
+def _first_hit(part: Part, origin: np.ndarray, direction: np.ndarray) -> float:
+    """Distance along the ray to the first triangle it crosses (inf when none):
+    Moller-Trumbore against every triangle, vectorised."""
+    tri = part.vertices[part.faces]
+    v0 = tri[:, 0]
+    e1, e2 = tri[:, 1] - v0, tri[:, 2] - v0
+    h = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-30
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - v0
+    bu = np.einsum("ij,ij->i", s, h) * inv
+    q = np.cross(s, e1)
+    bv = (q @ direction) * inv
+    dist = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (bu >= 0) & (bv >= 0) & (bu + bv <= 1) & (dist > 1e-12 * part.size)
+    return float(dist[hit].min()) if hit.any() else float("inf")

@@ -1,0 +1,105 @@
+"""Holes found on STEP parts (CAD faces) and on meshes (fitted cylinders): the twins agree,
+fillets, bosses and shafts are not holes, through and blind are told apart."""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from fixverify import load_part
+from fixverify.geometry.holes import find_holes
+from fixverify.geometry.mesh import part_from_arrays
+
+from ..conftest import ROOT
+
+CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+
+
+@functools.lru_cache(maxsize=None)
+def _part(name: str):
+    path = os.path.join(CORPUS, name)
+    units = None
+    if name.endswith(".stl"):
+        units = "in" if "inch" in name else "mm"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_part(path, units=units)
+
+
+def _holes(name: str) -> list[dict]:
+    part = _part(name)
+    return [h.as_dict(part.scale) for h in find_holes(part)]
+
+
+def _key(h):
+    return (h["kind"], round(h["diameter"], 3), tuple(round(x, 3) for x in h["entry"]))
+
+
+@pytest.mark.parametrize("stem", ["block_bores", "bracket_boss", "flange", "plate_holes",
+                                  "block_inch"])
+def test_step_and_stl_twins_find_the_same_holes(stem):
+    cad, fit = _holes(stem + ".step"), _holes(stem + ".stl")
+    assert cad and len(cad) == len(fit)
+    assert all(h["source"] == "cad" for h in cad) and all(h["source"] == "fit" for h in fit)
+    for a, b in zip(sorted(cad, key=_key), sorted(fit, key=_key)):
+        assert a["kind"] == b["kind"]
+        assert b["diameter"] == pytest.approx(a["diameter"], rel=1e-5)
+        assert b["depth"] == pytest.approx(a["depth"], rel=1e-5)
+        assert np.allclose(a["entry"], b["entry"], atol=1e-5 * a["diameter"])
+        assert np.allclose(a["direction"], b["direction"], atol=1e-6)
+
+
+def test_the_flange_has_its_bore_and_six_bolt_holes():
+    holes = _holes("flange.step")
+    assert [h["kind"] for h in holes] == ["through"] * 7
+    assert [h["diameter"] for h in holes] == pytest.approx([30.0] + [10.0] * 6)
+    bolts = np.array([h["entry"] for h in holes[1:]])
+    assert np.allclose(np.hypot(bolts[:, 0], bolts[:, 1]), 45.0)  # the bolt circle, 90 mm
+    assert holes[0]["depth"] == pytest.approx(32.0)  # through the hub and the plate
+
+
+def test_through_and_blind_bores_of_the_block():
+    through, blind = _holes("block_bores.step")  # the block's vertical edges are filleted r 4:
+    # four quarter cylinders of the same radius as the blind bore, and not holes
+    assert through["kind"] == "through" and blind["kind"] == "blind"
+    assert (through["diameter"], through["depth"], blind["diameter"]) == pytest.approx((10, 30, 8))
+    assert blind["entry"][2] == pytest.approx(15.0)  # enters at the top face
+    assert blind["direction"] == [0.0, 0.0, -1.0]  # and goes down into the part
+
+
+@pytest.mark.parametrize("name", ["shaft.step", "shaft.stl", "housing.step", "tray.stl",
+                                  "calib_cube.step"])
+def test_bosses_shafts_and_fillets_are_not_holes(name):
+    # the shaft's faces are all convex cylinders; the housing's and the tray's inside
+    # corners are concave fillets, but quarter arcs
+    assert _holes(name) == []
+
+
+def test_a_jittered_mesh_finds_the_same_holes():
+    # a scan-like copy: every vertex moved by up to 2e-5 of the size along a random
+    # direction (the fit's residual grows, the holes stay)
+    part = _part("block_bores.stl")
+    rng = np.random.default_rng(5)
+    v = part.unit_vertices + rng.uniform(-1, 1, part.vertices.shape) * 2e-5 * part.size / part.scale
+    jittered = part_from_arrays(v, part.faces, remesh="never", units="mm")
+    found = find_holes(jittered)
+    assert [h.through for h in found] == [True, False]
+    assert [2 * h.radius / jittered.scale for h in found] == pytest.approx([10.0, 8.0], rel=0.01)
+    assert all(0 < h.residual < 0.01 for h in found)
+
+
+def test_plan_lists_the_holes(capsys):
+    from fixverify.cli import main
+
+    path = os.path.join(CORPUS, "bracket_boss.step")
+    assert main(["plan", path, "--holes", "--max-visits", "200", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "holes     3:" in out and "h1   through D 8 " in out
+    assert main(["plan", path, "--holes", "--max-visits", "200", "--json", "-q"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [h["diameter"] for h in doc["holes"]] == pytest.approx([8.0, 6.0, 6.0])
