@@ -334,13 +334,18 @@ def cmd_plan(a) -> int:
     from .planning.files import plan_to_dict, write_plan
     from .planning.search import plan
 
-    result = _with_progress(a, "planning", "visit", plan, a.mesh, coacd=_coacd(a),
-                            **_plan_kwargs(a))
+    kw = _plan_kwargs(a)
+    mesh = a.mesh
+    if a.holes:  # the holes need the part: load it once, for both
+        from .geometry.mesh import load_part
+
+        mesh = load_part(a.mesh, units=kw.pop("units"), remesh=kw.pop("remesh"), body=kw.pop("body"))
+    result = _with_progress(a, "planning", "visit", plan, mesh, coacd=_coacd(a), **kw)
     if a.output:
         write_plan(result, a.output)
     if a.fixture_out:
         _write_plan_fixture(result, a.fixture_out)
-    holes = _holes(result) if a.holes else None
+    holes = _holes(mesh) if a.holes else None
     if a.json:
         doc = plan_to_dict(result)
         if holes is not None:
@@ -357,12 +362,10 @@ def cmd_plan(a) -> int:
     return 0
 
 
-def _holes(result) -> list[dict]:
+def _holes(part) -> list[dict]:
     """The part's holes (fixverify.geometry.holes), in its own unit."""
     from .geometry.holes import find_holes
-    from .planning.files import part_for_plan
 
-    part = part_for_plan(result)
     return [h.as_dict(part.scale) for h in find_holes(part)]
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import Part
+from .mesh import Part, RayCaster, _components
 
 __all__ = ["Hole", "find_holes"]
 
@@ -88,7 +88,8 @@ def find_holes(part: Part) -> list[Hole]:
         walls = _cad_walls(part)
     else:
         walls = _fitted_walls(part)
-    holes = [h for h in (_classify(part, *w) for w in walls) if h is not None]
+    rays = RayCaster(part)
+    holes = [h for h in (_classify(part, rays, *w) for w in walls) if h is not None]
     return sorted(holes, key=lambda h: (-round(h.radius / part.size, 9), h.entry))
 
 
@@ -121,18 +122,13 @@ def _cad_walls(part: Part) -> list:
 
 
 def _smooth_regions(part: Part) -> list[np.ndarray]:
-    """Triangles grouped by connected smooth neighbourhoods (normals within SMOOTH_DEG)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    f = part.triangle_count
-    i = np.repeat(np.arange(f), 3)
-    j = part.neighbors.reshape(-1)
-    keep = j >= 0
-    i, j = i[keep], j[keep]
-    smooth = np.einsum("ij,ij->i", part.normals[i], part.normals[j]) > np.cos(np.radians(SMOOTH_DEG))
-    graph = coo_matrix((np.ones(int(smooth.sum())), (i[smooth], j[smooth])), shape=(f, f))
-    n, labels = connected_components(graph, directed=False)
+    """Triangles grouped by connected smooth neighbourhoods (normals within SMOOTH_DEG):
+    the edge-connected components once every sharp edge's neighbour is cut (made the
+    triangle itself)."""
+    own = np.repeat(np.arange(part.triangle_count)[:, None], 3, axis=1)
+    smooth = np.einsum("ijk,ik->ij", part.normals[part.neighbors], part.normals) > np.cos(
+        np.radians(SMOOTH_DEG))
+    n, labels = _components(np.where(smooth, part.neighbors, own))
     order = np.argsort(labels, kind="stable")
     bounds = np.searchsorted(labels[order], np.arange(n + 1))
     return [order[bounds[k]:bounds[k + 1]] for k in range(n)
@@ -193,7 +189,8 @@ def _fit_cylinder(part: Part, tri: np.ndarray):
 # --------------------------------------------------------------------------------------
 
 
-def _classify(part: Part, tri, c, a, r, faces, source, residual) -> Hole | None:
+def _classify(part: Part, rays: RayCaster, tri, c, a, r, faces, source,
+              residual) -> Hole | None:
     pts = part.vertices[np.unique(part.faces[tri])]
     t = (pts - c) @ a
     radial = (pts - c) - np.outer(t, a)
@@ -215,8 +212,8 @@ def _classify(part: Part, tri, c, a, r, faces, source, residual) -> Hole | None:
     depth = t1 - t0
     mid = c + a * (0.5 * (t0 + t1))
     reach = 0.5 * depth + r
-    open_plus = _first_hit(part, mid, a) > reach
-    open_minus = _first_hit(part, mid, -a) > reach
+    open_plus = rays.first_hit(mid, a) > reach
+    open_minus = rays.first_hit(mid, -a) > reach
     if not (open_plus or open_minus):
         return None  # closed at both ends: a cavity
     # a canonical axis sign (largest component positive) so that a through hole's entry
@@ -231,22 +228,3 @@ def _classify(part: Part, tri, c, a, r, faces, source, residual) -> Hole | None:
     return Hole(tuple(float(x) + 0.0 for x in entry), tuple(float(x) + 0.0 for x in d), float(r),
                 float(depth), bool(open_plus and open_minus), tuple(int(k) for k in tri),
                 tuple(faces), source, float(residual))
-
-
-def _first_hit(part: Part, origin: np.ndarray, direction: np.ndarray) -> float:
-    """Distance along the ray to the first triangle it crosses (inf when none):
-    Moller-Trumbore against every triangle, vectorised."""
-    tri = part.vertices[part.faces]
-    v0 = tri[:, 0]
-    e1, e2 = tri[:, 1] - v0, tri[:, 2] - v0
-    h = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, h)
-    ok = np.abs(det) > 1e-30
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = origin - v0
-    bu = np.einsum("ij,ij->i", s, h) * inv
-    q = np.cross(s, e1)
-    bv = (q @ direction) * inv
-    dist = np.einsum("ij,ij->i", e2, q) * inv
-    hit = ok & (bu >= 0) & (bv >= 0) & (bu + bv <= 1) & (dist > 1e-12 * part.size)
-    return float(dist[hit].min()) if hit.any() else float("inf")

@@ -23,7 +23,8 @@ from ..errors import MeshError, OptionError
 from ..tolerances import MERGE_RTOL, SIZE_WARN_MAX, SIZE_WARN_MIN, VOLUME_RTOL, ZERO_AREA_RTOL
 from .remesh import REMESH_CHOICES, _edge_ids, prepare_surface
 
-__all__ = ["UNITS", "Part", "dual_graph", "load_part", "merge_close", "part_from_arrays"]
+__all__ = ["UNITS", "Part", "RayCaster", "dual_graph", "load_part", "merge_close",
+           "part_from_arrays"]
 
 #: Length of one mesh unit in metres.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -633,6 +634,36 @@ def _winding_consistent(faces: np.ndarray) -> bool:
     directed = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1).reshape(-1, 2)
     key = directed[:, 0] * (int(faces.max()) + 1) + directed[:, 1]
     return len(np.unique(key)) == len(key)
+
+
+class RayCaster:
+    """Rays against every triangle of a part: Moller-Trumbore in numpy, the triangles'
+    edges computed once. Enough for a few hundred rays (no spatial index, which trimesh's
+    would need rtree for)."""
+
+    def __init__(self, part: Part):
+        tri = part.vertices[part.faces]
+        self.v0 = tri[:, 0]
+        self.e1 = tri[:, 1] - self.v0
+        self.e2 = tri[:, 2] - self.v0
+        self.eps = 1e-12 * part.size
+
+    def first_hit(self, origin, direction) -> float:
+        """Distance along the ray from ``origin`` (beyond eps) to the first triangle it
+        crosses; inf when it crosses none."""
+        d = np.asarray(direction, dtype=float)
+        h = np.cross(d, self.e2)
+        a = np.einsum("ij,ij->i", self.e1, h)
+        ok = np.abs(a) > self.eps
+        f = np.zeros_like(a)
+        f[ok] = 1.0 / a[ok]
+        s = np.asarray(origin, dtype=float) - self.v0
+        u = f * np.einsum("ij,ij->i", s, h)
+        q = np.cross(s, self.e1)
+        v = f * (q @ d)
+        t = f * np.einsum("ij,ij->i", self.e2, q)
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > self.eps)
+        return float(t[hit].min()) if hit.any() else float("inf")
 
 
 def _components(neighbors: np.ndarray):

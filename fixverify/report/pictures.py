@@ -62,29 +62,16 @@ def choose_views(normals: np.ndarray, most: int = 4, part: Part | None = None,
 def _occluded(part: Part, points: np.ndarray, outward: np.ndarray) -> np.ndarray:
     """(k, 26) bool: the part lies between contact k and a camera along view j.
 
-    Moller-Trumbore, one ray at a time against all triangles (numpy): ~180 rays, so no
-    spatial index is needed (trimesh's would need rtree).
+    One ray a contact and view (~180 rays: :class:`~fixverify.geometry.mesh.RayCaster`).
     """
-    tri = part.vertices[part.faces]
-    v0 = tri[:, 0]
-    e1 = tri[:, 1] - v0
-    e2 = tri[:, 2] - v0
-    eps = 1e-12 * part.size
+    from ..geometry.mesh import RayCaster
+
+    rays = RayCaster(part)
     out = np.zeros((len(points), len(_VIEW_DIRS)), bool)
     for k, (p, n) in enumerate(zip(points, outward)):
         origin = p + n * 0.03 * part.size
         for j, d in enumerate(_VIEW_DIRS):
-            h = np.cross(d, e2)
-            a = np.einsum("ij,ij->i", e1, h)
-            ok = np.abs(a) > eps
-            f = np.zeros_like(a)
-            f[ok] = 1.0 / a[ok]
-            s = origin - v0
-            u = f * np.einsum("ij,ij->i", s, h)
-            q = np.cross(s, e1)
-            v = f * (q @ d)
-            t = f * np.einsum("ij,ij->i", e2, q)
-            out[k, j] = bool(np.any(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)))
+            out[k, j] = rays.first_hit(origin, d) < np.inf
     return out
 
 
