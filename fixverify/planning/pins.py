@@ -430,31 +430,20 @@ def on_model(part: Part, geometric: Contactable, pieces, collision=None,
 BUILD, MODEL = "build", "model"
 
 
-def pin_faults(part: Part, points, normals, triangles, radii, pieces=None,
+def pin_faults(part: Part, points, normals, triangles, radii,
                kinds: list | None = None) -> list[str | None]:
     """Why a pin of radius ``radii[k]`` (metres) at each contact (points, inward normals,
-    the triangles they lie on) cannot be built as the simulation models it; None where it
-    can. The checks of :func:`contactable`, at the given points instead of barycentres.
-    ``kinds``, when given, receives each fault's kind: BUILD (the pin does not fit: its
-    disc, its body) or MODEL (it fits, but the convex pieces do not reproduce the surface
-    there: the simulator's limit, not the fixture's); a BUILD fault wins."""
+    the triangles they lie on) cannot be built; None where it can. The disc and approach
+    checks of :func:`contactable` on the part's own surface, at the given points instead
+    of barycentres. ``kinds``, when given, receives each fault's kind: BUILD (the pin does
+    not fit: its disc, its body). The simulation's own limits (MODEL) are for the caller
+    to add: a tip collides with the part's exact surface (:mod:`fixverify.sim.patches`),
+    so no convex piece can misplace it."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     verts, _, scale = _frame(part)
     faults: list[str | None] = [None] * len(points)
     kind: list[str | None] = [None] * len(points)
-    if pieces is not None:
-        on = on_collision_surface(part, pieces, points, normals)
-        for k in np.nonzero(~on)[0]:
-            faults[k], kind[k] = ("the convex pieces MuJoCo collides with do not reproduce the "
-                                  "surface there (a bridged hole or pocket?)"), MODEL
-        pinned = np.flatnonzero(on & (np.asarray(radii, dtype=np.float64) > 0))
-        tip = tip_clear(part, pieces, points[pinned], -normals[pinned],
-                        np.asarray(radii, dtype=np.float64)[pinned])
-        for k in pinned[~tip]:
-            faults[k], kind[k] = ("the pin's ball tip would touch the convex pieces MuJoCo "
-                                  "collides with beside the contact, not at it (a neighbouring "
-                                  "feature or piece rises within its radius)"), MODEL
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     tri = np.ascontiguousarray(verts[part.faces])
     for r in sorted(set(float(x) for x in radii if x > 0)):

@@ -31,6 +31,7 @@ from ..geometry.wrench import (
 from ..planning.fixture import NORMAL_WARN_DEG, Fixture
 from ..planning.pins import BUILD, MODEL, pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
+from .patches import contact_patches
 from .reasons import Reason
 from .scene import (
     GAP_BOUND,
@@ -225,7 +226,8 @@ class Context:
         return assemble_scene(self.part, self.pieces, f.points[keep], f.normals[keep],
                               mass=self.mass, force=self.force,
                               centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep],
-                              stiffening=self.settings.stiffening)
+                              stiffening=self.settings.stiffening,
+                              patches=[self.scene.patches[k] for k in keep])
 
 
 def a_max(force: float, mass: float, magnitude: float, gravity: bool) -> float:
@@ -365,14 +367,16 @@ def closure(ctx: Context) -> CheckResult:
 
 
 def buildable(ctx: Context) -> CheckResult:
-    """Every locator pin fits where it is (the planner's pin checks, at the given points),
-    its given axis agrees with the surface normal, it is no farther off the surface than
-    its radius (the fixture reader already refused worse), and in MuJoCo, where each pin is
-    a ball-nosed pin with its body, no pin touches the part away from its contact."""
+    """Every locator pin fits where it is (the planner's pin checks on the part's own
+    surface, at the given points), its given axis agrees with the surface normal, it is no
+    farther off the surface than its radius (the fixture reader already refused worse),
+    and in MuJoCo, where each pin is a ball-nosed pin with its body, no pin touches the
+    part away from its contact. A pin whose body touches a convex piece where the part's
+    own surface leaves it room is the collision model's fault (a piece bridging a pocket
+    or rising beside the contact), not the fixture's: the verdict is then INCONCLUSIVE."""
     f = ctx.fixture
     kinds: list = []
-    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, ctx.pieces,
-                        kinds=kinds)
+    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, kinds=kinds)
     unit, scale = f.unit, ctx.part.scale
     for k, err in enumerate(f.normal_errors_deg):
         if err is not None and err > NORMAL_WARN_DEG and faults[k] is None:
@@ -386,11 +390,15 @@ def buildable(ctx: Context) -> CheckResult:
         where = ", ".join(f"{x / scale:.4g}" for x in pos)
         msg = (f"in MuJoCo its {'body' if what == 'body' else 'tip'} touches the part at "
                f"({where}) {unit}, away from its contact")
+        if faults[k] is None:  # the part's surface leaves the pin room: the pieces do not
+            msg += (" (the convex pieces MuJoCo collides with rise there; the part's own "
+                    "surface leaves the pin room)")
         faults[k] = msg if faults[k] is None else f"{faults[k]}; {msg}"
-        kinds[k] = kinds[k] or BUILD  # beside a contact the model reproduces: a real wall
+        kinds[k] = kinds[k] or MODEL
     rows = [{"name": f.names[k], "offset": float(f.offsets[k] / scale),
              "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k],
-             "fault_kind": kinds[k], "touches_elsewhere_in_mujoco": k in stray}
+             "fault_kind": kinds[k], "touches_elsewhere_in_mujoco": k in stray,
+             "patch": ctx.scene.patches[k].model if ctx.scene.patches else None}
             for k in range(f.count)]
     bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
     data = {"locators": rows, "unit": unit}
@@ -528,7 +536,8 @@ def _capped_scene(ctx: Context) -> Scene:
         ctx.capped_scene = assemble_scene(
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
             capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres,
-            pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening)
+            pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
+            patches=ctx.scene.patches)
     return ctx.capped_scene
 
 
@@ -663,8 +672,12 @@ def controls(ctx: Context) -> CheckResult:
             i, tri = _moved_contact_set(ctx)
             pts, nrm = f.points.copy(), f.normals.copy()
             pts[i], nrm[i] = ctx.part.centroids[tri], ctx.part.normals[tri]
+            patches = list(ctx.scene.patches)
+            tip = float(ctx.scene.model.geom_size[ctx.scene.fixture_geoms[i]][0])
+            patches[i] = contact_patches(ctx.part, pts[[i]], nrm[[i]], [tip], [tri])[0]
             sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force,
-                                pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening)
+                                pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
+                                patches=patches)
             trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
     else:
         trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))

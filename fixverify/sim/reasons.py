@@ -10,7 +10,7 @@ __all__ = ["INCONCLUSIVE_REASONS", "REASON_ORDER", "Reason", "Verdict"]
 class Verdict(enum.Enum):
     PASS = "the fixture holds the part"
     FAIL = "the fixture does not hold the part, or the evidence is not trustworthy"
-    INCONCLUSIVE = ("the simulator cannot judge this fixture: where a contact lies, the convex "
+    INCONCLUSIVE = ("the simulator cannot judge this fixture: where a pin stands, the convex "
                     "pieces MuJoCo collides with depart from the part's surface (its limit, not "
                     "the fixture's fault)")
 
@@ -25,8 +25,8 @@ class Reason(enum.Enum):
     OK = "every trial held and every control moved"
     NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
     QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
-    NOT_SIMULABLE = "a contact lies where the convex pieces MuJoCo collides with do not reproduce the part's surface: the trials there would judge the approximation, not the fixture (lower --coacd-threshold, or move the contact)"
-    NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a bridged pocket, or its axis off the normal): see the buildable check"
+    NOT_SIMULABLE = "a pin's body touches the convex pieces MuJoCo collides with where the part's own surface leaves it room (a piece bridges a pocket or rises beside the contact): the trials would judge the approximation, not the fixture (lower --coacd-threshold, or move the contact)"
+    NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a wall beside it, or its axis off the normal): see the buildable check"
     NOT_LOCATED = "the six locators leave a motion free: they do not determine the part's pose"
     PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
     QUALITY_SIM = "MuJoCo's contacts on the collision surface are not form closure (lower --coacd-threshold)"

@@ -10,13 +10,16 @@ Conventions:
   from the sphere's centre to PIN_LENGTH r above the surface, along the outward normal);
   point-contact plans (r = 0) get spheres of FIXTURE_RADIUS L and no body. Fixed world
   geoms (rigid mode) or plungers, bodies on a slide joint along the contact normal driven
-  by a position actuator whose force is capped at ``F`` and can only push (capped mode).
-  Both collide with the part, so a pin that touches another feature of the part (a wall
-  beside it, the far side of a slot) touches it in MuJoCo too: ``Scene.stray`` lists
-  those contacts and the report names the pin;
-* each fixture is placed against the *collision* surface (a ray along the normal, then the
-  gap from ``mj_geomDistance``), since MuJoCo collides with the convex pieces, not the
-  original triangles; Q is recomputed from MuJoCo's own contact points and normals.
+  by a position actuator whose force is capped at ``F`` and can only push (capped mode);
+* each tip collides with its contact's *patch* only (an explicit contact pair): the
+  part's own surface under the contact, a convex geom on the part body
+  (:mod:`fixverify.sim.patches`). The convex pieces approximate the part; a tip resting on
+  them where they depart from the surface would test the approximation, not the fixture.
+  The pins' bodies collide with the pieces, so a pin that touches another feature of the
+  part (a wall beside it, the far side of a slot) touches it in MuJoCo too:
+  ``Scene.stray`` lists those contacts and the report names the pin;
+* each fixture is placed against its patch (``mj_geomDistance``) and Q is recomputed from
+  MuJoCo's own contact points and normals.
 
 Everything is made dimensionless by the part's size L (bounding-box diagonal) and the
 acceleration a0 = F / m: the time scale is T = sqrt(L / a0), the timestep T / 300 and the
@@ -37,6 +40,7 @@ from ..geometry.mesh import Part
 from ..geometry.wrench import assess
 from ..planning.pins import PIN_LENGTH
 from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec
+from .patches import contact_patches
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
@@ -93,8 +97,9 @@ GRAVITY = 9.81
 SOLVER_TOLERANCE = 1e-12
 #: Colour of a fixture's pin in the scene.
 PIN_RGBA = (0.85, 0.2, 0.15, 1.0)
-#: Ray start distance outside the planned point / L (beyond any CoACD hull deviation).
-RAY_BACKOFF = 0.1
+#: Colour of the contacts' patches (hidden in MuJoCo's viewer unless group 3 is shown).
+PATCH_RGBA = (0.2, 0.6, 0.3, 1.0)
+PATCH_GROUP = 3
 
 
 @dataclass(frozen=True)
@@ -171,6 +176,8 @@ class Scene:
     #: contacts of a pin with the part other than its planned one, at rest: (fixture
     #: index, "body" or "tip", world point (3,), distance), see the module doc
     stray: tuple = ()
+    #: each contact's patch of the part's surface, the one its tip collides with
+    patches: tuple = ()
 
     @property
     def xml(self) -> str:
@@ -188,10 +195,11 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
 
 
 def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
-          gravity: bool, inertia: np.ndarray, clamps=(), clamp_mass: float | None = None,
-          pin_radii=None) -> mujoco.MjSpec:
+          gravity: bool, inertia: np.ndarray, patches, clamps=(),
+          clamp_mass: float | None = None, pin_radii=None) -> mujoco.MjSpec:
     """The scene's MjSpec (module doc): options and contact defaults, the part body with
-    its pieces, a fixed pin or a plunger per contact, the plungers' actuators."""
+    its pieces and the contacts' patches, a fixed pin or a plunger per contact, each tip
+    paired with its patch, the plungers' actuators."""
     s = settings
     spec = new_spec()
     _options(spec, s, gravity)
@@ -210,13 +218,30 @@ def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: b
                         inertia[0, 2], inertia[1, 2]]
     add_meshes(spec, body, [(pv - part.center_mass, pf) for pv, pf in pieces], "piece",
                contype=1, conaffinity=0)
+    add_meshes(spec, body, [(pt.vertices - part.center_mass, pt.faces) for pt in patches],
+               "patch", rgba=PATCH_RGBA, group=PATCH_GROUP)
     radii = _radii(settings, len(centres), pin_radii)
     for k, (pc, n) in enumerate(zip(centres, normals)):
         if k in clamps or capped:
             _plunger(spec, k, pc, n, radii[k], s, pin_radii, k in clamps, clamp_mass)
         else:
             _pin(spec.worldbody, k, pc, n, radii[k], s, pin_radii)
+        _pair(spec, k, s)
     return spec
+
+
+def _pair(spec: mujoco.MjSpec, k: int, s: SimSettings) -> None:
+    """Fixture k's tip collides with its own patch (an explicit pair, which takes none of
+    the geoms' defaults: every contact setting is given)."""
+    pair = spec.add_pair()
+    pair.name = f"contact{k}"
+    pair.geomname1 = f"fixture{k}"
+    pair.geomname2 = f"part_patch{k}"
+    pair.condim = 1
+    pair.solref = list(s.solref)
+    pair.solimp = list(s.solimp) + [0.5, 2.0]
+    pair.margin = 0.0
+    pair.gap = s.margin
 
 
 def _options(spec: mujoco.MjSpec, s: SimSettings, gravity: bool) -> None:
@@ -240,8 +265,11 @@ def _pin(body, k: int, origin, n, r: float, s: SimSettings, pin_radii) -> None:
     pin of the plan's radius, its shaft ``pin{k}`` up to PIN_LENGTH r above the surface."""
     shaft = pin_radii is not None and pin_radii[k] > 0
     end = origin - n * (PIN_LENGTH - 1.0) * r if shaft else None
-    add_pin(body, origin, end, radius=r, rgba=PIN_RGBA, tip=f"fixture{k}", shaft=f"pin{k}",
-            collide={"contype": 0, "conaffinity": 1, "margin": 0.0, "gap": s.margin})
+    collide = {"contype": 0, "conaffinity": 1, "margin": 0.0, "gap": s.margin}
+    add_pin(body, origin, None, radius=r, rgba=PIN_RGBA, tip=f"fixture{k}",
+            collide=dict(collide, conaffinity=0))  # its patch only (_pair)
+    if end is not None:
+        add_pin(body, origin, end, radius=r, rgba=PIN_RGBA, shaft=f"pin{k}", collide=collide)
 
 
 def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, pin_radii,
@@ -277,44 +305,33 @@ def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, p
         act.forcerange = [0.0, s.force]
 
 
-def _place(part: Part, pieces, settings, points, normals, inertia, pin_radii=None):
-    """Fixture centres touching the collision surface; returns (centres, gaps)."""
+def _place(part: Part, pieces, settings, points, normals, inertia, patches, pin_radii=None):
+    """Fixture centres touching their patches; returns (centres, gaps). A patch is the
+    part's surface at its contact (:mod:`fixverify.sim.patches`), so each tip starts
+    touching it; the exact signed distance from ``mj_geomDistance`` then corrects it along
+    the normal to a preload of PLACE_DEPTH L."""
     s = settings
     radii = _radii(s, len(points), pin_radii)
-    provisional = points - normals * (radii + s.margin)[:, None]
-    m = compile_spec(_spec(part, pieces, s, provisional, normals, False, False, inertia,
+    centres = points - normals * radii[:, None]
+    m = compile_spec(_spec(part, pieces, s, centres, normals, False, False, inertia, patches,
                            pin_radii=radii))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    part_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 1]
-    fixture = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"fixture{k}") for k in range(len(points))]
-    group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
-    centres = np.empty_like(points)
     gaps = np.empty(len(points))
-    gid = np.array([-1], dtype=np.int32)
-    for k, (p, n) in enumerate(zip(points, normals)):
-        start = p - n * RAY_BACKOFF * s.size
-        x = mujoco.mj_ray(m, d, start, n.astype(np.float64), group, 1, -1, gid)
-        surface = start + n * x if x >= 0 else p
-        centre = surface - n * radii[k]
-        # correct along the normal with the exact signed distance to the nearest piece, to
-        # a preload of PLACE_DEPTH L
-        target = -PLACE_DEPTH * s.size
+    target = -PLACE_DEPTH * s.size
+    for k, n in enumerate(normals):
+        tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"fixture{k}")
+        patch = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"part_patch{k}")
+        centre = centres[k]
         for _ in range(6):
-            d.geom_xpos[fixture[k]] = centre
-            dist = min(
-                mujoco.mj_geomDistance(m, d, fixture[k], g, s.size, None)
-                for g in part_geoms
-            )
+            d.geom_xpos[tip] = centre
+            dist = mujoco.mj_geomDistance(m, d, tip, patch, s.size, None)
             if abs(dist - target) <= 1e-3 * PLACE_DEPTH * s.size:
                 break
             centre = centre + n * (dist - target)
         centres[k] = centre
-        d.geom_xpos[fixture[k]] = centre
-        gaps[k] = min(
-            mujoco.mj_geomDistance(m, d, fixture[k], g, s.size, None)
-            for g in part_geoms
-        )
+        d.geom_xpos[tip] = centre
+        gaps[k] = mujoco.mj_geomDistance(m, d, tip, patch, s.size, None)
     return centres, gaps
 
 
@@ -385,6 +402,8 @@ def assemble_scene(
     clamp_mass: float | None = None,
     pin_radii=None,
     stiffening: float = 1.0,
+    triangles=None,
+    patches=None,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -412,6 +431,11 @@ def assemble_scene(
     stiffening : float
         Contacts and plungers this many times stiffer than the default (>= 1; module
         constant MAX_STIFFENING).
+    triangles : (k,) int, optional
+        The triangles the points lie on (found when not given).
+    patches : list of Patch, optional
+        The contacts' patches (:func:`fixverify.sim.patches.contact_patches`), when the
+        caller has them already.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -419,11 +443,14 @@ def assemble_scene(
     inertia = part.inertia * (mass / part.volume)
     if pin_radii is not None:
         pin_radii = np.asarray(pin_radii, dtype=np.float64).reshape(-1)
+    if patches is None:
+        patches = contact_patches(part, points, normals, _radii(s, len(points), pin_radii),
+                                  triangles)
     if centres is None:
-        centres, gaps = _place(part, pieces, s, points, normals, inertia, pin_radii)
+        centres, gaps = _place(part, pieces, s, points, normals, inertia, patches, pin_radii)
     else:
         gaps = np.zeros(len(points))
-    spec = _spec(part, pieces, s, centres, normals, capped, gravity, inertia,
+    spec = _spec(part, pieces, s, centres, normals, capped, gravity, inertia, patches,
                  clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
                  pin_radii=pin_radii)
     m = compile_spec(spec)
@@ -431,7 +458,7 @@ def assemble_scene(
     mujoco.mj_forward(m, d)
     fixture_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"fixture{k}") for k in range(len(points))]
     scene = Scene(spec, m, d, s, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "part"),
-                  fixture_geoms, centres, normals, capped, gaps=gaps)
+                  fixture_geoms, centres, normals, capped, gaps=gaps, patches=tuple(patches))
     sp, sn, sk = sim_contacts(scene)
     scene.sim_points, scene.sim_normals, scene.sim_fixture = sp, sn, sk
     if len(sk):

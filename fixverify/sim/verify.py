@@ -199,7 +199,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
         coacd = CoacdOptions.from_dict(fixture.coacd)
     pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
-                           gravity=gravity, pin_radii=fixture.pin_radii,
+                           gravity=gravity, pin_radii=fixture.pin_radii, triangles=fixture.triangles,
                            stiffening=stiffness_for(fixture, part, mass, force, scale, gravity))
     total = 2 * trials + 3 + fixture.count + (6 * 2 + 4 if prove_accuracy else 0)
     done = [0]

@@ -290,29 +290,27 @@ def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
     assert r.verdict is Verdict.PASS, (r.reason, r.notes)
 
 
-def test_a_contact_the_collision_model_cannot_reproduce_is_inconclusive(cube_case, monkeypatch,
-                                                                      tmp_path, small_cube_stl):
-    # the simulator's limit is not the fixture's fault: where the convex pieces depart from
-    # the surface under a contact, the verdict says the simulation cannot judge it (exit 3)
-    import fixverify.planning.pins as pins
+def test_a_pin_the_collision_model_blocks_is_inconclusive(cube_case, monkeypatch, tmp_path,
+                                                        small_cube_stl):
+    # the simulator's limit is not the fixture's fault: where a convex piece touches a
+    # pin's body but the part's own surface leaves the pin room, the verdict says the
+    # simulation cannot judge it (exit 3)
+    import fixverify.sim.scene as scene
     from fixverify.cli import EXIT_INCONCLUSIVE, main
     from fixverify.planning.files import write_plan
 
     part, p = cube_case
-    real = pins.on_collision_surface
+    real = scene.stray_contacts
 
-    def departs_at_c1(part, pieces, points=None, normals=None):
-        on = real(part, pieces, points, normals)
-        if points is not None:
-            on = on.copy()
-            on[0] = False
-        return on
+    def piece_touches_c1(sc, points, radii):
+        return real(sc, points, radii) + ((0, "body", points[0] - 2 * radii[0] * sc.fixture_normals[0], 0.0),)
 
-    monkeypatch.setattr(pins, "on_collision_surface", departs_at_c1)
+    monkeypatch.setattr(scene, "stray_contacts", piece_touches_c1)
     r = verify(p, part=part, trials=2)
     assert r.verdict is Verdict.INCONCLUSIVE and r.reason is Reason.NOT_SIMULABLE
     b = r.check("buildable")
     assert b.status == "fail" and b.data["locators"][0]["fault_kind"] == "model"
+    assert "leaves the pin room" in b.data["locators"][0]["fault"]
     assert all(row["fault"] is None for row in b.data["locators"][1:])
     assert not r.passed and "cannot be simulated faithfully" in " ".join(r.notes)
     path = tmp_path / "p.json"
