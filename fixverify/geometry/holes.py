@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import Part, RayCaster, _components
+from .mesh import Part, RayCaster, smooth_components
 
 __all__ = ["Hole", "find_holes"]
 
@@ -125,10 +125,7 @@ def _smooth_regions(part: Part) -> list[np.ndarray]:
     """Triangles grouped by connected smooth neighbourhoods (normals within SMOOTH_DEG):
     the edge-connected components once every sharp edge's neighbour is cut (made the
     triangle itself)."""
-    own = np.repeat(np.arange(part.triangle_count)[:, None], 3, axis=1)
-    smooth = np.einsum("ijk,ik->ij", part.normals[part.neighbors], part.normals) > np.cos(
-        np.radians(SMOOTH_DEG))
-    n, labels = _components(np.where(smooth, part.neighbors, own))
+    n, labels = smooth_components(part, SMOOTH_DEG)
     order = np.argsort(labels, kind="stable")
     bounds = np.searchsorted(labels[order], np.arange(n + 1))
     return [order[bounds[k]:bounds[k + 1]] for k in range(n)

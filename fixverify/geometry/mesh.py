@@ -17,6 +17,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from ..errors import MeshError, OptionError
@@ -637,33 +638,163 @@ def _winding_consistent(faces: np.ndarray) -> bool:
 
 
 class RayCaster:
-    """Rays against every triangle of a part: Moller-Trumbore in numpy, the triangles'
-    edges computed once. Enough for a few hundred rays (no spatial index, which trimesh's
-    would need rtree for)."""
+    """Rays against every triangle of a part: a uniform grid of cells, each listing the
+    triangles whose bounding box meets it, walked cell by cell along each ray (Amanatides
+    and Woo's 3-D DDA), and Moller-Trumbore in the cells a ray crosses; compiled, so a
+    ray over a 100,000-triangle part costs microseconds. trimesh's ray module would need
+    rtree or embree for the same."""
 
     def __init__(self, part: Part):
-        tri = part.vertices[part.faces]
-        self.v0 = tri[:, 0]
-        self.e1 = tri[:, 1] - self.v0
-        self.e2 = tri[:, 2] - self.v0
+        tri = np.ascontiguousarray(part.vertices[part.faces], dtype=np.float64)
+        self.tri = tri
         self.eps = 1e-12 * part.size
+        lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
+        pad = 1e-9 * part.size + 1e-300
+        self.lo, span = lo - pad, (hi - lo) + 2 * pad
+        # about one cell per triangle, cubic cells, at most 128 along an axis
+        cell = float(np.cbrt(np.prod(span) / max(len(tri), 1)))
+        cell = max(cell, float(span.max()) / RAY_GRID_MAX)
+        self.dims = np.maximum(1, np.ceil(span / cell).astype(np.int64))
+        self.cell = span / self.dims
+        self.starts, self.items = _grid_cells(tri, self.lo, self.cell, self.dims)
+
+    def first_hits(self, origins, directions) -> np.ndarray:
+        """(q,) distances along each ray from ``origins`` (q, 3) along unit ``directions``
+        (q, 3), beyond eps, to the first triangle it crosses; inf where it crosses none."""
+        o = np.ascontiguousarray(np.asarray(origins, dtype=np.float64).reshape(-1, 3))
+        d = np.ascontiguousarray(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
+        return _grid_rays(self.tri, self.starts, self.items, self.lo, self.cell, self.dims,
+                          o, d, self.eps)
 
     def first_hit(self, origin, direction) -> float:
-        """Distance along the ray from ``origin`` (beyond eps) to the first triangle it
-        crosses; inf when it crosses none."""
-        d = np.asarray(direction, dtype=float)
-        h = np.cross(d, self.e2)
-        a = np.einsum("ij,ij->i", self.e1, h)
-        ok = np.abs(a) > self.eps
-        f = np.zeros_like(a)
-        f[ok] = 1.0 / a[ok]
-        s = np.asarray(origin, dtype=float) - self.v0
-        u = f * np.einsum("ij,ij->i", s, h)
-        q = np.cross(s, self.e1)
-        v = f * (q @ d)
-        t = f * np.einsum("ij,ij->i", self.e2, q)
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > self.eps)
-        return float(t[hit].min()) if hit.any() else float("inf")
+        """:meth:`first_hits` of one ray."""
+        return float(self.first_hits(origin, direction)[0])
+
+
+#: A ray grid has at most this many cells along its longest axis.
+RAY_GRID_MAX = 128
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_cells(tri, lo, cell, dims):
+    """(starts (cells + 1,), items): the triangles of each cell (CSR), each triangle in
+    every cell its bounding box meets."""
+    n = tri.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    box = np.empty((n, 6), np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for t in range(n):
+        for a in range(3):
+            mn = min(tri[t, 0, a], tri[t, 1, a], tri[t, 2, a])
+            mx = max(tri[t, 0, a], tri[t, 1, a], tri[t, 2, a])
+            box[t, a] = min(max(int((mn - lo[a]) / cell[a]), 0), dims[a] - 1)
+            box[t, 3 + a] = min(max(int((mx - lo[a]) / cell[a]), 0), dims[a] - 1)
+        for i in range(box[t, 0], box[t, 3] + 1):
+            for j in range(box[t, 1], box[t, 4] + 1):
+                for k in range(box[t, 2], box[t, 5] + 1):
+                    counts[(i * dims[1] + j) * dims[2] + k + 1] += 1
+    starts = np.cumsum(counts)
+    fill = starts[:-1].copy()
+    items = np.empty(starts[-1], np.int64)
+    for t in range(n):
+        for i in range(box[t, 0], box[t, 3] + 1):
+            for j in range(box[t, 1], box[t, 4] + 1):
+                for k in range(box[t, 2], box[t, 5] + 1):
+                    c = (i * dims[1] + j) * dims[2] + k
+                    items[fill[c]] = t
+                    fill[c] += 1
+    return starts, items
+
+
+@numba.njit(cache=True, nogil=True)
+def _ray_triangle(o, d, tri, t, eps):
+    """Moller-Trumbore: the distance along (o, d) to triangle t beyond eps, or inf."""
+    ax, ay, az = tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2]
+    e1x, e1y, e1z = tri[t, 1, 0] - ax, tri[t, 1, 1] - ay, tri[t, 1, 2] - az
+    e2x, e2y, e2z = tri[t, 2, 0] - ax, tri[t, 2, 1] - ay, tri[t, 2, 2] - az
+    hx, hy, hz = d[1] * e2z - d[2] * e2y, d[2] * e2x - d[0] * e2z, d[0] * e2y - d[1] * e2x
+    a = e1x * hx + e1y * hy + e1z * hz
+    if abs(a) <= eps:
+        return np.inf
+    f = 1.0 / a
+    sx, sy, sz = o[0] - ax, o[1] - ay, o[2] - az
+    u = f * (sx * hx + sy * hy + sz * hz)
+    if u < 0.0 or u > 1.0:
+        return np.inf
+    qx, qy, qz = sy * e1z - sz * e1y, sz * e1x - sx * e1z, sx * e1y - sy * e1x
+    v = f * (d[0] * qx + d[1] * qy + d[2] * qz)
+    if v < 0.0 or u + v > 1.0:
+        return np.inf
+    s = f * (e2x * qx + e2y * qy + e2z * qz)
+    return s if s > eps else np.inf
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_rays(tri, starts, items, lo, cell, dims, origins, dirs, eps):
+    out = np.full(origins.shape[0], np.inf)
+    hi = lo + cell * dims
+    for r in range(origins.shape[0]):
+        o, d = origins[r], dirs[r]
+        # clip the ray to the grid's box
+        t0, t1 = 0.0, np.inf
+        for a in range(3):
+            if abs(d[a]) < 1e-300:
+                if o[a] < lo[a] or o[a] > hi[a]:
+                    t1 = -1.0
+            else:
+                ta, tb = (lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]
+                t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        if t1 < t0:
+            continue
+        idx = np.empty(3, np.int64)
+        step = np.empty(3, np.int64)
+        tmax = np.empty(3)
+        tdelta = np.empty(3)
+        for a in range(3):
+            x = o[a] + t0 * d[a]
+            idx[a] = min(max(int((x - lo[a]) / cell[a]), 0), dims[a] - 1)
+            if d[a] > 0:
+                step[a] = 1
+                tmax[a] = (lo[a] + (idx[a] + 1) * cell[a] - o[a]) / d[a]
+                tdelta[a] = cell[a] / d[a]
+            elif d[a] < 0:
+                step[a] = -1
+                tmax[a] = (lo[a] + idx[a] * cell[a] - o[a]) / d[a]
+                tdelta[a] = -cell[a] / d[a]
+            else:
+                step[a] = 0
+                tmax[a] = np.inf
+                tdelta[a] = np.inf
+        best = np.inf
+        while True:
+            c = (idx[0] * dims[1] + idx[1]) * dims[2] + idx[2]
+            for k in range(starts[c], starts[c + 1]):
+                s = _ray_triangle(o, d, tri, items[k], eps)
+                if s < best:
+                    best = s
+            a = 0
+            if tmax[1] < tmax[a]:
+                a = 1
+            if tmax[2] < tmax[a]:
+                a = 2
+            if best <= tmax[a]:  # the nearest hit lies in the cells walked already
+                break
+            idx[a] += step[a]
+            if idx[a] < 0 or idx[a] >= dims[a]:
+                break
+            tmax[a] += tdelta[a]
+        out[r] = best
+    return out
+
+
+def smooth_components(part: Part, degrees: float) -> tuple[int, np.ndarray]:
+    """(count, label per triangle): the triangles grouped by connected smooth
+    neighbourhoods, the edge-connected components once every neighbour whose normal differs
+    by ``degrees`` or more is cut (made the triangle itself)."""
+    own = np.repeat(np.arange(part.triangle_count)[:, None], 3, axis=1)
+    smooth = np.einsum("ijk,ik->ij", part.normals[part.neighbors], part.normals) > np.cos(
+        np.radians(degrees))
+    return _components(np.where(smooth, part.neighbors, own))
 
 
 def _components(neighbors: np.ndarray):

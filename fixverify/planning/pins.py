@@ -11,15 +11,20 @@ triangle is *contactable* when
   PIN_LENGTH r along the outward normal, holds no point of the part (vertices, edge
   midpoints and barycentres: the mesh is finer than r after remeshing), so the pin can
   reach the contact: not inside a bore, a pocket or an engraved letter narrower than it;
-* **collision**: the convex pieces MuJoCo collides with reproduce the surface there: the
-  barycentre lies on the boundary of a piece (within COLLISION_TOL of the size) whose facet
-  normal there is within PIN_NORMAL_DEG of the triangle's, and inside no other piece
-  (where CoACD bridges a cavity, the simulated fixture would touch the bridge instead);
-  and the pin's ball tip (the scene's model of the pin) resting there enters no piece
-  (:func:`tip_clear`), so MuJoCo's tip touches the pieces at the contact and nowhere else;
+  and the ray along the outward normal leaves the part, so a straight pin and its support
+  come from outside: not on the wall of a hole wider than the pin, nor on the inner face
+  of a channel (a hole takes a hole locator along its axis, not a pin across it);
 * **allowed**: the user has not forbidden it (a mask; regions come from the caller).
 
 Contacts of one plan also keep >= 2 r apart (the search enforces it).
+
+The collision model is no part of it: MuJoCo's tips collide with the part's own surface
+under each contact (:mod:`fixverify.sim.patches`), not with CoACD's pieces. The tests of a
+convex shape against the surface live here, beside the disc test they share tolerances
+with: :func:`on_collision_surface` (a point lies on a convex shape's boundary within
+COLLISION_TOL of the size, facing along the surface, inside no other shape) and
+:func:`tip_clear` (a pin's ball tip resting on the point enters no shape); the scene judges
+each contact's patch with them.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
-           "on_model", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
+           "on_collision_surface", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -89,7 +94,6 @@ class Contactable:
     radius: float
     mask: np.ndarray  # (f,) bool
     disc: np.ndarray  # (f,) bool: the disc lies on one smooth region
-    collision: np.ndarray  # (f,) bool: the convex pieces reproduce the surface there
     approach: np.ndarray  # (f,) bool: the approach cylinder clears the part (tested where
     #                       the disc fits and the user allows)
     allowed: np.ndarray  # (f,) bool: not forbidden by the user
@@ -102,7 +106,7 @@ class Contactable:
             return float(areas[m].sum() / total)
 
         return {"pin_radius": self.radius, "contactable_share": self.share,
-                "disc_share": frac(self.disc), "collision_share": frac(self.collision),
+                "disc_share": frac(self.disc),
                 "allowed_share": frac(self.allowed)}
 
 
@@ -203,6 +207,32 @@ def _approach_ok(part: Part, radius: float, candidates: np.ndarray) -> np.ndarra
 
 
 def _approach_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
+    """(q,) bool: the pin's body above each centre (input's own numbers) along ``outward``
+    holds no surface point, and a straight pin reaches it from outside the part
+    (:func:`_reachable`)."""
+    body = _body_clear(part, radius, centres, outward)
+    reach = np.zeros_like(body)
+    reach[body] = _reachable(part, radius, np.asarray(centres)[body], np.asarray(outward)[body])
+    return body & reach
+
+
+def _reachable(part: Part, radius: float, centres, outward) -> np.ndarray:
+    """(q,) bool: the ray from each centre (input's own numbers) along ``outward``, from
+    APPROACH_START radii above the surface, crosses no triangle: a straight pin and its
+    support come to the contact from outside the part. The wall of a bore, or a channel's
+    inner face, has the opposite wall along its normal: a pin there would stand inside the
+    part's hole with nothing to hold it (a hole takes a hole locator, along its axis)."""
+    from ..geometry.mesh import RayCaster
+
+    if not len(centres):
+        return np.zeros(0, bool)
+    _, _, scale = _frame(part)
+    outward = np.asarray(outward, dtype=np.float64)
+    start = (np.asarray(centres, dtype=np.float64) + outward * (APPROACH_START * radius)) * scale
+    return np.isinf(RayCaster(part).first_hits(start, outward))
+
+
+def _body_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
     """(q,) bool: the pin's body above each centre (input's own numbers) along ``outward``
     holds no surface point."""
     from scipy.spatial import cKDTree
@@ -355,8 +385,7 @@ def _tip_clear_piece(centres, r, eq, tri, tol, clear):
 
 
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
-                pieces=None, unit_radius: float | None = None,
-                collision: np.ndarray | None = None) -> Contactable:
+                unit_radius: float | None = None) -> Contactable:
     """The triangles a pin of ``radius`` (metres) can touch (module doc).
 
     Parameters
@@ -367,13 +396,6 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
         contactable.
     allowed : (f,) bool, optional
         Triangles the user permits (default all).
-    pieces : list of ((n, 3) float, (m, 3) int), optional
-        The convex decomposition the simulation will use; when given, only triangles the
-        pieces reproduce are contactable.
-    collision : (f,) bool, optional
-        :func:`on_collision_surface` of ``pieces`` when the caller already has it (it does
-        not depend on the radius; the tip test, :func:`tip_clear`, does, and runs here
-        whenever ``pieces`` is given).
     unit_radius : float, optional
         The radius in the input's own numbers, when the caller has it exactly (the planner:
         then the answer is the same in every unit, bit for bit).
@@ -383,46 +405,17 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     if radius <= 0:
         every = np.ones(n, bool)
         share = float(part.areas[allow].sum() / part.areas.sum())
-        return Contactable(0.0, allow.copy(), every, every, every, allow, share)
+        return Contactable(0.0, allow.copy(), every, every, allow, share)
     verts, centroids, scale = _frame(part)
     r = float(radius) / scale if unit_radius is None else float(unit_radius)
     tri = np.ascontiguousarray(verts[part.faces])
     nrm = np.ascontiguousarray(part.normals)
     disc = _disc_ok(tri, np.ascontiguousarray(centroids), nrm, np.arange(n), nrm,
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
-    every = np.ones(n, bool)
     approach = _approach_ok(part, r, disc & allow)
     mask = disc & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
-    geometric = Contactable(float(radius), mask, disc, every, approach, allow, share)
-    if pieces is None and collision is None:
-        return geometric
-    return on_model(part, geometric, pieces, collision, unit_radius=r)
-
-
-def on_model(part: Part, geometric: Contactable, pieces, collision=None,
-             unit_radius: float | None = None) -> Contactable:
-    """The surface ``geometric`` (:func:`contactable` without a collision model) cut down
-    to where the convex ``pieces`` reproduce it (``collision``, :func:`on_collision_surface`
-    of them, when the caller has it) and the pin's ball tip lands on the contact, not
-    beside it. A subset of ``geometric``: a free motion there is one here too, so the
-    planner tests that before it pays for the decomposition. Each triangle's disc and
-    approach tests do not depend on the others, so this equals :func:`contactable` given
-    the pieces."""
-    _, _, scale = _frame(part)
-    r = geometric.radius / scale if unit_radius is None else float(unit_radius)
-    if collision is None:
-        collision = on_collision_surface(part, pieces)
-    if pieces is not None:  # and the ball tip lands on the contact, not beside it
-        collision = collision.copy()
-        at = np.flatnonzero(collision & geometric.disc & geometric.allowed)
-        collision[at] = tip_clear(part, pieces, part.centroids[at], -part.normals[at],
-                                  r * scale)
-    approach = geometric.approach & collision
-    mask = geometric.mask & collision
-    share = float(part.areas[mask].sum() / part.areas.sum())
-    return Contactable(geometric.radius, mask, geometric.disc, collision, approach,
-                       geometric.allowed, share)
+    return Contactable(float(radius), mask, disc, approach, allow, share)
 
 
 #: Kinds of a pin fault (:func:`pin_faults`): the pin cannot be built there, or it can but
@@ -453,8 +446,9 @@ def pin_faults(part: Part, points, normals, triangles, radii,
                         np.asarray(triangles, dtype=np.int64)[ks],
                         np.ascontiguousarray(part.normals), part.neighbors.astype(np.int64),
                         r / scale, cos_tol)
-        clear = _approach_clear(part, r / scale, c, -normals[ks])
-        for k, d_ok, a_ok in zip(ks, disc, clear):
+        clear = _body_clear(part, r / scale, c, -normals[ks])
+        reach = _reachable(part, r / scale, c, -normals[ks])
+        for k, d_ok, a_ok, r_ok in zip(ks, disc, clear, reach):
             if not d_ok:
                 faults[k] = (f"the pin's disc (radius {r / part.scale:.4g} {part.source.get('units') or 'm'}) "
                              f"crosses an edge or a fillet: the surface within it is not flat to {PIN_NORMAL_DEG:g} deg")
@@ -462,6 +456,10 @@ def pin_faults(part: Part, points, normals, triangles, radii,
             elif not a_ok:
                 faults[k] = (f"the pin's body ({PIN_LENGTH:g} radii along the normal) runs into "
                              "the part: the contact is inside a bore, pocket or recess narrower than the pin")
+                kind[k] = BUILD
+            elif not r_ok:
+                faults[k] = ("no straight pin reaches it from outside: along its normal the part "
+                             "stands in the way (the wall of a bore or hole, a channel's inner face)")
                 kind[k] = BUILD
     if kinds is not None:
         kinds[:] = kind

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 
 from ..errors import OptionError
-from ..geometry.mesh import Part, load_part
+from ..geometry.mesh import Part, load_part, smooth_components
 from ..geometry.sampling import SurfaceSampler
 from ..geometry.wrench import (
     _gram_rows,
@@ -56,8 +56,6 @@ from .pins import (
     Contactable,
     allowed_mask,
     contactable,
-    on_collision_surface,
-    on_model,
     spaced,
 )
 
@@ -782,7 +780,6 @@ class _PinSearch:
     contactable: Contactable
     radii: np.ndarray
     tried: list[float]
-    collision: np.ndarray | None
     trials: list[dict] = field(default_factory=list)
     point_quality: float | None = None
     mixed: bool = False
@@ -869,7 +866,7 @@ class _Ladder:
         return None
 
 
-def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: bool) -> _PinSearch:
+def _search_pins(problem: SearchProblem, user: np.ndarray) -> _PinSearch:
     """Search at each pin radius in turn until one gives a form closure that is a real
     fixture (:class:`_QualityFloor`); then, for a part no single default radius holds,
     mixed pins (:func:`_mixed_pins`); the best closure below the floor is kept when nothing
@@ -882,32 +879,31 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
     mixed_next = floor is not None and part.revolution is None
     found = _Ladder(problem, floor)
     tried: list[float] = []
-    surfaces = _Surfaces(problem, user, coacd, use_cache, model=ladder[0] > 0)
+    surfaces = _Surfaces(problem, user)
     conts = []
     for k, r_unit in enumerate(ladder):
-        cont = surfaces.for_search(r_unit)
+        cont = surfaces.geometric(r_unit)
         conts.append(cont)
         tried.append(r_unit * part.scale)
         kept = found.attempt(cont, np.full(n, r_unit), tried[-1],
                              k == len(ladder) - 1 and not mixed_next)
         if kept is not None:
-            return _PinSearch(*kept, tried, surfaces.collision, found.trials, _floor_q(floor))
+            return _PinSearch(*kept, tried, found.trials, _floor_q(floor))
     mixed = _mixed_pins(problem, ladder, surfaces) if mixed_next else None
-    collision = surfaces.collision
     if mixed is not None:
         kept = found.attempt(*mixed, "mixed", True, remember_free=False)
         if kept is not None:
-            return _PinSearch(*kept, tried, collision, found.trials, _floor_q(floor), mixed=True)
+            return _PinSearch(*kept, tried, found.trials, _floor_q(floor), mixed=True)
     result, below = found.result, found.below
     if result is None and below is None and found.free is not None:
-        return _held_by_nothing(problem, found.free, tried, collision, found.trials, floor)
+        return _held_by_nothing(problem, found.free, tried, found.trials, floor)
     if below is not None:  # closures at rounding level only: keep the best, and say so
         warnings.warn(
             f"{part.source.get('path')}: every pin radius down to {tried[-1]:.3g} m gives a "
             f"form closure at rounding level only (best Q {below[0].state.q:.3g}, point "
             f"contacts {floor.point_quality:.3g}); give a smaller --pin-radius, more contacts "
             "(--contacts 9), or a fixture of your own", stacklevel=3)
-        return _PinSearch(*below, tried, collision, found.trials, _floor_q(floor),
+        return _PinSearch(*below, tried, found.trials, _floor_q(floor),
                           mixed=mixed is not None and below[2] is mixed[1])
     if result is None and pin_radius is None:
         # a scan is rough at every pin's scale (facet normals scatter by more than the
@@ -927,7 +923,7 @@ def _search_pins(problem: SearchProblem, user: np.ndarray, coacd, use_cache: boo
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    return _PinSearch(*result, tried, collision, found.trials, _floor_q(floor))
+    return _PinSearch(*result, tried, found.trials, _floor_q(floor))
 
 
 #: A contactable surface whose every contact wrench lies within this fraction of the
@@ -975,7 +971,7 @@ def _describe_twist(u: np.ndarray) -> str:
 FREE_PLAN_VISITS = 500
 
 
-def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _PinSearch:
+def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
     """Every contactable surface admits a free motion: one short search (no kicks, at
     most FREE_PLAN_VISITS visits) at the first, for a plan that says it is not form
     closure, and a warning naming the motion and the remedies."""
@@ -999,7 +995,7 @@ def _held_by_nothing(problem, free_first, tried, collision, trials, floor) -> _P
         "its holes or slots (a round and a diamond pin; fixverify does not plan those yet), "
         "give a smaller --pin-radius, allow more of the surface, or design a fixture of your "
         "own (fixverify verify --fixture FILE)", stacklevel=4)
-    return _PinSearch(res, cont, radii, tried, collision, trials, _floor_q(floor))
+    return _PinSearch(res, cont, radii, tried, trials, _floor_q(floor))
 
 
 def _floor_q(floor) -> float | None:
@@ -1016,47 +1012,53 @@ def _mixed_pins(problem: SearchProblem, ladder, surfaces: _Surfaces):
     """Each triangle its largest pin, down to MIXED_RADIUS_FLOOR of the default radius: a
     sheet's broad faces keep the default pin and its edges, too thin for it, get thin ones
     (a toolmaker's choice too). Returns (Contactable of the union, radii (f,) in the input's
-    unit, 0 where no pin fits) or None when no triangle takes any pin. The union is formed
-    first on the surfaces before the collision model cuts them, and only cut when it admits
-    no free motion (``surfaces.for_search``)."""
+    unit, 0 where no pin fits) or None when no triangle takes any pin."""
     steps = int(round(math.log2(1.0 / MIXED_RADIUS_FLOOR)))
     radii_ladder = list(ladder) + [ladder[0] * 0.5 ** k for k in range(4, steps + 1)]
-    union = _union(problem.part, radii_ladder, [surfaces.geometric(r) for r in radii_ladder])
-    if union is None or not surfaces.model_wanted or _free_motion(problem, union[0].mask):
-        return union
-    return _union(problem.part, radii_ladder, [surfaces.on_model(r) for r in radii_ladder])
+    return _union(problem.part, radii_ladder, [surfaces.geometric(r) for r in radii_ladder])
+
+
+#: Without CAD faces, the mixed pins' faces are the smooth regions of the mesh: neighbours
+#: whose normals differ by less than this (a sheet's edge strip, at 90 degrees to its
+#: broad faces, is a face of its own; a bend's facets, a few degrees apart, join the
+#: flanges they bend between).
+MIXED_FACE_DEG = 20.0
 
 
 def _union(part: Part, radii_ladder, conts):
-    """(Contactable, radii (f,)): each triangle the largest radius of ``radii_ladder`` whose
-    surface in ``conts`` takes it; None when no triangle takes any."""
+    """(Contactable, radii (f,)): each face (CAD face, or smooth region of a mesh) the
+    largest radius of ``radii_ladder`` that fits anywhere on it, on the triangles of the
+    face that take it: a broad face keeps its large pin away from its edges, and only a
+    face too narrow for it gets a thin one. None when no triangle takes any pin."""
     radii = np.zeros(part.triangle_count)
     for r, c in zip(radii_ladder[::-1], conts[::-1]):  # the largest that fits, last written
         radii[c.mask] = r
+    if part.face_ids is not None:
+        labels, count = part.face_ids, len(part.cad_faces)
+    else:
+        count, labels = smooth_components(part, MIXED_FACE_DEG)
+    largest = np.zeros(count)
+    np.maximum.at(largest, labels, radii)
+    radii[radii < largest[labels]] = 0.0
     mask = radii > 0
     if not mask.any():
         return None
+    keep = [c for r, c in zip(radii_ladder, conts) if np.any(mask & (radii == r))]
     union = Contactable(float(radii.max() * part.scale), mask,
-                        np.logical_or.reduce([c.disc for c in conts]),
-                        np.logical_or.reduce([c.collision for c in conts]),
-                        np.logical_or.reduce([c.approach for c in conts]), conts[0].allowed,
+                        np.logical_or.reduce([c.disc for c in keep]),
+                        np.logical_or.reduce([c.approach for c in keep]), conts[0].allowed,
                         float(part.areas[mask].sum() / part.areas.sum()))
     return union, radii
 
 
 class _Surfaces:
-    """The contactable surface at each pin radius (the input's unit), before and after the
-    collision model cuts it (:func:`~fixverify.planning.pins.on_model`), the model (CoACD's
-    pieces) made on first need: a surface that admits a free motion before the cut admits
-    it after, so such a part fails fast without a decomposition (the flange of the corpus:
-    45 s of CoACD on a cold cache, for a plan that cannot close)."""
+    """The contactable surface at each pin radius (the input's unit), made once. The part's
+    own surface decides it: MuJoCo's tips collide with that surface under each contact
+    (:mod:`fixverify.sim.patches`), so no convex decomposition is needed to plan."""
 
-    def __init__(self, problem: SearchProblem, user, coacd, use_cache: bool, model: bool):
-        self.problem, self.user, self.coacd, self.use_cache = problem, user, coacd, use_cache
-        self.model_wanted = model
-        self.collision = self._pieces = None
+    def __init__(self, problem: SearchProblem, user):
+        self.problem, self.user = problem, user
         self._geometric: dict[float, Contactable] = {}
-        self._cut: dict[float, Contactable] = {}
 
     def geometric(self, r_unit: float) -> Contactable:
         if r_unit not in self._geometric:
@@ -1064,26 +1066,6 @@ class _Surfaces:
             self._geometric[r_unit] = contactable(part, r_unit * part.scale, self.user,
                                                   unit_radius=r_unit)
         return self._geometric[r_unit]
-
-    def on_model(self, r_unit: float) -> Contactable:
-        if r_unit not in self._cut:
-            part = self.problem.part
-            if self._pieces is None:
-                from ..geometry.decompose import decompose_part
-
-                self._pieces, _ = decompose_part(part, self.coacd, use_cache=self.use_cache)
-                self.collision = on_collision_surface(part, self._pieces)
-            self._cut[r_unit] = on_model(part, self.geometric(r_unit), self._pieces,
-                                         self.collision, unit_radius=r_unit)
-        return self._cut[r_unit]
-
-    def for_search(self, r_unit: float) -> Contactable:
-        """The surface to search at ``r_unit``: cut by the model, unless it admits a free
-        motion before the cut (then the search is skipped on it anyway)."""
-        loose = self.geometric(r_unit)
-        if not self.model_wanted or _free_motion(self.problem, loose.mask) is not None:
-            return loose
-        return self.on_model(r_unit)
 
 
 def _apply_objective(problem: SearchProblem, cur: np.ndarray,
@@ -1113,18 +1095,16 @@ def _apply_objective(problem: SearchProblem, cur: np.ndarray,
 
 def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, coacd) -> dict:
     """The plan's ``pins`` record: radius, shares of the surface, radii tried, the CoACD
-    options the contactable surface came from, whether a smaller pin is needed."""
+    options the caller asked verification to use, whether a smaller pin is needed."""
     part, cont = problem.part, found.contactable
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
     pins["radii_tried"] = found.tried
     pins["default_radius"] = problem.options.contacts.pin_radius is None
-    if found.collision is not None:  # the decomposition the contactable surface came from
+    if coacd is not None:  # the decomposition verification is to use
         from dataclasses import asdict
 
-        from ..geometry.decompose import CoacdOptions
-
-        pins["coacd"] = asdict(coacd or CoacdOptions())
+        pins["coacd"] = asdict(coacd)
     pins["needs_smaller_pin"] = (len(found.tried) > 1 and part.revolution is None
                                  and found.outcome.free_motion is None and (
         not bool(_quality7(problem.wall[cur]) > 0) or not any(
@@ -1145,7 +1125,6 @@ def plan(
     options: PlanOptions | None = None,
     *,
     coacd=None,
-    use_cache: bool = True,
     units: str | None = None,
     remesh: str = "auto",
     body: int | None = None,
@@ -1162,8 +1141,9 @@ def plan(
     options : PlanOptions, optional
         Every planning option (:mod:`fixverify.planning.options`); default the defaults.
     coacd : CoacdOptions, optional
-        The convex decomposition that verification will use (default options; cached):
-        with pins, only triangles it reproduces are contactable.
+        The convex decomposition verification is to use, recorded in the plan (default:
+        verification's default). Planning makes none: the contactable surface is the
+        part's own (MuJoCo's tips collide with it, :mod:`fixverify.sim.patches`).
     progress : callable(done, total), optional
         Called after every chunk of visits.
     **flat
@@ -1200,7 +1180,7 @@ def plan(
         mesh_or_path, units=units, remesh=remesh, body=body)
     ratio = _warn_free_motion(part)
     problem = SearchProblem.build(part, options, t0, progress)
-    found = _search_pins(problem, _user_mask(part, options.contacts), coacd, use_cache)
+    found = _search_pins(problem, _user_mask(part, options.contacts))
     cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,

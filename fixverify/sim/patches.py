@@ -30,7 +30,7 @@ blocks the pin too) from a piece that rises where the part does not.
 >>> import numpy as np
 >>> from fixverify.geometry.mesh import part_from_arrays
 >>> from fixverify.shapes import cube
->>> part = part_from_arrays(*cube(4), remesh="off")
+>>> part = part_from_arrays(*cube(4), remesh="never")
 >>> top = int(np.argmax(part.centroids[:, 2]))
 >>> p = contact_patches(part, part.centroids[[top]], part.normals[[top]], [0.01])[0]
 >>> p.model, bool(np.allclose(p.vertices[:, 2].max(), part.vertices[:, 2].max()))

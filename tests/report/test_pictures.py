@@ -139,24 +139,35 @@ def test_views_look_from_where_they_say():
 
 
 def test_fixture_names_sit_on_their_pins(bracket_plan):
-    # the projection that places the names matches where MuJoCo drew each pin: its
-    # mid-point projects within a few pixels of the pin's pixels (segmentation)
+    # the projection that places the names matches where MuJoCo drew each pin: every pixel
+    # MuJoCo drew of a pin (segmentation) lies within the pin's drawn radius (projected) of
+    # its projected axis, and its visible pixels reach within a few pixels of that axis;
+    # whether the part hides the pin's middle or its end does not matter
     from fixverify.report.pictures import _pin_geometry, _render_mujoco
 
     part, p = bracket_plan
     views = np.array([[1.0, 0, 0], [0, 0.6, 0.8], [-0.6, -0.8, 0]])
     cams = []
     segs = _render_mujoco(part, p, views, 640, 480, segmentation=True, cameras=cams)
-    _, _, length = _pin_geometry(part, p)
+    _, drawn, length = _pin_geometry(part, p)
     checked = 0
-    for seg, cam in zip(segs, cams):
-        mid = cam.project(p.points - p.normals * length / 2 - part.center_mass)
+    for seg, cam, v in zip(segs, cams, views):
+        tip = cam.project(p.points - part.center_mass)
+        end = cam.project(p.points - p.normals * length - part.center_mass)
+        side = np.cross(v, [0.0, 0.0, 1.0]) if abs(v[2]) < 0.9 else np.array([1.0, 0, 0])
+        side /= np.linalg.norm(side)
         for k in range(7):
             rows, cols = np.nonzero(seg == 1 + k)
-            if len(rows) < 150:  # mostly hidden: its centroid is not its middle
+            if len(rows) < 150:  # a sliver: too few pixels to judge
                 continue
-            near = np.min(np.hypot(cols - mid[k, 0], rows - mid[k, 1]))
-            assert near < 2.0, (k, near)
+            a, b = tip[k, :2], end[k, :2]
+            px = np.stack([cols, rows], axis=1).astype(float)
+            s = np.clip((px - a) @ (b - a) / max((b - a) @ (b - a), 1e-12), 0.0, 1.0)
+            off = np.linalg.norm(px - (a + s[:, None] * (b - a)), axis=1)
+            mid = p.points[k] - p.normals[k] * length / 2 - part.center_mass
+            radius_px = np.linalg.norm(cam.project(mid + side * drawn[k])[:2] - cam.project(mid)[:2])
+            assert np.percentile(off, 95) < radius_px + 2.0, (k, np.percentile(off, 95), radius_px)
+            assert off.min() < 2.0, (k, off.min())
             checked += 1
     assert checked >= 6
 
