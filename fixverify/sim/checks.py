@@ -43,6 +43,7 @@ from .scene import (
     sim_contacts,
     sim_settings,
 )
+from .settle import settle_displacement
 
 __all__ = ["CHECKS", "CheckResult", "Context", "TrialResult"]
 
@@ -54,6 +55,12 @@ RIGID_SAFETY = 10.0
 #: 1 / Q_capped: seven pins on a 3 mm plate settled by 5.2 / Q_capped at 0.95 Q_capped F
 #: (ring_bracket.stl and the blocks by less); 5 was not a safety factor there, 10 is.
 CAPPED_SAFETY = 10.0
+#: At the threshold's 0.95 Q_capped F the part may settle farther than the elastic
+#: estimate above allows (the capped plungers stop resisting, the rest carry the push):
+#: its bound is also this many times where the static elastic-plastic model rests it
+#: (:mod:`fixverify.sim.settle`), the trial's dynamic overshoot and the model's
+#: linearisation inside it.
+SETTLE_SAFETY = 3.0
 #: Drift bounds are kept within this fraction of L by stiffening the scene
 #: (``stiffness_for``). At the default stiffness ordinary fixtures are inside it (rigid
 #: ~4e-5 L, capped ~4e-4 L: stiffening 1); seven pins on a 3 mm plate (Q = 0.0011,
@@ -573,6 +580,17 @@ def _capacity_where_it_settled(ctx: Context, scene: Scene, direction) -> float |
     return capped_capacity(w, direction, groups=who, load=load)
 
 
+def _settles(ctx: Context, scene: Scene, direction, magnitude: float) -> float | None:
+    """Where the capped fixture's static model (:mod:`fixverify.sim.settle`) rests the part
+    under ``magnitude`` F along the unit wrench ``direction``: metres, or None."""
+    s, f = scene.settings, ctx.fixture
+    u = np.asarray(direction, dtype=np.float64)
+    wrench = np.concatenate([s.force * magnitude * u[:3], s.force * magnitude * u[3:] / f.lam])
+    give = 1.0 / s.plunger_kp + penetration(s, 1.0 / s.mass)  # m per N
+    return settle_displacement(f.points, f.normals, f.reference_point, ctx.part.rho, s.size,
+                               wrench, s.force, 1.0 / give)
+
+
 def threshold(ctx: Context) -> CheckResult:
     """Along the weakest capped direction: holds at 0.95 Q_capped F, slips at 1.05.
 
@@ -584,10 +602,12 @@ def threshold(ctx: Context) -> CheckResult:
     (``capped_capacity``); the check then passes and says so. Otherwise it fails."""
     if not ctx.simulable:
         return _skipped("threshold")
-    bound = _capped_bound(ctx)
+    elastic = _capped_bound(ctx)
     qc = ctx.wq_sim.quality_capped
     u = ctx.wq_sim.weakest_capped
     scene = _capped_scene(ctx)
+    settles = _settles(ctx, scene, u, HOLD_FACTOR * qc * ctx.scale)
+    bound = elastic if settles is None else max(elastic, SETTLE_SAFETY * settles)
     trials = []
     hold_t = ctx.hold_time(THRESHOLD_HOLD_T, bound, (SLIP_FACTOR - 1.0) * qc * ctx.scale)
     for kind, factor in (("hold_0.95", HOLD_FACTOR), ("slip_1.05", SLIP_FACTOR)):
@@ -595,9 +615,15 @@ def threshold(ctx: Context) -> CheckResult:
                                 hold_t=hold_t, stop_when_moved=True))
         ctx.progress()
     hold, slip = trials
-    data = {"quality_capped_sim": qc, "capacity_where_it_settled": None}
+    size = ctx.settings.size
+    data = {"quality_capped_sim": qc, "capacity_where_it_settled": None,
+            "settles_at": None if settles is None else settles / size, "bound": bound / size,
+            "elastic_bound": elastic / size}
     line = (f"holds at 0.95 Q_capped F: {'yes' if hold.held else 'NO'}   slips at 1.05: "
             f"{'yes' if not slip.held else 'NO'}")
+    if bound > elastic:
+        line += (f"   (at 0.95 the static model settles it {settles / size:.2g} L away: "
+                 f"bound {bound / size:.2g} L)")
     if hold_t > THRESHOLD_HOLD_T:
         line += f"   (each push lasted {hold_t:.3g} T)"
     reseated = False

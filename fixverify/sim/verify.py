@@ -188,7 +188,8 @@ def _check_options(trials, scale, density, mass) -> None:
 
 
 def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gravity, coacd,
-             use_cache, locator_tolerance, prove_accuracy, progress) -> Context:
+             use_cache, locator_tolerance, prove_accuracy, progress,
+             simulate_always: bool = False) -> Context:
     part = fixture.part
     ratio = fixture.mesh.get("free_motion_ratio")
     if not isinstance(ratio, (int, float)):  # fixture files, and plans from before the ratio
@@ -197,7 +198,12 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
     force = mass * GRAVITY if force is None else force
     if coacd is None and fixture.coacd:  # a plan verifies on the pieces it was planned on
         coacd = CoacdOptions.from_dict(fixture.coacd)
-    pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
+    if fixture.wrench_quality.quality > 0 or simulate_always:
+        pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
+    else:  # no trial runs on a set that is not form closure: its tips need only their
+        # patches, and the escape control needs nothing else
+        pieces, dinfo = [], {"pieces": 0, "cached": False, "key": None, "convex": False,
+                             "skipped": "the contacts are not form closure: no trial runs"}
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
                            gravity=gravity, pin_radii=fixture.pin_radii, triangles=fixture.triangles,
                            stiffening=stiffness_for(fixture, part, mass, force, scale, gravity))
@@ -289,7 +295,7 @@ def verify(
     ctx = _context(fixture, force=force, mass=mass, density=density, trials=trials, seed=seed,
                    scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
                    locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,
-                   progress=progress)
+                   progress=progress, simulate_always=simulate_always)
     ctx.simulate_always = bool(simulate_always)
     seconds = {"setup": time.perf_counter() - t0}
     results = []
