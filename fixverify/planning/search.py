@@ -923,7 +923,8 @@ def _search_pins(problem: SearchProblem, user: np.ndarray) -> _PinSearch:
             f"apart for a pin of radius {tried[-1]:.3g} m ({100 * cont.share:.3g} % of the "
             "surface takes it); give a smaller --pin-radius, or allow more of the surface"
         )
-    return _PinSearch(*result, tried, found.trials, _floor_q(floor))
+    return _PinSearch(*result, tried, found.trials, _floor_q(floor),
+                      mixed=mixed is not None and result[2] is mixed[1])
 
 
 #: A contactable surface whose every contact wrench lies within this fraction of the

@@ -12,9 +12,9 @@ MuJoCo contact pair), and with nothing else:
   (every flat face, every convex curve, a sheet's edge with its two faces) the hull's
   surface *is* the part's surface: exact;
 * where the region is not convex (a contact near an inside corner, on a concave curve) the
-  hull bridges it; if it then misses the contact point by more than COLLISION_TOL of the
-  size, tilts its normal past PIN_NORMAL_DEG, or the tip resting on it touches it anywhere
-  but at the contact (:func:`fixverify.planning.pins.tip_clear`), the patch is the
+  hull bridges it; if it then misses the contact point by more than PATCH_TOL of the
+  size, tilts its normal there past PATCH_NORMAL_DEG, or the tip resting on it touches it
+  anywhere but at the contact (:func:`fixverify.planning.pins.tip_clear`), the patch is the
   contact's *tangent plane* instead: a flat slab in the plane of the contact's triangle.
   That is exact at the contact point and normal (the Q the trials test is first order) and
   leaves out only the surface's curvature within the reach (second order): ``Patch.model``
@@ -58,6 +58,13 @@ PATCH_SIZE = 0.02
 #: pushes a tip through it (penetrations are ~1e-5 of the size), and of no other effect
 #: (only its own tip collides with a patch).
 PATCH_DEPTH = 0.5
+#: A surface patch holds the contact within this fraction of the size (float32 rounding of
+#: an STL's vertices is ~6e-8 of a coordinate) and with its own normal within this many
+#: degrees, else the contact gets its tangent plane: a hull that bridges a concave crease
+#: beside the contact tilts the normal there (1.2-1.7 deg on the ring bracket and the thin
+#: key), which a low-Q fixture feels.
+PATCH_TOL = 1e-6
+PATCH_NORMAL_DEG = 0.05
 #: Sides of the polygon of a tangent-plane patch.
 TANGENT_SIDES = 16
 
@@ -149,15 +156,22 @@ def _hull(corners: np.ndarray):
 
 
 def _faithful(part: Part, verts, faces, p, n, r) -> bool:
-    """The hull reproduces the surface at the contact, and a tip of radius ``r`` resting
-    there touches it at the contact only (the tests the planner's collision cut uses)."""
-    from ..planning.pins import on_collision_surface, tip_clear
+    """The hull holds the contact point on its boundary (within PATCH_TOL of the size) on a
+    facet whose normal is the contact's (within PATCH_NORMAL_DEG), and a tip of radius
+    ``r`` resting there touches it at the contact only (:func:`tip_clear`, the test the
+    pins' tips were held to on CoACD's pieces)."""
+    from scipy.spatial import ConvexHull
 
-    piece = [(verts, faces)]
-    on = on_collision_surface(part, piece, p[None], n[None])[0]
-    if not on:
+    from ..planning.pins import tip_clear
+
+    eq = ConvexHull(verts).equations
+    dist = eq[:, :3] @ p + eq[:, 3]
+    on = np.abs(dist) <= PATCH_TOL * part.size
+    if not on.any() or dist.max() > PATCH_TOL * part.size:
         return False
-    return r <= 0 or bool(tip_clear(part, piece, p[None], -n[None], r)[0])
+    if not np.any(eq[on, :3] @ -n >= math.cos(math.radians(PATCH_NORMAL_DEG))):
+        return False
+    return r <= 0 or bool(tip_clear(part, [(verts, faces)], p[None], -n[None], r)[0])
 
 
 def _surface_patch(part: Part, p, n, r, t, reach) -> Patch | None:

@@ -295,3 +295,24 @@ def test_a_part_whose_pinnable_faces_all_turn_about_an_axis_fails_fast_and_says_
     assert "spin about an axis along (+0.000, +0.000, " in p.pins["free_motion"] or \
         "translation" in p.pins["free_motion"]
     assert not p.pins["needs_smaller_pin"]
+
+
+def _corpus_files():
+    return sorted(f for f in os.listdir(CORPUS) if f != "two_blocks.step")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _corpus_files())
+def test_no_plan_fails_its_own_buildable_tests(name):
+    # the planner and the verifier's buildable check ask the same questions of the same
+    # surface (the part's own: disc, body, reach), so no plan's pin is refused by it; the
+    # pins' tips meet the part's own surface in MuJoCo too (fixverify.sim.patches)
+    from fixverify.planning.pins import pin_faults
+
+    unit = None if name.endswith(".step") else ("in" if "_inch" in name else "mm")
+    part = _load(os.path.join(CORPUS, name), units=unit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = plan(part, max_visits=600, kicks=1)
+    faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii)
+    assert faults == [None] * len(p.contacts), faults
