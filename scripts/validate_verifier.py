@@ -253,12 +253,28 @@ def disagreements(rows: list[dict]) -> str:
     if not bad:
         return "None."
     lines = ["| part | fixture | LP | Q | trials (gate off) | verdict | reason | checks failed "
-             "| MuJoCo's contacts |", "|---|---|---|---|---|---|---|---|---|"]
+             "| cause | MuJoCo's contacts |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in bad:
         lines.append(f"| {r['part']} | {r['index']} | {'closure' if r['lp_closure'] else 'not'} | "
                      f"{r['quality']:.3g} | {'held' if r['sim_held'] else 'moved'} | "
-                     f"{r['verdict']} | {r['reason']} | {r['failed']} | {r['placement']} |")
+                     f"{r['verdict']} | {r['reason']} | {r['failed']} | {cause(r)} | "
+                     f"{r['placement']} |")
     return "\n".join(lines)
+
+
+def cause(r: dict) -> str:
+    """What the row's own numbers say of a disagreement (no more)."""
+    if r["verdict"] == "TIMEOUT":
+        return "past the time limit: no verdict to compare"
+    if not r["lp_closure"]:
+        return "soft contacts held a set the LP calls open (the analytic gate catches it)"
+    if r["verdict"] == "INCONCLUSIVE":
+        return "the collision model departs where a pin stands"
+    if "placement" in r["failed"]:
+        return "MuJoCo's contacts are not form closure (Q_sim), though the LP's are"
+    if r["quality"] < 1e-2:
+        return f"Q below 0.01 ({r['failed']} failed): not investigated"
+    return f"{r['failed']} failed at Q >= 0.01"
 
 
 def plots(rows: list[dict], folder: str) -> list[str]:

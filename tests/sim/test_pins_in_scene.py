@@ -68,7 +68,8 @@ def test_the_report_names_the_pin_that_touches_the_wall(tmp_path):
     lo = load_part(os.path.join(SCENES, "bracket.stl")).vertices.min(axis=0)
     pins = {"W1": (14, 20, 12, 0, 0, -1), "A1": (60, 20, 0, 0, 0, 1), "A2": (6, 5, 0, 0, 0, 1),
             "A3": (6, 35, 0, 0, 0, 1), "B1": (0, 20, 40, 1, 0, 0), "C1": (40, 0, 6, 0, 1, 0),
-            "C2": (40, 40, 6, 0, -1, 0), "D1": (80, 20, 6, -1, 0, 0)}
+            "C2": (40, 40, 6, 0, -1, 0), "D1": (80, 20, 6, -1, 0, 0),
+            "C3": (70, 0, 6, 0, 1, 0), "C4": (70, 40, 6, 0, -1, 0)}  # form closure: simulated
     for name, (x, y, z, *n) in pins.items():
         pt = ", ".join(repr(float(v)) for v in lo + np.array([x, y, z]) / 1000)
         text += (f'\n[[locator]]\nname = "{name}"\npoint = [{pt}]\n'

@@ -37,3 +37,25 @@ def test_the_studys_lp_labels_as_fixverifys_q_does(small_cube):
     for pts, nrm, _, label, t in draws:
         q = quality(pts, nrm, 1.0 / small_cube.rho, small_cube.center_mass)
         assert label == (q > 0), (t, q)
+
+
+@pytest.mark.slow
+def test_on_a_non_convex_part_a_closure_passes_where_the_pieces_depart():
+    # the bracket's two CoACD pieces do not follow its inner faces; its contacts' tips meet
+    # the part's own surface (patches), so the closures PASS there as on the cube (on the
+    # pieces, 1 of the study's 4 did; the rest were INCONCLUSIVE)
+    from fixverify import load_part
+    from fixverify.geometry.decompose import decompose_part
+    from fixverify.planning.pins import on_collision_surface
+
+    rows = validate.run_part(("fixverify/scenes/bracket.stl", None, "non-convex", 8, 2000, 3, 600.0))
+    part = load_part(os.path.join(ROOT, "fixverify/scenes/bracket.stl"))
+    draws = validate.draw_fixtures(part, 8, 2000)
+    pieces, _ = decompose_part(part)
+    departs = 0
+    for r, (pts, nrm, *_) in zip(rows, draws):
+        assert not (r["verdict"] == "PASS" and not r["lp_closure"])
+        if r["lp_closure"] and r["quality"] >= 1e-2:
+            assert r["verdict"] == "PASS", (r["index"], r["reason"], r["failed"])
+            departs += int(not on_collision_surface(part, pieces, pts, nrm).all())
+    assert departs >= 1  # at least one of them has a contact the pieces do not reproduce
