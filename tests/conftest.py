@@ -78,3 +78,22 @@ def shipped_gate_serial():
     from fixverify.gate.check import read_baseline, run_check
 
     return run_check(read_baseline(os.path.join(SCENES, "baseline.toml")), jobs=1)
+
+
+def first_hit_every_triangle(part, origin, direction, det_tol: float) -> float:
+    """Distance along the ray to the first triangle it crosses (beyond 0), inf for none:
+    Moller-Trumbore against every triangle, the tests' independent check of the ray
+    caster and of the pins' approach."""
+    tri = part.vertices[part.faces]
+    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    h = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > det_tol
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - v0
+    u = inv * np.einsum("ij,ij->i", s, h)
+    q = np.cross(s, e1)
+    v = inv * (q @ direction)
+    t = inv * np.einsum("ij,ij->i", e2, q)
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > det_tol)
+    return float(t[hit].min()) if hit.any() else float("inf")

@@ -8,23 +8,7 @@ import numpy as np
 
 from fixverify.geometry.mesh import RayCaster, load_part
 
-from ..conftest import SCENES
-
-
-def _brute(part, o, d, eps):
-    tri = part.vertices[part.faces]
-    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    h = np.cross(d, e2)
-    a = np.einsum("ij,ij->i", e1, h)
-    ok = np.abs(a) > eps
-    f = np.where(ok, 1.0 / np.where(ok, a, 1.0), 0.0)
-    s = o - v0
-    u = f * np.einsum("ij,ij->i", s, h)
-    q = np.cross(s, e1)
-    v = f * (q @ d)
-    t = f * np.einsum("ij,ij->i", e2, q)
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
-    return t[hit].min() if hit.any() else np.inf
+from ..conftest import SCENES, first_hit_every_triangle
 
 
 def test_grid_rays_match_every_triangle():
@@ -40,7 +24,7 @@ def test_grid_rays_match_every_triangle():
     d[:20] = [0.0, 0.0, 1.0]  # axis-aligned rays walk a single column of cells
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     got = rays.first_hits(o, d)
-    want = np.array([_brute(part, o[i], d[i], rays.eps) for i in range(len(o))])
+    want = np.array([first_hit_every_triangle(part, o[i], d[i], rays.eps) for i in range(len(o))])
     assert np.isfinite(want).sum() > 100 and np.isinf(want).sum() > 50  # both kinds
     np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
     fin = np.isfinite(want)

@@ -15,7 +15,7 @@ from fixverify.geometry.mesh import part_from_arrays
 from fixverify.planning.pins import PIN_LENGTH, contactable
 from fixverify.planning.search import PIN_Q_SURE
 
-from ..conftest import ROOT
+from ..conftest import ROOT, first_hit_every_triangle
 
 CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
 
@@ -51,18 +51,7 @@ def _segment_distance(p, segs):
 def _ray_hits(part, origin, direction, length):
     """Does the ray from ``origin`` along ``direction`` hit the part within ``length``?
     (Moller-Trumbore against every triangle: an independent check of the approach.)"""
-    tri = part.vertices[part.faces]
-    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    h = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, h)
-    ok = np.abs(det) > 1e-15 * part.size**2
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = origin - v0
-    u = inv * np.einsum("ij,ij->i", s, h)
-    q = np.cross(s, e1)
-    v = inv * (q @ direction)
-    t = inv * np.einsum("ij,ij->i", e2, q)
-    return bool(np.any(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < length)))
+    return first_hit_every_triangle(part, origin, direction, 1e-15 * part.size**2) < length
 
 
 def assert_buildable(part, p):
