@@ -21,10 +21,10 @@ Contacts of one plan also keep >= 2 r apart (the search enforces it).
 The collision model is no part of it: MuJoCo's tips collide with the part's own surface
 under each contact (:mod:`fixverify.sim.patches`), not with CoACD's pieces. The tests of a
 convex shape against the surface live here, beside the disc test they share tolerances
-with: :func:`on_collision_surface` (a point lies on a convex shape's boundary within
-COLLISION_TOL of the size, facing along the surface, inside no other shape) and
-:func:`tip_clear` (a pin's ball tip resting on the point enters no shape); the scene judges
-each contact's patch with them.
+with: :func:`tip_clear` (a pin's ball tip resting on the point enters no shape), with which
+the scene judges each contact's patch, and :func:`on_collision_surface` (a point lies on a
+convex shape's boundary within COLLISION_TOL of the size, facing along the surface, inside
+no other shape), which says where CoACD's pieces depart from the surface.
 """
 
 from __future__ import annotations

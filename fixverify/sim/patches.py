@@ -121,8 +121,7 @@ def _region(part: Part, p: np.ndarray, t: int, reach: float) -> np.ndarray:
     from ..planning.pins import _point_triangle_distance
 
     tri = part.vertices[part.faces]
-    seen = {t}
-    todo = [t]
+    keep, seen, todo = [t], {t}, [t]
     while todo:
         j = todo.pop()
         for nb in part.neighbors[j]:
@@ -131,14 +130,14 @@ def _region(part: Part, p: np.ndarray, t: int, reach: float) -> np.ndarray:
                 continue
             seen.add(nb)
             if _point_triangle_distance(p, *tri[nb]) <= reach:
+                keep.append(nb)
                 todo.append(nb)
-    keep = [j for j in seen if j == t or _point_triangle_distance(p, *tri[j]) <= reach]
     return np.array(sorted(keep), dtype=np.int64)
 
 
 def _hull(corners: np.ndarray):
-    """(vertices, outward faces) of the convex hull of ``corners``, or None when qhull
-    refuses (flat, degenerate)."""
+    """(vertices, outward faces, facet planes (m, 4): n . x + d <= 0 inside) of the convex
+    hull of ``corners``, or None when qhull refuses (flat, degenerate)."""
     from scipy.spatial import ConvexHull, QhullError
 
     try:
@@ -152,19 +151,16 @@ def _hull(corners: np.ndarray):
     a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
     flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), h.equations[:, :3]) < 0
     faces[flip] = faces[flip][:, ::-1]
-    return verts, faces
+    return verts, faces, h.equations
 
 
-def _faithful(part: Part, verts, faces, p, n, r) -> bool:
-    """The hull holds the contact point on its boundary (within PATCH_TOL of the size) on a
-    facet whose normal is the contact's (within PATCH_NORMAL_DEG), and a tip of radius
-    ``r`` resting there touches it at the contact only (:func:`tip_clear`, the test the
-    pins' tips were held to on CoACD's pieces)."""
-    from scipy.spatial import ConvexHull
-
+def _faithful(part: Part, verts, faces, eq, p, n, r) -> bool:
+    """The hull (facet planes ``eq``) holds the contact point on its boundary (within
+    PATCH_TOL of the size) on a facet whose normal is the contact's (within
+    PATCH_NORMAL_DEG), and a tip of radius ``r`` resting there touches it at the contact
+    only (:func:`tip_clear`, the test the pins' tips were held to on CoACD's pieces)."""
     from ..planning.pins import tip_clear
 
-    eq = ConvexHull(verts).equations
     dist = eq[:, :3] @ p + eq[:, 3]
     on = np.abs(dist) <= PATCH_TOL * part.size
     if not on.any() or dist.max() > PATCH_TOL * part.size:
@@ -195,5 +191,5 @@ def _tangent_patch(part: Part, p, n, t, reach) -> Patch:
     phi = 2.0 * math.pi * np.arange(TANGENT_SIDES) / TANGENT_SIDES
     ring = p + reach * (np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b)
     # the plane of the triangle through p: p lies on it within rounding already
-    verts, faces = _hull(np.vstack([ring, ring + PATCH_DEPTH * reach * normal]))
+    verts, faces, _ = _hull(np.vstack([ring, ring + PATCH_DEPTH * reach * normal]))
     return Patch(verts, faces, "tangent", reach * math.cos(math.pi / TANGENT_SIDES), 1)
