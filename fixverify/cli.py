@@ -115,6 +115,9 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--kicks", type=int, default=None,
                    help=f"refined mode: iterated-local-search kicks (default {DEFAULT_KICKS}; "
                         "0 = none)")
+    g.add_argument("--no-slide", dest="slide", action="store_false",
+                   help="refined mode: keep the contacts at the search's barycentres (by "
+                        "default they slide together on their flat faces to the optimum of Q)")
     g.add_argument("--contacts", type=int, default=7, metavar="N",
                    help=f"contacts in the plan, 7 (default, the paper) to {MAX_CONTACTS}: a thin plate "
                         "needs 8 or more")
@@ -159,7 +162,7 @@ def _plan_kwargs(a) -> dict:
     return dict(mode=a.mode, lam=a.lam, seed=a.seed, target_q=a.target_q, patience=a.patience,
                 max_visits=a.max_visits, time_budget=a.time_budget, accept=a.accept,
                 sequence=a.sequence,
-                sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks,
+                sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks, slide=a.slide,
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
                 forbid=_regions(a, "forbid"), objective=a.objective,
                 max_displacement=a.max_displacement, contacts=a.contacts)
@@ -219,6 +222,9 @@ def _print_plan(plan, out) -> None:
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
               f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g}){stalled}",
               file=out)
+    if s.slide_steps:
+        print(f"          slide: {s.slid} contacts on flat faces, {s.slide_steps} steps, Q "
+              f"{s.quality_before_slide:.6g} -> {plan.quality:.6g}", file=out)
     cad = any(c.face is not None for c in plan.contacts)
     print("contacts  name  triangle  point (m)                          inward normal"
           + ("            CAD face" if cad else ""), file=out)

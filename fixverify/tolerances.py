@@ -90,8 +90,9 @@ CONVEX_RTOL = 0.005
 #: tool rewrote with single-precision numbers (~6e-8), and refuses any hand-made normal that
 #: was never normalised.
 UNIT_NORMAL_TOL = 1e-6
-#: A plan's contact point is its triangle's barycentre when within this fraction of the
-#: part's size (the same rounding allowance as UNIT_NORMAL_TOL: the barycentre is
-#: recomputed from the mesh, in metres, where the file has the input's numbers times a
-#: scale). A point farther off means the plan belongs to another mesh.
-BARYCENTRE_RTOL = 1e-6
+#: A plan's contact point lies on its triangle (its barycentre, or where the slide took it
+#: on a flat face) when within this fraction of the part's size of it (the same rounding
+#: allowance as UNIT_NORMAL_TOL: the triangle is recomputed from the mesh, in metres, where
+#: the file has the input's numbers times a scale). A point farther off means the plan
+#: belongs to another mesh.
+ON_TRIANGLE_RTOL = 1e-6

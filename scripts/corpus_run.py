@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     from fixverify import load_part, plan, verify
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
-                   if "two_blocks" not in p)
+                   if "two_blocks" not in p and "assembly" not in p)
     if a.fine:
         files += _fine_exports(tempfile.mkdtemp(prefix="fixverify-fine-"))
     print(f"{'part':26s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "

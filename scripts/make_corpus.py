@@ -30,6 +30,11 @@ Parts (mm unless named):
   thin_key_inch  a flat key 5 x 1.9 x 0.5 in: a round bow with a hole, a notched blade (inch)
   flange         a flange: disc 120 x 12, hub 50 x 20, bore 30, six 10 mm bolt holes on a
                  90 mm circle (near a body of revolution: only its holes break it)
+  assembly_stack_inch  an assembly (inch): a 4 x 3 x 0.5 in cover flush on a 4 x 3 x 1 in
+                 base plate, STEP and one STL of both, as an assembly export writes them
+  angle_plate_inch  an angle plate 4 x 2.5 x 3 in, legs 0.75 thick, three 0.4 in bolt holes
+                 in the base and a 0.5 in hole through the upright (inch; its mm and m
+                 re-exports are made by scripts/twins.py)
 
 Written with build123d 0.13 (the third wave; the first two with the version named in the
 commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -220,9 +225,31 @@ def parts():
         with PolarLocations(45, 6):
             Hole(5, 60)
     out["flange"] = p.part
+
+    with BuildPart() as p:  # an angle plate, inch: legs 4 and 3 in, 0.75 thick, 2.5 deep
+        with BuildSketch(Plane.XZ):
+            Polygon(*[(x * inch, z * inch) for x, z in ANGLE], align=None)
+        extrude(amount=-2.5 * inch)
+        with Locations((1.5 * inch, 0.75 * inch, 0.75 * inch), (3.25 * inch, 0.75 * inch, 0.75 * inch),
+                       (3.25 * inch, 1.75 * inch, 0.75 * inch)):
+            Hole(0.2 * inch, 1 * inch)  # three bolt holes through the base leg
+        with Locations(Location((0.75 * inch, 1.25 * inch, 2.0 * inch), (0, -90, 0))):
+            Hole(0.25 * inch, 1 * inch)  # one through the upright
+    out["angle_plate_inch"] = p.part
+
+    # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
+    # top face's four edges (the export welds them: non-manifold edges, not two meshes)
+    from build123d import Compound, Pos
+
+    plate = Box(4 * inch, 3 * inch, 1 * inch)
+    cover = Pos(0, 0, 0.75 * inch) * Box(4 * inch, 3 * inch, 0.5 * inch)
+    plate.label, cover.label = "base_plate", "cover"
+    out["assembly_stack_inch"] = Compound(label="stack", children=[plate, cover])
     return out
 
 
+#: The angle plate's section (x, z) in inches: a 4 in base and a 3 in upright, 0.75 thick.
+ANGLE = [(0, 0), (4, 0), (4, 0.75), (0.75, 0.75), (0.75, 3), (0, 3)]
 #: The hat section (x, z) in mm: flanges 20 wide, walls 30 high, 2 thick, a 40 mm top.
 HAT = [(-40, 0), (-20, 0), (-20, 28), (20, 28), (20, 0), (40, 0), (40, 2), (22, 2), (22, 30),
        (-22, 30), (-22, 2), (-40, 2)]

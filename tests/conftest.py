@@ -12,6 +12,16 @@ from fixverify.shapes import cube, sausage, stl_bytes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "fixverify", "scenes")
+#: Real CAD exports (scripts/make_corpus.py)
+CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+#: The corpus files that hold several bodies: refused with the list of them (test_intake)
+CORPUS_ASSEMBLIES = ("two_blocks.step", "assembly_stack_inch.step", "assembly_stack_inch.stl")
+
+
+def corpus_parts(suffix: str = "") -> list[str]:
+    """The corpus's single solids (file names ending in ``suffix``), sorted."""
+    return sorted(f for f in os.listdir(CORPUS)
+                  if f.endswith(suffix) and f not in CORPUS_ASSEMBLIES)
 
 # A cache of our own per test session: CI starts cold, and tests never touch ~/.cache.
 os.environ.setdefault("FIXVERIFY_CACHE", os.path.join(ROOT, ".pytest_cache", "fixverify"))

@@ -105,8 +105,9 @@ def test_extreme_scales_plan_and_keep_quality(tmp_path, capsys, scale):
     # the same contacts have the same Q at any scale (lam = 1/rho); the search itself may
     # break exact ties differently once float32 rounds the coordinates differently
     part = load_part(path, remesh="never")
-    tri = [c["triangle"] for c in a["contacts"]]
-    q = quality(part.centroids[tri], part.normals[tri], 1 / part.rho, part.center_mass)
+    points = np.array([c["point"] for c in a["contacts"]]) * scale
+    normals = np.array([c["normal"] for c in a["contacts"]])
+    q = quality(points, normals, 1 / part.rho, part.center_mass)
     np.testing.assert_allclose(q, a["quality"], rtol=1e-5)
 
 

@@ -47,7 +47,7 @@ __all__ = ["BaselinePart", "CheckResult", "check_part", "read_baseline", "run_ch
 
 PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (float, int),
              "patience": int, "max_visits": int, "time_budget": (float, int), "accept": str,
-             "sequence": str, "sampling": str, "units": str, "remesh": str, "kicks": int, "body": int,
+             "sequence": str, "sampling": str, "units": str, "remesh": str, "kicks": int, "slide": bool, "body": int,
              "pin_radius": (float, int), "allow": list, "forbid": list, "objective": str,
              "max_displacement": (float, int), "contacts": int}
 

@@ -166,7 +166,8 @@ def dual_graph(faces, name: str = "the mesh") -> np.ndarray:
         raise MeshError(
             f"{name}: the mesh has {int(np.sum(counts > 2))} non-manifold edges (shared by "
             "more than two triangles), so the surface distance is undefined; export each "
-            "solid body on its own, or the part as STEP"
+            "solid body on its own" + ("" if name.lower().endswith((".step", ".stp"))
+                                       else ", or the part as STEP")
         )
     order = np.argsort(flat, kind="stable")
     pairs = order.reshape(-1, 2)  # positions in flat of the two uses of each edge
@@ -174,6 +175,64 @@ def dual_graph(faces, name: str = "the mesh") -> np.ndarray:
     nb[pairs[:, 0]] = pairs[:, 1] // 3
     nb[pairs[:, 1]] = pairs[:, 0] // 3
     return nb.reshape(-1, 3).astype(np.int32)
+
+
+def shell_graph(vertices, faces, name: str = "the mesh") -> np.ndarray:
+    """The dual graph of closed shells that may touch: :func:`dual_graph`, where an edge
+    used by more than two triangles (two bodies of an assembly that share it, as solids
+    exported together do) pairs each triangle with the next one around the edge on its
+    inner side, so each body's shell stays its own.
+
+    Around an edge a->b, a triangle holding a->b has the solid on its inner side, turning
+    clockwise about a->b, and a triangle holding b->a has it turning anticlockwise. A
+    triangle pairs with the first triangle of the opposite direction met on its inner
+    side. A triangle coincident with it, the face of a body that touches, is met last.
+    MeshError (as :func:`dual_graph`) when an edge has a hole, or unequal counts of the two
+    directions.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    _, eid = _edge_ids(faces)
+    counts = np.bincount(eid.ravel())
+    if not np.any(counts > 2):
+        return dual_graph(faces, name)
+    nb = dual_graph_where_manifold(faces, eid, counts)
+    v = np.asarray(vertices, dtype=np.float64)
+    order = np.argsort(eid.ravel(), kind="stable")  # the uses of each edge, together
+    start = np.concatenate([[0], np.cumsum(counts)])
+    for e in np.flatnonzero(counts > 2):
+        uses = order[start[e]:start[e + 1]]
+        t, k = uses // 3, uses % 3
+        a, b = faces[t[0], k[0]], faces[t[0], (k[0] + 1) % 3]
+        forward = faces[t, k] == a  # the triangle holds a->b
+        if 2 * int(forward.sum()) != len(t):
+            dual_graph(faces, name)  # raises: the edge cannot be paired
+        axis = v[b] - v[a]
+        axis /= np.linalg.norm(axis)
+        third = v[faces[t, (k + 2) % 3]] - v[a]
+        u = third - np.outer(third @ axis, axis)
+        ref = u[0] / np.linalg.norm(u[0])
+        theta = np.arctan2(np.cross(axis, ref) @ u.T, u @ ref)
+        for i in np.flatnonzero(forward):  # turning clockwise from i: the inner side
+            back = np.flatnonzero(~forward)
+            turn = np.mod(theta[i] - theta[back], 2 * np.pi)
+            turn[turn <= 1e-12] = 2 * np.pi  # coincident: a touching body's face, met last
+            j = back[np.argmin(turn)]
+            nb[t[i], k[i]], nb[t[j], k[j]] = t[j], t[i]
+    if np.any(nb < 0):
+        dual_graph(faces, name)  # raises: an edge was paired twice
+    return nb.astype(np.int32)
+
+
+def dual_graph_where_manifold(faces, eid, counts) -> np.ndarray:
+    """(f, 3) int64 neighbours across the edges used exactly twice; -1 elsewhere."""
+    flat = eid.ravel()
+    nb = np.full(flat.size, -1, dtype=np.int64)
+    two = np.flatnonzero(counts[flat] == 2)
+    order = two[np.argsort(flat[two], kind="stable")]
+    pairs = order.reshape(-1, 2)
+    nb[pairs[:, 0]] = pairs[:, 1] // 3
+    nb[pairs[:, 1]] = pairs[:, 0] // 3
+    return nb.reshape(-1, 3)
 
 
 def _read_mesh(path: str):
@@ -475,7 +534,11 @@ def _clean(v, f, lab, name: str, steps: list[str]):
         steps.append(f"dropped {split[0]} zero-area triangles"
                      + (f" ({split[1]} with a vertex on the opposite edge: the neighbour across "
                         "that edge was split at the vertex)" if split[1] else ""))
-    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    # a duplicate repeats a triangle with its orientation; the same three vertices the
+    # other way round are two bodies touching there, each keeps its face
+    roll = np.argmin(f, axis=1)
+    cyclic = np.take_along_axis(f, (roll[:, None] + np.arange(3)) % 3, axis=1)
+    _, first = np.unique(cyclic, axis=0, return_index=True)
     if len(first) != len(f):
         steps.append(f"dropped {len(f) - len(first)} duplicate triangles")
         first = np.sort(first)
@@ -491,7 +554,7 @@ def _clean(v, f, lab, name: str, steps: list[str]):
 def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: list[str]):
     """A closed manifold surface of one body (``body`` of several, by volume), unused
     vertices dropped, winding made consistent; (v, f, labels)."""
-    neighbors = dual_graph(f, name)  # raises on holes and non-manifold edges
+    neighbors = shell_graph(v, f, name)  # raises on holes and unpairable edges
     count, comp = _components(neighbors)
     if count > 1 or body is not None:
         f, lab, picked = _pick_body(v, f, lab, comp, count, body, name, scale, unit_name)
@@ -544,9 +607,11 @@ def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
 
     if body is None:
         listing = "; ".join(describe(k) for k in range(min(count, 8)))
+        touch = bool(np.any(np.bincount(_edge_ids(f)[1].ravel()) > 2))
         raise MeshError(
-            f"{name}: the file holds {count} separate bodies ({listing}{'; ...' if count > 8 else ''}); "
-            "a fixture holds one rigid part: pick one with --body N"
+            f"{name}: the file holds {count} separate bodies ({listing}{'; ...' if count > 8 else ''})"
+            + (", some touching: an assembly exported as one" if touch else "")
+            + "; a fixture holds one rigid part: pick one with --body N"
         )
     if not 0 <= body < count:
         raise OptionError(f"body={body}: {name} has bodies 0..{count - 1}")

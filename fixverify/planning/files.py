@@ -17,7 +17,7 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import PlanFileError
 from ..geometry.mesh import UNITS, Part, load_part
-from ..tolerances import BARYCENTRE_RTOL, UNIT_NORMAL_TOL
+from ..tolerances import ON_TRIANGLE_RTOL, UNIT_NORMAL_TOL
 from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
@@ -79,6 +79,11 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "kicks": s.kicks,
             "kicks_kept": s.kicks_kept,
             "stalled": s.stalled,
+            "slide_steps": s.slide_steps,
+            "slid": s.slid,
+            "quality_before_slide": None
+            if s.quality_before_slide is None
+            else _r(s.quality_before_slide),
         },
         "pins": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.pins.items()},
         "objective": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.objective.items()},
@@ -211,6 +216,9 @@ def _stats_from_dict(s: dict, where: str) -> SearchStats:
         kicks=int(s.get("kicks", 0)),
         kicks_kept=int(s.get("kicks_kept", 0)),
         stalled=bool(s.get("stalled", False)),
+        slide_steps=int(s.get("slide_steps", 0)),
+        slid=int(s.get("slid", 0)),
+        quality_before_slide=s.get("quality_before_slide"),
     )
 
 
@@ -246,15 +254,18 @@ def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
         raise PlanFileError(
             f"plan says {mesh.get('triangles')} triangles, the mesh has {n}; re-plan it"
         )
-    tol = BARYCENTRE_RTOL * part.size
+    from .pins import _point_triangle_distance
+
+    tol = ON_TRIANGLE_RTOL * part.size
     for i, c in enumerate(plan.contacts):
         if not 0 <= c.triangle < n:
             raise PlanFileError(
                 f"contact {i}: triangle {c.triangle} is not in the mesh (0..{n - 1}); re-plan it"
             )
-        if np.linalg.norm(part.centroids[c.triangle] - np.array(c.point)) > tol:
+        a, b, cc = part.vertices[part.faces[c.triangle]]
+        if _point_triangle_distance(np.array(c.point, dtype=np.float64), a, b, cc) > tol:
             raise PlanFileError(
-                f"contact {i}: point is not the barycentre of triangle {c.triangle}; the plan "
+                f"contact {i}: point does not lie on triangle {c.triangle}; the plan "
                 "does not belong to this mesh; re-plan it"
             )
     return part

@@ -88,6 +88,9 @@ class SearchOptions:
     kicks : int or None
         Refined mode: iterated-local-search kicks after the 1-swap optimum; None takes the
         part's default (:func:`fixverify.planning.search.default_kicks`), 0 none.
+    slide : bool
+        Refined mode: slide the contacts together on their flat faces to the optimum of Q
+        after the search (:mod:`fixverify.planning.slide`); False keeps barycentres.
     """
 
     mode: str = "refined"
@@ -96,9 +99,13 @@ class SearchOptions:
     sequence: str = "surface"
     sampling: str | None = None
     kicks: int | None = None
+    slide: bool = True
 
     def __post_init__(self):
         _choice("mode", self.mode, MODES)
+        if not isinstance(self.slide, (bool, np.bool_)):
+            raise OptionError(f"slide={self.slide!r}: give true or false")
+        _set(self, "slide", bool(self.slide))
         _choice("accept", self.accept, ACCEPT)
         _choice("sequence", self.sequence, SEQUENCES)
         if self.sampling is None:
@@ -233,7 +240,7 @@ class ObjectiveOptions:
 FLAT = {
     "mode": ("search", "mode"), "seed": ("search", "seed"), "accept": ("search", "accept"),
     "sequence": ("search", "sequence"), "sampling": ("search", "sampling"),
-    "kicks": ("search", "kicks"),
+    "kicks": ("search", "kicks"), "slide": ("search", "slide"),
     "target_q": ("stopping", "target_q"), "patience": ("stopping", "patience"),
     "max_visits": ("stopping", "max_visits"), "time_budget": ("stopping", "time_budget"),
     "contacts": ("contacts", "count"), "pin_radius": ("contacts", "pin_radius"),

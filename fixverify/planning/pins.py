@@ -38,7 +38,7 @@ import numpy as np
 
 from ..geometry.mesh import Part
 
-__all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "Contactable", "contactable", "default_pin_radius",
+__all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "ApproachTest", "Contactable", "contactable", "default_pin_radius",
            "on_collision_surface", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
@@ -196,61 +196,73 @@ def _frame(part: Part):
     return part.vertices, part.centroids, 1.0
 
 
-def _approach_ok(part: Part, radius: float, candidates: np.ndarray) -> np.ndarray:
+def _approach_ok(part: Part, radius: float, candidates: np.ndarray,
+                 approach: ApproachTest | None = None) -> np.ndarray:
     """(f,) bool: the approach cylinder of each candidate triangle holds no surface point
     (``radius`` in the input's own numbers)."""
     _, centroids, _ = _frame(part)
     ok = np.zeros(part.triangle_count, bool)
     idx = np.nonzero(candidates)[0]
-    ok[idx] = _approach_clear(part, radius, centroids[idx], -part.normals[idx])
+    ok[idx] = (approach or ApproachTest(part)).clear(radius, centroids[idx], -part.normals[idx])
     return ok
 
 
-def _approach_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
-    """(q,) bool: the pin's body above each centre (input's own numbers) along ``outward``
-    holds no surface point, and a straight pin reaches it from outside the part
-    (:func:`_reachable`)."""
-    body = _body_clear(part, radius, centres, outward)
-    reach = np.zeros_like(body)
-    reach[body] = _reachable(part, radius, np.asarray(centres)[body], np.asarray(outward)[body])
-    return body & reach
+class ApproachTest:
+    """The approach tests of a pin at any points of one part, with the part's point cloud
+    and ray grid built once (a plan asks at up to nine radii, the slide at every step).
+    Points and radii in the input's own numbers (:func:`_frame`)."""
 
+    def __init__(self, part: Part):
+        self.part = part
+        self._tree = self._points = self._rays = None
 
-def _reachable(part: Part, radius: float, centres, outward) -> np.ndarray:
-    """(q,) bool: the ray from each centre (input's own numbers) along ``outward``, from
-    APPROACH_START radii above the surface, crosses no triangle: a straight pin and its
-    support come to the contact from outside the part. The wall of a bore, or a channel's
-    inner face, has the opposite wall along its normal: a pin there would stand inside the
-    part's hole with nothing to hold it (a hole takes a hole locator, along its axis)."""
-    from ..geometry.mesh import RayCaster
+    def clear(self, radius: float, centres, outward) -> np.ndarray:
+        """(q,) bool: the pin's body is clear (:meth:`body_clear`) and a straight pin
+        reaches the contact from outside (:meth:`reachable`)."""
+        body = self.body_clear(radius, centres, outward)
+        reach = np.zeros_like(body)
+        reach[body] = self.reachable(radius, np.asarray(centres)[body],
+                                     np.asarray(outward)[body])
+        return body & reach
 
-    if not len(centres):
-        return np.zeros(0, bool)
-    _, _, scale = _frame(part)
-    outward = np.asarray(outward, dtype=np.float64)
-    start = (np.asarray(centres, dtype=np.float64) + outward * (APPROACH_START * radius)) * scale
-    return np.isinf(RayCaster(part).first_hits(start, outward))
+    def reachable(self, radius: float, centres, outward) -> np.ndarray:
+        """(q,) bool: the ray from each centre along ``outward``, from APPROACH_START radii
+        above the surface, crosses no triangle: a straight pin and its support come to the
+        contact from outside the part. The wall of a bore, or a channel's inner face, has
+        the opposite wall along its normal: a pin there would stand inside the part's hole
+        with nothing to hold it (a hole takes a hole locator, along its axis)."""
+        if not len(centres):
+            return np.zeros(0, bool)
+        if self._rays is None:
+            from ..geometry.mesh import RayCaster
 
+            self._rays = RayCaster(self.part)
+        _, _, scale = _frame(self.part)
+        outward = np.asarray(outward, dtype=np.float64)
+        start = (np.asarray(centres, dtype=np.float64) + outward * (APPROACH_START * radius)) * scale
+        return np.isinf(self._rays.first_hits(start, outward))
 
-def _body_clear(part: Part, radius: float, centres, outward) -> np.ndarray:
-    """(q,) bool: the pin's body above each centre (input's own numbers) along ``outward``
-    holds no surface point."""
-    from scipy.spatial import cKDTree
+    def body_clear(self, radius: float, centres, outward) -> np.ndarray:
+        """(q,) bool: the pin's body above each centre along ``outward`` holds no surface
+        point (vertices, edge midpoints and barycentres)."""
+        if self._tree is None:
+            from scipy.spatial import cKDTree
 
-    verts, _, _ = _frame(part)
-    tri = verts[part.faces]
-    points = np.vstack([verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
-                        0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
-    tree = cKDTree(points)
-    half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
-    reach = math.hypot(radius, half)
-    near = tree.query_ball_point(centres + outward * (APPROACH_START * radius + half), reach,
-                                 return_sorted=False)
-    counts = np.fromiter(map(len, near), np.int64, len(near))
-    flat = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(counts.sum()))
-    return _cylinders_empty(points, flat, np.cumsum(counts), np.ascontiguousarray(centres),
-                            np.ascontiguousarray(outward), APPROACH_START * radius,
-                            PIN_LENGTH * radius, radius)
+            verts, _, _ = _frame(self.part)
+            tri = verts[self.part.faces]
+            self._points = np.vstack([verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                                      0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
+            self._tree = cKDTree(self._points)
+        centres = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
+        outward = np.ascontiguousarray(outward, dtype=np.float64).reshape(-1, 3)
+        half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
+        reach = math.hypot(radius, half)
+        near = self._tree.query_ball_point(centres + outward * (APPROACH_START * radius + half),
+                                           reach, return_sorted=False)
+        counts = np.fromiter(map(len, near), np.int64, len(near))
+        flat = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(counts.sum()))
+        return _cylinders_empty(self._points, flat, np.cumsum(counts), centres, outward,
+                                APPROACH_START * radius, PIN_LENGTH * radius, radius)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -385,7 +397,8 @@ def _tip_clear_piece(centres, r, eq, tri, tol, clear):
 
 
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
-                unit_radius: float | None = None) -> Contactable:
+                unit_radius: float | None = None,
+                approach: ApproachTest | None = None) -> Contactable:
     """The triangles a pin of ``radius`` (metres) can touch (module doc).
 
     Parameters
@@ -412,7 +425,7 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     nrm = np.ascontiguousarray(part.normals)
     disc = _disc_ok(tri, np.ascontiguousarray(centroids), nrm, np.arange(n), nrm,
                     part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
-    approach = _approach_ok(part, r, disc & allow)
+    approach = _approach_ok(part, r, disc & allow, approach)
     mask = disc & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
     return Contactable(float(radius), mask, disc, approach, allow, share)
@@ -439,6 +452,7 @@ def pin_faults(part: Part, points, normals, triangles, radii,
     kind: list[str | None] = [None] * len(points)
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     tri = np.ascontiguousarray(verts[part.faces])
+    approach = ApproachTest(part)
     for r in sorted(set(float(x) for x in radii if x > 0)):
         ks = np.array([k for k in range(len(points)) if radii[k] == r])
         c = np.ascontiguousarray(points[ks] / scale)
@@ -446,8 +460,8 @@ def pin_faults(part: Part, points, normals, triangles, radii,
                         np.asarray(triangles, dtype=np.int64)[ks],
                         np.ascontiguousarray(part.normals), part.neighbors.astype(np.int64),
                         r / scale, cos_tol)
-        clear = _body_clear(part, r / scale, c, -normals[ks])
-        reach = _reachable(part, r / scale, c, -normals[ks])
+        clear = approach.body_clear(r / scale, c, -normals[ks])
+        reach = approach.reachable(r / scale, c, -normals[ks])
         for k, d_ok, a_ok, r_ok in zip(ks, disc, clear, reach):
             if not d_ok:
                 faults[k] = (f"the pin's disc (radius {r / part.scale:.4g} {part.source.get('units') or 'm'}) "

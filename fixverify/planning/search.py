@@ -53,6 +53,7 @@ from .options import MODES, ContactOptions, PlanOptions
 from .pins import (
     PIN_RADIUS_FLOOR,
     PIN_RADIUS_FRACTION,
+    ApproachTest,
     Contactable,
     allowed_mask,
     contactable,
@@ -151,6 +152,9 @@ class SearchStats:
     kicks: int = 0
     kicks_kept: int = 0
     stalled: bool = False  # refinement or kicks ended: no progress toward form closure
+    slide_steps: int = 0  # steps the slide took (0: the contacts are barycentres)
+    slid: int = 0  # contacts on flat faces, free to slide
+    quality_before_slide: float | None = None
 
     @property
     def complete(self) -> bool:
@@ -402,6 +406,7 @@ class SearchProblem:
     kicks: int
     t0: float
     progress: Callable[[int, int], None] | None = None
+    _approach: ApproachTest | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, part: Part, options: PlanOptions, t0: float, progress=None) -> SearchProblem:
@@ -414,6 +419,12 @@ class SearchProblem:
         return cls(part, options, lam, frame, wall, wall_norm, np.ascontiguousarray(frame[0]),
                    2.0 * float(wall_norm.max()), total, capped,
                    default_kicks(part) if kicks is None else kicks, t0, progress)
+
+    def approach(self) -> ApproachTest:
+        """The part's pin approach test, built once for every radius and the slide."""
+        if self._approach is None:  # a cache, not state: set once on the frozen problem
+            object.__setattr__(self, "_approach", ApproachTest(self.part))
+        return self._approach
 
     def out_of_time(self) -> bool:
         """Has the time budget run out?"""
@@ -1065,7 +1076,8 @@ class _Surfaces:
         if r_unit not in self._geometric:
             part = self.problem.part
             self._geometric[r_unit] = contactable(part, r_unit * part.scale, self.user,
-                                                  unit_radius=r_unit)
+                                                  unit_radius=r_unit,
+                                                  approach=self.problem.approach())
         return self._geometric[r_unit]
 
 
@@ -1190,8 +1202,23 @@ def plan(
     else:
         _warn_thin_plate(part, _quality7(problem.wall[cur]))
     pins = _pins_summary(problem, found, cur, coacd)
+    slid = _slide(problem, found, cur, goal)
     return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
-                      time.perf_counter() - t0)
+                      time.perf_counter() - t0, slid)
+
+
+def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dict):
+    """Refined mode's last step on a seven-contact form-closure set optimised for Q: the
+    contacts slid together on their flat faces (:mod:`fixverify.planning.slide`)."""
+    opts = problem.options
+    if (not opts.search.slide or not opts.search.best_of_all or len(cur) != 7
+            or goal.get("objective") != "quality" or problem.out_of_time()
+            or not found.outcome.state.istate[_FC] or not _quality7(problem.wall[cur]) > 0):
+        return None
+    from .slide import slide
+
+    return slide(problem.part, problem.frame, cur, found.radii, found.contactable.allowed,
+                 problem.approach(), problem.frame[2])
 
 
 #: A pin radius's form closure with Q at or above this fraction of the largest contact
@@ -1288,12 +1315,18 @@ def _trace_summary(trace: np.ndarray, visits: int, final_q: float):
 
 
 def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
-               free_motion_ratio: float, pins: dict, goal: dict, seconds: float) -> Plan:
-    """The Plan of the contacts ``cur`` (k,) int64, evaluated exactly in the planning
-    frame, with the search's statistics and trace."""
+               free_motion_ratio: float, pins: dict, goal: dict, seconds: float,
+               slid=None) -> Plan:
+    """The Plan of the contacts ``cur`` (k,) int64 at their barycentres, or where the
+    slide took them (``slid``), evaluated exactly in the planning frame, with the search's
+    statistics and trace."""
     part, opts = problem.part, problem.options
     centroids, normals, lam_frame, reference = problem.frame
-    wq = assess(centroids[cur], normals[cur], lam_frame, reference)
+    if slid is None:
+        at, normal_at = centroids[cur], normals[cur]
+    else:
+        cur, at, normal_at = slid.triangles, slid.points, slid.normals
+    wq = assess(at, normal_at, lam_frame, reference)
     trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, wq.quality)
     s = opts.search
     stats = SearchStats(
@@ -1303,10 +1336,14 @@ def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
         refine_passes=out.refine_passes, refine_changes=out.refine_changes,
         quality_after_sweep=out.quality_after_sweep,
         kicks=int(out.kicks_made), kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled),
+        slide_steps=0 if slid is None else slid.steps,
+        slid=0 if slid is None else slid.moved,
+        quality_before_slide=None if slid is None else float(slid.quality_before),
     )
+    metres = at * part.scale if part.unit_vertices is not None else at
     contacts = tuple(
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)), *part.surface_of(int(t)))
-        for t, p, nv in zip(cur, part.centroids[cur], part.normals[cur])
+        for t, p, nv in zip(cur, metres, normal_at)
     )
     mesh_info = dict(part.source)
     mesh_info["free_motion_ratio"] = free_motion_ratio

@@ -15,9 +15,7 @@ from fixverify import load_part
 from fixverify.geometry.holes import find_holes
 from fixverify.geometry.mesh import part_from_arrays
 
-from ..conftest import ROOT
-
-CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+from ..conftest import CORPUS
 
 
 @functools.lru_cache(maxsize=None)

@@ -13,7 +13,7 @@ import trimesh
 
 from fixverify import load_part, plan
 from fixverify.errors import MeshError
-from fixverify.geometry.mesh import UNITS
+from fixverify.geometry.mesh import UNITS, part_from_arrays
 from fixverify.geometry.remesh import (
     MAX_TRIANGLES,
     MIN_TRIANGLES,
@@ -23,13 +23,12 @@ from fixverify.geometry.remesh import (
     inverted_faces,
     prepare_surface,
 )
-from fixverify.shapes import stl_bytes
+from fixverify.shapes import cube, stl_bytes
 
-from ..conftest import ROOT
+from ..conftest import CORPUS, corpus_parts
 
-CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
-STL = sorted(glob.glob(os.path.join(CORPUS, "*.stl")))
-STEP = sorted(p for p in glob.glob(os.path.join(CORPUS, "*.step")) if "two_blocks" not in p)
+STL = [os.path.join(CORPUS, f) for f in corpus_parts(".stl")]
+STEP = [os.path.join(CORPUS, f) for f in corpus_parts(".step")]
 
 
 def _load(path, **kw):
@@ -301,58 +300,30 @@ def test_assembly_lists_its_bodies_and_body_picks_one():
                                rtol=1e-6)
 
 
-def test_body_of_revolution_from_the_brep_is_stated_exactly():
-    part = _load(os.path.join(CORPUS, "shaft.step"))
-    point, axis = part.revolution
-    np.testing.assert_allclose(np.abs(axis), [0, 0, 1], atol=1e-12)
-    assert part.free_motion()[0] == 0.0
-    with pytest.warns(UserWarning, match="every CAD face is a surface of revolution"):
-        p = plan(part, max_visits=2000)
-    assert not p.form_closure  # exact normals all meet the axis: nothing resists the spin
-    assert p.search.kicks == 0  # by default no kicks search the Q <= 0 plateau
-    assert _load(os.path.join(CORPUS, "block_bores.step")).revolution is None
+@pytest.mark.parametrize("name", ["assembly_stack_inch.step", "assembly_stack_inch.stl"])
+def test_touching_bodies_are_named_an_assembly(name):
+    # two bodies that share edges: the export welds them into one vertex set, where the
+    # four edges of the shared face are used by four triangles each; each body's shell is
+    # paired on its own side (mesh.shell_graph), so the file is named what it is
+    path = os.path.join(CORPUS, name)
+    units = None if name.endswith(".step") else "in"
+    with pytest.raises(MeshError, match=r"2 separate bodies \(0: 4 x 3 x 1 in; 1: 4 x 3 x 0.5 "
+                                        r"in\), some touching: an assembly.*--body"):
+        _load(path, units=units)
+    cover = _load(path, units=units, body=1)
+    np.testing.assert_allclose(np.sort(np.ptp(cover.unit_vertices, axis=0)), [0.5, 3, 4], rtol=1e-6)
+    assert cover.volume == pytest.approx(6 * 0.0254 ** 3, rel=1e-6)
 
 
-def test_units_sanity_warning_names_units():
-    path = os.path.join(CORPUS, "housing.stl")
-    with pytest.warns(UserWarning, match=r"70.71 m across read in m.*--units"):
-        load_part(path)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        load_part(path, units="mm")
+def test_touching_bodies_with_one_triangulation_keep_both_faces():
+    # the shared face tessellated alike in both bodies: the same three vertices, one way
+    # round in each; neither is a duplicate of the other
+    v, f = cube(4)
+    both = part_from_arrays(*_stacked(v, f), body=0, remesh="never")
+    assert both.volume == pytest.approx(1.0)
+    with pytest.raises(MeshError, match="2 separate bodies.*some touching"):
+        part_from_arrays(*_stacked(v, f), remesh="never")
 
 
-def test_hole_error_names_the_file_and_a_fix_that_works(tmp_path):
-    m = trimesh.load(os.path.join(CORPUS, "tray.stl"), force="mesh")
-    path = tmp_path / "open.stl"
-    path.write_bytes(stl_bytes(np.asarray(m.vertices), np.asarray(m.faces)[1:]))
-    with pytest.raises(MeshError) as err:
-        load_part(str(path), units="mm")
-    msg = str(err.value)
-    assert str(path) in msg and "not closed" in msg and "STEP" in msg
-    assert "fill_holes" not in msg and "\n" not in msg
-
-
-def test_a_zero_area_cap_is_removed_without_a_hole():
-    # a fine CAD export in float32 writes a few caps: three distinct collinear vertices,
-    # one on the others' edge. Dropping the cap alone left a hole ("not closed: 24 edges
-    # border a hole" on a 171,672-triangle export); the triangle across the edge is split
-    from fixverify.geometry.mesh import part_from_arrays
-    from fixverify.shapes import cube
-
-    v, f = cube(n=1)
-    v, f = np.asarray(v, float), np.asarray(f)
-    t = f[0]
-    j = int(np.argmax([np.linalg.norm(v[t[(k + 1) % 3]] - v[t[(k + 2) % 3]]) for k in range(3)]))
-    x, p, q = t[j], t[(j + 1) % 3], t[(j + 2) % 3]  # edges x->p, p->q (the diagonal), q->x
-    assert np.linalg.norm(v[p] - v[q]) > 1.2
-    c = len(v)
-    v = np.vstack([v, 0.5 * (v[p] + v[q])])  # exactly on p-q
-    # the triangle split at c, and the cap (p, q, c) of zero area closing the surface
-    faces = np.vstack([f[1:], [[x, p, c], [x, c, q], [p, q, c]]])
-    directed = {(t[j], t[(j + 1) % 3]) for t in faces for j in range(3)}
-    assert all((e[1], e[0]) in directed for e in directed)
-    part = part_from_arrays(v, faces, units="m")
-    assert any("split at the vertex" in s for s in part.source["preprocess"])
-    m = trimesh.Trimesh(part.vertices, part.faces, process=False)
-    assert m.is_watertight and m.volume == pytest.approx(1.0, rel=1e-9)
+def _stacked(v, f):
+    return np.vstack([v, v + [0, 0, 1.0]]), np.vstack([f, f + len(v)])

@@ -12,6 +12,7 @@ from fixverify import plan
 from fixverify.errors import PlanFileError
 from fixverify.planning.files import part_for_plan
 from fixverify.planning.fixture import fixture_from_plan, read_fixture, write_fixture
+from fixverify.planning.pins import _point_triangle_distance
 
 from ..conftest import SCENES
 
@@ -96,7 +97,9 @@ def test_plan_to_fixture_file_round_trip_keeps_q(small_cube_stl, tmp_path):
     write_fixture(fixture_from_plan(p, part), out)
     f = read_fixture(out)
     assert f.count == 7 and sorted(f.roles) == ["clamp"] + ["locator"] * 6
-    assert np.array_equal(f.triangles, [c.triangle for c in p.contacts])
+    for c, t in zip(p.contacts, f.triangles):  # slid points may lie on a shared edge
+        a, b, cc = part.vertices[part.faces[t]]
+        assert _point_triangle_distance(np.array(c.point), a, b, cc) <= 1e-12 * part.size
     assert f.wrench_quality.quality == pytest.approx(p.quality, rel=1e-12, abs=1e-15)
     assert np.max(f.offsets) < 1e-9 * part.size
     # and written again it is the same file

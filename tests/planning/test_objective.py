@@ -19,8 +19,11 @@ from ..conftest import SCENES
 @pytest.fixture(scope="module")
 def bracket():
     part = load_part(os.path.join(SCENES, "bracket.stl"))
-    return part, {o: plan(part, objective=o, max_displacement=4.6 if o == "bounded" else None)
-                  for o in ("quality", "accuracy", "bounded")}
+    plans = {o: plan(part, objective=o, max_displacement=4.6 if o == "bounded" else None)
+             for o in ("quality", "accuracy", "bounded")}
+    # the objectives start from the search's barycentres (the slide serves Q alone)
+    plans["unslid"] = plan(part, slide=False)
+    return part, plans
 
 
 def _worst(p, part):
@@ -33,11 +36,13 @@ def _worst(p, part):
 @pytest.mark.slow
 def test_accuracy_objective_trades_q_for_accuracy(bracket):
     part, plans = bracket
-    q, a, b = plans["quality"], plans["accuracy"], plans["bounded"]
-    wq, wa, wb = (_worst(p, part) for p in (q, a, b))
+    q, a, b, u = plans["quality"], plans["accuracy"], plans["bounded"], plans["unslid"]
+    wq, wa, wb, wu = (_worst(p, part) for p in (q, a, b, u))
     # what the planner optimised is what the report measures
     assert a.objective["worst_displacement_per_unit"] == pytest.approx(wa, rel=1e-9)
-    assert a.objective["worst_displacement_per_unit_before"] == pytest.approx(wq, rel=1e-9)
+    assert a.objective["worst_displacement_per_unit_before"] == pytest.approx(wu, rel=1e-9)
+    assert a.objective["quality_before"] == pytest.approx(u.quality, rel=1e-12)
+    assert q.quality > u.quality and q.search.slide_steps > 0 and a.search.slide_steps == 0
     assert wa < 0.9 * wq and a.form_closure and a.quality < q.quality
     # bounded: within the bound, and more Q than accuracy alone
     assert b.objective["bound_met"] and wb <= 4.6 + 1e-9

@@ -15,9 +15,7 @@ from fixverify.geometry.mesh import part_from_arrays
 from fixverify.planning.pins import PIN_LENGTH, contactable
 from fixverify.planning.search import PIN_Q_SURE
 
-from ..conftest import ROOT, first_hit_every_triangle
-
-CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+from ..conftest import CORPUS, corpus_parts, first_hit_every_triangle
 
 
 def _load(path, **kw):
@@ -286,12 +284,8 @@ def test_a_part_whose_pinnable_faces_all_turn_about_an_axis_fails_fast_and_says_
     assert not p.pins["needs_smaller_pin"]
 
 
-def _corpus_files():
-    return sorted(f for f in os.listdir(CORPUS) if f != "two_blocks.step")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", _corpus_files())
+@pytest.mark.parametrize("name", corpus_parts())
 def test_no_plan_fails_its_own_buildable_tests(name):
     # the planner and the verifier's buildable check ask the same questions of the same
     # surface (the part's own: disc, body, reach), so no plan's pin is refused by it; the

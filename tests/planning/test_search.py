@@ -11,6 +11,7 @@ from fixverify import plan, quality, read_plan, write_plan
 from fixverify.errors import OptionError, PlanFileError
 from fixverify.geometry.mesh import part_from_arrays
 from fixverify.planning.files import FORMAT, plan_from_dict, plan_to_dict
+from fixverify.planning.pins import _point_triangle_distance
 from fixverify.planning.search import StopReason
 from fixverify.shapes import cube, sausage
 
@@ -37,10 +38,17 @@ def test_plan_quality_is_the_quality_of_its_contacts(small_cube):
         assert p.form_closure and p.quality > 0
         assert len({c.triangle for c in p.contacts}) == 7
         for c in p.contacts:
-            np.testing.assert_allclose(c.point, small_cube.centroids[c.triangle])
+            # the paper's contacts are barycentres; refined mode's slide on their triangles
+            a, b, cc = small_cube.vertices[small_cube.faces[c.triangle]]
+            assert _point_triangle_distance(np.array(c.point), a, b, cc) <= 1e-12
+            if mode == "paper":
+                np.testing.assert_allclose(c.point, small_cube.centroids[c.triangle])
             np.testing.assert_allclose(c.normal, small_cube.normals[c.triangle])
         assert p.trace_quality[-1] == p.search.quality_after_sweep
         assert p.quality >= p.search.quality_after_sweep - 1e-12
+        assert (p.search.slide_steps > 0) == (mode == "refined")
+        if mode == "refined":
+            assert p.quality > p.search.quality_before_slide
 
 
 def test_refined_beats_paper_on_same_mesh_and_budget(small_cube):
@@ -95,13 +103,20 @@ def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
     # The sweep and the 1-swap refinement make the same choices on a moved or scaled part.
     # Kicks compare many near-equal Q values of symmetric sets on a cube, where rounding
     # breaks exact ties differently, so they are off here (Q itself: test_wrench).
+    # The slide then ends on the same optimum to within ~1e-6 of Q: its plane coordinates
+    # and the LP solver's path differ with the motion, and Q is flat near its maximum.
     v, f = cube(10)
-    base = plan(part_from_arrays(v, f, remesh="never"), seed=2, kicks=0, pin_radius=0)
+    opts = dict(seed=2, kicks=0, pin_radius=0)
+    base = plan(part_from_arrays(v, f, remesh="never"), slide=False, **opts)
+    slid = plan(part_from_arrays(v, f, remesh="never"), **opts)
+    assert slid.quality > 1.2 * base.quality
     rot, t = _rot(1), np.array([3.0, -2.0, 7.0])
     for vv in (v @ rot.T + t, v * 0.02, (v * 40.0) @ rot.T):
-        p = plan(part_from_arrays(vv, f, remesh="never"), seed=2, kicks=0, pin_radius=0)
+        p = plan(part_from_arrays(vv, f, remesh="never"), slide=False, **opts)
         assert [c.triangle for c in p.contacts] == [c.triangle for c in base.contacts]
         np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
+        p = plan(part_from_arrays(vv, f, remesh="never"), **opts)
+        np.testing.assert_allclose(p.quality, slid.quality, rtol=1e-5)
 
 
 def test_bent_sausage_plans_form_closure():

@@ -102,7 +102,14 @@ def test_plan_fixture_file_verify_round_trip(small_cube_stl, tmp_path):
     assert b.check("closure").data["quality"] == pytest.approx(p.quality, rel=1e-12)
     for name in ("placement", "rigid", "capped", "threshold"):
         assert a.check(name).line == b.check(name).line, name
-    assert a.accuracy == b.accuracy
+    # the same numbers, to rounding: a slid point on a shared edge may snap to the
+    # neighbouring triangle of the same flat face
+    assert a.accuracy.keys() == b.accuracy.keys()
+    for key, value in a.accuracy.items():
+        if isinstance(value, float):
+            assert b.accuracy[key] == pytest.approx(value, rel=1e-9), key
+        else:
+            assert b.accuracy[key] == value, key
     assert _as_fixture(str(out), None).count == 7
     assert np.isfinite(b.accuracy["worst_displacement_per_unit"])
 

@@ -1,0 +1,364 @@
+"""The slide: the seven contacts moved together on their flat faces to the optimum of Q.
+
+The search chooses among barycentres, one contact at a time. Q is the smallest of the seven
+facet distances of the wrench simplex (docs/conventions.md), and at a 1-swap optimum two or
+more facets tie: raising one lowers another unless several contacts move at once, so the
+optimum reached depends on the path. On the bundled cube, seeds 0-9 end between 0.1357
+and 0.1416, and the same cube exported in mm ends at 0.1302 for seed 3 where the metre file
+gives 0.1385: a rounding difference took another path. From every one of those twenty sets
+the slide reaches Q = 0.1460 (``scripts/twins.py``).
+
+The method is sequential linear programming on the contacts' positions in their face
+planes. Each step maximises t subject to the linearised facet distances being at least t,
+within a square trust region of side 2 Delta. The pins' own constraints are linearised
+the same way: a disc stays at least its radius from the edge of its flat face, and two
+pins keep r_i + r_j apart. A step is taken only when the exact Q rises and the new
+contacts pass the pin tests at their new points: disc, body, reach, the user's regions.
+Otherwise Delta shrinks. The step ends below SLIDE_MIN_STEP of the part's size. Every
+step is deterministic, so the same input gives the same plan.
+
+What slides: a contact on a *flat face*, the connected triangles coplanar with its own
+within FLAT_NORMAL_RAD and FLAT_PLANE_RTOL, on a CAD plane when the part has CAD faces.
+Whether a contact slides at all is decided by the same rule applied to where it starts.
+A contact on a curved face keeps its barycentre. Moving it would need the surface's
+curvature in the step, and the B-rep gives that only for analytic faces. That is left for
+later.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.wrench import _quality7, contact_wrenches
+
+__all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "Slid", "facet_distances", "slide"]
+
+#: Triangles whose normals are within this angle (radians) of a contact's belong to its
+#: flat face. Facets of a flat CAD face written in float32 differ by ~1e-6 rad. The facets
+#: of a curved face differ by at least its tessellation's angular step: 0.2 rad for STEP
+#: here, and more than 1e-2 rad in every STL of the corpus.
+FLAT_NORMAL_RAD = 1e-3
+#: ... and whose vertices lie within this fraction of the part's size of its plane. A
+#: contact moved in the plane stays on the surface to this, far below a locator's tolerance.
+FLAT_PLANE_RTOL = 1e-6
+#: A disc keeps this fraction of the part's size more than its radius from its face's
+#: edge: the pin test counts a triangle at exactly the radius as under the disc, and the
+#: optimum puts discs on their edges.
+EDGE_MARGIN_RTOL = 1e-6
+#: The trust region starts at this fraction of the part's size and grows to SLIDE_MAX_STEP.
+SLIDE_FIRST_STEP = 0.01
+SLIDE_MAX_STEP = 0.05
+#: The slide ends when the trust region is below this fraction of the part's size, or when
+#: the linear model promises less than SLIDE_MIN_GAIN of Q.
+SLIDE_MIN_STEP = 1e-9
+SLIDE_MIN_GAIN = 1e-12
+SLIDE_MAX_STEPS = 300
+
+
+@dataclass(frozen=True)
+class Slid:
+    """Contacts after the slide, in the planning frame (the input's own numbers)."""
+
+    points: np.ndarray  # (7, 3)
+    normals: np.ndarray  # (7, 3) unit, inward
+    triangles: np.ndarray  # (7,) int64: the triangle each point lies on
+    quality_before: float
+    quality: float
+    steps: int  # accepted steps
+    moved: int  # contacts on flat faces, free to slide
+
+
+def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For seven wrenches ``w`` (7, 6) whose simplex holds the origin: (d, u, c).
+
+    ``d`` (7,) is the distance from the origin to the facet opposite each wrench. ``u``
+    (7, 6) and ``c`` (7,) are the affine functions f_j(x) = u_j . x + c_j, which are 1 at
+    w_j and 0 on the opposite facet. They are the columns of the inverse of [w 1], and
+    d_j = c_j / |u_j|, so Q = min d.
+    """
+    m = np.hstack([w, np.ones((7, 1))])
+    inv = np.linalg.inv(m)
+    u, c = inv[:6].T, inv[6]
+    return c / np.linalg.norm(u, axis=1), u, c
+
+
+def _gradients(w, normals, lam, bases, movable):
+    """(7, 2 k) d(d_j) / d(x) for the k movable contacts' plane coordinates x.
+
+    Row k of [w 1] moving by dw_k changes column j of the inverse by -inv[:, k] (dw_k . u_j),
+    so d(d_j) = -(dw_k . u_j) (c_k / |u_j| - c_j (u_j . u_k) / |u_j|^3). A contact moving by
+    dp in its plane changes only the torque of its wrench, lam dp x n_k, and
+    dw_k . u_j = lam dp . (n_k x u_j[3:]).
+    """
+    _, u, c = facet_distances(w)
+    un = np.linalg.norm(u, axis=1)
+    g = np.zeros((7, 2 * len(movable)))
+    for col, k in enumerate(movable):
+        s = c[k] / un - c * (u @ u[k]) / un ** 3  # (7,) over facets j
+        dp = lam * np.cross(normals[k], u[:, 3:])  # (7, 3): d(w_k . u_j) / dp
+        g[:, 2 * col: 2 * col + 2] = -(s[:, None] * dp) @ bases[k]
+    return g
+
+
+class _Face:
+    """A contact's flat face: its triangles, its plane coordinates, the edges of it."""
+
+    def __init__(self, verts, faces, tris, origin, normal):
+        self.tris = tris
+        self.origin = origin
+        e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        self.basis = np.stack([e1, np.cross(normal, e1)], axis=1)  # (3, 2)
+        self.tri2d = (verts[faces[tris]] - origin) @ self.basis  # (g, 3, 2)
+        self.lo, self.hi = self.tri2d.min(axis=1), self.tri2d.max(axis=1)
+        self.span = float(np.max(self.hi - self.lo)) if len(tris) else 0.0
+
+    def set_edges(self, seg2d):
+        self.seg = seg2d  # (b, 2, 2): the segments bounding the face, plane coordinates
+
+    def point(self, x):
+        return self.origin + self.basis @ x
+
+    def locate(self, x) -> int:
+        """The face's triangle holding plane point ``x`` (lowest index on a shared edge), or -1."""
+        eps = 1e-9 * self.span
+        box = np.flatnonzero(np.all(self.lo <= x + eps, axis=1) & np.all(self.hi >= x - eps, axis=1))
+        tri = self.tri2d[box]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        v0, v1, v2 = b - a, c - a, x - a
+        d00 = np.einsum("ij,ij->i", v0, v0)
+        d01 = np.einsum("ij,ij->i", v0, v1)
+        d11 = np.einsum("ij,ij->i", v1, v1)
+        d20 = np.einsum("ij,ij->i", v2, v0)
+        d21 = np.einsum("ij,ij->i", v2, v1)
+        den = d00 * d11 - d01 * d01
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (d11 * d20 - d01 * d21) / den
+            t = (d00 * d21 - d01 * d20) / den
+        inside = box[(s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)]
+        return int(self.tris[inside].min()) if len(inside) else -1
+
+    def edge_room(self, x) -> tuple[float, np.ndarray]:
+        """(distance from ``x`` to the face's edge, the closest edge point)."""
+        a, b = self.seg[:, 0], self.seg[:, 1]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", x - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab),
+                                                                  1e-300), 0.0, 1.0)
+        q = a + t[:, None] * ab
+        dist = np.linalg.norm(x - q, axis=1)
+        return dist, q
+
+
+def flat_faces(part, verts, starts, normals, size) -> list[_Face | None]:
+    """The flat face of each start triangle (module doc), or None where it has none."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces, nb = part.faces, part.neighbors
+    n = part.triangle_count
+    out = []
+    cos_tol = math.cos(FLAT_NORMAL_RAD)
+    for t, nrm in zip(starts, normals):
+        t = int(t)
+        if part.face_ids is not None and part.surface_of(t)[1] != "plane":
+            out.append(None)
+            continue
+        origin = verts[faces[t]].mean(axis=0)
+        off = np.abs((verts[faces] - origin) @ nrm).max(axis=1)
+        member = (part.normals @ nrm >= cos_tol) & (off <= FLAT_PLANE_RTOL * size)
+        if part.face_ids is not None:
+            planes = np.array([f.get("type") == "plane" for f in part.cad_faces])
+            member &= planes[part.face_ids]
+        idx = np.flatnonzero(member)
+        rows = np.repeat(idx, 3)
+        cols = nb[idx].ravel()
+        keep = member[cols]
+        g = coo_matrix((np.ones(int(keep.sum()), np.int8), (rows[keep], cols[keep])), shape=(n, n))
+        _, label = connected_components(g, directed=False)
+        tris = np.flatnonzero(member & (label == label[t]))
+        face = _Face(verts, faces, tris, origin, nrm)
+        inside = np.zeros(n, bool)
+        inside[tris] = True
+        edge = ~inside[nb[tris]]  # (g, 3): edge k of the triangle borders another face
+        ti, ki = np.nonzero(edge)
+        a = verts[faces[tris[ti], ki]]
+        b = verts[faces[tris[ti], (ki + 1) % 3]]
+        face.set_edges(np.stack([(a - origin) @ face.basis, (b - origin) @ face.basis], axis=1))
+        out.append(face)
+    return out
+
+
+def slide(part, frame, cur, radii, allowed, approach, lam) -> Slid | None:
+    """The slide of the form-closure set ``cur`` (7,) int64 (module doc).
+
+    ``frame``: (centroids, normals, lam, reference) in the input's own numbers; ``radii``
+    (f,) the pin radius each triangle takes there; ``allowed`` (f,) bool the triangles the
+    user permits; ``approach``: the part's :class:`~fixverify.planning.pins.ApproachTest`.
+    None when no contact can slide or the set is not form closure.
+    """
+    centroids, normals, _, reference = frame
+    verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
+    # the part's diameter about its centre of mass: the same under any rigid motion (a
+    # bounding box is not), so a moved part slides the same way
+    size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
+    cur = np.asarray(cur, dtype=np.int64)
+    n = normals[cur].copy()
+    r = radii[cur].astype(np.float64)
+    p0 = centroids[cur].copy()
+    q0 = float(_quality7(contact_wrenches(p0, n, lam, reference)))
+    if not q0 > 0:
+        return None
+    faces = flat_faces(part, verts, cur, n, size)
+    movable = [k for k in range(7) if faces[k] is not None
+               and _fits(faces[k], np.zeros(2), r[k], size)]
+    if not movable:
+        return None
+    state = _SlideState(part, faces, movable, n, r, p0, allowed, approach, lam, reference, size)
+    steps = state.run(q0)
+    if steps == 0:
+        return None
+    pts, nrm, tri = state.final(cur)
+    q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
+    if not q > q0:  # the snap to each point's own triangle must not undo the gain
+        return None
+    return Slid(pts, nrm, tri, q0, q, steps, len(movable))
+
+
+def _fits(face: _Face, x, radius, size, located: bool = False) -> bool:
+    """Does a disc of ``radius`` at plane point ``x`` lie on the face? (``located``: the
+    caller has found x on the face already.)"""
+    if not located and face.locate(x) < 0:
+        return False
+    dist, _ = face.edge_room(x)
+    return bool(dist.min() >= radius + 0.5 * EDGE_MARGIN_RTOL * size)
+
+
+class _SlideState:
+    """The slide's iterate: each movable contact's plane coordinates, Q, the trust region."""
+
+    def __init__(self, part, faces, movable, normals, radii, p0, allowed, approach, lam,
+                 reference, size):
+        self.part, self.faces, self.movable = part, faces, movable
+        self.n, self.r, self.allowed, self.approach = normals, radii, allowed, approach
+        self.lam, self.reference, self.size = lam, reference, size
+        self.p = p0.copy()
+        self.x = {k: np.zeros(2) for k in movable}  # plane coordinates about each start
+
+    def wrenches(self, p):
+        return contact_wrenches(p, self.n, self.lam, self.reference)
+
+    def moved(self, step):
+        """(points, plane coordinates) after ``step`` (2 k,) in units of the size."""
+        p, x = self.p.copy(), {}
+        for col, k in enumerate(self.movable):
+            x[k] = self.x[k] + step[2 * col: 2 * col + 2] * self.size
+            p[k] = self.faces[k].point(x[k])
+        return p, x
+
+    def feasible(self, p, x) -> bool:
+        """The pin tests at the moved points: on the face, disc clear of its edge, allowed,
+        body and reach clear, and every two pins apart."""
+        for k in self.movable:
+            face = self.faces[k]
+            t = face.locate(x[k])
+            if t < 0 or not self.allowed[t] or not _fits(face, x[k], self.r[k], self.size, True):
+                return False
+        d = np.linalg.norm(p[:, None] - p[None], axis=2)
+        need = self.r[:, None] + self.r[None]
+        np.fill_diagonal(d, np.inf)
+        if np.any(d < need):
+            return False
+        for radius in sorted({float(self.r[k]) for k in self.movable if self.r[k] > 0}):
+            ks = [k for k in self.movable if self.r[k] == radius]
+            if not np.all(self.approach.clear(radius, p[ks], -self.n[ks])):
+                return False
+        return True
+
+    def _lp(self, q, delta):
+        """The step (2 k,) maximising the linearised Q in the trust region, and its t."""
+        from scipy.optimize import linprog
+
+        w = self.wrenches(self.p)
+        d, _, _ = facet_distances(w)
+        bases = {k: self.faces[k].basis for k in self.movable}
+        g = _gradients(w, self.n, self.lam, bases, self.movable) * self.size
+        m = 2 * len(self.movable)
+        rows, rhs = [np.hstack([-g, np.ones((7, 1))])], [d]
+        reach = self.r.max() + 3.0 * delta * self.size
+        for col, k in enumerate(self.movable):  # the disc keeps r_k from the face's edge
+            dist, q_edge = self.faces[k].edge_room(self.x[k])
+            near = np.flatnonzero(dist < self.r[k] + reach)
+            for i in near:
+                if dist[i] <= 0:
+                    continue
+                a = (self.x[k] - q_edge[i]) / dist[i]
+                row = np.zeros(m + 1)
+                row[2 * col: 2 * col + 2] = -a  # lengths in units of the size, as the step
+                rows.append(row[None])
+                rhs.append(np.array([(dist[i] - self.r[k]) / self.size - EDGE_MARGIN_RTOL]))
+        col_of = {k: c for c, k in enumerate(self.movable)}
+        for i in range(7):  # two pins keep r_i + r_j apart
+            for j in range(i + 1, 7):
+                if i not in col_of and j not in col_of:
+                    continue
+                v = self.p[i] - self.p[j]
+                dist = float(np.linalg.norm(v))
+                if dist >= self.r[i] + self.r[j] + 2 * reach or dist == 0:
+                    continue
+                a = v / dist
+                row = np.zeros(m + 1)
+                if i in col_of:
+                    row[2 * col_of[i]: 2 * col_of[i] + 2] = -(a @ self.faces[i].basis)
+                if j in col_of:
+                    row[2 * col_of[j]: 2 * col_of[j] + 2] = a @ self.faces[j].basis
+                rows.append(row[None])
+                rhs.append(np.array([(dist - self.r[i] - self.r[j]) / self.size]))
+        cost = np.zeros(m + 1)
+        cost[-1] = -1.0
+        bounds = [(-delta, delta)] * m + [(None, None)]
+        res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.maximum(np.concatenate(rhs), 0.0),
+                      bounds=bounds, method="highs",
+                      options={"primal_feasibility_tolerance": 1e-10,
+                               "dual_feasibility_tolerance": 1e-10})
+        if res.status != 0:
+            return None, q
+        return res.x[:m], float(res.x[-1])
+
+    def run(self, q: float) -> int:
+        """Trust-region steps until the region or the promised gain vanishes; the count."""
+        delta, steps = SLIDE_FIRST_STEP, 0
+        for _ in range(SLIDE_MAX_STEPS):
+            step, t = self._lp(q, delta)
+            if step is None or t - q <= SLIDE_MIN_GAIN * q:
+                break
+            p, x = self.moved(step)
+            q_new = float(_quality7(self.wrenches(p)))
+            if q_new > q * (1 + 1e-12) and self.feasible(p, x):
+                ratio = (q_new - q) / (t - q)
+                self.p, self.x, q = p, x, q_new
+                steps += 1
+                if ratio > 0.75 and np.max(np.abs(step)) >= 0.99 * delta:
+                    delta = min(2 * delta, SLIDE_MAX_STEP)
+                elif ratio < 0.25:
+                    delta *= 0.5
+            else:
+                delta *= 0.25
+            if delta < SLIDE_MIN_STEP:
+                break
+        return steps
+
+    def final(self, cur):
+        """(points, normals, triangles): each moved point on its own triangle's plane, with
+        that triangle's normal (the CAD plane's exact one on a STEP part)."""
+        verts = self.part.unit_vertices if self.part.unit_vertices is not None else self.part.vertices
+        pts, nrm, tri = self.p.copy(), self.n.copy(), np.asarray(cur, dtype=np.int64).copy()
+        for k in self.movable:
+            t = self.faces[k].locate(self.x[k])
+            tri[k] = t
+            nrm[k] = self.part.normals[t]
+            a = verts[self.part.faces[t, 0]]
+            pts[k] = pts[k] - ((pts[k] - a) @ nrm[k]) * nrm[k]
+        return pts, nrm, tri
