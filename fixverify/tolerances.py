@@ -50,6 +50,14 @@ AREA_RATIO_LIMIT = 4.0
 #: part and a 1e9 m part merge alike; 1e-7 is far below any real feature (a 100 mm part:
 #: 10 nm) and above float32 rounding.
 MERGE_RTOL = 1e-7
+#: A surface left open only by cracks, gaps narrower than this fraction of the diagonal
+#: along its boundary, is closed (mesh._close_cracks). Such a gap comes from a CAD
+#: tessellation whose neighbouring faces placed their shared edge's vertices apart: each
+#: face meshed its edge on its own, within the B-rep's edge tolerance, or with its own
+#: count of points along it. A real hole is at least a triangle wide, so at least 1e-3 of
+#: the diagonal once remeshed. 2e-4 (20 um on a 100 mm part) is ten times a typical
+#: modeller's edge tolerance (1e-3 mm on 50-100 mm parts) and five times below a hole.
+CRACK_RTOL = 2e-4
 
 #: A part outside these sizes (bounding-box diagonal, metres) in the unit given is more
 #: likely read in the wrong unit than real: a warning names --units.

@@ -32,6 +32,10 @@ SURFACE_TYPES = ("plane", "cylinder", "cone", "sphere", "torus", "other")
 #: and the angular deflection in radians: fine enough that facets follow curved faces to
 #: ~1e-4 of their size, coarse enough that a machined part stays in a few 10^4 triangles.
 TOL_RELATIVE, TOL_ANGULAR = 0.002, 0.2
+#: A solid whose tessellation is still open after its cracks are closed is tessellated
+#: again this many times finer: each face then meshes its edges with more points, and a
+#: neighbour's that missed them at the default may now meet them.
+RETESSELLATE = 5.0
 
 _UNITS = {".MILLI.": ("mm", 1e-3), ".CENTI.": ("cm", 1e-2), "$": ("m", 1.0), ".KILO.": ("km", 1e3),
           ".MICRO.": ("um", 1e-6)}
@@ -111,8 +115,11 @@ def _node_matrix(node) -> np.ndarray:
     return m
 
 
-def read_step(path: str) -> CadMesh:
-    """Tessellate a STEP file with its CAD faces (see module doc); MeshError on failure."""
+def read_step(path: str, tol_relative: float = TOL_RELATIVE,
+              tol_angular: float = TOL_ANGULAR) -> CadMesh:
+    """Tessellate a STEP file with its CAD faces (see module doc); MeshError on failure.
+    ``tol_relative`` and ``tol_angular``: the tessellation's chord (relative to each edge)
+    and angle tolerances."""
     try:
         import cascadio
     except ImportError:  # pragma: no cover - a default dependency
@@ -123,8 +130,8 @@ def read_step(path: str) -> CadMesh:
     with open(path, "rb") as fh:
         data = fh.read()
     try:
-        glb = cascadio.to_glb_bytes(data, cascadio.FileType.STEP, tol_linear=TOL_RELATIVE,
-                                    tol_angular=TOL_ANGULAR, tol_relative=True,
+        glb = cascadio.to_glb_bytes(data, cascadio.FileType.STEP, tol_linear=tol_relative,
+                                    tol_angular=tol_angular, tol_relative=True,
                                     merge_primitives=True, use_parallel=False,
                                     include_brep=True)
         doc, binary = _glb(glb)

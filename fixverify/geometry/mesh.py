@@ -21,7 +21,14 @@ import numba
 import numpy as np
 
 from ..errors import MeshError, OptionError
-from ..tolerances import MERGE_RTOL, SIZE_WARN_MAX, SIZE_WARN_MIN, VOLUME_RTOL, ZERO_AREA_RTOL
+from ..tolerances import (
+    CRACK_RTOL,
+    MERGE_RTOL,
+    SIZE_WARN_MAX,
+    SIZE_WARN_MIN,
+    VOLUME_RTOL,
+    ZERO_AREA_RTOL,
+)
 from .remesh import REMESH_CHOICES, _edge_ids, prepare_surface
 
 __all__ = ["UNITS", "Part", "RayCaster", "dual_graph", "load_part", "merge_close",
@@ -335,34 +342,59 @@ def load_part(
     >>> part.triangle_count >= 5000, round(part.size, 4)   # remeshed; diagonal in metres
     (True, 0.1204)
     """
-    from .cad import is_step, read_step
+    from .cad import is_step
 
     path = os.fspath(path)
     if units is not None and units not in UNITS:
         raise OptionError(f"units={units!r}: choose one of {', '.join(UNITS)}")
-    labels = cad = None
     if is_step(path):
         _check_file(path)
-        mesh = read_step(path)
-        name, unit_m = mesh.unit
-        # cascadio gives metres: back to the file's own numbers, so that "the part's unit"
-        # (pin radius, boxes, fixture files) is the unit the designer drew in; --units
-        # reinterprets those numbers
-        scale = unit_m if units is None else UNITS[units]
-        unit_name = name if units is None else units
-        v, f, labels = mesh.vertices / unit_m, mesh.faces, mesh.face_ids
-        cad = scale_faces(mesh.cad_faces, 1.0 / unit_m)
+        part = _load_step(path, units, remesh, body)
     else:
         v, f = _read_mesh(path)
         unit_name = units or "m"
-        scale = UNITS[unit_name]
-    part = _prepare(v, f, scale=scale, unit_name=unit_name, remesh=remesh, name=path,
-                    labels=labels, cad_faces=cad, body=body)
+        part = _prepare(v, f, scale=UNITS[unit_name], unit_name=unit_name, remesh=remesh,
+                        name=path, body=body)
     source = dict(part.source)
     source["path"] = path
     source["sha256"] = _sha256(path)
     source["body"] = body
     return Part(**{**part.__dict__, "source": source})
+
+
+def _load_step(path: str, units, remesh: str, body) -> Part:
+    """A STEP part through its tessellation; a solid whose tessellation is open even after
+    its cracks are closed is tessellated again, RETESSELLATE times finer, before it is
+    refused."""
+    from .cad import RETESSELLATE, TOL_ANGULAR, TOL_RELATIVE, read_step
+
+    def attempt(finer: float) -> Part:
+        mesh = read_step(path, TOL_RELATIVE / finer, TOL_ANGULAR / finer)
+        name, unit_m = mesh.unit
+        # cascadio gives metres: back to the file's own numbers, so that "the part's unit"
+        # (pin radius, boxes, fixture files) is the unit the designer drew in; --units
+        # reinterprets those numbers
+        part = _prepare(mesh.vertices / unit_m, mesh.faces,
+                        scale=unit_m if units is None else UNITS[units],
+                        unit_name=name if units is None else units, remesh=remesh, name=path,
+                        labels=mesh.face_ids, cad_faces=scale_faces(mesh.cad_faces, 1.0 / unit_m),
+                        body=body)
+        if finer != 1.0:
+            steps = part.source["preprocess"] + [
+                f"tessellated {finer:g} times finer: the default tessellation stayed open"]
+            part = Part(**{**part.__dict__, "source": {**part.source, "preprocess": steps}})
+        return part
+
+    try:
+        return attempt(1.0)
+    except MeshError as exc:
+        if "not closed" not in str(exc) and "non-manifold" not in str(exc):
+            raise
+        first = exc
+    try:
+        return attempt(RETESSELLATE)
+    except MeshError:
+        raise first from None
 
 
 def scale_faces(cad_faces, factor: float) -> tuple:
@@ -477,6 +509,7 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     lab = None if labels is None else np.asarray(labels, dtype=np.int64)
     steps: list[str] = []
     v, f, lab = _clean(v, f, lab, name, steps)
+    v, f, lab = _close_cracks(v, f, lab, steps)
     v, f, lab = _one_body(v, f, lab, body, name, scale, unit_name, steps)
     f = _outward(v, f, name, scale, unit_name, steps)
     r = prepare_surface(v, f, lab, remesh)
@@ -549,6 +582,134 @@ def _clean(v, f, lab, name: str, steps: list[str]):
             "give the closed surface of a solid part"
         )
     return v, f, lab
+
+
+def _close_cracks(v, f, lab, steps: list[str]):
+    """A surface open only along cracks, closed; anything else unchanged (CRACK_RTOL).
+
+    Two steps, on the boundary (the edges of one triangle) only:
+    - boundary vertices within CRACK_RTOL of each other become one;
+    - a boundary vertex on another boundary edge splits that edge's triangle there (a
+      T-junction: one face meshed the shared edge with more points than its neighbour).
+    The result is kept only when no boundary is left. A real hole is wider than the
+    tolerance, so it stays open and is refused with its edges counted.
+    """
+    f = np.asarray(f, dtype=np.int64)
+    _, eid = _edge_ids(f)
+    if not np.any(np.bincount(eid.ravel()) == 1):
+        return v, f, lab
+    diag = float(np.linalg.norm(np.ptp(v[np.unique(f)], axis=0)))
+    tol = CRACK_RTOL * diag
+    f2, lab2 = f.copy(), None if lab is None else np.asarray(lab).copy()
+    merged = splits = 0
+    for _ in range(CRACK_ROUNDS):
+        f2, lab2, made = _merge_boundary(v, f2, lab2, tol)
+        merged += made
+        f2, lab2, made = _split_t_junctions(v, f2, lab2, tol)
+        splits += made
+        counts = np.bincount(_edge_ids(f2)[1].ravel())
+        if not np.any(counts == 1) or made == 0:
+            break
+    if np.any(np.bincount(_edge_ids(f2)[1].ravel()) == 1) or np.any(
+            np.bincount(_edge_ids(f2)[1].ravel()) > 2):
+        return v, f, lab  # not only cracks: refused as it came, with its own edge counts
+    steps.append(f"closed cracks in the tessellation: {merged} boundary vertices within "
+                 f"{CRACK_RTOL:g} of the size merged, {splits} T-junctions split")
+    return v, f2, lab2
+
+
+#: Rounds of merging and splitting a crack may take (each round resolves every
+#: T-junction it finds; a vertex exposed by a split is resolved in the next).
+CRACK_ROUNDS = 8
+
+
+def _boundary(f):
+    """(edges (b, 2) as directed in their triangle, triangle of each, its third vertex)."""
+    e = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
+    _, eid = _edge_ids(f)
+    flat = eid.ravel()
+    one = np.flatnonzero(np.bincount(flat)[flat] == 1)
+    third = f.reshape(-1)[np.arange(len(flat)).reshape(-1, 3)[:, [2, 0, 1]].ravel()[one]]
+    return e[one], one // 3, third
+
+
+def _merge_boundary(v, f, lab, tol):
+    """Boundary vertices within ``tol`` merged into the lowest index; triangles that
+    collapse dropped. Returns (faces, labels, vertices merged)."""
+    from scipy.spatial import cKDTree
+
+    edges, _, _ = _boundary(f)
+    bv = np.unique(edges)
+    if len(bv) < 2:
+        return f, lab, 0
+    pairs = cKDTree(v[bv]).query_pairs(tol, output_type="ndarray")
+    if not len(pairs):
+        return f, lab, 0
+    target = np.arange(len(v))
+    for a, b in sorted((min(bv[i], bv[j]), max(bv[i], bv[j])) for i, j in pairs):
+        ra, rb = target[a], target[b]
+        while target[ra] != ra:
+            ra = target[ra]
+        while target[rb] != rb:
+            rb = target[rb]
+        if ra != rb:
+            target[max(ra, rb)] = min(ra, rb)
+    for i in range(len(target)):  # every vertex to its root
+        r = i
+        while target[r] != r:
+            r = target[r]
+        target[i] = r
+    made = int(np.sum(target != np.arange(len(v))))
+    f = target[f]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    return f[keep], None if lab is None else lab[keep], made
+
+
+def _split_t_junctions(v, f, lab, tol):
+    """Each boundary edge with boundary vertices on it (within ``tol``, strictly between
+    its ends) split there: its triangle becomes a fan from its third vertex. Returns
+    (faces, labels, splits)."""
+    from scipy.spatial import cKDTree
+
+    edges, tris, third = _boundary(f)
+    bv = np.unique(edges)
+    if not len(edges):
+        return f, lab, 0
+    tree = cKDTree(v[bv])
+    a, b = v[edges[:, 0]], v[edges[:, 1]]
+    mid, half = 0.5 * (a + b), 0.5 * np.linalg.norm(b - a, axis=1)
+    near = tree.query_ball_point(mid, half + tol)
+    out_f, out_l, drop, splits = [], [], set(), 0
+    for k, cand in enumerate(near):
+        t = int(tris[k])
+        if t in drop:
+            continue
+        ab = b[k] - a[k]
+        length2 = float(ab @ ab)
+        on = []
+        for i in cand:
+            p = bv[i]
+            if p in (edges[k, 0], edges[k, 1]):
+                continue
+            s = float((v[p] - a[k]) @ ab) / length2
+            if 0.0 < s < 1.0 and np.linalg.norm(v[p] - (a[k] + s * ab)) <= tol:
+                on.append((s, int(p)))
+        if not on:
+            continue
+        chain = [int(edges[k, 0])] + [p for _, p in sorted(on)] + [int(edges[k, 1])]
+        drop.add(t)
+        for x, y in zip(chain[:-1], chain[1:]):
+            out_f.append([x, y, int(third[k])])
+            if lab is not None:
+                out_l.append(lab[t])
+        splits += len(on)
+    if not splits:
+        return f, lab, 0
+    keep = np.ones(len(f), bool)
+    keep[list(drop)] = False
+    f = np.vstack([f[keep], np.asarray(out_f, dtype=np.int64)])
+    lab = None if lab is None else np.concatenate([lab[keep], np.asarray(out_l, dtype=lab.dtype)])
+    return f, lab, splits
 
 
 def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: list[str]):

@@ -82,6 +82,10 @@ STALL_GAIN = 1e-3
 #: the flange of the corpus (its normals nearly all meet the axis) 60 such kicks took 180 s
 #: and none gained; from a form-closure set every kick is made (they are how Q climbs).
 OPEN_KICK_PATIENCE = 3
+#: The slide starts from the search's set and from the best sets of other assignments of
+#: contacts to planes met by the kicks, this many in all: on the bundled bracket the best
+#: of three reached the best of every start in 6 runs of 6 (seeds 0-5).
+SLIDE_STARTS = 3
 
 #: Default bound on the sampling work, in BFS node visits (visits x triangles): one BFS a
 #: visit costs ~4 ns a triangle while the mesh's arrays fit in cache, so 2.5e9 is ~15 s.
@@ -551,6 +555,30 @@ class SearchOutcome:
     stalled: bool = False  # refinement stopped: no progress toward form closure
     kicks_made: int = 0
     free_motion: str | None = None  # why no set on the contactable surface can close
+    #: the best 1-swap optima met, (Q, contacts (7,) int64), one for each assignment of
+    #: contacts to face planes, best first (at most SLIDE_STARTS): the slide's starts
+    optima: list = field(default_factory=list)
+
+    def remember(self, problem: SearchProblem, state: SearchState) -> None:
+        """Keep ``state``'s set among :attr:`optima` if it is form closure and the best of
+        its assignment of contacts to planes (each contact's rounded inward normal and
+        plane offset): sets on the same planes slide to one optimum, sets on others may
+        slide higher than the best set on barycentres (module doc of planning.slide)."""
+        q = float(state.qstate[0])
+        if not state.istate[_FC] or not q > 0:
+            return
+        pts, nrm = problem.frame[0][state.cur], problem.frame[1][state.cur]
+        size = 2.0 * float(problem.part.unit_rho if problem.part.unit_rho is not None
+                           else problem.part.rho)
+        key = tuple(sorted(zip(map(tuple, np.round(nrm, 3)),
+                               np.round(np.einsum("ij,ij->i", nrm, pts) / size, 3))))
+        kept = [o for o in self.optima if o[2] != key or o[0] >= q]
+        if any(o[2] == key for o in kept):
+            self.optima = kept
+            return
+        kept.append((q, state.cur.copy(), key))
+        kept.sort(key=lambda o: -o[0])
+        self.optima = kept[:SLIDE_STARTS]
 
     @property
     def closed(self) -> bool:
@@ -667,6 +695,7 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
     form closure stop after OPEN_KICK_PATIENCE in a row gain nothing (``out.stalled``)."""
     target = problem.options.stopping.target
     out.refine_passes, out.refine_changes, out.stalled = _refine(state, surface, where, target)
+    out.remember(problem, state)
     rng = np.random.default_rng([problem.options.search.seed, 7919])
     idle = 0
     for _ in range(kicks):
@@ -679,6 +708,7 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
         trial = _kick(problem, state, where, surface[4], rng)
         out.kicks_made += 1
         _refine(trial, surface, where, target)
+        out.remember(problem, trial)
         if trial.qstate[0] > state.qstate[0] + REFINE_MIN_GAIN * abs(state.qstate[0]):
             state.adopt(trial)
             out.refine_changes += trial.changes
@@ -1185,7 +1215,7 @@ def plan(
     >>> part = part_from_arrays(*cube(10), remesh="never")   # 1,200 triangles
     >>> p = fixverify.plan(part, pin_radius=0, kicks=5)
     >>> len(p.contacts), p.form_closure, round(p.quality, 2)
-    (7, True, 0.12)
+    (7, True, 0.15)
     """
     t0 = time.perf_counter()
     options = PlanOptions.from_flat(options, **flat)
@@ -1217,8 +1247,10 @@ def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dic
         return None
     from .slide import slide
 
-    return slide(problem.part, problem.frame, cur, found.radii, found.contactable.allowed,
-                 problem.approach(), problem.frame[2])
+    starts = [cur] + [c for _, c, _ in found.outcome.optima
+                      if not np.array_equal(np.sort(c), np.sort(cur))]
+    return slide(problem.part, problem.frame, starts[:SLIDE_STARTS], found.radii,
+                 found.contactable.allowed, problem.approach(), problem.frame[2])
 
 
 #: A pin radius's form closure with Q at or above this fraction of the largest contact

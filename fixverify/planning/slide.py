@@ -17,6 +17,13 @@ contacts pass the pin tests at their new points: disc, body, reach, the user's r
 Otherwise Delta shrinks. The step ends below SLIDE_MIN_STEP of the part's size. Every
 step is deterministic, so the same input gives the same plan.
 
+The slide finds the optimum of one assignment of contacts to faces. Another assignment can
+slide higher even when its barycentres gave a lower Q. So the planner slides three starts
+(``search.SLIDE_STARTS``): the search's set, and the best 1-swap optimum of each other
+assignment that the kicks met (``SearchOutcome.remember``). Each takes SLIDE_RACE steps,
+then the best of them slides on to its optimum: most of a slide's Q comes in its first
+steps, most of its time in the last.
+
 What slides: a contact on a *flat face*, the connected triangles coplanar with its own
 within FLAT_NORMAL_RAD and FLAT_PLANE_RTOL, on a CAD plane when the part has CAD faces.
 Whether a contact slides at all is decided by the same rule applied to where it starts.
@@ -34,7 +41,8 @@ import numpy as np
 
 from ..geometry.wrench import _quality7, contact_wrenches
 
-__all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "Slid", "facet_distances", "slide"]
+__all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "FaceCache", "Slid", "facet_distances", "flat_faces",
+           "slide"]
 
 #: Triangles whose normals are within this angle (radians) of a contact's belong to its
 #: flat face. Facets of a flat CAD face written in float32 differ by ~1e-6 rad. The facets
@@ -53,8 +61,13 @@ SLIDE_FIRST_STEP = 0.01
 SLIDE_MAX_STEP = 0.05
 #: The slide ends when the trust region is below this fraction of the part's size, or when
 #: the linear model promises less than SLIDE_MIN_GAIN of Q.
-SLIDE_MIN_STEP = 1e-9
-SLIDE_MIN_GAIN = 1e-12
+SLIDE_MIN_STEP = 1e-6
+SLIDE_MIN_GAIN = 1e-6
+#: ... or when the last SLIDE_STALL_STEPS steps together gained less than SLIDE_MIN_GAIN
+#: of Q (a tail of steps each gaining ~1e-7, measured on the bundled block).
+SLIDE_STALL_STEPS = 4
+#: Steps each start takes before the best of them slides on alone (search.SLIDE_STARTS).
+SLIDE_RACE = 15
 SLIDE_MAX_STEPS = 300
 
 
@@ -68,7 +81,7 @@ class Slid:
     quality_before: float
     quality: float
     steps: int  # accepted steps
-    moved: int  # contacts on flat faces, free to slide
+    moved: int  # contacts on flat faces, free to slide (at the end)
 
 
 def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,40 +204,61 @@ def flat_faces(part, verts, starts, normals, size) -> list[_Face | None]:
     return out
 
 
-def slide(part, frame, cur, radii, allowed, approach, lam) -> Slid | None:
-    """The slide of the form-closure set ``cur`` (7,) int64 (module doc).
+def slide(part, frame, starts, radii, allowed, approach, lam) -> Slid | None:
+    """The best slide of the form-closure sets ``starts`` (each (7,) int64; the first is
+    the search's own) (module doc).
 
-    ``frame``: (centroids, normals, lam, reference) in the input's own numbers; ``radii``
-    (f,) the pin radius each triangle takes there; ``allowed`` (f,) bool the triangles the
-    user permits; ``approach``: the part's :class:`~fixverify.planning.pins.ApproachTest`.
-    None when no contact can slide or the set is not form closure.
+    Each start slides SLIDE_RACE steps; the one with the highest Q then slides to its
+    optimum (the first on a tie). ``frame``: (centroids, normals, lam, reference) in the
+    input's own numbers; ``radii`` (f,) the pin radius each triangle takes there;
+    ``allowed`` (f,) bool the triangles the user permits; ``approach``: the part's
+    :class:`~fixverify.planning.pins.ApproachTest`. None when nothing slides or the slide
+    does not raise Q above the first start's.
     """
     centroids, normals, _, reference = frame
-    verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
-    # the part's diameter about its centre of mass: the same under any rigid motion (a
-    # bounding box is not), so a moved part slides the same way
-    size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
-    cur = np.asarray(cur, dtype=np.int64)
-    n = normals[cur].copy()
-    r = radii[cur].astype(np.float64)
-    p0 = centroids[cur].copy()
-    q0 = float(_quality7(contact_wrenches(p0, n, lam, reference)))
-    if not q0 > 0:
+    faces = FaceCache(part)
+    q_search = float(_quality7(contact_wrenches(centroids[starts[0]], normals[starts[0]], lam,
+                                                reference)))
+    racing = []
+    for cur in starts:
+        cur = np.asarray(cur, dtype=np.int64)
+        n = normals[cur].copy()
+        q0 = float(_quality7(contact_wrenches(centroids[cur], n, lam, reference)))
+        if not q0 > 0:
+            continue
+        state = _SlideState(part, [faces.of(int(t), n[k]) for k, t in enumerate(cur)], n,
+                            radii[cur].astype(np.float64), centroids[cur].copy(), allowed,
+                            approach, lam, reference, faces.size)
+        if state.movable:
+            state.run(q0, SLIDE_RACE)
+            racing.append((state.q, len(racing), cur, state))
+    if not racing:
         return None
-    faces = flat_faces(part, verts, cur, n, size)
-    movable = [k for k in range(7) if faces[k] is not None
-               and _fits(faces[k], np.zeros(2), r[k], size)]
-    if not movable:
-        return None
-    state = _SlideState(part, faces, movable, n, r, p0, allowed, approach, lam, reference, size)
-    steps = state.run(q0)
-    if steps == 0:
-        return None
+    _, _, cur, state = max(racing, key=lambda r: (r[0], -r[1]))
+    state.run(state.q)
     pts, nrm, tri = state.final(cur)
     q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
-    if not q > q0:  # the snap to each point's own triangle must not undo the gain
+    if not q > q_search:  # the snap to each point's own triangle must not undo the gain
         return None
-    return Slid(pts, nrm, tri, q0, q, steps, len(movable))
+    return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable))
+
+
+class FaceCache:
+    """The flat face of each triangle a contact stands on, found once for every slide of a
+    plan."""
+
+    def __init__(self, part):
+        self.part, self.known = part, {}
+        self.verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
+        # the part's diameter about its centre of mass: the same under any rigid motion (a
+        # bounding box is not), so a moved part slides the same way
+        self.size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
+
+    def of(self, t: int, normal) -> _Face | None:
+        if t not in self.known:
+            self.known[t] = flat_faces(self.part, self.verts, [t], np.asarray([normal]),
+                                       self.size)[0]
+        return self.known[t]
 
 
 def _fits(face: _Face, x, radius, size, located: bool = False) -> bool:
@@ -237,15 +271,24 @@ def _fits(face: _Face, x, radius, size, located: bool = False) -> bool:
 
 
 class _SlideState:
-    """The slide's iterate: each movable contact's plane coordinates, Q, the trust region."""
+    """The slide's iterate: each contact's face, its plane coordinates about the centre of
+    the triangle it started on, Q, the trust region."""
 
-    def __init__(self, part, faces, movable, normals, radii, p0, allowed, approach, lam,
-                 reference, size):
-        self.part, self.faces, self.movable = part, faces, movable
+    def __init__(self, part, faces, normals, radii, p0, allowed, approach, lam, reference,
+                 size):
+        self.part, self.faces = part, list(faces)
         self.n, self.r, self.allowed, self.approach = normals, radii, allowed, approach
         self.lam, self.reference, self.size = lam, reference, size
         self.p = p0.copy()
-        self.x = {k: np.zeros(2) for k in movable}  # plane coordinates about each start
+        self.x = {k: np.zeros(2) for k in range(7)}
+        self.movable = [k for k in range(7) if self._free(k)]
+        self.q = float(_quality7(self.wrenches(self.p)))
+        self.delta, self.steps, self.history = SLIDE_FIRST_STEP, 0, [self.q]
+
+    def _free(self, k) -> bool:
+        """Can contact k slide: on a flat face that holds its disc where it stands?"""
+        face = self.faces[k]
+        return face is not None and _fits(face, self.x[k], self.r[k], self.size)
 
     def wrenches(self, p):
         return contact_wrenches(p, self.n, self.lam, self.reference)
@@ -327,10 +370,13 @@ class _SlideState:
             return None, q
         return res.x[:m], float(res.x[-1])
 
-    def run(self, q: float) -> int:
-        """Trust-region steps until the region or the promised gain vanishes; the count."""
-        delta, steps = SLIDE_FIRST_STEP, 0
+    def run(self, q: float, max_steps: int = SLIDE_MAX_STEPS) -> None:
+        """Trust-region steps until the region or the promised gain vanishes, or
+        ``max_steps`` more are taken; the state keeps its Q, region and count."""
+        delta, history, taken = self.delta, self.history, 0
         for _ in range(SLIDE_MAX_STEPS):
+            if taken >= max_steps:
+                break
             step, t = self._lp(q, delta)
             if step is None or t - q <= SLIDE_MIN_GAIN * q:
                 break
@@ -339,7 +385,11 @@ class _SlideState:
             if q_new > q * (1 + 1e-12) and self.feasible(p, x):
                 ratio = (q_new - q) / (t - q)
                 self.p, self.x, q = p, x, q_new
-                steps += 1
+                taken += 1
+                history.append(q)
+                if (len(history) > SLIDE_STALL_STEPS
+                        and q - history[-1 - SLIDE_STALL_STEPS] < SLIDE_MIN_GAIN * q):
+                    break
                 if ratio > 0.75 and np.max(np.abs(step)) >= 0.99 * delta:
                     delta = min(2 * delta, SLIDE_MAX_STEP)
                 elif ratio < 0.25:
@@ -348,7 +398,7 @@ class _SlideState:
                 delta *= 0.25
             if delta < SLIDE_MIN_STEP:
                 break
-        return steps
+        self.q, self.delta, self.steps = q, delta, self.steps + taken
 
     def final(self, cur):
         """(points, normals, triangles): each moved point on its own triangle's plane, with

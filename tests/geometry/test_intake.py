@@ -3,7 +3,6 @@ bounded remeshing that keeps the shape, unit-free results, STEP faces and units.
 
 from __future__ import annotations
 
-import glob
 import os
 import warnings
 
@@ -327,3 +326,32 @@ def test_touching_bodies_with_one_triangulation_keep_both_faces():
 
 def _stacked(v, f):
     return np.vstack([v, v + [0, 0, 1.0]]), np.vstack([f, f + len(v)])
+
+
+def test_an_open_tessellation_is_made_again_finer(monkeypatch):
+    # a B-rep that tessellates open at the default tolerances (a face missed its
+    # neighbour's edge points) is tessellated again, finer, before it is refused
+    import dataclasses
+
+    from fixverify.geometry import cad
+
+    real = cad.read_step
+    asked = []
+
+    def flaky(path, tol_relative=cad.TOL_RELATIVE, tol_angular=cad.TOL_ANGULAR):
+        asked.append(tol_relative)
+        mesh = real(path, tol_relative, tol_angular)
+        if tol_relative == cad.TOL_RELATIVE:  # the default: one triangle missing
+            keep = np.arange(len(mesh.faces)) != 0
+            mesh = dataclasses.replace(mesh, faces=mesh.faces[keep], face_ids=mesh.face_ids[keep])
+        return mesh
+
+    monkeypatch.setattr(cad, "read_step", flaky)
+    part = _load(os.path.join(CORPUS, "calib_cube.step"))
+    assert asked == [cad.TOL_RELATIVE, cad.TOL_RELATIVE / cad.RETESSELLATE]
+    assert any("times finer" in s for s in part.source["preprocess"])
+    # open at every tolerance: the first error is the one reported
+    monkeypatch.setattr(cad, "read_step", lambda path, *a: dataclasses.replace(
+        real(path), faces=real(path).faces[1:], face_ids=real(path).face_ids[1:]))
+    with pytest.raises(MeshError, match="not closed"):
+        _load(os.path.join(CORPUS, "calib_cube.step"))

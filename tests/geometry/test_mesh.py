@@ -105,3 +105,53 @@ def test_file_errors(tmp_path):
         load_part(junk)
     with pytest.raises(OptionError, match="units"):
         load_part(junk, units="furlong")
+
+
+def _faces_of_box(n_top: int, n_side: int, jitter: float, seed: int = 0):
+    """A unit box whose six faces were meshed on their own, as a CAD tessellator meshes
+    each B-rep face: the top with n_top points along each edge, the others n_side, each
+    face's vertices written separately and the top's moved by up to ``jitter``."""
+    rng = np.random.default_rng(seed)
+    verts, faces = [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            n = n_top if (axis, sign) == (2, 1.0) else n_side
+            g = np.linspace(-0.5, 0.5, n + 1)
+            uu, ww = np.meshgrid(g, g, indexing="ij")
+            p = np.zeros(((n + 1) ** 2, 3))
+            others = [a for a in range(3) if a != axis]
+            p[:, others[0]], p[:, others[1]], p[:, axis] = uu.ravel(), ww.ravel(), 0.5 * sign
+            if (axis, sign) == (2, 1.0):
+                p += rng.uniform(-jitter, jitter, p.shape) * [1, 1, 0]
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+            quads = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+            tri = np.vstack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+            # outward winding: the cross of the in-plane axes along +axis, times sign
+            e = np.zeros(3)
+            e[axis] = 1.0
+            cross = np.cross(np.eye(3)[others[0]], np.eye(3)[others[1]]) @ e
+            if cross * sign < 0:
+                tri = tri[:, ::-1]
+            faces.append(tri + sum(len(x) for x in verts))
+            verts.append(p)
+    return np.vstack(verts), np.vstack(faces)
+
+
+def test_cracked_tessellation_is_closed():
+    # the top meshed with twice the points along its edges (T-junctions) and its vertices
+    # moved by 1e-5 of the size (a crack): closed, and the box's volume kept
+    v, f = _faces_of_box(8, 4, 1e-5)
+    part = part_from_arrays(v, f, remesh="never")
+    assert part.volume == pytest.approx(1.0, rel=1e-4)
+    assert any("closed cracks in the tessellation" in s for s in part.source["preprocess"])
+
+
+def test_a_real_hole_is_not_closed():
+    v, f = _faces_of_box(8, 4, 1e-5)
+    # the same box with one triangle of the top taken away: a hole a triangle wide stays
+    with pytest.raises(MeshError, match="not closed"):
+        part_from_arrays(v, np.delete(f, len(f) - 1, axis=0), remesh="never")
+    # and a crack wider than CRACK_RTOL is a gap, not a crack
+    v, f = _faces_of_box(8, 4, 5e-3)
+    with pytest.raises(MeshError, match="not closed"):
+        part_from_arrays(v, f, remesh="never")

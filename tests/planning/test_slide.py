@@ -145,3 +145,47 @@ def test_no_slide_keeps_the_search_result(cube_part):
     assert a.search.slide_steps == 0
     assert b.search.quality_before_slide == pytest.approx(a.quality, rel=1e-12)
     assert b.quality > a.quality
+
+
+def test_the_plan_keeps_the_best_of_its_starts(cube_part):
+    # the search's own set slid is one start; the plan is at least as good as it
+    import time
+
+    from fixverify.planning.options import PlanOptions
+    from fixverify.planning.search import SearchProblem
+    from fixverify.planning.slide import slide
+
+    unslid = plan(cube_part, seed=3, kicks=6, slide=False)
+    slid = plan(cube_part, seed=3, kicks=6)
+    problem = SearchProblem.build(cube_part, PlanOptions.from_flat(seed=3), time.perf_counter())
+    cur = np.array([c.triangle for c in unslid.contacts])
+    radii = np.full(cube_part.triangle_count, unslid.pins["pin_radius_units"])
+    alone = slide(cube_part, problem.frame, [cur], radii, np.ones(cube_part.triangle_count, bool),
+                  problem.approach(), problem.frame[2])
+    assert alone is not None and alone.quality > unslid.quality
+    assert slid.quality >= alone.quality * (1 - 1e-9)
+    assert slid.search.quality_before_slide == pytest.approx(unslid.quality, rel=1e-12)
+
+
+def test_remember_keeps_the_best_set_of_each_assignment():
+    from fixverify.planning.options import PlanOptions
+    from fixverify.planning.search import SLIDE_STARTS, SearchOutcome, SearchProblem, SearchState
+
+    part = part_from_arrays(*cube(6), remesh="never")
+    problem = SearchProblem.build(part, PlanOptions(), 0.0)
+    p = plan(part, kicks=0, pin_radius=0, slide=False)
+    cur = np.array([c.triangle for c in p.contacts])
+    state = SearchState.start(problem, cur)
+    out = SearchOutcome(state, np.zeros(0), 0, None, state.q)
+    out.remember(problem, state)
+    out.remember(problem, state)  # the same set again: still one entry
+    assert len(out.optima) == 1 and out.optima[0][0] == pytest.approx(p.quality)
+    # a neighbour on the same face plane: the same assignment, kept only if better
+    other = cur.copy()
+    face = np.flatnonzero(np.all(np.isclose(part.normals, part.normals[cur[0]]), axis=1))
+    other[0] = next(t for t in face if t not in cur)
+    moved = SearchState.start(problem, other)
+    out.remember(problem, moved)
+    assert len(out.optima) == 1
+    assert out.optima[0][0] == pytest.approx(max(p.quality, moved.q))
+    assert SLIDE_STARTS >= 2

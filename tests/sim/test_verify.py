@@ -223,9 +223,9 @@ def test_seven_pins_on_a_thin_plate_are_judged_in_a_stiffer_scene():
         assert t.data["capacity_where_it_settled"] >= 1.05 * t.data["quality_capped_sim"] * 0.999
         assert "re-seated" in t.line and any("re-seated" in n for n in r.notes)
     assert all(not t.held for t in r.controls) and len(r.controls) == 8
-    # pushed 300 times harder, the bound passes 1 % of L even in the stiffest scene: the
-    # settings cannot judge, and nothing counts as held
-    hard = verify(p, part=plate, trials=1, scale=300.0)
+    # pushed 1000 times harder, the bound passes 1 % of L even in the stiffest scene (0.54 %
+    # at 300 times for this plan): the settings cannot judge, and nothing counts as held
+    hard = verify(p, part=plate, trials=1, scale=1000.0)
     assert Reason.BOUND_TOO_LOOSE in hard.check("rigid").reasons
     assert hard.verdict is Verdict.FAIL
 
