@@ -56,6 +56,13 @@ FLAT_PLANE_RTOL = 1e-6
 #: edge: the pin test counts a triangle at exactly the radius as under the disc, and the
 #: optimum puts discs on their edges.
 EDGE_MARGIN_RTOL = 1e-6
+#: ... and its pin's body this fraction of its radius clear of the edge: the slide drives
+#: discs onto the edges of their faces, and where a wall rises from that edge a pin
+#: flush against it would scrape it, and would touch the convex pieces MuJoCo collides
+#: with wherever they stand proud of the wall (bracket_boss.step: a pin 1e-6 L from the
+#: foot of its boss made the verdict INCONCLUSIVE). 10 % of r is 0.15 % of the size at the
+#: default radius, thirty times the largest such rise measured (COLLISION_TOL).
+WALL_CLEARANCE = 0.1
 #: The trust region starts at this fraction of the part's size and grows to SLIDE_MAX_STEP.
 SLIDE_FIRST_STEP = 0.01
 SLIDE_MAX_STEP = 0.05
@@ -267,7 +274,7 @@ def _fits(face: _Face, x, radius, size, located: bool = False) -> bool:
     if not located and face.locate(x) < 0:
         return False
     dist, _ = face.edge_room(x)
-    return bool(dist.min() >= radius + 0.5 * EDGE_MARGIN_RTOL * size)
+    return bool(dist.min() >= radius * (1 + WALL_CLEARANCE) + 0.5 * EDGE_MARGIN_RTOL * size)
 
 
 class _SlideState:
@@ -341,7 +348,8 @@ class _SlideState:
                 row = np.zeros(m + 1)
                 row[2 * col: 2 * col + 2] = -a  # lengths in units of the size, as the step
                 rows.append(row[None])
-                rhs.append(np.array([(dist[i] - self.r[k]) / self.size - EDGE_MARGIN_RTOL]))
+                rhs.append(np.array([(dist[i] - self.r[k] * (1 + WALL_CLEARANCE)) / self.size
+                                     - EDGE_MARGIN_RTOL]))
         col_of = {k: c for c, k in enumerate(self.movable)}
         for i in range(7):  # two pins keep r_i + r_j apart
             for j in range(i + 1, 7):
