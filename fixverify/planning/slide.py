@@ -268,13 +268,11 @@ class FaceCache:
         return self.known[t]
 
 
-def _fits(face: _Face, x, radius, size, located: bool = False) -> bool:
-    """Does a disc of ``radius`` at plane point ``x`` lie on the face? (``located``: the
-    caller has found x on the face already.)"""
-    if not located and face.locate(x) < 0:
-        return False
-    dist, _ = face.edge_room(x)
-    return bool(dist.min() >= radius * (1 + WALL_CLEARANCE) + 0.5 * EDGE_MARGIN_RTOL * size)
+def _edge_distance(face: _Face, x) -> float:
+    """Distance from plane point ``x`` to the face's edge; -1 off the face."""
+    if face.locate(x) < 0:
+        return -1.0
+    return float(face.edge_room(x)[0].min())
 
 
 class _SlideState:
@@ -288,14 +286,24 @@ class _SlideState:
         self.lam, self.reference, self.size = lam, reference, size
         self.p = p0.copy()
         self.x = {k: np.zeros(2) for k in range(7)}
+        self.room = np.zeros(7)
         self.movable = [k for k in range(7) if self._free(k)]
         self.q = float(_quality7(self.wrenches(self.p)))
         self.delta, self.steps, self.history = SLIDE_FIRST_STEP, 0, [self.q]
 
     def _free(self, k) -> bool:
-        """Can contact k slide: on a flat face that holds its disc where it stands?"""
+        """Can contact k slide: on a flat face that holds its disc where it stands? Its
+        room (the distance it must keep from the face's edge) is then set: WALL_CLEARANCE
+        beyond its radius, or where it starts if that is nearer (it may only move away)."""
         face = self.faces[k]
-        return face is not None and _fits(face, self.x[k], self.r[k], self.size)
+        if face is None:
+            return False
+        dist = _edge_distance(face, self.x[k])
+        if not dist >= self.r[k] + 0.5 * EDGE_MARGIN_RTOL * self.size:
+            return False
+        self.room[k] = min(self.r[k] * (1 + WALL_CLEARANCE) + 0.5 * EDGE_MARGIN_RTOL * self.size,
+                           dist)
+        return True
 
     def wrenches(self, p):
         return contact_wrenches(p, self.n, self.lam, self.reference)
@@ -314,7 +322,7 @@ class _SlideState:
         for k in self.movable:
             face = self.faces[k]
             t = face.locate(x[k])
-            if t < 0 or not self.allowed[t] or not _fits(face, x[k], self.r[k], self.size, True):
+            if t < 0 or not self.allowed[t] or not face.edge_room(x[k])[0].min() >= self.room[k]:
                 return False
         d = np.linalg.norm(p[:, None] - p[None], axis=2)
         need = self.r[:, None] + self.r[None]
@@ -394,6 +402,9 @@ class _SlideState:
                 ratio = (q_new - q) / (t - q)
                 self.p, self.x, q = p, x, q_new
                 taken += 1
+                for k in self.movable:  # room gained toward the clearance is kept
+                    full = self.r[k] * (1 + WALL_CLEARANCE) + 0.5 * EDGE_MARGIN_RTOL * self.size
+                    self.room[k] = min(full, max(self.room[k], _edge_distance(self.faces[k], x[k])))
                 history.append(q)
                 if (len(history) > SLIDE_STALL_STEPS
                         and q - history[-1 - SLIDE_STALL_STEPS] < SLIDE_MIN_GAIN * q):
