@@ -5,8 +5,8 @@ facet distances of the wrench simplex (docs/conventions.md), and at a 1-swap opt
 more facets tie: raising one lowers another unless several contacts move at once, so the
 optimum reached depends on the path. On the bundled cube, seeds 0-9 end between 0.1357
 and 0.1416, and the same cube exported in mm ends at 0.1302 for seed 3 where the metre file
-gives 0.1385: a rounding difference took another path. From every one of those twenty sets
-the slide reaches Q = 0.1460 (``scripts/twins.py``).
+gives 0.1385: a rounding difference took another path. After the slide those twenty plans
+end between 0.1450 and 0.1452 (``scripts/twins.py``).
 
 The method is sequential linear programming on the contacts' positions in their face
 planes. Each step maximises t subject to the linearised facet distances being at least t,
