@@ -610,8 +610,7 @@ def _close_cracks(v, f, lab, steps: list[str]):
         counts = np.bincount(_edge_ids(f2)[1].ravel())
         if not np.any(counts == 1) or made == 0:
             break
-    if np.any(np.bincount(_edge_ids(f2)[1].ravel()) == 1) or np.any(
-            np.bincount(_edge_ids(f2)[1].ravel()) > 2):
+    if np.any(counts == 1) or np.any(counts > 2):
         return v, f, lab  # not only cracks: refused as it came, with its own edge counts
     steps.append(f"closed cracks in the tessellation: {merged} boundary vertices within "
                  f"{CRACK_RTOL:g} of the size merged, {splits} T-junctions split")

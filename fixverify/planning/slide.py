@@ -161,8 +161,9 @@ class _Face:
         inside = box[(s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)]
         return int(self.tris[inside].min()) if len(inside) else -1
 
-    def edge_room(self, x) -> tuple[float, np.ndarray]:
-        """(distance from ``x`` to the face's edge, the closest edge point)."""
+    def edge_room(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(b,) distances from ``x`` to each segment of the face's edge, and (b, 2) the
+        closest point of each."""
         a, b = self.seg[:, 0], self.seg[:, 1]
         ab = b - a
         t = np.clip(np.einsum("ij,ij->i", x - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab),
