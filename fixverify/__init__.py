@@ -25,7 +25,9 @@ from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanF
 from .geometry.locating import Accuracy, accuracy
 from .geometry.mesh import Part, load_part
 from .geometry.sampling import random_sequence, surface_sequence
-from .geometry.wrench import assess, contact_wrenches, escape_wrench, quality, quality_capped
+from .geometry.holes import Hole, HolePin, find_holes
+from .geometry.wrench import (FreeMotion, assess, contact_wrenches, escape_wrench, free_motion, quality,
+                             quality_capped)
 from .planning.files import read_plan, write_plan
 from .planning.fixture import Fixture, read_fixture, write_fixture
 from .planning.options import PlanOptions
@@ -51,6 +53,9 @@ __all__ = [
     "Contact",
     "Fixture",
     "FixverifyError",
+    "FreeMotion",
+    "Hole",
+    "HolePin",
     "MeshError",
     "OptionError",
     "Part",
@@ -69,6 +74,8 @@ __all__ = [
     "bundled",
     "contact_wrenches",
     "escape_wrench",
+    "find_holes",
+    "free_motion",
     "load_part",
     "plan",
     "quality",

@@ -104,3 +104,9 @@ UNIT_NORMAL_TOL = 1e-6
 #: the file has the input's numbers times a scale). A point farther off means the plan
 #: belongs to another mesh.
 ON_TRIANGLE_RTOL = 1e-6
+
+#: A free motion of a contact set (wrench.free_motion) is a translation when its rotation,
+#: times the torque length 1/lam, is below this share of its translation, and a pure
+#: rotation when its pitch is below this share of 1/lam (a null twist is exact to ~1e-12;
+#: an escape direction from the min-norm point is a mix, and is called a screw).
+MOTION_KIND_RTOL = 1e-6

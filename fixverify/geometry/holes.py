@@ -32,7 +32,7 @@ import numpy as np
 
 from .mesh import Part, RayCaster, smooth_components
 
-__all__ = ["Hole", "find_holes"]
+__all__ = ["PIN_CONTACTS", "Hole", "HolePin", "find_holes", "hole_at", "hole_pin"]
 
 #: Neighbouring triangles whose normals differ by less than this belong to one smooth
 #: region of a mesh (a CAD export facets a bore at 10-30 degrees a facet; the rim between
@@ -51,6 +51,15 @@ MIN_TRIANGLES = 6
 #: Coaxial CAD faces: axes parallel within this (radians), lines and radii within this
 #: share of the radius.
 COAXIAL_RTOL = 1e-3
+#: Wall contacts of a pin in a hole (module doc of :class:`HolePin`): a round pin holds the
+#: two directions across the axis, four contacts 90 degrees apart (two opposing pairs); a
+#: diamond pin's relieved lands hold one, an opposing pair.
+PIN_CONTACTS = {"round": 4, "diamond": 2}
+#: Default pin radius in a hole, as a share of the hole's: a sliding fit (a 10 mm bore
+#: takes a 9.99 mm pin; an H7/g6 fit leaves 5 to 29 um on that diameter).
+HOLE_FIT = 0.999
+#: Default length a pin engages its hole, in hole diameters (at most the hole's depth).
+ENGAGE_DIAMETERS = 1.0
 
 
 @dataclass(frozen=True)
@@ -225,3 +234,118 @@ def _classify(part: Part, rays: RayCaster, tri, c, a, r, faces, source,
     return Hole(tuple(float(x) + 0.0 for x in entry), tuple(float(x) + 0.0 for x in d), float(r),
                 float(depth), bool(open_plus and open_minus), tuple(int(k) for k in tri),
                 tuple(faces), source, float(residual))
+
+
+# --------------------------------------------------------------------------------------
+# Pins in holes: the locator model
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HolePin:
+    """A locating pin in a hole, and its model as frictionless contacts.
+
+    A cylindrical pin of radius ``pin_radius`` goes into ``hole`` along its axis, ``engaged``
+    deep from the entry. Pressed against the wall it touches it on a line along the axis,
+    with the wall's radial normal. The model puts that touch at one point, the middle of the
+    engaged length (a locating pin has a short land, so that it does not also hold the
+    axis's tilt, which the rests on the face hold): a **round** pin has four wall contacts
+    90 degrees apart, ``across`` and its quarter turns, so it holds both directions across
+    the axis both ways; a **diamond** pin (relieved, two narrow lands) has the opposing pair
+    along ``across`` only. The contacts lie on the hole's own cylinder (the CAD's radius, or
+    the fit's), pushing the part radially outward: four points resist a push across the
+    axis at 45 degrees to them with two contacts at 1/sqrt(2) each, a conservative
+    discretisation of the pin's ring (its Q is at most 1/sqrt(2) below the continuous ring's
+    in that direction, and exact along the contacts). The pin's clearance in the hole
+    (``hole.radius - pin_radius``) is a locating error, not a motion the model lets free.
+
+    Lengths in metres, in the part's frame; ``across`` a unit vector across the axis.
+    """
+
+    name: str
+    kind: str  # "round" or "diamond"
+    hole: Hole
+    pin_radius: float
+    engaged: float
+    across: tuple[float, float, float]
+
+    @property
+    def tip(self) -> np.ndarray:
+        """(3,) the pin's end on the axis, ``engaged`` into the hole."""
+        return np.asarray(self.hole.entry) + np.asarray(self.hole.direction) * self.engaged
+
+    @property
+    def ring(self) -> np.ndarray:
+        """(3,) the axis point of the contacts: the middle of the engaged length."""
+        return np.asarray(self.hole.entry) + np.asarray(self.hole.direction) * (0.5 * self.engaged)
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(points (k, 3), inward normals (k, 3)): the wall contacts, k = PIN_CONTACTS."""
+        a = np.asarray(self.hole.direction, dtype=np.float64)
+        u = np.asarray(self.across, dtype=np.float64)
+        v = np.cross(a, u)
+        dirs = [u, v, -u, -v] if self.kind == "round" else [u, -u]
+        normals = np.array(dirs)
+        return self.ring + self.hole.radius * normals, normals
+
+    def as_dict(self, scale: float = 1.0) -> dict:
+        """In the part's own unit (``scale`` metres per unit)."""
+        return {"name": self.name, "pin": self.kind, "entry": [x / scale + 0.0 for x in self.hole.entry],
+                "direction": list(self.hole.direction), "hole_radius": self.hole.radius / scale,
+                "pin_radius": self.pin_radius / scale, "engaged": self.engaged / scale,
+                "across": list(self.across), "through": self.hole.through}
+
+
+def hole_at(holes: list[Hole], point) -> Hole | None:
+    """The hole whose axis passes within its radius of ``point`` (3,) and whose length,
+    one radius beyond either end, holds it; the nearest axis of those, or None."""
+    p = np.asarray(point, dtype=np.float64)
+    best, best_d = None, np.inf
+    for h in holes:
+        e, a = np.asarray(h.entry), np.asarray(h.direction)
+        t = float((p - e) @ a)
+        d = float(np.linalg.norm((p - e) - t * a))
+        if d < h.radius and -h.radius <= t <= h.depth + h.radius and d < best_d:
+            best, best_d = h, d
+    return best
+
+
+def default_across(direction, toward=None) -> np.ndarray:
+    """(3,) unit across the axis ``direction``: across the line ``toward`` (3,) when given
+    (a diamond pin locates across the line to the round pin), else the world axis most
+    across the hole's axis, made perpendicular."""
+    a = np.asarray(direction, dtype=np.float64)
+    if toward is not None:
+        c = np.cross(a, np.asarray(toward, dtype=np.float64))
+        if np.linalg.norm(c) > 1e-9 * max(np.linalg.norm(toward), 1e-300):
+            return c / np.linalg.norm(c)
+    e = np.eye(3)[int(np.argmin(np.abs(a)))]
+    u = e - (e @ a) * a
+    return u / np.linalg.norm(u)
+
+
+def hole_pin(hole: Hole, kind: str, name: str = "pin", pin_radius: float | None = None,
+             engaged: float | None = None, across=None) -> HolePin:
+    """A :class:`HolePin` with the defaults filled in: the pin HOLE_FIT of the hole's
+    radius, engaged ENGAGE_DIAMETERS hole diameters (at most the hole's depth), ``across``
+    from :func:`default_across` (or the given direction, made perpendicular to the axis).
+    ValueError when the pin does not fit or the direction lies along the axis."""
+    if kind not in PIN_CONTACTS:
+        raise ValueError(f"pin = {kind!r}; give one of {', '.join(PIN_CONTACTS)}")
+    r = HOLE_FIT * hole.radius if pin_radius is None else float(pin_radius)
+    if not 0 < r <= hole.radius:
+        raise ValueError(f"the pin's radius {r:.6g} m does not fit the hole's {hole.radius:.6g} m")
+    depth = min(ENGAGE_DIAMETERS * 2 * hole.radius, hole.depth) if engaged is None else float(engaged)
+    if not 0 < depth <= hole.depth * (1 + 1e-9):
+        raise ValueError(f"engaged {depth:.6g} m: give a length in (0, {hole.depth:.6g}] m, the "
+                         "hole's depth")
+    a = np.asarray(hole.direction, dtype=np.float64)
+    if across is None:
+        u = default_across(a)
+    else:
+        u = np.asarray(across, dtype=np.float64)
+        u = u - (u @ a) * a
+        if np.linalg.norm(u) < 1e-6 * max(np.linalg.norm(across), 1e-300):
+            raise ValueError("across lies along the hole's axis; give a direction across it")
+        u = u / np.linalg.norm(u)
+    return HolePin(name, kind, hole, r, depth, tuple(float(x) + 0.0 for x in u))

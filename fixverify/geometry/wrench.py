@@ -28,15 +28,18 @@ from ..tolerances import (
     AFFINE_RTOL,
     MIN_NORM_RTOL,
     MIN_NORM_WEIGHT_TOL,
+    MOTION_KIND_RTOL,
     QUALITY_ZERO_RTOL,
     ZONOTOPE_RANK_RTOL,
 )
 
 __all__ = [
+    "FreeMotion",
     "WrenchQuality",
     "assess",
     "contact_wrenches",
     "escape_wrench",
+    "free_motion",
     "quality",
     "quality_capped",
     "quality_of_wrenches",
@@ -651,6 +654,100 @@ def escape_wrench(wrenches) -> np.ndarray | None:
     hull = ConvexHull(w)
     f = int(np.argmax(hull.equations[:, -1]))  # facet with offset ~ 0 (origin on it)
     return -hull.equations[f, :6]
+
+
+@dataclass(frozen=True)
+class FreeMotion:
+    """A motion of the part that no contact of a set resists (a twist, in the contacts'
+    frame): ``kind`` "translation" along ``direction``, "rotation" about the axis through
+    ``point`` along ``direction``, or "screw" (that axis, ``pitch`` length per radian).
+    ``both_ways``: the contacts let the reverse motion free too (the wrenches do not span
+    6-D, so the twist is in their null space); else only this way (each contact separates
+    or slides, the part lifts off)."""
+
+    kind: str
+    direction: tuple[float, float, float]
+    point: tuple[float, float, float] | None
+    pitch: float
+    both_ways: bool
+
+    def describe(self, unit: str = "m", scale: float = 1.0) -> str:
+        """One phrase, lengths in ``unit`` (``scale`` metres per unit)."""
+        d = ", ".join(f"{x:.3g}" for x in self.direction)
+        way = ", both ways" if self.both_ways else ", one way (the part lifts off)"
+        if self.kind == "translation":
+            return f"translation along ({d}){way}"
+        p = ", ".join(f"{x / scale:.4g}" for x in self.point)
+        what = f"rotation about the axis through ({p}) {unit} along ({d})"
+        if self.kind == "screw":
+            what = what.replace("rotation", "screw motion", 1) + f", pitch {self.pitch / scale:.3g} {unit}/rad"
+        return what + way
+
+    def as_dict(self, scale: float = 1.0) -> dict:
+        return {"kind": self.kind, "direction": list(self.direction),
+                "point": None if self.point is None else [x / scale for x in self.point],
+                "pitch": self.pitch / scale, "both_ways": self.both_ways}
+
+
+def free_motion(points, normals, lam: float, reference) -> FreeMotion | None:
+    """The motion a contact set leaves free, or None under form closure.
+
+    Parameters
+    ----------
+    points, normals : (k, 3) float
+        Contact points and unit inward normals.
+    lam : float
+    reference : (3,) float
+
+    Returns
+    -------
+    FreeMotion or None
+        From the wrenches' null space when they do not span 6-D (a motion free both ways),
+        else from the escape wrench ``u`` (:func:`escape_wrench`): the twist ``(v, omega) =
+        (u[:3], lam u[3:])`` at ``reference`` moves every contact point along its normal or
+        across it, never into its pin (``n_i . (v + omega x (p_i - c)) = u . w_i >= 0``).
+
+    Examples
+    --------
+    Three rests under a plate, a clamp on top and a round pin's four wall contacts in a
+    hole at (1, 0): nothing stops the plate turning about the pin.
+
+    >>> from fixverify import free_motion
+    >>> pts = [[-1, -1, 0], [1, -1, 0], [0, 1, 0], [0, 0, 0.1], [1.1, 0, 0.05],
+    ...        [1, 0.1, 0.05], [0.9, 0, 0.05], [1, -0.1, 0.05]]
+    >>> nrm = [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, -1], [1, 0, 0], [0, 1, 0],
+    ...        [-1, 0, 0], [0, -1, 0]]
+    >>> free_motion(pts, nrm, 1.0, [0, 0, 0.05]).describe()
+    'rotation about the axis through (1, 0, 0.05) m along (0, 0, 1), both ways'
+    """
+    w = contact_wrenches(points, normals, lam, reference)
+    if quality_of_wrenches(w) > 0:
+        return None
+    lam_v = _lam_value(lam)
+    _, s, vt = np.linalg.svd(w, full_matrices=True)
+    rank = int(np.sum(s >= ZONOTOPE_RANK_RTOL * s[0])) if s.size else 0
+    both = rank < 6
+    u = vt[-1] if both else escape_wrench(w)
+    if both and u[int(np.argmax(np.abs(u)))] < 0:
+        u = -u  # a canonical sign for a motion free both ways
+    v, omega = u[:3], lam_v * u[3:]
+    c = np.asarray(reference, dtype=np.float64)
+    if np.linalg.norm(omega) / lam_v <= MOTION_KIND_RTOL * np.linalg.norm(v):
+        return FreeMotion("translation", _clean(v / np.linalg.norm(v)), None, 0.0, both)
+    w2 = float(omega @ omega)
+    axis = omega / np.sqrt(w2)
+    if both and axis[int(np.argmax(np.abs(axis)))] < 0:
+        axis = -axis
+    pitch = float(omega @ v) / w2
+    point = c + np.cross(omega, v) / w2
+    kind = "rotation" if abs(pitch) * lam_v <= MOTION_KIND_RTOL else "screw"
+    return FreeMotion(kind, _clean(axis), _clean(point, 1e-12 / lam_v), pitch if kind == "screw" else 0.0,
+                      both)
+
+
+def _clean(x: np.ndarray, atol: float = 1e-12) -> tuple[float, float, float]:
+    """``x`` as a tuple with rounding-level components zeroed (no -0.0, no 3e-17)."""
+    return tuple(float(a) + 0.0 if abs(a) > atol else 0.0 for a in x)
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,22 @@ Format ``fixverify.fixture/1`` (README, "Verify your own fixture")::
     pin_radius = 3.0          # optional
     role = "locator"          # or "clamp"; optional (then chosen by conditioning)
 
+    [[locator]]               # a pin in a hole (docs/formats.md, "Hole locators")
+    name = "P1"
+    kind = "hole"
+    point = [20.0, 30.0, 0.0] # on or near the hole's axis: the hole is found from it
+    pin = "round"             # or "diamond"
+    pin_radius = 4.99         # optional (default 0.999 of the hole's)
+    engaged = 10.0            # optional: how deep the pin goes in (default one diameter)
+    across = [1, 0, 0]        # optional: the direction a diamond pin locates in
+
 Seven or more contacts. Each point is snapped to the closest point of the part's surface;
 the contact pushes along the surface's inward normal there (frictionless). A point farther
 from the surface than its pin radius (or than 1e-3 of the part's size for a point contact)
-is an error naming the locator.
+is an error naming the locator. A hole locator is the contacts of its pin's model
+(:class:`fixverify.geometry.holes.HolePin`: four for a round pin, two for a diamond),
+named ``P1.1`` .. ``P1.4`` after it; its hole comes from
+:func:`fixverify.geometry.holes.find_holes` (``fixverify plan --holes`` lists them).
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -34,6 +47,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import PlanFileError
+from ..geometry.holes import PIN_CONTACTS, HolePin, default_across, find_holes, hole_at, hole_pin
 from ..geometry.locating import choose_locators
 from ..geometry.mesh import UNITS, Part, load_part
 from ..geometry.remesh import closest_points
@@ -48,6 +62,9 @@ __all__ = ["FORMAT", "Fixture", "fixture_from_plan", "read_fixture", "write_fixt
 
 FORMAT = "fixverify.fixture/1"
 ROLES = ("locator", "clamp")
+KINDS = ("face", "hole")
+FACE_KEYS = ("name", "kind", "point", "normal", "pin_radius", "role")
+HOLE_KEYS = ("name", "kind", "point", "pin", "pin_radius", "engaged", "across")
 #: A point contact may sit this fraction of the part's size off the surface (CAD rounding).
 POINT_SNAP_RTOL = 1e-3
 #: A given normal more than this many degrees from the surface normal is reported.
@@ -78,10 +95,24 @@ class Fixture:
     source: str | None = None  # the fixture file
     claimed_quality: float | None = None  # a plan's Q, checked against the contacts
     coacd: dict | None = None  # a plan's CoACD options (its contacts were chosen on them)
+    hole_of: tuple[HolePin | None, ...] = ()  # per contact: its pin in a hole, or None (face)
 
     @property
     def count(self) -> int:
         return len(self.names)
+
+    def hole_pin(self, k: int) -> HolePin | None:
+        """The pin in a hole that contact ``k`` belongs to, or None (a face pin)."""
+        return self.hole_of[k] if self.hole_of else None
+
+    @property
+    def hole_pins(self) -> tuple[HolePin, ...]:
+        """The fixture's pins in holes, each once, in file order."""
+        out: list[HolePin] = []
+        for h in self.hole_of:
+            if h is not None and all(h is not o for o in out):
+                out.append(h)
+        return tuple(out)
 
     @cached_property
     def wrench_quality(self):
@@ -145,18 +176,16 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
         lam = 1.0 / part.rho
     else:
         lam = _number(lam_opt, f"{path}: lam (auto or a number in 1/{units})", 1e-300) / part.scale
-    snapped, tri, off = _snap(part, entries, path, units)
-    normals = part.normals[tri]
-    errs = tuple(None if g is None else float(np.degrees(np.arccos(np.clip(g @ n, -1, 1))))
-                 for g, n in zip(entries.normals, normals))
+    c = _contacts(part, entries, path, units)
     m = {"path": os.path.abspath(part.source.get("path", "")) if part.source.get("path") else None,
          "units": units, "body": d.get("body"), "remesh": part.source.get("remesh") or "auto",
          "triangles": part.triangle_count, "sha256": part.source.get("sha256")}
-    return Fixture(mesh=m, names=tuple(entries.names), roles=tuple(entries.roles),
-                   points=snapped, normals=normals, triangles=tri, pin_radii=entries.radii,
-                   offsets=off, normal_errors_deg=errs, lam=float(lam),
+    return Fixture(mesh=m, names=tuple(c.names), roles=tuple(c.roles), points=c.points,
+                   normals=c.normals, triangles=c.triangles, pin_radii=c.radii,
+                   offsets=c.offsets, normal_errors_deg=tuple(c.errors), lam=float(lam),
                    lam_option="auto" if lam_opt == "auto" else "number",
-                   reference_point=tuple(map(float, part.center_mass)), part=part, source=path)
+                   reference_point=tuple(map(float, part.center_mass)), part=part, source=path,
+                   hole_of=tuple(c.holes) if any(h is not None for h in c.holes) else ())
 
 
 def _read_toml(path: str) -> dict:
@@ -194,70 +223,199 @@ def _fixture_part(d: dict, path: str, part: Part | str | None) -> Part:
 
 
 @dataclass(frozen=True)
-class _Entries:
-    """The [[locator]] tables as given: lengths in metres."""
+class _Entry:
+    """One [[locator]] table as given: lengths in metres; ``kind`` "face" or "hole"."""
 
-    names: list[str]
-    roles: list[str | None]
-    points: np.ndarray  # (k, 3) float
-    radii: np.ndarray  # (k,) float
-    normals: list[np.ndarray | None]  # unit, where given
+    name: str
+    kind: str
+    point: np.ndarray  # (3,)
+    radius: float | None  # None: a hole pin's default
+    role: str | None = None
+    normal: np.ndarray | None = None  # unit, where given (face)
+    pin: str | None = None  # "round" or "diamond" (hole)
+    engaged: float | None = None  # hole
+    across: np.ndarray | None = None  # hole
 
 
-def _locator_entries(d: dict, path: str, scale: float) -> _Entries:
-    """Every [[locator]] checked: names unique, known keys, a point, a role, a normal."""
+def _locator_entries(d: dict, path: str, scale: float) -> list[_Entry]:
+    """Every [[locator]] checked: names unique, a known kind and keys, a point, a role, a
+    normal or a pin."""
     entries = d.get("locator")
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
         raise PlanFileError(f"{path}: give the contacts as [[locator]] tables")
-    if len(entries) < MIN_CONTACTS:
-        raise PlanFileError(f"{path}: {len(entries)} contacts; frictionless form closure needs "
-                            f"at least {MIN_CONTACTS}")
     default_r = _number(d.get("pin_radius", 0.0), f"{path}: pin_radius")
-    names, roles, given, radii, given_normals = [], [], [], [], []
+    out: list[_Entry] = []
     for k, e in enumerate(entries):
         name = e.get("name", f"L{k + 1}")
         if not isinstance(name, str) or not name:
             raise PlanFileError(f"{path}: locator {k + 1}: name must be a non-empty string")
-        if name in names:
+        if any(name == x.name for x in out):
             raise PlanFileError(f"{path}: two locators are named {name!r}; names must differ")
         where = f"{path}: locator {name!r}"
-        unknown = set(e) - {"name", "point", "normal", "pin_radius", "role"}
+        kind = e.get("kind", "face")
+        if kind not in KINDS:
+            raise PlanFileError(f'{where}: kind = {kind!r}; give "face" (a pin on a face) or '
+                                '"hole" (a pin in a hole)')
+        keys = FACE_KEYS if kind == "face" else HOLE_KEYS
+        unknown = set(e) - set(keys)
         if unknown:
-            raise PlanFileError(f"{where}: unknown keys {sorted(unknown)} (name, point, normal, "
-                                "pin_radius, role)")
+            raise PlanFileError(f"{where}: unknown keys {sorted(unknown)} for kind = \"{kind}\" "
+                                f"({', '.join(keys)})")
         if "point" not in e:
             raise PlanFileError(f"{where}: give its point = [x, y, z]")
-        role = e.get("role")
-        if role is not None and role not in ROLES:
-            raise PlanFileError(f'{where}: role = {role!r}; give "locator" or "clamp"')
-        nv = None
-        if "normal" in e:
-            nv = _vec3(e["normal"], f"{where}: normal")
-            if np.linalg.norm(nv) == 0:
-                raise PlanFileError(f"{where}: normal is zero; give the pin's push direction")
-            nv = nv / np.linalg.norm(nv)
-        names.append(name)
-        roles.append(role)
-        given.append(_vec3(e["point"], f"{where}: point") * scale)
-        radii.append(_number(e.get("pin_radius", default_r), f"{where}: pin_radius") * scale)
-        given_normals.append(nv)
-    return _Entries(names, roles, np.array(given), np.array(radii), given_normals)
+        point = _vec3(e["point"], f"{where}: point") * scale
+        out.append(_face_entry(e, name, where, point, default_r, scale) if kind == "face"
+                   else _hole_entry(e, name, where, point, scale))
+    count = sum(_contact_count(x) for x in out)
+    if count < MIN_CONTACTS:
+        raise PlanFileError(f"{path}: {count} contacts; frictionless form closure needs "
+                            f"at least {MIN_CONTACTS}")
+    return out
 
 
-def _snap(part: Part, entries: _Entries, path: str, units: str):
+def _contact_count(e: _Entry) -> int:
+    """Contacts an entry stands for: 1 for a face pin, its pin's model's for a hole."""
+    return 1 if e.kind == "face" else PIN_CONTACTS[e.pin]
+
+
+def _face_entry(e: dict, name: str, where: str, point, default_r: float, scale: float) -> _Entry:
+    role = e.get("role")
+    if role is not None and role not in ROLES:
+        raise PlanFileError(f'{where}: role = {role!r}; give "locator" or "clamp"')
+    nv = None
+    if "normal" in e:
+        nv = _vec3(e["normal"], f"{where}: normal")
+        if np.linalg.norm(nv) == 0:
+            raise PlanFileError(f"{where}: normal is zero; give the pin's push direction")
+        nv = nv / np.linalg.norm(nv)
+    radius = _number(e.get("pin_radius", default_r), f"{where}: pin_radius") * scale
+    return _Entry(name, "face", point, radius, role=role, normal=nv)
+
+
+def _hole_entry(e: dict, name: str, where: str, point, scale: float) -> _Entry:
+    pin = e.get("pin")
+    if pin not in PIN_CONTACTS:
+        raise PlanFileError(f'{where}: pin = {pin!r}; give pin = "round" (holds both directions '
+                            'across the hole) or "diamond" (holds one)')
+    radius = (None if "pin_radius" not in e else
+              _number(e["pin_radius"], f"{where}: pin_radius", 1e-300) * scale)
+    engaged = (None if "engaged" not in e else
+               _number(e["engaged"], f"{where}: engaged (how deep the pin goes in)", 1e-300) * scale)
+    across = None
+    if "across" in e:
+        across = _vec3(e["across"], f"{where}: across")
+        if np.linalg.norm(across) == 0:
+            raise PlanFileError(f"{where}: across is zero; give the direction the pin locates in")
+    return _Entry(name, "hole", point, radius, pin=pin, engaged=engaged, across=across)
+
+
+@dataclass
+class _Contacts:
+    """The fixture's contacts, in file order (a hole locator's pin in place of its entry)."""
+
+    names: list
+    roles: list
+    points: np.ndarray
+    normals: np.ndarray
+    triangles: np.ndarray
+    radii: np.ndarray
+    offsets: np.ndarray
+    errors: list
+    holes: list
+
+
+def _contacts(part: Part, entries: list[_Entry], path: str, units: str) -> _Contacts:
+    """Face entries snapped to the surface (:func:`_snap`), hole entries made their pins'
+    contacts (:func:`_hole_pins`), all in file order."""
+    faces = [e for e in entries if e.kind == "face"]
+    pins = _hole_pins(part, [e for e in entries if e.kind == "hole"], path, units)
+    snapped, tri, off = _snap(part, faces, path, units) if faces else (
+        np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0))
+    out = _Contacts([], [], [], [], [], [], [], [], [])
+    face_k = 0
+    for e in entries:
+        if e.kind == "face":
+            n = part.normals[tri[face_k]]
+            err = (None if e.normal is None else
+                   float(np.degrees(np.arccos(np.clip(e.normal @ n, -1, 1)))))
+            rows = [(e.name, e.role, snapped[face_k], n, int(tri[face_k]), e.radius,
+                     float(off[face_k]), err, None)]
+            face_k += 1
+        else:
+            hp = pins[e.name]
+            pts, nrm = hp.contacts()
+            _, wall, _ = closest_points(pts, part.vertices, part.faces)
+            rows = [(f"{e.name}.{j + 1}", None, pts[j], nrm[j], int(wall[j]), hp.pin_radius, 0.0,
+                     None, hp) for j in range(len(pts))]
+        for row in rows:
+            for lst, x in zip((out.names, out.roles, out.points, out.normals, out.triangles,
+                               out.radii, out.offsets, out.errors, out.holes), row):
+                lst.append(x)
+    taken = set()
+    for n in out.names:
+        if n in taken:
+            raise PlanFileError(f"{path}: two contacts are named {n!r} (a hole locator's contacts "
+                                "are named after it, .1 to .4); rename one locator")
+        taken.add(n)
+    return _Contacts(out.names, out.roles, np.array(out.points).reshape(-1, 3),
+                     np.array(out.normals).reshape(-1, 3), np.array(out.triangles, np.int64),
+                     np.array(out.radii, np.float64), np.array(out.offsets, np.float64),
+                     out.errors, out.holes)
+
+
+def _hole_pins(part: Part, entries: list[_Entry], path: str, units: str) -> dict[str, HolePin]:
+    """Each hole entry's pin: its hole found from its point, the defaults filled in; a
+    diamond pin without ``across`` locates across the line to the fixture's one round pin."""
+    if not entries:
+        return {}
+    holes = find_holes(part)
+    found = {}
+    for e in entries:
+        h = hole_at(holes, e.point)
+        if h is None:
+            p = ", ".join(f"{x / part.scale:.6g}" for x in e.point)
+            raise PlanFileError(
+                f"{path}: locator {e.name!r}: no hole of the part has its axis through ({p}) "
+                f"{units} ({len(holes)} holes found; fixverify plan PART --holes lists them)")
+        found[e.name] = h
+    rounds = [e for e in entries if e.pin == "round"]
+    out = {}
+    for e in entries:
+        h, across = found[e.name], e.across
+        if across is None and e.pin == "diamond":
+            if len(rounds) != 1:
+                raise PlanFileError(
+                    f"{path}: locator {e.name!r}: give across = [x, y, z], the direction the "
+                    f"diamond pin locates in ({len(rounds)} round pins: none to locate across)")
+            other = found[rounds[0].name]
+            across = default_across(h.direction, np.asarray(h.entry) - np.asarray(other.entry))
+        try:
+            out[e.name] = hole_pin(h, e.pin, e.name, e.radius, e.engaged, across)
+        except ValueError as exc:
+            raise PlanFileError(f"{path}: locator {e.name!r}: {_in_units(str(exc), part.scale, units)}"
+                                ) from None
+    return out
+
+
+def _in_units(message: str, scale: float, units: str) -> str:
+    """``message``'s lengths "<number> m" in the part's unit."""
+    return re.sub(r"([-+0-9.e]+) m\b", lambda m: f"{float(m.group(1)) / scale:.6g} {units}", message)
+
+
+def _snap(part: Part, entries: list[_Entry], path: str, units: str):
     """(points (k, 3), triangles (k,), offsets (k,)): each given point moved to the closest
     point of the surface; an error naming the locator that lies farther than its pin radius
     (a point contact: POINT_SNAP_RTOL of the size)."""
-    given = entries.points
+    given = np.array([e.point for e in entries])
     snapped, tri, off = closest_points(given, part.vertices, part.faces)
     on = off <= SNAP_EXACT_RTOL * part.size
     snapped[on], off[on] = given[on], 0.0  # on the surface already: keep the numbers as given
-    for k, name in enumerate(entries.names):
-        r = entries.radii[k]
+    for k, e in enumerate(entries):
+        r = e.radius
         allowed = r if r > 0 else POINT_SNAP_RTOL * part.size
         if not off[k] <= allowed:
             raise PlanFileError(
-                f"{path}: locator {name!r} is {off[k] / part.scale:.4g} {units} from the part's "
+                f"{path}: locator {e.name!r} is {off[k] / part.scale:.4g} {units} from the part's "
                 f"surface, more than {'its pin radius' if r > 0 else 'a point contact allows'} "
                 f"({allowed / part.scale:.4g} {units}); move it onto the surface"
             )
@@ -283,7 +441,8 @@ def _num(x: float) -> str:
 
 def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
     """Write ``fixture`` as a fixverify.fixture/1 file (atomically): points in the part's
-    unit, the mesh path relative to the file, roles from conditioning when not given."""
+    unit, the mesh path relative to the file, roles from conditioning when not given; a pin
+    in a hole as its one hole locator (its hole's entry, pin, radius, engagement, across)."""
     path = os.fspath(path)
     units = fixture.unit
     scale = fixture.part.scale
@@ -296,7 +455,18 @@ def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
     if fixture.mesh.get("body") is not None:
         lines.append(f"body = {int(fixture.mesh['body'])}")
     lines.append('lam = "auto"' if fixture.lam_option == "auto" else f"lam = {_num(fixture.lam * scale)}")
+    written: list = []
     for k, name in enumerate(fixture.names):
+        hp = fixture.hole_pin(k)
+        if hp is not None:
+            if all(hp is not o for o in written):
+                written.append(hp)
+                lines += ["", "[[locator]]", f"name = {json.dumps(hp.name)}", 'kind = "hole"',
+                          f"point = [{', '.join(_num(x / scale) for x in hp.hole.entry)}]",
+                          f'pin = "{hp.kind}"', f"pin_radius = {_num(hp.pin_radius / scale)}",
+                          f"engaged = {_num(hp.engaged / scale)}",
+                          f"across = [{', '.join(_num(x) for x in hp.across)}]"]
+            continue
         role = fixture.roles[k] or ("locator" if k in loc else "clamp")
         p = ", ".join(_num(x / scale) for x in fixture.points[k])
         n = ", ".join(_num(x) for x in fixture.normals[k])

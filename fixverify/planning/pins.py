@@ -39,7 +39,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "ApproachTest", "Contactable", "contactable", "default_pin_radius",
-           "on_collision_surface", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
+           "hole_pin_fault", "on_collision_surface", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
@@ -478,6 +478,41 @@ def pin_faults(part: Part, points, normals, triangles, radii,
     if kinds is not None:
         kinds[:] = kind
     return faults
+
+
+def hole_pin_fault(part: Part, pin) -> str | None:
+    """Why the pin in a hole ``pin`` (:class:`fixverify.geometry.holes.HolePin`) cannot be
+    built, or None. Its body, a cylinder of its radius from its end in the hole to
+    PIN_LENGTH radii out of the entry, must hold no point of the part (the vertices and
+    barycentres of every triangle but the hole's wall) nearer its axis than the pin's
+    radius less the wall's own chord sag (a faceted bore's chords stand inside its circle
+    by R (1 - cos(gap / 2)) for the largest angular gap between its vertices; the CAD's
+    bore is round, so that much is the tessellation, not the part)."""
+    h = pin.hole
+    verts, _, scale = _frame(part)
+    a = np.asarray(h.direction, dtype=np.float64)
+    wall = np.zeros(part.triangle_count, bool)
+    wall[list(h.triangles)] = True
+    radial = verts[np.unique(part.faces[wall])] - np.asarray(h.entry) / scale
+    radial -= np.outer(radial @ a, a)
+    u = radial[int(np.argmax(np.linalg.norm(radial, axis=1)))]
+    u /= np.linalg.norm(u)
+    ang = np.sort(np.arctan2(radial @ np.cross(a, u), radial @ u))
+    gap = float(np.max(np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))))
+    sag = h.radius / scale * (1.0 - math.cos(0.5 * gap))
+    tri = verts[part.faces[~wall]]
+    points = np.ascontiguousarray(np.vstack([tri.reshape(-1, 3), tri.mean(axis=1)]))
+    r = pin.pin_radius / scale
+    end = np.ascontiguousarray(pin.tip[None] / scale)
+    inside = ~_cylinders_empty(points, np.arange(len(points)), np.array([len(points)]), end,
+                               np.ascontiguousarray(-a[None]), 0.0,
+                               pin.engaged / scale + PIN_LENGTH * r, r - sag)[0]
+    if inside:
+        unit = part.source.get("units") or "m"
+        return (f"the pin's body (radius {pin.pin_radius / part.scale:.4g} {unit}, from its end "
+                f"{pin.engaged / part.scale:.4g} {unit} in to {PIN_LENGTH:g} radii out of the hole) "
+                "runs into the part beside the hole's wall")
+    return None
 
 
 def region_mask(part: Part, regions, where: str = "region") -> np.ndarray:

@@ -26,10 +26,11 @@ from ..geometry.wrench import (
     capped_capacity,
     contact_wrenches,
     escape_wrench,
+    free_motion,
     quality,
 )
 from ..planning.fixture import NORMAL_WARN_DEG, Fixture
-from ..planning.pins import BUILD, MODEL, pin_faults
+from ..planning.pins import BUILD, MODEL, hole_pin_fault, pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
 from .patches import contact_patches
 from .reasons import Reason
@@ -234,7 +235,8 @@ class Context:
                               mass=self.mass, force=self.force,
                               centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep],
                               stiffening=self.settings.stiffening,
-                              patches=[self.scene.patches[k] for k in keep])
+                              patches=[self.scene.patches[k] for k in keep],
+                              hole_pins=[f.hole_pin(k) for k in keep])
 
 
 def a_max(force: float, mass: float, magnitude: float, gravity: bool) -> float:
@@ -370,7 +372,15 @@ def closure(ctx: Context) -> CheckResult:
     if wq.form_closure:
         return CheckResult("closure", "pass", line, data=data, notes=notes)
     reason = Reason.FREE_MOTION if ctx.free_ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
-    return CheckResult("closure", "fail", line + " (NOT form closure)", (reason,), data, notes=notes)
+    f = ctx.fixture
+    free = free_motion(f.points, f.normals, f.lam, f.reference_point)
+    if free is not None:
+        data["free_motion"] = free.as_dict(ctx.part.scale)
+        notes = notes + (f"the contacts leave the part free: {free.describe(f.unit, ctx.part.scale)}",)
+        line += f" (NOT form closure: free {free.describe(f.unit, ctx.part.scale)})"
+    else:
+        line += " (NOT form closure)"
+    return CheckResult("closure", "fail", line, (reason,), data, notes=notes)
 
 
 def buildable(ctx: Context) -> CheckResult:
@@ -382,8 +392,20 @@ def buildable(ctx: Context) -> CheckResult:
     own surface leaves it room is the collision model's fault (a piece bridging a pocket
     or rising beside the contact), not the fixture's: the verdict is then INCONCLUSIVE."""
     f = ctx.fixture
-    kinds: list = []
-    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, kinds=kinds)
+    faces = [k for k in range(f.count) if f.hole_pin(k) is None]
+    faults: list = [None] * f.count
+    kinds: list = [None] * f.count
+    face_kinds: list = []
+    for k, why in zip(faces, pin_faults(ctx.part, f.points[faces], f.normals[faces],
+                                        f.triangles[faces], f.pin_radii[faces], kinds=face_kinds)):
+        faults[k] = why
+    for k, kind in zip(faces, face_kinds):
+        kinds[k] = kind
+    for hp in f.hole_pins:  # a pin in a hole: its body along the axis, beside the wall
+        why = hole_pin_fault(ctx.part, hp)
+        for k in range(f.count):
+            if f.hole_pin(k) is hp and why is not None:
+                faults[k], kinds[k] = why, BUILD
     unit, scale = f.unit, ctx.part.scale
     for k, err in enumerate(f.normal_errors_deg):
         if err is not None and err > NORMAL_WARN_DEG and faults[k] is None:
@@ -544,7 +566,7 @@ def _capped_scene(ctx: Context) -> Scene:
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
             capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres,
             pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
-            patches=ctx.scene.patches)
+            patches=ctx.scene.patches, hole_pins=f.hole_of)
     return ctx.capped_scene
 
 
@@ -703,7 +725,7 @@ def controls(ctx: Context) -> CheckResult:
             patches[i] = contact_patches(ctx.part, pts[[i]], nrm[[i]], [tip], [tri])[0]
             sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force,
                                 pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
-                                patches=patches)
+                                patches=patches, hole_pins=f.hole_of)
             trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
     else:
         trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))

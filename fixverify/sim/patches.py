@@ -99,20 +99,26 @@ def nearest_triangles(part: Part, points) -> np.ndarray:
     return out
 
 
-def contact_patches(part: Part, points, normals, radii, triangles=None) -> list[Patch]:
+def contact_patches(part: Part, points, normals, radii, triangles=None,
+                    tangent=None) -> list[Patch]:
     """A :class:`Patch` for each contact (module doc): ``points`` (k, 3) metres on the
     surface, inward unit ``normals`` (k, 3), tip ``radii`` (k,) metres, and the triangles
-    they lie on (found when not given)."""
+    they lie on (found when not given). Where ``tangent`` (k,) bool says so, the patch is
+    the plane through the point across its given normal: a pin's contact on a hole's wall,
+    which lies on the hole's own cylinder (the CAD's), not on its facets."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(points),))
     if triangles is None:
         triangles = nearest_triangles(part, points)
+    tangent = np.zeros(len(points), bool) if tangent is None else np.asarray(tangent, bool)
     out = []
-    for p, n, r, t in zip(points, normals, radii, np.asarray(triangles, dtype=np.int64)):
+    for p, n, r, t, exact in zip(points, normals, radii, np.asarray(triangles, dtype=np.int64),
+                                 tangent):
         reach = max(PATCH_REACH_RADII * float(r), PATCH_SIZE * part.size)
-        patch = _surface_patch(part, p, n, float(r), int(t), reach)
-        out.append(patch if patch is not None else _tangent_patch(part, p, n, int(t), reach))
+        patch = None if exact else _surface_patch(part, p, n, float(r), int(t), reach)
+        out.append(patch if patch is not None else
+                   _tangent_patch(p, n if exact else part.normals[int(t)], reach))
     return out
 
 
@@ -179,10 +185,10 @@ def _surface_patch(part: Part, p, n, r, t, reach) -> Patch | None:
     return Patch(hull[0], hull[1], "surface", reach, len(region))
 
 
-def _tangent_patch(part: Part, p, n, t, reach) -> Patch:
-    """A slab in the plane of triangle ``t`` through ``p``: a TANGENT_SIDES-gon of radius
-    ``reach`` (its edges at least ``reach`` cos(pi / sides) away), PATCH_DEPTH deep."""
-    normal = part.normals[t]  # inward, the plane of the contact's triangle
+def _tangent_patch(p, normal, reach) -> Patch:
+    """A slab through ``p`` across the inward unit ``normal`` (the plane of the contact's
+    triangle, or of a hole's wall): a TANGENT_SIDES-gon of radius ``reach`` (its edges at
+    least ``reach`` cos(pi / sides) away), PATCH_DEPTH deep."""
     a = np.cross(normal, [1.0, 0.0, 0.0])
     if np.linalg.norm(a) < 0.5:
         a = np.cross(normal, [0.0, 1.0, 0.0])

@@ -196,10 +196,11 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
 
 def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
           gravity: bool, inertia: np.ndarray, patches, clamps=(),
-          clamp_mass: float | None = None, pin_radii=None) -> mujoco.MjSpec:
+          clamp_mass: float | None = None, pin_radii=None, hole_pins=()) -> mujoco.MjSpec:
     """The scene's MjSpec (module doc): options and contact defaults, the part body with
     its pieces and the contacts' patches, a fixed pin or a plunger per contact, each tip
-    paired with its patch, the plungers' actuators."""
+    paired with its patch, the plungers' actuators; each pin in a hole drawn along the
+    hole's axis (it collides with nothing: its contacts' tips do)."""
     s = settings
     spec = new_spec()
     _options(spec, s, gravity)
@@ -222,12 +223,26 @@ def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: b
                "patch", rgba=PATCH_RGBA, group=PATCH_GROUP)
     radii = _radii(settings, len(centres), pin_radii)
     for k, (pc, n) in enumerate(zip(centres, normals)):
+        shaft = pin_radii is not None and pin_radii[k] > 0 and not (hole_pins and hole_pins[k])
         if k in clamps or capped:
-            _plunger(spec, k, pc, n, radii[k], s, pin_radii, k in clamps, clamp_mass)
+            _plunger(spec, k, pc, n, radii[k], s, shaft, k in clamps, clamp_mass)
         else:
-            _pin(spec.worldbody, k, pc, n, radii[k], s, pin_radii)
+            _pin(spec.worldbody, k, pc, n, radii[k], s, shaft)
         _pair(spec, k, s)
+    for j, hp in enumerate(_unique(hole_pins)):
+        out = np.asarray(hp.hole.entry) - np.asarray(hp.hole.direction) * (PIN_LENGTH * hp.pin_radius)
+        add_pin(spec.worldbody, hp.tip, out, radius=hp.pin_radius, rgba=PIN_RGBA,
+                shaft=f"hole_pin{j}")
     return spec
+
+
+def _unique(hole_pins) -> list:
+    """The distinct pins in holes of a per-contact list (None for face contacts)."""
+    out: list = []
+    for h in hole_pins or ():
+        if h is not None and all(h is not o for o in out):
+            out.append(h)
+    return out
 
 
 def _pair(spec: mujoco.MjSpec, k: int, s: SimSettings) -> None:
@@ -260,10 +275,10 @@ def _options(spec: mujoco.MjSpec, s: SimSettings, gravity: bool) -> None:
     g.solimp = list(s.solimp) + [0.5, 2.0]  # MuJoCo's default midpoint and power
 
 
-def _pin(body, k: int, origin, n, r: float, s: SimSettings, pin_radii) -> None:
-    """Fixture k's pin on ``body``: the ball tip ``fixture{k}`` at ``origin`` and, for a
-    pin of the plan's radius, its shaft ``pin{k}`` up to PIN_LENGTH r above the surface."""
-    shaft = pin_radii is not None and pin_radii[k] > 0
+def _pin(body, k: int, origin, n, r: float, s: SimSettings, shaft: bool) -> None:
+    """Fixture k's pin on ``body``: the ball tip ``fixture{k}`` at ``origin`` and, with a
+    ``shaft`` (a pin of the plan's radius on a face), its shaft ``pin{k}`` up to PIN_LENGTH
+    r above the surface."""
     end = origin - n * (PIN_LENGTH - 1.0) * r if shaft else None
     collide = {"contype": 0, "conaffinity": 1, "margin": 0.0, "gap": s.margin}
     add_pin(body, origin, None, radius=r, rgba=PIN_RGBA, tip=f"fixture{k}",
@@ -272,7 +287,7 @@ def _pin(body, k: int, origin, n, r: float, s: SimSettings, pin_radii) -> None:
         add_pin(body, origin, end, radius=r, rgba=PIN_RGBA, shaft=f"pin{k}", collide=collide)
 
 
-def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, pin_radii,
+def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, shaft: bool,
              clamp: bool, clamp_mass: float | None) -> None:
     """Fixture k as a plunger: a body on a slide along the normal carrying the pin, driven
     by a position actuator capped at F that can only push; a clamp has no actuator (its
@@ -294,7 +309,7 @@ def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, p
     body.ipos = [0.0, 0.0, 0.0]
     body.mass = mp
     body.inertia = [mp * r * r] * 3
-    _pin(body, k, np.zeros(3), n, r, s, pin_radii)
+    _pin(body, k, np.zeros(3), n, r, s, shaft)
     if not clamp:
         act = spec.add_actuator()
         act.name = f"push{k}"
@@ -305,7 +320,8 @@ def _plunger(spec: mujoco.MjSpec, k: int, centre, n, r: float, s: SimSettings, p
         act.forcerange = [0.0, s.force]
 
 
-def _place(part: Part, pieces, settings, points, normals, inertia, patches, pin_radii=None):
+def _place(part: Part, pieces, settings, points, normals, inertia, patches, pin_radii=None,
+           hole_pins=()):
     """Fixture centres touching their patches; returns (centres, gaps). A patch is the
     part's surface at its contact (:mod:`fixverify.sim.patches`), so each tip starts
     touching it; the exact signed distance from ``mj_geomDistance`` then corrects it along
@@ -314,7 +330,7 @@ def _place(part: Part, pieces, settings, points, normals, inertia, patches, pin_
     radii = _radii(s, len(points), pin_radii)
     centres = points - normals * radii[:, None]
     m = compile_spec(_spec(part, pieces, s, centres, normals, False, False, inertia, patches,
-                           pin_radii=radii))
+                           pin_radii=radii, hole_pins=hole_pins))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     gaps = np.empty(len(points))
@@ -404,6 +420,7 @@ def assemble_scene(
     stiffening: float = 1.0,
     triangles=None,
     patches=None,
+    hole_pins=None,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -436,6 +453,11 @@ def assemble_scene(
     patches : list of Patch, optional
         The contacts' patches (:func:`fixverify.sim.patches.contact_patches`), when the
         caller has them already.
+    hole_pins : sequence of HolePin or None, optional
+        Per contact, the pin in a hole it is a contact of
+        (:class:`fixverify.geometry.holes.HolePin`), or None for a pin on a face. A hole
+        contact's patch is the plane of the hole's cylinder at it, its tip has no shaft of
+        its own, and the pin is drawn along the hole's axis.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -443,16 +465,18 @@ def assemble_scene(
     inertia = part.inertia * (mass / part.volume)
     if pin_radii is not None:
         pin_radii = np.asarray(pin_radii, dtype=np.float64).reshape(-1)
+    holes = tuple(hole_pins) if hole_pins is not None and any(h is not None for h in hole_pins) else ()
     if patches is None:
         patches = contact_patches(part, points, normals, _radii(s, len(points), pin_radii),
-                                  triangles)
+                                  triangles, tangent=[h is not None for h in holes] or None)
     if centres is None:
-        centres, gaps = _place(part, pieces, s, points, normals, inertia, patches, pin_radii)
+        centres, gaps = _place(part, pieces, s, points, normals, inertia, patches, pin_radii,
+                               holes)
     else:
         gaps = np.zeros(len(points))
     spec = _spec(part, pieces, s, centres, normals, capped, gravity, inertia, patches,
                  clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
-                 pin_radii=pin_radii)
+                 pin_radii=pin_radii, hole_pins=holes)
     m = compile_spec(spec)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

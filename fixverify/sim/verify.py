@@ -206,6 +206,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
                              "skipped": "the contacts are not form closure: no trial runs"}
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
                            gravity=gravity, pin_radii=fixture.pin_radii, triangles=fixture.triangles,
+                           hole_pins=fixture.hole_of,
                            stiffening=stiffness_for(fixture, part, mass, force, scale, gravity))
     total = 2 * trials + 3 + fixture.count + (6 * 2 + 4 if prove_accuracy else 0)
     done = [0]
