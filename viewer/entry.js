@@ -4,10 +4,14 @@
 //
 //   FV.start(container, glbBase64, meta) -> viewer
 //
-// meta = {size, unit, pin_length, colours: {locator, clamp}, contacts: [{name, role, point, normal, radius, colour}],
-//         trials: [{label, forces: [N per contact]}]}
+// meta = {size, unit, pin_length, colours: {locator, clamp, hole}, contacts: [{name, role, point, normal,
+//         radius, colour, node, end, label}], trials: [{label, forces: [N per contact]}]}
 // The scene's nodes are named "part" and by the contacts' names (c1..c7), as the table,
-// the pictures, the fixture file and the JSON report name them.
+// the pictures, the fixture file and the JSON report name them; ``node``, when given, is
+// the node's name as three.js keeps it (it drops . : / [ ] from names). ``end`` is where
+// the contact's label goes (default: pin_length out along the normal); a contact of a pin
+// in a hole is a stretch of that pin, and only its last stretch has a ``label`` (the
+// pin's name; the others have label "").
 import {
   AmbientLight, ArrowHelper, Box3, Color, DirectionalLight, DoubleSide, Group,
   MeshStandardMaterial, PerspectiveCamera, Raycaster, Scene, Vector2, Vector3,
@@ -95,7 +99,7 @@ export function start(container, glbBase64, meta) {
       v.copy(p.end).project(camera);
       p.label.style.left = `${((v.x + 1) / 2) * width + 4}px`;
       p.label.style.top = `${((1 - v.y) / 2) * height - 8}px`;
-      p.label.style.display = v.z < 1 ? 'block' : 'none';
+      p.label.style.display = v.z < 1 && !p.hidden ? 'block' : 'none';
       const to = p.end.clone().sub(camera.position);
       const far = to.length();
       sight.set(camera.position, to.normalize());
@@ -199,6 +203,7 @@ export function start(container, glbBase64, meta) {
     const key = el('div', { style: 'font-size:85%;color:#444;margin:4px 0' });
     key.innerHTML = `<span style="color:${meta.colours.locator}">&#9632;</span> locator pin &nbsp; `
       + `<span style="color:${meta.colours.clamp}">&#9632;</span> clamp pin &nbsp; `
+      + (meta.colours.hole ? `<span style="color:${meta.colours.hole}">&#9632;</span> pin in a hole &nbsp; ` : '')
       + '<span style="color:#2e7d32">&#8594;</span> inward normal (drawn through the part) &nbsp; '
       + '<span style="color:#1565c0">&#8594;</span> contact force of the chosen trial (length by force, largest 0.35 L)';
     container.appendChild(key);
@@ -216,15 +221,17 @@ export function start(container, glbBase64, meta) {
       });
     }
     meta.contacts.forEach((c) => {
-      const object = root.getObjectByName(c.name);
-      if (!object) throw new Error(`the scene has no node ${c.name}`);
+      const object = root.getObjectByName(c.node || c.name);
+      if (!object) throw new Error(`the scene has no node ${c.node || c.name}`);
       object.traverse((o) => {
         if (o.isMesh) o.material = new MeshStandardMaterial({ color: new Color(c.colour), emissive: new Color(c.colour), emissiveIntensity: 0.45, roughness: 0.6 });
       });
       const n = new Vector3(...c.normal);
-      const label = el('span', { style: `position:absolute;font:bold 12px sans-serif;color:#222;background:rgba(255,255,255,.8);border:1px solid ${c.colour};padding:0 3px` }, c.name);
+      const text = c.label === undefined ? c.name : c.label;
+      const label = el('span', { style: `position:absolute;font:bold 12px sans-serif;color:#222;background:rgba(255,255,255,.8);border:1px solid ${c.colour};padding:0 3px` }, text);
       labels.appendChild(label);
-      pins.push({ object, label, end: new Vector3(...c.point).addScaledVector(n, -meta.pin_length) });
+      const end = c.end ? new Vector3(...c.end) : new Vector3(...c.point).addScaledVector(n, -meta.pin_length);
+      pins.push({ object, label, end, hidden: text === '' });
       const len = 0.12 * meta.size;
       normals.add(xray(new ArrowHelper(n, new Vector3(...c.point), len, 0x2e7d32, 0.25 * len, 0.12 * len)));
     });

@@ -19,6 +19,7 @@ import base64
 import html
 import json
 import os
+import re
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from importlib import resources
@@ -29,10 +30,12 @@ from ..atomic import write_atomic
 from ..geometry.mesh import Part
 from .pictures import (
     _CLAMP_RGBA,
+    _HOLE_RGBA,
     _LOCATOR_RGBA,
     _PART_RGBA,
     _pin_geometry,
     _roles,
+    drawn_pins,
     fixture_names,
     part_of,
     plot_trace,
@@ -126,10 +129,17 @@ def _colour(role: str) -> tuple:
     return _CLAMP_RGBA if role.startswith("clamp") else _LOCATOR_RGBA
 
 
+def node_name(name: str) -> str:
+    """``name`` as three.js keeps a glTF node's name (PropertyBinding.sanitizeNodeName:
+    white space becomes _, and . : / [ ] go), so that the page finds the node it named."""
+    return re.sub(r"[\[\]\.:/]", "", re.sub(r"\s", "_", name))
+
+
 def scene_glb(part: Part, plan, names: list[str], roles: list[str]) -> bytes:
     """The part and its pins as one GLB (metres, the part's centre of mass at the origin):
     node ``part`` and one cylinder node per contact, named ``names[k]``, from the contact
-    out along its outward normal, in its role's colour."""
+    out along its outward normal, in its role's colour (a pin in a hole: its stretch of
+    the pin along the hole's axis, :func:`fixverify.report.pictures.drawn_pins`)."""
     import trimesh
 
     c = part.center_mass
@@ -138,14 +148,16 @@ def scene_glb(part: Part, plan, names: list[str], roles: list[str]) -> bytes:
     body.visual = trimesh.visual.TextureVisuals(
         material=trimesh.visual.material.PBRMaterial(baseColorFactor=_PART_RGBA))
     scene.add_geometry(body, node_name="part", geom_name="part")
-    _, radii, length = _pin_geometry(part, plan)
-    for k, (p, n) in enumerate(zip(plan.points, plan.normals)):
-        a, b = p - c, p - c - n * length
+    _, radii, _ = _pin_geometry(part, plan)
+    starts, ends, _ = drawn_pins(part, plan)
+    holes = getattr(plan, "hole_of", ()) or ()
+    for k, (a, b) in enumerate(zip(starts - c, ends - c)):
         pin = trimesh.creation.cylinder(radius=float(radii[k]), segment=np.stack([a, b]),
                                         sections=24)
+        colour = _HOLE_RGBA if holes and holes[k] is not None else _colour(roles[k])
         pin.visual = trimesh.visual.TextureVisuals(
-            material=trimesh.visual.material.PBRMaterial(baseColorFactor=_colour(roles[k])))
-        scene.add_geometry(pin, node_name=names[k], geom_name=names[k])
+            material=trimesh.visual.material.PBRMaterial(baseColorFactor=colour))
+        scene.add_geometry(pin, node_name=node_name(names[k]), geom_name=node_name(names[k]))
     return scene.export(file_type="glb", include_normals=False)
 
 
@@ -175,13 +187,20 @@ def _viewer(part: Part, plan, report, names: list[str], roles: list[str]) -> str
     """The 3-D view's HTML: a container, the bundled script, the GLB and its metadata."""
     c = part.center_mass
     _, radii, length = _pin_geometry(part, plan)
+    holes = getattr(plan, "hole_of", ()) or ()
+    _, ends, labels = drawn_pins(part, plan)
+    contacts = []
+    for k, (n, r, p, nn, rad) in enumerate(zip(names, roles, plan.points, plan.normals, plan.pin_radii)):
+        row = {"name": n, "role": r, "point": (p - c).tolist(), "normal": nn.tolist(),
+               "radius": float(rad), "colour": _hex(_colour(r)), "node": node_name(n)}
+        if holes and holes[k] is not None:
+            row.update(colour=_hex(_HOLE_RGBA), end=(ends[k] - c).tolist(), label=labels[k] or "")
+        contacts.append(row)
     meta = {
         "size": float(part.size), "unit": "m", "pin_length": float(length),
-        "colours": {"locator": _hex(_LOCATOR_RGBA), "clamp": _hex(_CLAMP_RGBA)},
-        "contacts": [
-            {"name": n, "role": r, "point": (p - c).tolist(), "normal": nn.tolist(),
-             "radius": float(rad), "colour": _hex(_colour(r))}
-            for n, r, p, nn, rad in zip(names, roles, plan.points, plan.normals, plan.pin_radii)],
+        "colours": {"locator": _hex(_LOCATOR_RGBA), "clamp": _hex(_CLAMP_RGBA),
+                    "hole": _hex(_HOLE_RGBA)},
+        "contacts": contacts,
         "trials": _trial_forces(report, len(names)),
     }
     glb = base64.b64encode(scene_glb(part, plan, names, roles)).decode("ascii")

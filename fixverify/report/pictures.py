@@ -101,6 +101,16 @@ MIN_PIXELS = 25
 _COVER_SIZE = (200, 150)
 _LOCATOR_RGBA = (0.85, 0.12, 0.08, 1.0)
 _CLAMP_RGBA = (0.95, 0.55, 0.05, 1.0)
+#: A pin in a hole (round or diamond): a locator whatever its contacts' roles.
+_HOLE_RGBA = (0.15, 0.4, 0.85, 1.0)
+
+
+def pin_colour(plan, k: int, locators) -> tuple:
+    """RGBA of fixture ``k``'s drawn pin: a pin in a hole's, a locator's or a clamp's."""
+    holes = getattr(plan, "hole_of", ()) or ()
+    if holes and holes[k] is not None:
+        return _HOLE_RGBA
+    return _LOCATOR_RGBA if k in locators else _CLAMP_RGBA
 _PART_RGBA = (0.66, 0.71, 0.78, 1.0)
 #: The picture's directional lights: (direction, diffuse grey level).
 _LIGHTS = (((-0.35, -0.55, -0.76), 0.45), ((0.6, 0.3, 0.74), 0.3), ((0.1, 0.7, -0.3), 0.15))
@@ -143,6 +153,28 @@ def _pin_geometry(part: Part, plan) -> tuple[np.ndarray, np.ndarray, float]:
     real = plan.pin_radii
     drawn = np.maximum(real, MIN_DRAWN_RADIUS * part.size)
     return real, drawn, max(4.0 * float(drawn.max()), MIN_DRAWN_LENGTH * part.size)
+
+
+def drawn_pins(part: Part, plan) -> tuple[np.ndarray, np.ndarray, list]:
+    """(starts (k, 3), ends (k, 3), labels (k,)) of each fixture's drawn pin, metres, in the
+    part's frame: a pin on a face from its contact out along its normal; the contacts of a
+    pin in a hole (``plan.hole_of``) share its one pin, along the hole's axis from its end
+    in the hole out of the entry, each contact a stretch of it, the pin labelled once with
+    its locator's name (None for the other stretches)."""
+    _, _, length = _pin_geometry(part, plan)
+    starts = np.array(plan.points, dtype=np.float64).reshape(-1, 3)
+    ends = starts - np.asarray(plan.normals) * length
+    labels: list = list(fixture_names(plan))
+    holes = getattr(plan, "hole_of", ()) or ()
+    for hp in {id(h): h for h in holes if h is not None}.values():
+        ks = [k for k, h in enumerate(holes) if h is hp]
+        entry, out = np.asarray(hp.hole.entry), np.asarray(hp.hole.entry) - np.asarray(hp.hole.direction) * length
+        cut = np.linspace(0.0, 1.0, len(ks) + 1)
+        for j, k in enumerate(ks):
+            starts[k] = hp.tip if j == 0 else entry + (out - entry) * cut[j]
+            ends[k] = entry + (out - entry) * cut[j + 1]
+            labels[k] = hp.name if j == len(ks) - 1 else None
+    return starts, ends, labels
 
 
 class _View:
@@ -243,11 +275,12 @@ def _picture_spec(part: Part, plan, width: int, height: int):
     c = part.center_mass
     add_meshes(spec, spec.worldbody, [(part.vertices - c, part.faces)], "part",
                rgba=_PART_RGBA)
-    _, r, length = _pin_geometry(part, plan)
+    _, r, _ = _pin_geometry(part, plan)
     loc, _ = _roles(plan)
-    for k, (p, n) in enumerate(zip(plan.points, plan.normals)):
-        add_pin(spec.worldbody, p - c, p - n * length - c, radius=r[k], shaft=f"f{k}",
-                rgba=_LOCATOR_RGBA if k in loc else _CLAMP_RGBA, group=0)
+    starts, ends, _ = drawn_pins(part, plan)
+    for k, (a, b) in enumerate(zip(starts, ends)):
+        add_pin(spec.worldbody, a - c, b - c, radius=r[k], shaft=f"f{k}",
+                rgba=pin_colour(plan, k, loc), group=0)
     return spec
 
 
@@ -264,9 +297,8 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     c = part.center_mass
-    _, _, length = _pin_geometry(part, plan)
-    ends = np.concatenate([part.vertices - c, plan.points - c,
-                           plan.points - plan.normals * length - c])
+    starts, pin_ends, _ = drawn_pins(part, plan)
+    ends = np.concatenate([part.vertices - c, starts - c, pin_ends - c])
     geom = mujoco.mjtObj.mjOBJ_GEOM
 
     def seg(renderer):
@@ -297,6 +329,17 @@ def _pixel_counts(plan, seg: list) -> np.ndarray:
     return np.array([[int((s == 1 + i).sum()) for s in seg] for i in range(len(plan.contacts))])
 
 
+def _by_pin(plan, seen: np.ndarray) -> np.ndarray:
+    """(k, views) bool: ``seen`` with each pin in a hole seen wherever any stretch of it is
+    (its contacts share one drawn pin, :func:`drawn_pins`)."""
+    holes = getattr(plan, "hole_of", ()) or ()
+    out = seen.copy()
+    for k, h in enumerate(holes):
+        if h is not None:
+            out[k] = seen[[j for j, o in enumerate(holes) if o is h]].any(axis=0)
+    return out
+
+
 def _visibility(part: Part, plan, views, width: int, height: int) -> np.ndarray:
     """(k, views) pixel counts of each fixture in each view's segmentation render."""
     return _pixel_counts(plan, _render_mujoco(part, plan, views, width, height, segmentation=True))
@@ -313,7 +356,7 @@ def cover_views(plan, part: Part, most: int = 4, least: int = 2) -> np.ndarray:
     w, h = _COVER_SIZE
     need = max(4, MIN_PIXELS * (w * h) // (640 * 480))
     px = _visibility(part, plan, _VIEW_DIRS, w, h)
-    seen = px >= need
+    seen = _by_pin(plan, px >= need)
     left = seen.any(axis=1)
     size = np.where(seen, px, 0)
     views: list[int] = []
@@ -344,8 +387,8 @@ def visible_fixtures(plan, part: Part | None = None, width: int = 640,
     part = part_of(plan, part)
     if views is None:
         views = cover_views(plan, part)
-    px = _visibility(part, plan, views, width, height)
-    return {k for k in range(len(plan.contacts)) if (px[k] >= MIN_PIXELS).any()}
+    seen = _by_pin(plan, _visibility(part, plan, views, width, height) >= MIN_PIXELS)
+    return {k for k in range(len(plan.contacts)) if seen[k].any()}
 
 
 def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list[np.ndarray]:
@@ -359,8 +402,7 @@ def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list
     tri = part.vertices[part.faces] - c
     step = max(1, len(tri) // 40000)  # every triangle up to 40k: subsampling leaves holes
     loc, _ = _roles(plan)
-    names = fixture_names(plan)
-    _, _, length = _pin_geometry(part, plan)
+    starts, ends, names = drawn_pins(part, plan)
     images = []
     for v in views:
         fig = plt.figure(figsize=(width / 100, height / 100), dpi=100)
@@ -368,11 +410,11 @@ def _render_matplotlib(part: Part, plan, views, width: int, height: int) -> list
         light = np.clip(-part.normals[::step] @ v, 0.15, 1.0)
         poly = Poly3DCollection(tri[::step], facecolors=plt.cm.Blues(0.3 + 0.5 * light), linewidths=0)
         ax.add_collection3d(poly)
-        for k, (p, n) in enumerate(zip(plan.points - c, plan.normals)):
-            colour = _LOCATOR_RGBA[:3] if k in loc else _CLAMP_RGBA[:3]
-            end = p - n * length
+        for k, (p, end) in enumerate(zip(starts - c, ends - c)):
+            colour = pin_colour(plan, k, loc)[:3]
             ax.plot(*np.stack([p, end]).T, color=colour, lw=4, solid_capstyle="butt")
-            ax.text(*end, names[k], color="black", fontsize=9)
+            if names[k]:
+                ax.text(*end, names[k], color="black", fontsize=9)
         lim = 0.55 * np.abs(tri).max()
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
@@ -478,11 +520,10 @@ def _sheet(images, views, cameras, part: Part, plan, verdict: str | None,
     fig = plt.figure(figsize=(cols * w / dpi, rows * h / dpi + top + bottom), dpi=dpi)
     fig.patch.set_facecolor("white")
     H = rows * h / dpi + top + bottom
-    names = fixture_names(plan)
     loc, _ = _roles(plan)
     unit = plan.mesh.get("units") or "m"
     scale = part.scale
-    _, _, length = _pin_geometry(part, plan)
+    starts, pin_ends, names = drawn_pins(part, plan)
     for i, im in enumerate(images):
         rr, cc = divmod(i, cols)
         ax = fig.add_axes((cc / cols, (bottom + (rows - 1 - rr) * h / dpi) / H, 1 / cols, h / dpi / H))
@@ -495,13 +536,15 @@ def _sheet(images, views, cameras, part: Part, plan, verdict: str | None,
         ax.text(8, 18, _direction_label(views[i]), fontsize=9, color="#333")
         if view is None:
             continue
-        tips = view.project(plan.points - view.offset)
-        ends = view.project(plan.points - plan.normals * length - view.offset)
+        tips = view.project(starts - view.offset)
+        ends = view.project(pin_ends - view.offset)
         placed: list[np.ndarray] = []
         for k in range(len(ends)):
+            if names[k] is None:  # a stretch of a pin in a hole, labelled at its last
+                continue
             if visible is not None and not visible[k, i]:
                 continue
-            colour = _LOCATOR_RGBA[:3] if k in loc else _CLAMP_RGBA[:3]
+            colour = pin_colour(plan, k, loc)[:3]
             along = ends[k] - tips[k]
             reach = float(np.hypot(*along))
             # beyond the pin's outer end, so that the name never covers the pin, and clear
@@ -525,7 +568,9 @@ def _sheet(images, views, cameras, part: Part, plan, verdict: str | None,
     fig.text(0.5, 1 - 0.30 / H, title, ha="center", va="center", fontsize=11, fontweight="bold")
     handles = [Line2D([], [], color=_LOCATOR_RGBA[:3], lw=6, label="locator pin"),
                Line2D([], [], color=_CLAMP_RGBA[:3], lw=6, label="clamp pin")]
-    fig.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.01, 0.04 / H * 0), ncol=2,
+    if any(h is not None for h in getattr(plan, "hole_of", ()) or ()):
+        handles.append(Line2D([], [], color=_HOLE_RGBA[:3], lw=6, label="pin in a hole"))
+    fig.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.01, 0.04 / H * 0), ncol=len(handles),
                frameon=False, fontsize=9)
     fig.text(0.99, 0.22 / H, note, ha="right", va="center", fontsize=8.5, color="#333")
     buf = io.BytesIO()
@@ -560,7 +605,7 @@ def draw_plan(plan, part: Part | None = None, backend: str = "auto", width: int 
             seg: list = []
             images = _render_mujoco(part, plan, views, width, height, cameras=cameras,
                                     segmentation_out=seg)
-            visible = _pixel_counts(plan, seg) >= MIN_PIXELS
+            visible = _by_pin(plan, _pixel_counts(plan, seg) >= MIN_PIXELS)
             used = "mujoco-" + os.environ.get("MUJOCO_GL", "default")
         except Exception:  # no GL context on this machine: fall back
             _GL_FAILED.append(True)
