@@ -67,7 +67,7 @@ def _lam_arg(text: str):
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
     from .geometry.mesh import REMESH_CHOICES, UNITS
     from .geometry.sampling import ORDERS
-    from .planning.options import ACCEPT, MAX_CONTACTS, MODES, SEQUENCES
+    from .planning.options import ACCEPT, LAYOUTS, MAX_CONTACTS, MODES, SEQUENCES
     from .planning.pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, REGION_NORMAL_DEG
     from .planning.search import DEFAULT_KICKS
 
@@ -118,6 +118,11 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-slide", dest="slide", action="store_false",
                    help="refined mode: keep the contacts at the search's barycentres (by "
                         "default they slide together on their flat faces to the optimum of Q)")
+    g.add_argument("--layout", choices=LAYOUTS, default="auto",
+                   help="faces: pins on the faces only (the paper); holes: the face-and-two-holes "
+                        "fixture, a round and a diamond pin in two of the part's holes and face "
+                        "contacts; auto (default): faces, and the holes when no face fixture holds "
+                        "the part")
     g.add_argument("--contacts", type=int, default=7, metavar="N",
                    help=f"contacts in the plan, 7 (default, the paper) to {MAX_CONTACTS}: a thin plate "
                         "needs 8 or more")
@@ -165,7 +170,7 @@ def _plan_kwargs(a) -> dict:
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks, slide=a.slide,
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
                 forbid=_regions(a, "forbid"), objective=a.objective,
-                max_displacement=a.max_displacement, contacts=a.contacts)
+                max_displacement=a.max_displacement, contacts=a.contacts, layout=a.layout)
 
 
 def _print_plan(plan, out) -> None:
@@ -189,6 +194,8 @@ def _print_plan(plan, out) -> None:
             if pins.get("needs_smaller_pin") else ""
         if pins.get("free_motion"):
             need = "; NO form closure: the surface pins can touch admits a free motion (below)"
+        if pins.get("layout"):
+            need = " on the faces; " + _layout_text(pins, scale, unit)
         if pins.get("mixed"):
             radii = plan.pin_radii / scale
             print(f"pins      mixed radii {radii.min():.4g} to {radii.max():.4g} "
@@ -228,11 +235,21 @@ def _print_plan(plan, out) -> None:
     cad = any(c.face is not None for c in plan.contacts)
     print("contacts  name  triangle  point (m)                          inward normal"
           + ("            CAD face" if cad else ""), file=out)
-    for k, c in enumerate(plan.contacts):  # names as in the picture and a fixture file
+    for name, c in zip(plan.contact_names, plan.contacts):  # as in the picture, a fixture file
         p = " ".join(f"{v + 0.0:+.4f}" for v in c.point)
         n = " ".join(f"{v + 0.0:+.3f}" for v in c.normal)
         face = f"  {c.face:4d} {c.surface}" if c.face is not None else ""
-        print(f"          c{k + 1:<3d} {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
+        print(f"          {name:<5s} {c.triangle:8d}  {p:33s}  {n:20s}{face}", file=out)
+
+
+def _layout_text(pins: dict, scale: float, unit: str) -> str:
+    """The face-and-two-holes layout in words: each pin, its hole and radius."""
+    parts = []
+    for h in pins.get("hole_pins") or []:
+        e = ", ".join(f"{x / scale:.4g}" for x in h["entry"])
+        parts.append(f"{h['name']} a {h['pin']} pin r {h['pin_radius'] / scale:.4g} {unit} in the "
+                     f"D {2 * h['hole_radius'] / scale:.4g} {unit} hole at ({e})")
+    return f"{pins['layout']}: " + ", ".join(parts)
 
 
 def _radius_text(radius, scale: float, unit: str) -> str:

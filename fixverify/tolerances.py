@@ -108,5 +108,13 @@ ON_TRIANGLE_RTOL = 1e-6
 #: A free motion of a contact set (wrench.free_motion) is a translation when its rotation,
 #: times the torque length 1/lam, is below this share of its translation, and a pure
 #: rotation when its pitch is below this share of 1/lam (a null twist is exact to ~1e-12;
-#: an escape direction from the min-norm point is a mix, and is called a screw).
-MOTION_KIND_RTOL = 1e-6
+#: an escape direction from the min-norm point mixes in a little of everything, and reads
+#: as the motion it nearly is).
+MOTION_KIND_RTOL = 1e-3
+
+#: A form closure is the real part's when its Q with the normals of the smooth surface the
+#: mesh stands for (geometry.surfaces.smooth_normals) keeps at least this share of its Q on
+#: the facets: fixtures on flat faces keep all of it, the corpus's plans on curved faces 95 %
+#: or more (the sausage 0.95, the ring bracket 0.99); the flange STL's on its rim's facets
+#: kept 10 %, a turned shaft's none (python /tmp script in the issue 22 note).
+SMOOTH_Q_SHARE = 0.5

@@ -35,6 +35,8 @@ Parts (mm unless named):
   angle_plate_inch  an angle plate 4 x 2.5 x 3 in, legs 0.75 thick, three 0.4 in bolt holes
                  in the base and a 0.5 in hole through the upright (inch; its mm and m
                  re-exports are made by scripts/twins.py)
+  flange_inch    a slip-on flange (inch): disc 4.75 x 0.5 in, hub 2 x 0.75 in, bore 1.25 in,
+                 four 0.4375 in bolt holes on a 3.5 in circle (only holes locate it)
 
 Written with build123d 0.13 (the third wave; the first two with the version named in the
 commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -236,6 +238,15 @@ def parts():
         with Locations(Location((0.75 * inch, 1.25 * inch, 2.0 * inch), (0, -90, 0))):
             Hole(0.25 * inch, 1 * inch)  # one through the upright
     out["angle_plate_inch"] = p.part
+
+    with BuildPart() as p:  # a slip-on flange, inch: four bolt holes, a hub with a bore
+        Cylinder(2.375 * inch, 0.5 * inch)
+        with Locations((0, 0, 0.625 * inch)):
+            Cylinder(1.0 * inch, 0.75 * inch)
+        Hole(0.625 * inch, 3 * inch)
+        with PolarLocations(1.75 * inch, 4, start_angle=45):
+            Hole(0.21875 * inch, 3 * inch)
+    out["flange_inch"] = p.part
 
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)

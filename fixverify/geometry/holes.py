@@ -292,8 +292,27 @@ class HolePin:
         """In the part's own unit (``scale`` metres per unit)."""
         return {"name": self.name, "pin": self.kind, "entry": [x / scale + 0.0 for x in self.hole.entry],
                 "direction": list(self.hole.direction), "hole_radius": self.hole.radius / scale,
+                "depth": self.hole.depth / scale, "through": self.hole.through,
                 "pin_radius": self.pin_radius / scale, "engaged": self.engaged / scale,
-                "across": list(self.across), "through": self.hole.through}
+                "across": list(self.across)}
+
+    @classmethod
+    def from_dict(cls, d: dict, holes: list[Hole] | None = None) -> HolePin:
+        """The pin of :meth:`as_dict` (metres); its hole's wall from ``holes`` (the part's,
+        :func:`find_holes`) when one has its axis through the entry, else without one.
+        KeyError, TypeError or ValueError on a malformed record."""
+        entry = tuple(float(x) for x in d["entry"])
+        found = hole_at(holes, entry) if holes else None
+        if found is not None and abs(found.radius - float(d["hole_radius"])) <= COAXIAL_RTOL * found.radius:
+            tri, faces, source, residual = found.triangles, found.faces, found.source, found.residual
+        else:
+            tri, faces, source, residual = (), (), "plan", 0.0
+        hole = Hole(entry, tuple(float(x) for x in d["direction"]), float(d["hole_radius"]),
+                    float(d["depth"]), bool(d["through"]), tri, faces, source, residual)
+        if d["pin"] not in PIN_CONTACTS or len(d["across"]) != 3:
+            raise ValueError(f"not a pin in a hole: {d!r}")
+        return cls(str(d["name"]), d["pin"], hole, float(d["pin_radius"]), float(d["engaged"]),
+                   tuple(float(x) for x in d["across"]))
 
 
 def hole_at(holes: list[Hole], point) -> Hole | None:

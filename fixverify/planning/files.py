@@ -21,7 +21,8 @@ from ..tolerances import ON_TRIANGLE_RTOL, UNIT_NORMAL_TOL
 from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
-    "FORMAT", "part_for_plan", "plan_from_dict", "plan_to_dict", "read_plan", "write_json_atomic",
+    "FORMAT", "part_for_plan", "plan_from_dict", "plan_hole_pins", "plan_to_dict", "read_plan",
+    "write_json_atomic",
     "write_plan",
 ]
 
@@ -101,6 +102,8 @@ def _contact_dict(c: Contact) -> dict[str, Any]:
     if c.face is not None:
         d["face"] = int(c.face)
         d["surface"] = c.surface
+    if c.hole is not None:
+        d["hole"] = c.hole
     return d
 
 
@@ -189,7 +192,10 @@ def _contact_from_dict(c: dict, w: str) -> Contact:
     surface = c.get("surface")
     if surface is not None and not isinstance(surface, str):
         raise PlanFileError(f"{w}: field 'surface' must be a string, got {surface!r}")
-    return Contact(tri, p, nv, face, surface)
+    hole = c.get("hole")
+    if hole is not None and not isinstance(hole, str):
+        raise PlanFileError(f"{w}: field 'hole' must be a pin's name, got {hole!r}")
+    return Contact(tri, p, nv, face, surface, hole)
 
 
 def _stats_from_dict(s: dict, where: str) -> SearchStats:
@@ -262,13 +268,50 @@ def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
             raise PlanFileError(
                 f"contact {i}: triangle {c.triangle} is not in the mesh (0..{n - 1}); re-plan it"
             )
+        if c.hole is not None:  # on its hole's cylinder, not its facet: checked with the hole
+            continue
         a, b, cc = part.vertices[part.faces[c.triangle]]
         if _point_triangle_distance(np.array(c.point, dtype=np.float64), a, b, cc) > tol:
             raise PlanFileError(
                 f"contact {i}: point does not lie on triangle {c.triangle}; the plan "
                 "does not belong to this mesh; re-plan it"
             )
+    _check_hole_pins(plan, part)
     return part
+
+
+def plan_hole_pins(plan: Plan, part: Part) -> tuple:
+    """Per contact, its pin in a hole with the hole's wall found on ``part``
+    (:meth:`HolePin.from_dict`), or None; empty when the plan has none."""
+    rows = (plan.pins or {}).get("hole_pins") or []
+    if not rows:
+        return ()
+    from ..geometry.holes import HolePin, find_holes
+
+    holes = find_holes(part)
+    by_name = {r["name"]: HolePin.from_dict(r, holes) for r in rows}
+    return tuple(by_name.get(c.hole) if c.hole else None for c in plan.contacts)
+
+
+def _check_hole_pins(plan: Plan, part: Part) -> None:
+    """Each pin in a hole names a pin of the plan, and stands in a hole of the part."""
+    rows = (plan.pins or {}).get("hole_pins") or []
+    names = {r.get("name") for r in rows if isinstance(r, dict)}
+    for i, c in enumerate(plan.contacts):
+        if c.hole is not None and c.hole not in names:
+            raise PlanFileError(f"contact {i}: its pin {c.hole!r} is not in pins.hole_pins; re-plan it")
+    if not rows:
+        return
+    try:
+        pins = plan_hole_pins(plan, part)
+    except (KeyError, TypeError, ValueError):
+        raise PlanFileError("pins.hole_pins: a pin is malformed; re-plan it") from None
+    for p in {id(p): p for p in pins if p is not None}.values():
+        if not p.hole.triangles:
+            e = ", ".join(f"{x:.6g}" for x in p.hole.entry)
+            raise PlanFileError(f"pin {p.name!r}: the part has no hole of radius {p.hole.radius:.6g} m "
+                                f"with its axis through ({e}) m; the plan does not belong to this "
+                                "mesh; re-plan it")
 
 
 def read_plan(path: str | os.PathLike) -> Plan:

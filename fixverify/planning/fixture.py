@@ -423,16 +423,20 @@ def _snap(part: Part, entries: list[_Entry], path: str, units: str):
 
 
 def fixture_from_plan(plan, part: Part) -> Fixture:
-    """A plan's contacts as a fixture (names c1..c7; roles left to conditioning)."""
+    """A plan's contacts as a fixture (names c1..c7, a pin in a hole's P1.1..; roles left
+    to conditioning)."""
+    from .files import plan_hole_pins
+
     k = len(plan.contacts)
-    return Fixture(mesh=dict(plan.mesh), names=tuple(f"c{i + 1}" for i in range(k)),
+    return Fixture(mesh=dict(plan.mesh), names=tuple(plan.contact_names),
                    roles=(None,) * k, points=plan.points, normals=plan.normals,
                    triangles=np.array([c.triangle for c in plan.contacts]),
                    pin_radii=plan.pin_radii, offsets=np.zeros(k), normal_errors_deg=(None,) * k,
                    lam=plan.lam, lam_option=plan.lam_option,
                    reference_point=tuple(plan.reference_point), part=part,
                    claimed_quality=float(plan.quality),
-                   coacd=plan.pins.get("coacd") if isinstance(plan.pins.get("coacd"), dict) else None)
+                   coacd=plan.pins.get("coacd") if isinstance(plan.pins.get("coacd"), dict) else None,
+                   hole_of=plan_hole_pins(plan, part))
 
 
 def _num(x: float) -> str:

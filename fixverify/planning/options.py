@@ -26,13 +26,14 @@ from ..errors import OptionError
 from ..geometry.sampling import ORDERS
 
 __all__ = ["ContactOptions", "ObjectiveOptions", "PlanOptions", "SearchOptions",
-           "StopOptions", "ACCEPT", "DEFAULT_SAMPLING", "MAX_CONTACTS", "MODES", "OBJECTIVES",
+           "StopOptions", "ACCEPT", "DEFAULT_SAMPLING", "LAYOUTS", "MAX_CONTACTS", "MODES", "OBJECTIVES",
            "SEQUENCES"]
 
 MODES = ("refined", "paper")
 ACCEPT = ("equal", "strict")
 SEQUENCES = ("surface", "random")
 OBJECTIVES = ("quality", "accuracy", "bounded")
+LAYOUTS = ("auto", "faces", "holes")
 
 #: Most contacts a plan may have (N-contact Q is tested against LPs up to 20).
 MAX_CONTACTS = 20
@@ -178,6 +179,11 @@ class ContactOptions:
         (:func:`fixverify.planning.pins.region_mask`).
     allowed : (f,) bool or None
         Triangles the user permits as contacts (default all).
+    layout : {"auto", "faces", "holes"}
+        "faces": pins on the faces only (the paper); "holes": the face-and-two-holes
+        fixture, a round and a diamond pin in two of the part's holes and face contacts
+        (:mod:`fixverify.planning.layout`); "auto" (default): faces, and the holes when no
+        face fixture holds the part.
     """
 
     count: int = 7
@@ -185,8 +191,10 @@ class ContactOptions:
     allow: list | None = None
     forbid: list | None = None
     allowed: np.ndarray | None = field(default=None, compare=False, repr=False)
+    layout: str = "auto"
 
     def __post_init__(self):
+        _choice("layout", self.layout, LAYOUTS)
         c = self.count
         if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not (
                 7 <= c <= MAX_CONTACTS):
@@ -245,7 +253,7 @@ FLAT = {
     "max_visits": ("stopping", "max_visits"), "time_budget": ("stopping", "time_budget"),
     "contacts": ("contacts", "count"), "pin_radius": ("contacts", "pin_radius"),
     "allow": ("contacts", "allow"), "forbid": ("contacts", "forbid"),
-    "allowed": ("contacts", "allowed"),
+    "allowed": ("contacts", "allowed"), "layout": ("contacts", "layout"),
     "objective": ("objective", "objective"), "max_displacement": ("objective", "max_displacement"),
     "lam": ("objective", "lam"),
 }

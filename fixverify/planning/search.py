@@ -29,6 +29,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numba
@@ -47,8 +48,15 @@ from ..geometry.wrench import (
     _swap_qualities,
     assess,
     contact_wrenches,
+    quality,
 )
-from ..tolerances import EQUAL_Q_RTOL, FREE_MOTION_RTOL, THIN_PLATE_Q, THIN_PLATE_RATIO
+from ..tolerances import (
+    EQUAL_Q_RTOL,
+    FREE_MOTION_RTOL,
+    SMOOTH_Q_SHARE,
+    THIN_PLATE_Q,
+    THIN_PLATE_RATIO,
+)
 from .options import MODES, ContactOptions, PlanOptions
 from .pins import (
     PIN_RADIUS_FLOOR,
@@ -135,6 +143,7 @@ class Contact:
     normal: tuple[float, float, float]
     face: int | None = None  # CAD face index (STEP input)
     surface: str | None = None  # its type: plane, cylinder, cone, sphere, torus, other
+    hole: str | None = None  # the pin in a hole it is a wall contact of (pins["hole_pins"])
 
 
 @dataclass(frozen=True)
@@ -205,6 +214,33 @@ class Plan:
         if own is not None and len(own) == len(self.contacts):
             return np.asarray(own, dtype=np.float64)
         return np.full(len(self.contacts), float((self.pins or {}).get("pin_radius", 0.0) or 0.0))
+
+    @property
+    def contact_names(self) -> list[str]:
+        """c1, c2, ... for contacts on faces, P1.1 .. P1.4 for a pin P1's wall contacts: the
+        names a fixture file written from the plan, the pictures and the report use."""
+        names, faces, seen = [], 0, {}
+        for c in self.contacts:
+            if c.hole is None:
+                faces += 1
+                names.append(f"c{faces}")
+            else:
+                seen[c.hole] = seen.get(c.hole, 0) + 1
+                names.append(f"{c.hole}.{seen[c.hole]}")
+        return names
+
+    @cached_property
+    def hole_of(self) -> tuple:
+        """Per contact, the pin in a hole it is a wall contact of (a
+        :class:`~fixverify.geometry.holes.HolePin`, from ``pins["hole_pins"]``), or None;
+        empty when the plan has no pin in a hole."""
+        from ..geometry.holes import HolePin
+
+        rows = (self.pins or {}).get("hole_pins") or []
+        if not rows:
+            return ()
+        by_name = {r["name"]: HolePin.from_dict(r) for r in rows}
+        return tuple(by_name.get(c.hole) if c.hole else None for c in self.contacts)
 
     @property
     def wrenches(self) -> np.ndarray:
@@ -1223,7 +1259,14 @@ def plan(
         mesh_or_path, units=units, remesh=remesh, body=body)
     ratio = _warn_free_motion(part)
     problem = SearchProblem.build(part, options, t0, progress)
-    found = _search_pins(problem, _user_mask(part, options.contacts))
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        found = _search_pins(problem, _user_mask(part, options.contacts))
+    layout = _hole_layout(problem, found)
+    if layout is not None:
+        return _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
+    for w in said:  # the face search's warnings stand when no hole layout replaces it
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
@@ -1235,6 +1278,99 @@ def plan(
     slid = _slide(problem, found, cur, goal)
     return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
                       time.perf_counter() - t0, slid)
+
+
+def _hole_layout(problem: SearchProblem, found: _PinSearch):
+    """The face-and-two-holes layout (:mod:`fixverify.planning.layout`) when the options
+    ask for it, or (``layout="auto"``) when the face search found no real fixture (no form
+    closure, or a free motion) and a layout holds the part; else None."""
+    layout = problem.options.contacts.layout
+    out = found.outcome
+    if layout == "faces" or (layout == "auto" and out.closed and out.free_motion is None
+                             and _real_part_holds(problem, out.state.cur)):
+        return None
+    from ..geometry.holes import find_holes
+    from .layout import plan_hole_layout
+
+    part = problem.part
+    holes = find_holes(part)
+    result = plan_hole_layout(part, holes, problem.frame, problem.wall, found.contactable.mask,
+                              found.radii, problem.options.search.seed)
+    if layout == "holes" and result is None:
+        raise OptionError(
+            f"{part.source.get('path')}: layout='holes' needs two holes with parallel axes "
+            f"that pins enter from one side ({len(holes)} holes found: fixverify plan --holes "
+            "lists them); plan on its faces (layout='faces') or design a fixture of your own")
+    if result is None or (layout == "auto" and not result.quality > 0):
+        return None
+    return result
+
+
+def _real_part_holds(problem: SearchProblem, cur: np.ndarray) -> bool:
+    """The face set ``cur`` holds on the smooth surface the mesh stands for too (its Q with
+    :func:`fixverify.geometry.surfaces.smooth_normals` at least SMOOTH_Q_SHARE of its Q on
+    the facets), not on a round rim's facets only."""
+    from ..geometry.surfaces import smooth_normals
+
+    part = problem.part
+    centroids, normals, lam_frame, reference = problem.frame
+    q = _quality7(problem.wall[cur]) if len(cur) == 7 else quality(
+        centroids[cur], normals[cur], lam_frame, reference)
+    smooth = smooth_normals(part, part.centroids[cur], cur)
+    return quality(centroids[cur], smooth, lam_frame, reference) >= SMOOTH_Q_SHARE * q
+
+
+def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: float, coacd,
+                    seconds: float) -> Plan:
+    """The Plan of a face-and-two-holes layout: its face contacts at their barycentres with
+    the plan's pins, then each pin's wall contacts (named after it), Q of them all; the
+    face search's statistics, and the layout in ``pins``."""
+    from ..geometry.remesh import closest_points
+
+    part = problem.part
+    centroids, normals, lam_frame, reference = problem.frame
+    scale = part.scale if part.unit_vertices is not None else 1.0
+    faces = layout.faces
+    hole_pts = np.vstack([p.contacts()[0] for p in layout.pins])
+    hole_nrm = np.vstack([p.contacts()[1] for p in layout.pins])
+    _, walls, _ = closest_points(hole_pts, part.vertices, part.faces)
+    owner = [p.name for p in layout.pins for _ in range(len(p.contacts()[0]))]
+    wq = assess(np.vstack([centroids[faces], hole_pts / scale]),
+                np.vstack([normals[faces], hole_nrm]), lam_frame, reference)
+    contacts = tuple(
+        Contact(int(t), tuple(map(float, centroids[t] * scale)), tuple(map(float, normals[t])),
+                *part.surface_of(int(t))) for t in faces
+    ) + tuple(
+        Contact(int(t), tuple(map(float, p)), tuple(float(x) + 0.0 for x in n),
+                *part.surface_of(int(t)), hole=name)
+        for t, p, n, name in zip(walls, hole_pts, hole_nrm, owner)
+    )
+    pins = _pins_summary(problem, found, found.outcome.state.cur, coacd)
+    pins["layout"] = "face and two holes"
+    pins["hole_pins"] = [p.as_dict() for p in layout.pins]
+    pins["hole_pairs_tried"] = list(layout.tried)
+    pins["contact_radii"] = ([float(found.radii[t]) * part.scale for t in faces]
+                             + [p.pin_radius for p in layout.pins
+                                for _ in range(len(p.contacts()[0]))])
+    pins.pop("needs_smaller_pin", None)
+    out = found.outcome
+    trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, wq.quality)
+    s = problem.options.search
+    stats = SearchStats(
+        mode=s.mode, seed=s.seed, visits=int(out.visits), changes=out.state.changes,
+        visits_to_90pct=v90, quality_at_10pct=q10, seconds=float(seconds), stop=out.stop,
+        accept=s.accept, sequence=s.sequence, sampling=s.sampling,
+        refine_passes=out.refine_passes, refine_changes=out.refine_changes,
+        quality_after_sweep=out.quality_after_sweep, kicks=int(out.kicks_made),
+        kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled))
+    mesh_info = dict(part.source)
+    mesh_info["free_motion_ratio"] = ratio
+    return Plan(mesh=mesh_info, lam=float(problem.lam), lam_option=problem.options.objective.lam_option,
+                rho=float(part.rho), reference_point=tuple(map(float, part.center_mass)),
+                quality=float(wq.quality), quality_capped=float(wq.quality_capped),
+                form_closure=bool(wq.form_closure), contacts=contacts, search=stats,
+                trace_visit=trace_visit, trace_quality=trace_quality, pins=pins,
+                objective={"objective": "quality"})
 
 
 def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dict):

@@ -120,7 +120,10 @@ def fixture_names(plan) -> list[str]:
     """Names of the fixtures: a designer's fixture's own (``plan.names``), else c1..ck, as a
     fixture file written from the plan calls them."""
     names = getattr(plan, "names", None)
-    return list(names) if names else [f"c{k + 1}" for k in range(len(plan.contacts))]
+    if names:
+        return list(names)
+    own = getattr(plan, "contact_names", None)
+    return list(own) if own else [f"c{k + 1}" for k in range(len(plan.contacts))]
 
 
 def part_of(plan, part: Part | None = None) -> Part:

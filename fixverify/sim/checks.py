@@ -31,7 +31,7 @@ from ..geometry.wrench import (
 )
 from ..planning.fixture import NORMAL_WARN_DEG, Fixture
 from ..planning.pins import BUILD, MODEL, hole_pin_fault, pin_faults
-from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL
+from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL, SMOOTH_Q_SHARE
 from .patches import contact_patches
 from .reasons import Reason
 from .scene import (
@@ -353,10 +353,24 @@ def claimed(ctx: Context) -> CheckResult:
     return CheckResult("claimed", "pass", f"Q = {q:.6g} as claimed", data=data)
 
 
+def fixture_smooth_normals(f) -> np.ndarray:
+    """(k, 3) the fixture's contact normals on the smooth surface: a pin in a hole's are
+    its hole's cylinder's already; the others from
+    :func:`fixverify.geometry.surfaces.smooth_normals`."""
+    from ..geometry.surfaces import smooth_normals
+
+    out = f.normals.copy()
+    faces = [k for k in range(f.count) if f.hole_pin(k) is None]
+    if faces:
+        out[faces] = smooth_normals(f.part, f.points[faces], f.triangles[faces])
+    return out
+
+
 def closure(ctx: Context) -> CheckResult:
-    """The contacts are form closure on the part's surface, and the surface is not one that
+    """The contacts are form closure on the part's surface, the surface is not one that
     nearly admits a free motion (a faceted body of revolution: its facets hold the mesh,
-    and the trials would show them holding, but not the real part)."""
+    and the trials would show them holding, but not the real part), and the closure holds
+    on the smooth surface the facets stand for too (SMOOTH_Q_SHARE)."""
     wq = ctx.fixture.wrench_quality
     data = {"quality": wq.quality, "quality_capped": wq.quality_capped,
             "free_motion_ratio": ctx.free_ratio, "contacts": ctx.fixture.count}
@@ -370,6 +384,17 @@ def closure(ctx: Context) -> CheckResult:
         return CheckResult("closure", "fail", line + " (from the facets only)",
                            (Reason.FREE_MOTION,), data, notes=notes)
     if wq.form_closure:
+        f = ctx.fixture
+        smooth = fixture_smooth_normals(f)
+        q_smooth = quality(f.points, smooth, f.lam, f.reference_point)
+        data["quality_smooth"] = q_smooth
+        if q_smooth < SMOOTH_Q_SHARE * wq.quality:
+            free = free_motion(f.points, smooth, f.lam, f.reference_point)
+            what = (f"free {free.describe(f.unit, ctx.part.scale)}" if free is not None else
+                    f"Q {q_smooth:.3g}, below {SMOOTH_Q_SHARE:g} of the facets'")
+            return CheckResult("closure", "fail", line + f" from the mesh's facets; on the smooth "
+                               f"surface they stand for, {what}", (Reason.FACETS_ONLY,), data,
+                               notes=notes)
         return CheckResult("closure", "pass", line, data=data, notes=notes)
     reason = Reason.FREE_MOTION if ctx.free_ratio < FREE_MOTION_RTOL else Reason.NOT_FORM_CLOSURE
     f = ctx.fixture

@@ -1,0 +1,188 @@
+"""The face-and-two-holes layout: a round pin and a diamond pin in two of the part's holes,
+and face contacts where they raise Q most.
+
+Most machined parts are located in real fixtures on a face and two holes: rests on the
+face, a round pin in one hole, a diamond pin in the other, a clamp. A part that is close
+to a body of revolution (a flange, a hub) has no face fixture at all: only its holes break
+the symmetry. Here the planner builds that fixture:
+
+1. **Pairs of holes** (:func:`hole_pairs`): every two holes of the part
+   (:func:`fixverify.geometry.holes.find_holes`) whose axes are parallel, entered from
+   the same side (both pins stand on one base; a through hole may be entered from either
+   end), a round pin in one, a diamond pin in the other locating across the line between
+   them (:func:`fixverify.geometry.holes.hole_pin`, the default fit and engagement).
+   Farthest apart first (the diamond pin holds the turn about the round pin with that
+   lever), then the round pin in the larger hole, then by the holes' order; the first
+   HOLE_PAIRS are tried.
+2. **Face contacts** (:func:`_add_faces`): the pins' six wall contacts are kept, and
+   FACE_CONTACTS contacts on the faces are added one at a time where they raise the Q of
+   the whole set most, from a pool of POOL contactable triangles drawn with the plan's
+   seed (each at its barycentre, with the plan's pin; two face pins keep their radii apart
+   and a face pin keeps its radius clear of a pin's hole); then each is swapped for the
+   pool's best while a swap raises Q, at most SWAP_PASSES passes. Four contacts are what
+   the three rests and a clamp of the classic layout need beside the pins' three held
+   directions; Q chooses where they go.
+3. **The best pair** by Q (ties to the earlier pair) is the layout.
+
+Q is the same wrench-space Q as any plan's (the ten contacts' positive hull), so a layout
+plan and a face plan compare directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.holes import Hole, HolePin, default_across, hole_pin
+from ..geometry.wrench import contact_wrenches, quality_of_wrenches
+from ..tolerances import EQUAL_Q_RTOL
+from .pins import spaced
+
+__all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "hole_pairs", "plan_hole_layout"]
+
+#: Pairs of holes tried (the farthest apart first).
+HOLE_PAIRS = 4
+#: Contacts on the faces beside the two pins.
+FACE_CONTACTS = 4
+#: Candidate triangles for the face contacts (drawn with the plan's seed).
+POOL = 250
+#: Passes of swaps over the face contacts, at most.
+SWAP_PASSES = 3
+#: Two hole axes are parallel within this angle (degrees): both pins stand on one base.
+PARALLEL_DEG = 1.0
+
+
+@dataclass(frozen=True)
+class HoleLayout:
+    """A planned face-and-two-holes fixture: the two pins (round, diamond), the face
+    contacts' triangles, Q of the whole set, and the pairs tried with their Q."""
+
+    pins: tuple[HolePin, HolePin]
+    faces: np.ndarray  # (m,) int64 triangles
+    quality: float
+    tried: tuple[dict, ...]
+
+
+def _ends(h: Hole) -> list[Hole]:
+    """The ways a pin can enter ``h``: from its entry, and, through, from its other end."""
+    if not h.through:
+        return [h]
+    a = np.asarray(h.direction)
+    other = tuple(float(x) + 0.0 for x in np.asarray(h.entry) + a * h.depth)
+    return [h, Hole(other, tuple(float(-x) + 0.0 for x in a), h.radius, h.depth, True,
+                    h.triangles, h.faces, h.source, h.residual)]
+
+
+def hole_pairs(holes: list[Hole]) -> list[tuple[Hole, Hole]]:
+    """(round pin's hole, diamond pin's hole), entered the same way, ranked (module doc)."""
+    cos_tol = math.cos(math.radians(PARALLEL_DEG))
+    ranked = []
+    for i, a in enumerate(holes):
+        for j, b in enumerate(holes):
+            if i == j:
+                continue
+            for ea in _ends(a):
+                match = [eb for eb in _ends(b) if np.dot(ea.direction, eb.direction) >= cos_tol]
+                if match:
+                    eb = match[0]
+                    d = np.asarray(eb.entry) - np.asarray(ea.entry)
+                    d -= (d @ np.asarray(ea.direction)) * np.asarray(ea.direction)
+                    ranked.append((-round(float(np.linalg.norm(d)), 9), -a.radius, i, j, ea, eb))
+                    break  # one way in per pair: the first that both holes allow
+    ranked.sort(key=lambda x: x[:4])
+    return [(ea, eb) for *_, ea, eb in ranked]
+
+
+def _pins(round_hole: Hole, diamond_hole: Hole) -> tuple[HolePin, HolePin]:
+    toward = np.asarray(diamond_hole.entry) - np.asarray(round_hole.entry)
+    return (hole_pin(round_hole, "round", "P1"),
+            hole_pin(diamond_hole, "diamond", "P2",
+                     across=default_across(diamond_hole.direction, toward)))
+
+
+def _clear_of_pins(points: np.ndarray, radii: np.ndarray, pins, scale: float) -> np.ndarray:
+    """(f,) bool: each face contact keeps its pin's radius clear of every pin's hole (its
+    distance from the hole's axis at least the hole's radius plus its own pin's)."""
+    ok = np.ones(len(points), bool)
+    for p in pins:
+        a = np.asarray(p.hole.direction)
+        rel = points - np.asarray(p.hole.entry) / scale
+        d = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
+        ok &= d >= p.hole.radius / scale + radii
+    return ok
+
+
+def _add_faces(fixed: np.ndarray, wall: np.ndarray, pool: np.ndarray, points: np.ndarray,
+               radii: np.ndarray) -> tuple[list[int], float]:
+    """(face triangles, Q): FACE_CONTACTS added to the fixed wrenches, then swapped
+    (module doc). Q compared after rounding to EQUAL_Q_RTOL, ties to the pool's order."""
+
+    def best(base, cand):
+        q = np.array([quality_of_wrenches(np.vstack([fixed, wall[base + [int(t)]]])) for t in cand])
+        scale = max(1e-300, float(np.max(np.abs(q))))
+        k = int(np.argmax(np.round(q / (scale * EQUAL_Q_RTOL))))
+        return int(cand[k]), float(q[k])
+
+    cur: list[int] = []
+    q_cur = -np.inf
+    for _ in range(FACE_CONTACTS):
+        cand = spaced(pool, points, cur, radii)
+        if not len(cand):
+            return cur, -np.inf
+        t, q_cur = best(cur, cand)
+        cur.append(t)
+    for _ in range(SWAP_PASSES):
+        changed = False
+        for i in range(len(cur)):
+            others = cur[:i] + cur[i + 1:]
+            cand = spaced(pool, points, others, radii)
+            if not len(cand):
+                continue
+            t, q = best(others, cand)
+            if q > q_cur + EQUAL_Q_RTOL * abs(q_cur):
+                cur[i], q_cur, changed = t, q, True
+        if not changed:
+            break
+    return cur, q_cur
+
+
+def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
+                     allowed: np.ndarray, radii: np.ndarray, seed: int) -> HoleLayout | None:
+    """The best face-and-two-holes layout (module doc), or None when no two holes pair.
+
+    Parameters
+    ----------
+    part : Part
+    holes : list of Hole
+        The part's holes (:func:`fixverify.geometry.holes.find_holes`).
+    frame : tuple
+        The planning frame (centroids (f, 3), normals (f, 3), lam, reference (3,)), in the
+        input's unit (:meth:`Part.planning_frame`); ``wall`` (f, 6) float its wrenches.
+    allowed : (f,) bool
+        Triangles a face pin may touch; ``radii`` (f,) float its radius there (the
+        input's unit).
+    seed : int
+        Draws the pool.
+    """
+    centroids, _, lam, reference = frame
+    scale = part.scale if part.unit_vertices is not None else 1.0
+    where = np.flatnonzero(allowed)
+    rng = np.random.default_rng([seed, 22])
+    pool_all = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
+    tried, best = [], None
+    for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
+        pins = _pins(round_hole, diamond_hole)
+        pts = np.vstack([p.contacts()[0] for p in pins]) / scale
+        nrm = np.vstack([p.contacts()[1] for p in pins])
+        fixed = contact_wrenches(pts, nrm, lam, reference)
+        pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
+        faces, q = _add_faces(fixed, wall, pool, centroids, radii)
+        tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
+                      "quality": float(q) if np.isfinite(q) else None})
+        if len(faces) == FACE_CONTACTS and (best is None or q > best[2]):
+            best = (pins, np.array(faces, dtype=np.int64), float(q))
+    if best is None:
+        return None
+    return HoleLayout(best[0], best[1], best[2], tuple(tried))
