@@ -331,13 +331,18 @@ def print_report(r, out=sys.stdout) -> None:
 
 
 def _verify_target(a):
-    """What verify was given: a plan file, or --fixture (with an optional mesh override)."""
+    """What verify was given: a plan file, a fixture file (.toml) in its place, or --fixture
+    (with an optional mesh override)."""
     if a.fixture:
         from .planning.fixture import read_fixture
 
         return read_fixture(a.fixture, a.plan)  # the positional is then the part's mesh
     if not a.plan:
         raise OptionError("give a plan file, or --fixture FILE for a fixture you designed")
+    if a.plan.lower().endswith(".toml"):  # a fixture file given where a plan goes: read it
+        from .planning.fixture import read_fixture
+
+        return read_fixture(a.plan)
     from .planning.files import read_plan
 
     return read_plan(a.plan)

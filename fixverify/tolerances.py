@@ -114,7 +114,7 @@ MOTION_KIND_RTOL = 1e-3
 
 #: A form closure is the real part's when its Q with the normals of the smooth surface the
 #: mesh stands for (geometry.surfaces.smooth_normals) keeps at least this share of its Q on
-#: the facets: fixtures on flat faces keep all of it, the corpus's plans on curved faces 95 %
-#: or more (the sausage 0.95, the ring bracket 0.99); the flange STL's on its rim's facets
-#: kept 10 %, a turned shaft's none (python /tmp script in the issue 22 note).
+#: the facets: fixtures on flat faces keep all of it, the corpus's face plans on curved
+#: faces 92 % or more (the housing 0.925, the sausage 0.95, the ring bracket 0.99); the
+#: flange STL's plan on its rim's facets kept 2e-7 of it, the turned shaft's 7e-7.
 SMOOTH_Q_SHARE = 0.5

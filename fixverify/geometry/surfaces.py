@@ -13,11 +13,12 @@ with a bolt-hole circle, planned Q = 0.045 on its rim's facets).
   (:func:`fixverify.geometry.cad.exact_normals`);
 * elsewhere the input's own tessellation (before any remeshing: its vertices lie on the
   real surface) is shaded smoothly, the way a renderer does: each corner of the input
-  triangle under the point takes the area-weighted mean normal of the input triangles
-  around its vertex that lie within SMOOTH_NORMAL_DEG of that triangle (so a sharp edge or
-  a chamfer stays sharp), and the three are interpolated at the point's barycentric
-  coordinates. On a flat face that is the face's normal; on a faceted cylinder it is the
-  cylinder's to second order in the facet angle.
+  triangle under the point takes the mean normal of the input triangles around its vertex
+  that lie within SMOOTH_NORMAL_DEG of that triangle (so a sharp edge or a chamfer stays
+  sharp), each weighted by its angle at the vertex (a facet split into two triangles counts
+  once), and the three are interpolated at the point's barycentric coordinates. On a flat
+  face that is the face's normal; on a faceted cylinder it is the cylinder's to second
+  order in the facet angle.
 """
 
 from __future__ import annotations
@@ -63,8 +64,8 @@ def smooth_normals(part: Part, points, triangles) -> np.ndarray:
         return out
     tri = verts[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    areas = np.linalg.norm(normals, axis=1)
-    normals = normals / np.maximum(areas, 1e-300)[:, None]
+    normals = normals / np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
+    angles = _corner_angles(tri)  # (t, 3): a facet split in two weighs as one
     _, under, _ = closest_points(points[todo], verts, faces)
     flat = faces.ravel()
     order = np.argsort(flat, kind="stable")
@@ -74,13 +75,27 @@ def smooth_normals(part: Part, points, triangles) -> np.ndarray:
         own = normals[t] * (1.0 if normals[t] @ out[k] >= 0 else -1.0)  # inward, as the part's
         corners = np.empty((3, 3))
         for c, v in enumerate(faces[t]):
-            around = order[starts[v]:starts[v + 1]] // 3
+            slots = order[starts[v]:starts[v + 1]]
+            around, corner = slots // 3, slots % 3
             dots = normals[around] @ own
             near = np.abs(dots) > cos_tol  # the input's own winding may differ triangle to triangle
-            m = (normals[around[near]] * (np.sign(dots[near]) * areas[around[near]])[:, None]).sum(axis=0)
+            weight = np.sign(dots[near]) * angles[around[near], corner[near]]
+            m = (normals[around[near]] * weight[:, None]).sum(axis=0)
             corners[c] = m / np.linalg.norm(m)
         n = _barycentric(points[k], *tri[t]) @ corners
         out[k] = n / np.linalg.norm(n)
+    return out
+
+
+def _corner_angles(tri: np.ndarray) -> np.ndarray:
+    """(t, 3) each triangle's angle at each corner, radians."""
+    out = np.empty(tri.shape[:2])
+    for c in range(3):
+        u = tri[:, (c + 1) % 3] - tri[:, c]
+        w = tri[:, (c + 2) % 3] - tri[:, c]
+        cos = np.einsum("ij,ij->i", u, w) / np.maximum(
+            np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+        out[:, c] = np.arccos(np.clip(cos, -1.0, 1.0))
     return out
 
 

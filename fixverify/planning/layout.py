@@ -14,7 +14,7 @@ the symmetry. Here the planner builds that fixture:
    Farthest apart first (the diamond pin holds the turn about the round pin with that
    lever), then the round pin in the larger hole, then by the holes' order; the first
    HOLE_PAIRS are tried.
-2. **Face contacts** (:func:`_add_faces`): the pins' six wall contacts are kept, and
+2. **Face contacts** (:func:`add_and_swap`): the pins' six wall contacts are kept, and
    FACE_CONTACTS contacts on the faces are added one at a time where they raise the Q of
    the whole set most, from a pool of POOL contactable triangles drawn with the plan's
    seed (each at its barycentre, with the plan's pin; two face pins keep their radii apart
@@ -40,7 +40,8 @@ from ..geometry.wrench import contact_wrenches, quality_of_wrenches
 from ..tolerances import EQUAL_Q_RTOL
 from .pins import spaced
 
-__all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "hole_pairs", "plan_hole_layout"]
+__all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "add_and_swap", "hole_pairs",
+           "plan_hole_layout"]
 
 #: Pairs of holes tried (the farthest apart first).
 HOLE_PAIRS = 4
@@ -114,10 +115,15 @@ def _clear_of_pins(points: np.ndarray, radii: np.ndarray, pins, scale: float) ->
     return ok
 
 
-def _add_faces(fixed: np.ndarray, wall: np.ndarray, pool: np.ndarray, points: np.ndarray,
-               radii: np.ndarray) -> tuple[list[int], float]:
-    """(face triangles, Q): FACE_CONTACTS added to the fixed wrenches, then swapped
-    (module doc). Q compared after rounding to EQUAL_Q_RTOL, ties to the pool's order."""
+def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: np.ndarray,
+                 cur, extra: int, passes: int, fixed: np.ndarray | None = None):
+    """(contacts, Q): ``extra`` contacts added to ``cur`` one at a time, each where it
+    raises Q most (Q of the ``fixed`` wrenches (m, 6) and the contacts' ``wall`` rows),
+    then each contact swapped for the pool's best while a swap raises Q, at most
+    ``passes`` passes; every pin keeps ``radii`` apart (:func:`spaced`). Q compared after
+    rounding to EQUAL_Q_RTOL, ties to the pool's order. None for the contacts when the
+    pool has no room for the next one (how many there were is ``len(cur)``)."""
+    fixed = np.zeros((0, 6)) if fixed is None else fixed
 
     def best(base, cand):
         q = np.array([quality_of_wrenches(np.vstack([fixed, wall[base + [int(t)]]])) for t in cand])
@@ -125,15 +131,14 @@ def _add_faces(fixed: np.ndarray, wall: np.ndarray, pool: np.ndarray, points: np
         k = int(np.argmax(np.round(q / (scale * EQUAL_Q_RTOL))))
         return int(cand[k]), float(q[k])
 
-    cur: list[int] = []
-    q_cur = -np.inf
-    for _ in range(FACE_CONTACTS):
+    cur = [int(t) for t in cur]
+    for _ in range(extra):
         cand = spaced(pool, points, cur, radii)
         if not len(cand):
-            return cur, -np.inf
-        t, q_cur = best(cur, cand)
-        cur.append(t)
-    for _ in range(SWAP_PASSES):
+            return None, len(cur)
+        cur.append(best(cur, cand)[0])
+    q_cur = quality_of_wrenches(np.vstack([fixed, wall[cur]]))
+    for _ in range(passes):
         changed = False
         for i in range(len(cur)):
             others = cur[:i] + cur[i + 1:]
@@ -178,10 +183,11 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
         nrm = np.vstack([p.contacts()[1] for p in pins])
         fixed = contact_wrenches(pts, nrm, lam, reference)
         pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
-        faces, q = _add_faces(fixed, wall, pool, centroids, radii)
+        faces, q = add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS, SWAP_PASSES,
+                                fixed)
         tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
-                      "quality": float(q) if np.isfinite(q) else None})
-        if len(faces) == FACE_CONTACTS and (best is None or q > best[2]):
+                      "quality": None if faces is None else float(q)})
+        if faces is not None and (best is None or q > best[2]):
             best = (pins, np.array(faces, dtype=np.int64), float(q))
     if best is None:
         return None

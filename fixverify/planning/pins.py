@@ -437,14 +437,33 @@ BUILD, MODEL = "build", "model"
 
 
 def pin_faults(part: Part, points, normals, triangles, radii,
-               kinds: list | None = None) -> list[str | None]:
+               kinds: list | None = None, hole_of=()) -> list[str | None]:
     """Why a pin of radius ``radii[k]`` (metres) at each contact (points, inward normals,
     the triangles they lie on) cannot be built; None where it can. The disc and approach
     checks of :func:`contactable` on the part's own surface, at the given points instead
-    of barycentres. ``kinds``, when given, receives each fault's kind: BUILD (the pin does
-    not fit: its disc, its body). The simulation's own limits (MODEL) are for the caller
-    to add: a tip collides with the part's exact surface (:mod:`fixverify.sim.patches`),
-    so no convex piece can misplace it."""
+    of barycentres; for a wall contact of a pin in a hole (``hole_of[k]``, a
+    :class:`~fixverify.geometry.holes.HolePin`, its hole's wall known), that pin's
+    :func:`hole_pin_fault`. ``kinds``, when given, receives each fault's kind: BUILD (the
+    pin does not fit: its disc, its body). The simulation's own limits (MODEL) are for the
+    caller to add: a tip collides with the part's exact surface
+    (:mod:`fixverify.sim.patches`), so no convex piece can misplace it."""
+    if hole_of and any(h is not None for h in hole_of):
+        faces = [k for k, h in enumerate(hole_of) if h is None]
+        face_kinds: list = []
+        found = pin_faults(part, np.asarray(points)[faces], np.asarray(normals)[faces],
+                           np.asarray(triangles)[faces], np.asarray(radii)[faces], face_kinds)
+        faults: list[str | None] = [None] * len(hole_of)
+        kind: list[str | None] = [None] * len(hole_of)
+        for k, why, what in zip(faces, found, face_kinds):
+            faults[k], kind[k] = why, what
+        for hp in {id(h): h for h in hole_of if h is not None}.values():
+            why = hole_pin_fault(part, hp)
+            for k, h in enumerate(hole_of):
+                if h is hp and why is not None:
+                    faults[k], kind[k] = why, BUILD
+        if kinds is not None:
+            kinds[:] = kind
+        return faults
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     verts, _, scale = _frame(part)

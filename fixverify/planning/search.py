@@ -1070,7 +1070,7 @@ def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
     warnings.warn(
         f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
         f"part: at every pin radius down to {tried[-1]:.3g} m, {why}. Remedies: locate it in "
-        "its holes or slots (a round and a diamond pin; fixverify does not plan those yet), "
+        "its holes (--layout holes: a round and a diamond pin; needs two parallel holes), "
         "give a smaller --pin-radius, allow more of the surface, or design a fixture of your "
         "own (fixverify verify --fixture FILE)", stacklevel=4)
     return _PinSearch(res, cont, radii, tried, trials, _floor_q(floor))
@@ -1283,27 +1283,46 @@ def plan(
 def _hole_layout(problem: SearchProblem, found: _PinSearch):
     """The face-and-two-holes layout (:mod:`fixverify.planning.layout`) when the options
     ask for it, or (``layout="auto"``) when the face search found no real fixture (no form
-    closure, or a free motion) and a layout holds the part; else None."""
+    closure, a free motion, or a hold on the mesh's facets only) and a layout holds the
+    part; else None. A hole takes a pin only where the user allows contacts on all of its
+    wall."""
     layout = problem.options.contacts.layout
     out = found.outcome
-    if layout == "faces" or (layout == "auto" and out.closed and out.free_motion is None
-                             and _real_part_holds(problem, out.state.cur)):
+    real = out.closed and out.free_motion is None
+    facets_only = real and len(out.state.cur) == 7 and not _real_part_holds(problem, out.state.cur)
+    if layout == "faces" or (layout == "auto" and real and not facets_only):
+        if facets_only:
+            _warn_facets_only(problem)
         return None
     from ..geometry.holes import find_holes
     from .layout import plan_hole_layout
 
     part = problem.part
-    holes = find_holes(part)
+    user = found.contactable.allowed
+    holes = [h for h in find_holes(part) if user[list(h.triangles)].all()]  # the user's regions
     result = plan_hole_layout(part, holes, problem.frame, problem.wall, found.contactable.mask,
                               found.radii, problem.options.search.seed)
     if layout == "holes" and result is None:
         raise OptionError(
             f"{part.source.get('path')}: layout='holes' needs two holes with parallel axes "
-            f"that pins enter from one side ({len(holes)} holes found: fixverify plan --holes "
-            "lists them); plan on its faces (layout='faces') or design a fixture of your own")
+            f"that pins enter from one side ({len(holes)} holes found where contacts are "
+            "allowed: fixverify plan --holes lists them); plan on its faces (layout='faces') or "
+            "design a fixture of your own")
     if result is None or (layout == "auto" and not result.quality > 0):
+        if facets_only:
+            _warn_facets_only(problem)
         return None
     return result
+
+
+def _warn_facets_only(problem: SearchProblem) -> None:
+    warnings.warn(
+        f"{problem.part.source.get('path')}: the plan holds the mesh's facets only: with the "
+        "normals of the smooth surface they stand for, its contacts leave the part (nearly) "
+        "free (pins on neighbouring facets of a round face stop a turn the real face lets "
+        f"free; Q there is below {SMOOTH_Q_SHARE:g} of Q on the facets). Verification will "
+        "fail it; plan on its holes (--layout holes), export it as STEP, or design a fixture "
+        "of your own", stacklevel=4)
 
 
 def _real_part_holds(problem: SearchProblem, cur: np.ndarray) -> bool:
@@ -1407,36 +1426,16 @@ def _add_contacts(cur, extra: int, wall, allowed, points, radii, seed: int) -> n
     """The set ``cur`` with ``extra`` contacts more: each added where it raises Q most,
     then one pass swapping each contact for the pool's best (pin spacing kept; Q compared
     after rounding to EQUAL_Q_RTOL, ties to the lower triangle index)."""
-    from ..geometry.wrench import quality_of_wrenches
+    from .layout import add_and_swap
 
     where = np.flatnonzero(allowed)
     rng = np.random.default_rng([seed, 7919])
     pool = np.sort(rng.choice(where, size=min(ADD_POOL, len(where)), replace=False))
-    cur = [int(t) for t in cur]
-
-    def best(base, cand):
-        q = np.array([quality_of_wrenches(wall[base + [int(t)]]) for t in cand])
-        scale = max(1e-300, float(np.max(np.abs(q))))
-        k = int(np.argmax(np.round(q / (scale * EQUAL_Q_RTOL))))
-        return int(cand[k]), float(q[k])
-
-    for _ in range(extra):
-        cand = spaced(pool, points, cur, radii)
-        if not len(cand):
-            raise OptionError(f"contacts={len(cur) + extra}: no room for contact {len(cur) + 1} "
-                              "at the pin spacing (2 pin radii); give fewer contacts or a smaller "
-                              "--pin-radius")
-        cur.append(best(cur, cand)[0])
-    q_cur = quality_of_wrenches(wall[cur])
-    for i in range(len(cur)):
-        others = cur[:i] + cur[i + 1:]
-        cand = spaced(pool, points, others, radii)
-        if not len(cand):
-            continue
-        t, q = best(others, cand)
-        if q > q_cur + EQUAL_Q_RTOL * abs(q_cur):
-            cur[i], q_cur = t, q
-    return np.array(cur, dtype=np.int64)
+    out, q = add_and_swap(wall, pool, points, radii, cur, extra, 1)
+    if out is None:
+        raise OptionError(f"contacts={len(cur) + extra}: no room for contact {q + 1} at the pin "
+                          "spacing (2 pin radii); give fewer contacts or a smaller --pin-radius")
+    return np.array(out, dtype=np.int64)
 
 
 def principal_extents(part: Part) -> np.ndarray:

@@ -30,7 +30,7 @@ from ..geometry.wrench import (
     quality,
 )
 from ..planning.fixture import NORMAL_WARN_DEG, Fixture
-from ..planning.pins import BUILD, MODEL, hole_pin_fault, pin_faults
+from ..planning.pins import BUILD, MODEL, pin_faults
 from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL, SMOOTH_Q_SHARE
 from .patches import contact_patches
 from .reasons import Reason
@@ -390,6 +390,8 @@ def closure(ctx: Context) -> CheckResult:
         data["quality_smooth"] = q_smooth
         if q_smooth < SMOOTH_Q_SHARE * wq.quality:
             free = free_motion(f.points, smooth, f.lam, f.reference_point)
+            if free is not None:
+                data["free_motion"] = free.as_dict(ctx.part.scale)
             what = (f"free {free.describe(f.unit, ctx.part.scale)}" if free is not None else
                     f"Q {q_smooth:.3g}, below {SMOOTH_Q_SHARE:g} of the facets'")
             return CheckResult("closure", "fail", line + f" from the mesh's facets; on the smooth "
@@ -410,27 +412,16 @@ def closure(ctx: Context) -> CheckResult:
 
 def buildable(ctx: Context) -> CheckResult:
     """Every locator pin fits where it is (the planner's pin checks on the part's own
-    surface, at the given points), its given axis agrees with the surface normal, it is no
+    surface, at the given points; a pin in a hole, its body beside the hole's wall), its given axis agrees with the surface normal, it is no
     farther off the surface than its radius (the fixture reader already refused worse),
     and in MuJoCo, where each pin is a ball-nosed pin with its body, no pin touches the
     part away from its contact. A pin whose body touches a convex piece where the part's
     own surface leaves it room is the collision model's fault (a piece bridging a pocket
     or rising beside the contact), not the fixture's: the verdict is then INCONCLUSIVE."""
     f = ctx.fixture
-    faces = [k for k in range(f.count) if f.hole_pin(k) is None]
-    faults: list = [None] * f.count
-    kinds: list = [None] * f.count
-    face_kinds: list = []
-    for k, why in zip(faces, pin_faults(ctx.part, f.points[faces], f.normals[faces],
-                                        f.triangles[faces], f.pin_radii[faces], kinds=face_kinds)):
-        faults[k] = why
-    for k, kind in zip(faces, face_kinds):
-        kinds[k] = kind
-    for hp in f.hole_pins:  # a pin in a hole: its body along the axis, beside the wall
-        why = hole_pin_fault(ctx.part, hp)
-        for k in range(f.count):
-            if f.hole_pin(k) is hp and why is not None:
-                faults[k], kinds[k] = why, BUILD
+    kinds: list = []
+    faults = pin_faults(ctx.part, f.points, f.normals, f.triangles, f.pin_radii, kinds=kinds,
+                        hole_of=f.hole_of)
     unit, scale = f.unit, ctx.part.scale
     for k, err in enumerate(f.normal_errors_deg):
         if err is not None and err > NORMAL_WARN_DEG and faults[k] is None:

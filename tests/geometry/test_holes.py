@@ -101,3 +101,70 @@ def test_plan_lists_the_holes(capsys):
     assert main(["plan", path, "--holes", "--max-visits", "200", "--json", "-q"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert [h["diameter"] for h in doc["holes"]] == pytest.approx([8.0, 6.0, 6.0])
+
+
+# --------------------------------------------------------------------------------------
+# Pins in holes: the locator model (fixverify.geometry.holes.HolePin)
+# --------------------------------------------------------------------------------------
+
+
+def _plate_holes():
+    from fixverify.geometry.holes import hole_at
+
+    holes = find_holes(_part("plate_holes.step"))
+    return holes, hole_at(holes, [-0.060, -0.035, -0.0015]), hole_at(holes, [0.060, 0.035, 0.0])
+
+
+def test_a_round_pin_touches_its_wall_four_times_a_diamond_twice():
+    from fixverify.geometry.holes import HOLE_FIT, hole_pin
+
+    _, h, _ = _plate_holes()
+    assert h is not None and abs(h.radius - 0.003) < 1e-9
+    for kind, count in (("round", 4), ("diamond", 2)):
+        pin = hole_pin(h, kind, "P", across=[1.0, 1.0, 0.0])
+        pts, nrm = pin.contacts()
+        assert len(pts) == count
+        a = np.asarray(h.direction)
+        rel = pts - pin.ring
+        np.testing.assert_allclose(rel @ a, 0.0, atol=1e-15)  # at mid-engagement
+        np.testing.assert_allclose(np.linalg.norm(rel, axis=1), h.radius, rtol=1e-12)
+        np.testing.assert_allclose(nrm, rel / h.radius, atol=1e-12)  # radial, outward
+        np.testing.assert_allclose(nrm[0], [2 ** -0.5, 2 ** -0.5, 0.0], atol=1e-12)
+        np.testing.assert_allclose(nrm.sum(axis=0), 0.0, atol=1e-12)  # opposing pairs
+        assert pin.pin_radius == pytest.approx(HOLE_FIT * h.radius)
+        assert pin.engaged == pytest.approx(h.depth)  # a 3 mm plate: less than a diameter
+
+
+def test_a_pin_that_does_not_fit_or_an_across_along_the_axis_is_refused():
+    from fixverify.geometry.holes import hole_pin
+
+    _, h, _ = _plate_holes()
+    with pytest.raises(ValueError, match="does not fit"):
+        hole_pin(h, "round", pin_radius=1.01 * h.radius)
+    with pytest.raises(ValueError, match="engaged"):
+        hole_pin(h, "round", engaged=2 * h.depth)
+    with pytest.raises(ValueError, match="along the hole's axis"):
+        hole_pin(h, "diamond", across=h.direction)
+    with pytest.raises(ValueError, match="pin = 'square'"):
+        hole_pin(h, "square")
+
+
+def test_the_hole_at_a_point_is_the_one_whose_axis_passes_there():
+    from fixverify.geometry.holes import hole_at
+
+    holes, a, b = _plate_holes()
+    assert a is not b and b is not None
+    np.testing.assert_allclose(b.entry[:2], [0.060, 0.035], atol=1e-9)
+    assert hole_at(holes, [0.0, 0.017, 0.0]) is None  # between two holes, on no axis
+    assert hole_at(holes, [-0.060, -0.035, 0.01]) is None  # on the axis, far above the plate
+
+
+def test_a_pin_survives_its_record_and_finds_its_wall_again():
+    from fixverify.geometry.holes import HolePin, hole_pin
+
+    holes, h, _ = _plate_holes()
+    pin = hole_pin(h, "diamond", "P2", across=[0.0, 1.0, 0.0])
+    back = HolePin.from_dict(json.loads(json.dumps(pin.as_dict())), holes)
+    assert back == pin
+    bare = HolePin.from_dict(pin.as_dict())  # no part: no wall
+    assert bare.hole.triangles == () and np.allclose(bare.contacts()[0], pin.contacts()[0])

@@ -278,3 +278,63 @@ def test_more_than_seven_contacts():
     q = quality_of_wrenches(w)
     np.testing.assert_allclose(q, np.min(-ConvexHull(w).equations[:, -1]), rtol=1e-12)
     assert q >= quality(pts, nrm, 1.0, np.zeros(3)) - 1e-12
+
+
+def _moves_no_contact_into_its_pin(points, normals, motion, lam, reference):
+    """Every contact point's velocity under the free motion has n . v >= 0 (it separates
+    or slides): the motion is free of every contact, checked from its description."""
+    points, normals = np.asarray(points, float), np.asarray(normals, float)
+    d = np.asarray(motion.direction)
+    if motion.kind == "translation":
+        vel = np.broadcast_to(d, points.shape)
+    else:
+        vel = np.cross(d, points - np.asarray(motion.point)) + motion.pitch * d
+    return np.einsum("ij,ij->i", vel, normals)
+
+
+def test_free_motion_names_the_rotation_the_translation_or_nothing():
+    from fixverify.geometry.wrench import free_motion
+
+    rng = np.random.default_rng(5)
+    # a turn about a vertical axis through (0.3, -0.2): four radial wall contacts of a pin
+    # there and a plate's three rests and clamp, all rotated and moved rigidly
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0], [0, 0, 0.1], [0.4, -0.2, 0.05],
+                    [0.3, -0.1, 0.05], [0.2, -0.2, 0.05], [0.3, -0.3, 0.05]], float)
+    nrm = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, -1], [1, 0, 0], [0, 1, 0],
+                    [-1, 0, 0], [0, -1, 0]], float)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    shift = rng.normal(size=3)
+    m = free_motion(pts @ q.T + shift, nrm @ q.T, 1.3, shift)
+    assert m.kind == "rotation" and m.both_ways
+    axis = np.array([0.0, 0.0, 1.0]) @ q.T
+    np.testing.assert_allclose(abs(np.dot(m.direction, axis)), 1.0, atol=1e-9)
+    off = (np.asarray(m.point) - (np.array([0.3, -0.2, 0.0]) @ q.T + shift))
+    np.testing.assert_allclose(off - (off @ axis) * axis, 0.0, atol=1e-9)  # on the pin's axis
+    for sign in (1, -1):  # free both ways: no contact resists either sense
+        v = _moves_no_contact_into_its_pin(pts @ q.T + shift, nrm @ q.T, m, 1.3, shift) * sign
+        np.testing.assert_allclose(v, 0.0, atol=1e-9)
+    # a cube pushed on every face but one: it lifts off that way (the contacts span 6-D,
+    # so the motion is one way only), and the motion named moves no contact into its pin
+    box_p = [[0, 0, -1], [0.5, 0.5, -1], [-0.5, 0.5, -1], [0, 0, 1], [-1, 0, 0], [1, 0, 0],
+             [0, -1, 0], [0.5, -1, 0.5]]
+    box_n = [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0],
+             [0, 1, 0]]
+    m = free_motion(box_p, box_n, 1.0, [0, 0, 0])
+    assert not m.both_ways
+    v = _moves_no_contact_into_its_pin(box_p, box_n, m, 1.0, [0, 0, 0])
+    assert np.all(v >= -1e-9) and v.max() > 1e-3  # every contact separates or slides
+    # with nothing but translations free, it says translation
+    slide_p = [[0, 0, -1], [0.5, 0.5, -1], [-0.5, 0.5, -1], [0, 0, 1], [0.5, -0.5, 1],
+               [-1, 0.5, 0], [-1, -0.5, 0.5], [1, 0, 0]]
+    slide_n = [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, -1], [0, 0, -1], [1, 0, 0], [1, 0, 0],
+               [-1, 0, 0]]
+    m = free_motion(slide_p, slide_n, 1.0, [0, 0, 0])
+    assert m.kind == "translation" and m.both_ways
+    np.testing.assert_allclose(m.direction, [0.0, 1.0, 0.0], atol=1e-9)
+    # form closure leaves nothing free
+    closed_p = [[0.5, 0.75, 0], [0.25, 0.25, 1], [0, 0.75, 0.75], [1, 0.25, 0.5],
+                [0.75, 0, 0.25], [0.25, 1, 0.25], [0.25, 0, 0.75]]  # assess's example
+    closed_n = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 1, 0]]
+    assert wr.quality(closed_p, closed_n, 1.0, [0.5, 0.5, 0.5]) > 0
+    assert free_motion(closed_p, closed_n, 1.0, [0.5, 0.5, 0.5]) is None

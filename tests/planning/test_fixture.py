@@ -106,3 +106,68 @@ def test_plan_to_fixture_file_round_trip_keeps_q(small_cube_stl, tmp_path):
     again = tmp_path / "again.toml"
     write_fixture(f, again)
     assert again.read_text() == out.read_text()
+
+
+# --------------------------------------------------------------------------------------
+# Hole locators: kind = "hole"
+# --------------------------------------------------------------------------------------
+
+TWO_HOLES = os.path.join(SCENES, "plate_fixture.toml")
+
+
+def _two_holes(tmp_path, **replace) -> str:
+    text = open(TWO_HOLES).read().replace('mesh = "plate.step"',
+                                          f'mesh = "{os.path.join(SCENES, "plate.step")}"')
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "holes.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_a_hole_locator_is_its_pins_wall_contacts():
+    f = read_fixture(TWO_HOLES)
+    assert f.count == 10
+    assert f.names == ("R1", "R2", "R3", "P1.1", "P1.2", "P1.3", "P1.4", "P2.1", "P2.2", "K1")
+    round_pin, diamond = f.hole_pins
+    assert (round_pin.kind, diamond.kind) == ("round", "diamond")
+    assert [f.hole_pin(k) for k in range(10)] == [None] * 3 + [round_pin] * 4 + [diamond] * 2 + [None]
+    # the diamond locates across the line between the two holes
+    line = np.asarray(diamond.hole.entry) - np.asarray(round_pin.hole.entry)
+    assert abs(np.dot(diamond.across, line)) < 1e-12 * np.linalg.norm(line)
+    # each wall contact lies on its hole's cylinder, pushing radially out
+    for k in range(3, 9):
+        hp = f.hole_pin(k)
+        rel = f.points[k] - hp.ring
+        np.testing.assert_allclose(np.linalg.norm(rel), hp.hole.radius, rtol=1e-12)
+        np.testing.assert_allclose(f.normals[k], rel / hp.hole.radius, atol=1e-12)
+    assert f.wrench_quality.form_closure
+
+
+def test_a_hole_fixture_written_and_read_is_the_same_file(tmp_path):
+    f = read_fixture(TWO_HOLES)
+    first, second = tmp_path / "a.toml", tmp_path / "b.toml"
+    write_fixture(f, first)
+    g = read_fixture(first)
+    write_fixture(g, second)
+    assert first.read_text() == second.read_text()
+    assert g.names == f.names
+    np.testing.assert_array_equal(g.points, f.points)
+    np.testing.assert_array_equal(g.normals, f.normals)
+    assert first.read_text().count('kind = "hole"') == 2
+
+
+@pytest.mark.parametrize("replace, message", [
+    ({'kind = "hole"\npoint = [60.0': 'kind = "slot"\npoint = [60.0'}, 'kind = \'slot\'; give "face"'),
+    ({'pin = "diamond"': 'pin = "square"'}, "pin = 'square'; give pin = \"round\""),
+    ({'point = [60.0, 35.0, -1.5]': 'point = [50.0, 35.0, -1.5]'}, "no hole of the part has its axis "
+     r"through \(50, 35, -1.5\) mm \(12 holes found; fixverify plan PART --holes lists them\)"),
+    ({'pin = "diamond"': 'pin = "diamond"\npin_radius = 3.5'}, "does not fit the hole's 3 mm"),
+    ({'pin = "diamond"': 'pin = "diamond"\nnormal = [0, 0, 1]'}, "unknown keys \\['normal'\\] for kind"),
+    ({'pin = "round"': 'pin = "diamond"'}, "P1.*give across = \\[x, y, z\\].*0 round pins"),
+])
+def test_bad_hole_locators_say_what_is_wrong(tmp_path, replace, message):
+    with pytest.raises(PlanFileError, match=message) as info:
+        read_fixture(_two_holes(tmp_path, **replace))
+    assert len(str(info.value).splitlines()) == 1

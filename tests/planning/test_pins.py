@@ -276,7 +276,7 @@ def test_a_part_whose_pinnable_faces_all_turn_about_an_axis_fails_fast_and_says_
     # can touch is a plane or a cylinder about the axis: nothing resists the spin
     part = _load(os.path.join(CORPUS, "flange.step"))
     with pytest.warns(UserWarning, match="no fixture of pins on its faces can hold this part"):
-        p = plan(part)
+        p = plan(part, layout="faces")
     assert not p.form_closure and p.search.kicks == 0
     assert all("admits a free motion" in t["why"] for t in p.pins["radius_trials"])
     assert "spin about an axis along (+0.000, +0.000, " in p.pins["free_motion"] or \
@@ -290,6 +290,7 @@ def test_no_plan_fails_its_own_buildable_tests(name):
     # the planner and the verifier's buildable check ask the same questions of the same
     # surface (the part's own: disc, body, reach), so no plan's pin is refused by it; the
     # pins' tips meet the part's own surface in MuJoCo too (fixverify.sim.patches)
+    from fixverify.planning.files import plan_hole_pins
     from fixverify.planning.pins import pin_faults
 
     unit = None if name.endswith(".step") else ("in" if "_inch" in name else "mm")
@@ -297,5 +298,6 @@ def test_no_plan_fails_its_own_buildable_tests(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         p = plan(part, max_visits=600, kicks=1)
-    faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii)
+    faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii,
+                        hole_of=plan_hole_pins(p, part))
     assert faults == [None] * len(p.contacts), faults

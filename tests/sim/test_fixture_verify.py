@@ -184,3 +184,35 @@ def test_contacts_out_of_range_is_an_option_error(bad):
 
     with pytest.raises(OptionError, match="contacts="):
         plan(os.path.join(SCENES, "cube.stl"), contacts=bad, max_visits=50)
+
+
+# --------------------------------------------------------------------------------------
+# Pins in holes: the face-and-two-holes fixture (issue 22)
+# --------------------------------------------------------------------------------------
+
+FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data",
+                        "fixtures")
+
+
+def test_face_and_two_holes_passes_with_its_accuracy_proven():
+    # three rests, a round pin, a diamond pin, a clamp: the classic fixture of a plate
+    r = verify(os.path.join(SCENES, "plate_fixture.toml"), trials=4,
+               prove_accuracy=True, locator_tolerance=0.01)
+    assert r.verdict is Verdict.PASS, r.notes
+    assert r.check("buildable").status == "pass"
+    proof = r.accuracy["simulation"]
+    assert proof["worst_error"] <= TOLERANCE and proof["control_caught"]
+    # every wall contact's MuJoCo contact is the hole's cylinder's, not a piece's facet
+    assert r.check("placement").data["normal_deviation_deg"] < 1e-3
+    # removing any one of a pin's wall contacts frees the part, and the trials see it
+    assert {t.kind for t in r.check("controls").trials} >= {f"removed_P1.{k}" for k in range(1, 5)}
+
+
+def test_a_round_pin_alone_leaves_the_turn_about_it_free_and_says_so():
+    r = verify(os.path.join(FIXTURES, "plate_one_hole_fixture.toml"), trials=2)
+    assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_FORM_CLOSURE
+    free = r.check("closure").data["free_motion"]
+    assert free["kind"] == "rotation" and free["both_ways"]
+    np.testing.assert_allclose(free["direction"], [0.0, 0.0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(free["point"][:2], [-60.0, -35.0], atol=1e-6)  # the pin's axis, mm
+    assert "rotation about the axis through (-60, -35, 0) mm" in r.check("closure").line

@@ -1,0 +1,71 @@
+"""The face-and-two-holes layout: a round and a diamond pin in two of the part's holes and
+face contacts (fixverify.planning.layout), planned, written, read back and verified."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import fixverify
+from fixverify import plan, read_plan, verify, write_plan
+from fixverify.errors import OptionError
+from fixverify.geometry.holes import find_holes
+from fixverify.planning.layout import hole_pairs
+
+from ..conftest import CORPUS
+
+
+def _quiet_plan(path, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return plan(path, **kw)
+
+
+def test_pairs_are_parallel_entered_from_one_side_and_farthest_first():
+    part = fixverify.load_part(os.path.join(CORPUS, "flange.step"))
+    holes = find_holes(part)
+    pairs = hole_pairs(holes)
+    assert len(pairs) == 7 * 6  # every ordered pair: all seven axes are parallel
+    for a, b in pairs:
+        assert np.dot(a.direction, b.direction) > 0.9998
+    gaps = [round(float(np.linalg.norm(np.subtract(b.entry, a.entry)[:2])), 9) for a, b in pairs]
+    assert gaps == sorted(gaps, reverse=True)
+    assert gaps[0] == pytest.approx(0.090)  # opposite bolt holes first
+
+
+def test_the_flange_no_face_fixture_holds_plans_on_its_holes():
+    # close to a body of revolution: its faces admit a free turn; its holes do not
+    p = _quiet_plan(os.path.join(CORPUS, "flange.step"), kicks=0, max_visits=300)
+    assert p.pins["layout"] == "face and two holes" and p.form_closure and p.quality > 0.2
+    assert len(p.contacts) == 10
+    assert p.contact_names == ["c1", "c2", "c3", "c4", "P1.1", "P1.2", "P1.3", "P1.4", "P2.1", "P2.2"]
+    kinds = [h["pin"] for h in p.pins["hole_pins"]]
+    assert kinds == ["round", "diamond"]
+    assert [c.hole for c in p.contacts] == [None] * 4 + ["P1"] * 4 + ["P2"] * 2
+    face_only = _quiet_plan(os.path.join(CORPUS, "flange.step"), kicks=0, max_visits=300,
+                            layout="faces")
+    assert not face_only.form_closure and "layout" not in face_only.pins
+
+
+def test_a_layout_plan_is_written_read_and_verified(tmp_path):
+    p = _quiet_plan(os.path.join(CORPUS, "plate_holes.step"), layout="holes", kicks=0,
+                    max_visits=300)
+    assert p.form_closure and len(p.contacts) == 10
+    path = tmp_path / "plan.json"
+    write_plan(p, path)
+    back = read_plan(path)
+    assert back.contacts == p.contacts and back.pins["hole_pins"] == p.pins["hole_pins"]
+    assert [h.name if h else None for h in back.hole_of] == [None] * 4 + ["P1"] * 4 + ["P2"] * 2
+    r = verify(back, trials=4)
+    assert r.verdict.name == "PASS", r.notes
+    assert r.check("buildable").status == "pass"
+
+
+def test_holes_asked_of_a_part_without_two_holes_is_an_option_error():
+    with pytest.raises(OptionError, match="layout='holes' needs two holes.*0 holes found"):
+        _quiet_plan(fixverify.bundled("cube.stl"), layout="holes", kicks=0, max_visits=200)
+    with pytest.raises(OptionError, match="layout='grid'"):
+        plan(fixverify.bundled("cube.stl"), layout="grid")
