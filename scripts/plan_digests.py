@@ -43,8 +43,8 @@ CASES = [
 
 def digest(p, ignore=()) -> str:
     h = hashlib.sha256()
-    for c in p.contacts:
-        h.update(repr(c).encode())
+    for c in p.contacts:  # a face contact as before contacts could be a pin in a hole's
+        h.update(repr(c).replace(", hole=None", "").encode())
     h.update(repr((p.quality, p.quality_capped, p.form_closure, p.lam, p.rho)).encode())
     s = p.search
     h.update(repr((s.mode, s.seed, s.visits, s.changes, s.visits_to_90pct, s.quality_at_10pct,

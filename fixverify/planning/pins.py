@@ -512,13 +512,15 @@ def hole_pin_fault(part: Part, pin) -> str | None:
     a = np.asarray(h.direction, dtype=np.float64)
     wall = np.zeros(part.triangle_count, bool)
     wall[list(h.triangles)] = True
-    radial = verts[np.unique(part.faces[wall])] - np.asarray(h.entry) / scale
-    radial -= np.outer(radial @ a, a)
-    u = radial[int(np.argmax(np.linalg.norm(radial, axis=1)))]
-    u /= np.linalg.norm(u)
-    ang = np.sort(np.arctan2(radial @ np.cross(a, u), radial @ u))
-    gap = float(np.max(np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))))
-    sag = h.radius / scale * (1.0 - math.cos(0.5 * gap))
+    sag = 0.0  # no wall known (a pin read without its part): every point counts
+    if wall.any():
+        radial = verts[np.unique(part.faces[wall])] - np.asarray(h.entry) / scale
+        radial -= np.outer(radial @ a, a)
+        u = radial[int(np.argmax(np.linalg.norm(radial, axis=1)))]
+        u /= np.linalg.norm(u)
+        ang = np.sort(np.arctan2(radial @ np.cross(a, u), radial @ u))
+        gap = float(np.max(np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))))
+        sag = h.radius / scale * (1.0 - math.cos(0.5 * gap))
     tri = verts[part.faces[~wall]]
     points = np.ascontiguousarray(np.vstack([tri.reshape(-1, 3), tri.mean(axis=1)]))
     r = pin.pin_radius / scale

@@ -1312,6 +1312,10 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
         if facets_only:
             _warn_facets_only(problem)
         return None
+    if problem.options.objective.objective != "quality":
+        warnings.warn(f"{part.source.get('path')}: the face-and-two-holes layout optimises Q; "
+                      f"objective={problem.options.objective.objective!r} applies to face plans",
+                      stacklevel=4)
     return result
 
 

@@ -531,7 +531,8 @@ def build_scene(
     if force is None:
         force = GRAVITY * mass
     return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
-                          capped=capped, gravity=gravity, pin_radii=plan.pin_radii)
+                          capped=capped, gravity=gravity, pin_radii=plan.pin_radii,
+                          hole_pins=plan.hole_of or None)
 
 
 def quality_sim(scene: Scene, lam: float, reference):

@@ -69,3 +69,14 @@ def test_holes_asked_of_a_part_without_two_holes_is_an_option_error():
         _quiet_plan(fixverify.bundled("cube.stl"), layout="holes", kicks=0, max_visits=200)
     with pytest.raises(OptionError, match="layout='grid'"):
         plan(fixverify.bundled("cube.stl"), layout="grid")
+
+
+def test_a_face_plan_on_a_rims_facets_is_flagged_and_auto_plans_the_holes():
+    # the STL twin of the inch flange: its rim's facets give the face search a closure
+    # that the real, round rim does not have
+    path = os.path.join(CORPUS, "flange_inch.stl")
+    with pytest.warns(UserWarning, match="holds the mesh's facets only"):
+        faces = plan(path, units="in", layout="faces", kicks=0, max_visits=300)
+    assert faces.form_closure and "layout" not in faces.pins
+    auto = _quiet_plan(path, units="in", kicks=0, max_visits=300)
+    assert auto.pins["layout"] == "face and two holes" and auto.quality > 0.1
