@@ -485,6 +485,51 @@ def cmd_scene(a) -> int:
     return 0
 
 
+def cmd_build(a) -> int:
+    from .planning.hardware import Catalogue, build_fixture
+    from .report.build import write_build
+
+    fixture = _fixture_of(a.target)
+    build = build_fixture(fixture, Catalogue.read(a.catalogue))
+    files = write_build(a.output, fixture, build)
+    unit, scale = fixture.unit, fixture.part.scale
+    up = ", ".join(f"{x:+.0f}" for x in build.up)
+    print(f"pose      the base plate's normal (up) along ({up}) of the part's axes; "
+          f"{len(build.pieces)} pieces ({_kinds(build)})")
+    load = ("NONE: " + "; ".join(f"({', '.join(f'{x:+.0f}' for x in d)}) {why}" for d, why in
+                                 build.loading_tried)) if build.loading is None else \
+        f"along ({', '.join(f'{x:+.0f}' for x in build.loading)}), clamps retracted"
+    print(f"loading   {load}")
+    near = min(build.clearances.items(), key=lambda kv: kv[1])
+    print(f"clearance nearest the part: {near[0]} at {near[1] / scale:.3g} {unit} (kit's least "
+          f"{build.catalogue.clearance / scale:.3g} {unit}; pins at their contacts excepted)")
+    for line in build.interferences:
+        print(f"INTERFERENCE {line}")
+    for name, where in files.items():
+        print(f"{'wrote' if os.path.isabs(where) or os.path.exists(where) else 'skipped':9s} {where}")
+    return 0 if build.ok else 1
+
+
+def _kinds(build) -> str:
+    from collections import Counter
+
+    n = Counter(p.kind for p in build.pieces)
+    return ", ".join(f"{v} {k}{'s' if v > 1 else ''}" for k, v in n.items())
+
+
+def _fixture_of(path: str):
+    """A plan file or a fixture file, as a Fixture."""
+    if path.lower().endswith(".toml"):
+        from .planning.fixture import read_fixture
+
+        return read_fixture(path)
+    from .planning.files import part_for_plan, read_plan
+    from .planning.fixture import fixture_from_plan
+
+    plan = read_plan(path)
+    return fixture_from_plan(plan, part_for_plan(plan))
+
+
 def cmd_render(a) -> int:
     from .atomic import write_atomic
     from .planning.files import read_plan
@@ -701,6 +746,14 @@ def scene_args(p) -> None:
     _coacd_args(p)
 
 
+def build_args(p) -> None:
+    p.add_argument("target", help="plan file (fixverify.plan/1) or fixture file (.toml)")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("--catalogue", default=None, metavar="TOML",
+                   help="your kit's sizes (fixverify.catalogue/1; default: the bundled "
+                        "fixverify/scenes/catalogue.toml)")
+
+
 def render_args(p) -> None:
     p.add_argument("plan", help="plan file")
     p.add_argument("-o", "--output", required=True, help="PNG file")
@@ -759,6 +812,10 @@ COMMANDS = (
             "Plan seven contacts and verify them in MuJoCo.", run_args, cmd_run),
     Command("scene", "write the MuJoCo scene of a plan",
             "Write DIR/scene.xml (for the MuJoCo viewer) and DIR/scene.mjb (the compiled model).", scene_args, cmd_scene),
+    Command("build", "the fixture's hardware: plate, supports, clamps, loading (STEP, GLB, PNG)",
+            "Build the fixture a toolmaker makes: a base plate, a support under every pin, "
+            "clamps that retract, the direction the part loads in; checked for interference. "
+            "Exit 0 when it fits and loads, 1 when not.", build_args, cmd_build),
     Command("render", "picture of the part and its fixtures (PNG)",
             "Render the part and its fixtures.", render_args, cmd_render),
     Command("plot", "Q against visits (PNG), like the paper's Fig. 6",

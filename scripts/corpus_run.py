@@ -7,9 +7,9 @@
 Writes docs/perf/corpus.json (or --json PATH; --no-json: none), which
 `python scripts/perf.py` shows in docs/performance.md.
 
-For each corpus file (not the assembly): the default plan (locator pins), its Q, pin radius
-and the contactable share of the surface; the point-contact Q (pin radius 0) for
-comparison; the verdict of `verify`, the number of convex pieces, the fixture's
+For each corpus file (not the assembly): the default plan (locator pins; on the faces, or
+on two holes when no face fixture holds the part), its Q, pin radius and the contactable
+share of the surface; the point-contact Q of the faces (pin radius 0) for comparison; the verdict of `verify`, the number of convex pieces, the fixture's
 amplification (how far the part moves per unit of contact give) and how much stiffer than
 the default the scenes were made to judge it; the cold (or warm) wall time of plan + verify.
 --fine adds STL exports of block_bores, bracket_boss and housing at a fine chord (what a CAD
@@ -85,7 +85,8 @@ def main(argv=None) -> int:
         p = plan(part)
         r = verify(p, part=part)
         dt = time.perf_counter() - t
-        q0 = plan(part, pin_radius=0).quality
+        q0 = plan(part, pin_radius=0, layout="faces").quality  # the face search's, with points
+        layout = "holes" if p.pins.get("layout") else "faces"
         print(f"{name:26s} {p.quality:7.4f} {p.pins['pin_radius_units']:6.3g} "
               f"{p.pins['contactable_share']:5.2f} {q0:7.4f} {r.verdict.name:8s} "
               f"{r.reason.name.lower():18s} {r.part['pieces']:6d} "
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
         radii = p.pin_radii / part.scale
         pin = (f"{radii.min():.3g}-{radii.max():.3g}" if p.pins.get("mixed")
                else f"{p.pins['pin_radius_units']:.3g}")
-        rows.append([name, round(p.quality, 4), pin, round(p.pins["contactable_share"], 2),
+        rows.append([name, layout, round(p.quality, 4), pin, round(p.pins["contactable_share"], 2),
                      round(q0, 4), r.verdict.name, r.reason.name.lower(), r.part["pieces"],
                      round(dt, 1)])
     if not a.no_json:
@@ -103,7 +104,8 @@ def main(argv=None) -> int:
         cmd = "python scripts/corpus_run.py" + (" --warm" if a.warm else "") + (
             " --fine" if a.fine else "")
         path = write_record(
-            "corpus", cmd, ["part", "Q (pins)", "pin r (part unit)", "pin share", "Q (points)",
+            "corpus", cmd, ["part", "layout", "Q (pins)", "pin r (part unit)", "pin share",
+                            "Q (points, faces)",
                             "verdict", "reason", "convex pieces",
                             "plan + verify s" + (" (warm)" if a.warm else " (cold)")], rows,
             "Every corpus file but the assembly: the default plan, verified in MuJoCo.")

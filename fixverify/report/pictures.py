@@ -101,6 +101,9 @@ MIN_PIXELS = 25
 _COVER_SIZE = (200, 150)
 _LOCATOR_RGBA = (0.85, 0.12, 0.08, 1.0)
 _CLAMP_RGBA = (0.95, 0.55, 0.05, 1.0)
+#: A built fixture's base plate and its supports (fixverify build).
+_PLATE_RGBA = (0.55, 0.57, 0.6, 1.0)
+_SUPPORT_RGBA = (0.72, 0.74, 0.78, 1.0)
 #: A pin in a hole (round or diamond): a locator whatever its contacts' roles.
 _HOLE_RGBA = (0.15, 0.4, 0.85, 1.0)
 
@@ -284,6 +287,18 @@ def _picture_spec(part: Part, plan, width: int, height: int):
     for k, (a, b) in enumerate(zip(starts, ends)):
         add_pin(spec.worldbody, a - c, b - c, radius=r[k], shaft=f"f{k}",
                 rgba=pin_colour(plan, k, loc), group=0)
+    for piece in getattr(plan, "hardware", None) or ():  # a built fixture's plate and supports
+        if piece.kind == "pin":
+            continue  # drawn above, as the plan's pins
+        g = spec.worldbody.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_BOX if piece.shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+        g.size = list(piece.half) if piece.shape == "box" else [piece.half[0], piece.half[2], 0.0]
+        g.pos = list(np.asarray(piece.centre) - c)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, np.asarray(piece.axes, dtype=np.float64).reshape(-1))
+        g.quat = q
+        g.rgba = _PLATE_RGBA if piece.kind == "plate" else _SUPPORT_RGBA
+        g.contype = g.conaffinity = 0
     return spec
 
 
@@ -301,7 +316,8 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     mujoco.mj_forward(m, d)
     c = part.center_mass
     starts, pin_ends, _ = drawn_pins(part, plan)
-    ends = np.concatenate([part.vertices - c, starts - c, pin_ends - c])
+    extra = [p.samples(max(p.half)) for p in getattr(plan, "hardware", None) or ()]
+    ends = np.concatenate([part.vertices - c, starts - c, pin_ends - c] + [e - c for e in extra])
     geom = mujoco.mjtObj.mjOBJ_GEOM
 
     def seg(renderer):

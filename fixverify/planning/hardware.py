@@ -1,0 +1,657 @@
+"""The fixture's hardware: a base plate, a support under every pin, clamps that retract,
+and the direction the part loads in.
+
+A plan or a designer's fixture is pins that touch the part. A toolmaker needs what holds
+them: here each is built from a small kit (:class:`Catalogue`, a TOML file of sizes; the
+default is ``fixverify/scenes/catalogue.toml``):
+
+* **The pose** (:func:`build_fixture`): the part stands on a base plate whose normal is
+  one of the part's six axis directions ("up"); each is laid out and the one with the
+  fewest faults, then the most pins carried by a plain post from the plate, then the
+  fewest arms reaching over the part, is kept.
+* **A support for every pin** (:func:`_supports`), by the pin's axis (out of the part,
+  along the contact's outward normal, or a pin in a hole's along the hole's axis):
+  pointing down, a round *post* from the plate to the pin's end (its height a multiple of
+  the kit's step, the pin lengthened to meet it); sideways, a square *tower* from the
+  plate behind the pin's end; pointing up, a tower beside the part and an *arm* over it to
+  the pin. A pin is at least the kit's pin length and 3 of its radii long.
+* **Clamps** are the fixture's clamp contacts (a designer's roles, else conditioning's):
+  their pins are plungers that retract along their axis by the kit's stroke; a clamp on
+  an arm over the part is a swing clamp, whose arm swings clear for loading.
+* **Checks** (:func:`_interferences`, :func:`_loading`): no piece comes nearer the part
+  than the kit's clearance but where a pin meets its contact (hardware sampled at a
+  spacing of SAMPLE_SPACING of the part's size, against the part's exact signed distance;
+  the part's own points tested inside each piece), no two pieces of different pins
+  overlap (MuJoCo's exact convex distance), every support stands on the plate; and a
+  *loading direction*: with the clamps retracted, the part lifts out along it touching
+  nothing (every locator's contact normal has a non-negative share along it: the part
+  moves off or along each pin, never into one; and the part swept along it, the length
+  of the whole fixture, meets no piece: the part's points against the pieces, the
+  pieces' sample points against the part). Up is tried first, then the part's other axis
+  directions.
+
+Lengths in metres, in the part's frame (the plate's axes are the part's).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import PlanFileError
+from ..geometry.mesh import UNITS, Part, RayCaster
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+__all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "build_fixture"]
+
+CATALOGUE_FORMAT = "fixverify.catalogue/1"
+#: A pin pointing within this angle of straight down stands on a post; within it of
+#: straight up, it hangs from an arm; else a tower holds it from the side.
+POST_DEG = 45.0
+#: Hardware surfaces are sampled at this fraction of the part's size for the clearance.
+SAMPLE_SPACING = 0.01
+#: Fewest samples along a piece's edge.
+MIN_SAMPLES = 4
+#: A support stands on the plate when its foot is within this fraction of the size of it.
+STAND_RTOL = 1e-9
+#: The pin of a point contact (radius 0) is drawn and checked at this share of a support's
+#: width.
+POINT_PIN_SHARE = 0.25
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    """The kit's sizes, metres (module doc)."""
+
+    plate_thickness: float = 0.020
+    plate_margin: float = 0.025
+    support_width: float = 0.020
+    height_step: float = 0.005
+    min_height: float = 0.015
+    pin_length: float = 0.012
+    clamp_stroke: float = 0.008
+    clearance: float = 0.0005
+    source: str = "default"
+
+    @classmethod
+    def read(cls, path: str | os.PathLike | None = None) -> Catalogue:
+        """The catalogue of ``path`` (``fixverify.catalogue/1`` TOML), or the bundled one;
+        PlanFileError naming the entry on any defect."""
+        from ..bundled import bundled
+
+        path = os.fspath(path) if path is not None else bundled("catalogue.toml")
+        try:
+            with open(path, "rb") as fh:
+                d = tomllib.load(fh)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise PlanFileError(f"{path}: cannot read the catalogue ({exc})") from None
+        if d.get("format") != CATALOGUE_FORMAT:
+            raise PlanFileError(f'{path}: not a catalogue; the first line must be format = "{CATALOGUE_FORMAT}"')
+        unit = d.get("units", "mm")
+        if unit not in UNITS:
+            raise PlanFileError(f"{path}: units = {unit!r}; give one of {', '.join(UNITS)}")
+        keys = {"plate_thickness": ("plate", "thickness"), "plate_margin": ("plate", "margin"),
+                "support_width": ("support", "width"), "height_step": ("support", "height_step"),
+                "min_height": ("support", "min_height"), "pin_length": ("pin", "length"),
+                "clamp_stroke": ("clamp", "stroke"), "clearance": ("check", "clearance")}
+        values = {}
+        for name, (table, key) in keys.items():
+            v = (d.get(table) or {}).get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise PlanFileError(f"{path}: [{table}] {key} = {v!r}; give a positive number of {unit}")
+            values[name] = float(v) * UNITS[unit]
+        return cls(**values, source=path)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One piece of hardware: a box (``half`` its half sizes along ``axes``' columns) or a
+    cylinder (``half`` = (radius, radius, half length), its axis ``axes``' third column),
+    centred at ``centre``; the locator it carries (``carries``) and, for a clamp's pin,
+    the way it retracts (``retract``, metres)."""
+
+    name: str
+    kind: str  # plate, pin, post, tower, arm, hanger
+    shape: str  # box or cylinder
+    centre: tuple[float, float, float]
+    axes: tuple  # (3, 3): columns are the piece's x, y, z
+    half: tuple[float, float, float]
+    carries: str | None = None
+    retract: tuple[float, float, float] | None = None
+
+    @property
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.asarray(self.centre), np.asarray(self.axes), np.asarray(self.half)
+
+    def moved(self, by) -> Piece:
+        from dataclasses import replace
+
+        return replace(self, centre=tuple(float(x) for x in np.asarray(self.centre) + by))
+
+    def contains(self, points: np.ndarray, grow: float = 0.0) -> np.ndarray:
+        """(n,) bool: the points lie inside the piece grown by ``grow``."""
+        c, ax, h = self.frame
+        local = (np.asarray(points) - c) @ ax
+        if self.shape == "box":
+            return np.all(np.abs(local) < h + grow, axis=1)
+        return (np.hypot(local[:, 0], local[:, 1]) < h[0] + grow) & (np.abs(local[:, 2]) < h[2] + grow)
+
+    def swept(self, points: np.ndarray, u, travel: float) -> np.ndarray:
+        """(n,) bool: each point, moved along the unit ``u`` by up to ``travel``, enters
+        the piece (exact: the segment against the box's slabs, or the cylinder's slab and
+        its circle)."""
+        c, ax, h = self.frame
+        q = (np.asarray(points) - c) @ ax
+        du = np.asarray(u) @ ax
+        lo = np.zeros(len(q))
+        hi = np.full(len(q), float(travel))
+        axes = range(3) if self.shape == "box" else (2,)
+        for i in axes:
+            if abs(du[i]) < 1e-12:
+                out = np.abs(q[:, i]) >= h[i]
+                hi[out] = -1.0
+                continue
+            t1, t2 = (-h[i] - q[:, i]) / du[i], (h[i] - q[:, i]) / du[i]
+            lo = np.maximum(lo, np.minimum(t1, t2))
+            hi = np.minimum(hi, np.maximum(t1, t2))
+        if self.shape == "cylinder":
+            a = du[0] ** 2 + du[1] ** 2
+            b = 2 * (q[:, 0] * du[0] + q[:, 1] * du[1])
+            cc = q[:, 0] ** 2 + q[:, 1] ** 2 - h[0] ** 2
+            if a < 1e-24:
+                hi[cc >= 0] = -1.0
+            else:
+                disc = b * b - 4 * a * cc
+                root = np.sqrt(np.maximum(disc, 0.0))
+                lo = np.maximum(lo, (-b - root) / (2 * a))
+                hi = np.where(disc > 0, np.minimum(hi, (-b + root) / (2 * a)), -1.0)
+        return lo < hi
+
+    def samples(self, spacing: float) -> np.ndarray:
+        """(n, 3) points on the piece's surface, ``spacing`` apart at most."""
+        c, ax, h = self.frame
+        if self.shape == "box":
+            g = [np.linspace(-x, x, max(MIN_SAMPLES, int(math.ceil(2 * x / spacing)) + 1)) for x in h]
+            out = []
+            for k in range(3):
+                a, b = [g[j] for j in range(3) if j != k]
+                u, v = np.meshgrid(a, b, indexing="ij")
+                for s in (-h[k], h[k]):
+                    p = np.empty((u.size, 3))
+                    p[:, k] = s
+                    p[:, [j for j in range(3) if j != k]] = np.column_stack([u.ravel(), v.ravel()])
+                    out.append(p)
+            local = np.vstack(out)
+        else:
+            r, hz = h[0], h[2]
+            n_around = max(8, int(math.ceil(2 * math.pi * r / spacing)))
+            phi = 2 * math.pi * np.arange(n_around) / n_around
+            z = np.linspace(-hz, hz, max(MIN_SAMPLES, int(math.ceil(2 * hz / spacing)) + 1))
+            side = np.column_stack([np.repeat(np.cos(phi) * r, len(z)), np.repeat(np.sin(phi) * r, len(z)),
+                                    np.tile(z, n_around)])
+            rings = [np.column_stack([np.cos(phi) * rr, np.sin(phi) * rr, np.full(n_around, s)])
+                     for rr in np.linspace(0, r, max(2, int(math.ceil(r / spacing)) + 1)) for s in (-hz, hz)]
+            local = np.vstack([side] + rings)
+        return c + local @ ax.T
+
+    def as_dict(self, scale: float = 1.0) -> dict:
+        d = {"name": self.name, "kind": self.kind, "shape": self.shape,
+             "centre": [x / scale + 0.0 for x in self.centre],
+             "axes": [list(map(float, row)) for row in np.asarray(self.axes).T],
+             "size": [2 * x / scale for x in self.half] if self.shape == "box"
+             else {"diameter": 2 * self.half[0] / scale, "length": 2 * self.half[2] / scale},
+             "carries": self.carries}
+        if self.retract is not None:
+            d["stroke"] = float(np.linalg.norm(self.retract)) / scale
+        return d
+
+
+@dataclass(frozen=True)
+class Build:
+    """A fixture's hardware (module doc): the plate's ``up``, the pieces, the loading
+    direction (None when the part cannot be loaded along any axis direction) and what
+    each direction tried said, the clearance of every piece to the part (metres), the
+    interferences found (empty: none)."""
+
+    up: tuple[float, float, float]
+    pieces: tuple[Piece, ...]
+    loading: tuple[float, float, float] | None
+    loading_tried: tuple[tuple[tuple[float, float, float], str], ...]
+    clearances: dict = field(default_factory=dict)
+    interferences: tuple[str, ...] = ()
+    catalogue: Catalogue = field(default_factory=Catalogue)
+
+    @property
+    def ok(self) -> bool:
+        return not self.interferences and self.loading is not None
+
+    def as_dict(self, scale: float = 1.0, unit: str = "m") -> dict:
+        return {"format": "fixverify.build/1", "unit": unit, "up": list(self.up),
+                "loading_direction": None if self.loading is None else list(self.loading),
+                "loading_tried": [{"direction": list(d), "result": why} for d, why in self.loading_tried],
+                "interferences": list(self.interferences),
+                "clearance_to_part": {k: v / scale for k, v in self.clearances.items()},
+                "catalogue": self.catalogue.source,
+                "pieces": [p.as_dict(scale) for p in self.pieces]}
+
+
+def _axis_frame(axis) -> np.ndarray:
+    """(3, 3) columns: two unit vectors across ``axis`` and ``axis`` itself."""
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    e = np.eye(3)[int(np.argmin(np.abs(a)))]
+    u = np.cross(a, e)
+    u /= np.linalg.norm(u)
+    return np.column_stack([u, np.cross(a, u), a])
+
+
+def _cylinder(name, kind, a, b, radius, carries=None, retract=None) -> Piece:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return Piece(name, kind, "cylinder", tuple(map(float, (a + b) / 2)), _axis_frame(b - a),
+                 (float(radius), float(radius), float(np.linalg.norm(b - a) / 2)), carries,
+                 None if retract is None else tuple(map(float, retract)))
+
+
+def _box(name, kind, lo, hi, frame: np.ndarray, carries=None) -> Piece:
+    """A box spanning ``lo``..``hi`` (3,) in the plate frame's coordinates."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return Piece(name, kind, "box", tuple(map(float, frame @ ((lo + hi) / 2))), frame,
+                 tuple(map(float, (hi - lo) / 2)), carries)
+
+
+@dataclass(frozen=True)
+class _Pin:
+    """One pin to hold: its name, its tip, its axis out of the part, radius, role."""
+
+    name: str
+    tip: np.ndarray
+    axis: np.ndarray
+    radius: float
+    clamp: bool
+    start: np.ndarray  # where the pin's body leaves the part (a hole's entry, or the tip)
+
+
+def _pins(fixture) -> list[_Pin]:
+    loc, clamps = fixture.locators_and_clamps()
+    out, done = [], set()
+    for k in range(fixture.count):
+        hp = fixture.hole_pin(k)
+        if hp is None:
+            out.append(_Pin(fixture.names[k], fixture.points[k], -fixture.normals[k],
+                            float(fixture.pin_radii[k]), k in clamps, fixture.points[k]))
+        elif hp.name not in done:
+            done.add(hp.name)
+            out.append(_Pin(hp.name, hp.tip, -np.asarray(hp.hole.direction), hp.pin_radius, False,
+                            np.asarray(hp.hole.entry)))
+    return out
+
+
+def _plate_frame(up: np.ndarray) -> np.ndarray:
+    """(3, 3) columns: the plate's two in-plane axes (part axes) and ``up``."""
+    i = int(np.argmax(np.abs(up)))
+    others = [np.eye(3)[j] for j in range(3) if j != i]
+    u = others[0]
+    v = np.cross(up, u)
+    return np.column_stack([u, v, up])
+
+
+def _plate_top(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue) -> float:
+    """Height (along ``up``) of the plate's top: the part's lowest point the kit's least
+    height above it, and room for a post of one step under every downward pin; on the
+    kit's step."""
+    cos_post = math.cos(math.radians(POST_DEG))
+    low = float(np.min(part.vertices @ up))
+    down = [(p.start + p.axis * _length(p, cat)) @ up for p in pins if p.axis @ up < -cos_post]
+    top = min([low - cat.min_height] + [h - cat.height_step for h in down])
+    return math.floor(top / cat.height_step) * cat.height_step
+
+
+def _length(pin: _Pin, cat: Catalogue) -> float:
+    return max(cat.pin_length, 3 * pin.radius)
+
+
+def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[list[Piece]]:
+    """The ways to hold one pin, best first: a post under a pin pointing down, a tower
+    behind a pin pointing sideways, a tower beside the part with an arm over it (module
+    doc). Each is [the pin, its support pieces]."""
+    cos_post = math.cos(math.radians(POST_DEG))
+    w = cat.support_width
+    r = pin.radius if pin.radius > 0 else POINT_PIN_SHARE * w
+    L = _length(pin, cat)
+    vertical = float(pin.axis @ up)
+    retract = pin.axis * cat.clamp_stroke if pin.clamp else None
+    ways = []
+    if vertical < -cos_post:  # a post from the plate up to the pin
+        end = pin.start + pin.axis * L
+        height = math.floor((end @ up - top) / cat.height_step) * cat.height_step
+        end = pin.start + pin.axis * (L + (end @ up - top - height) / -vertical)
+        foot = end - up * (end @ up - top)
+        ways.append([_cylinder(f"pin {pin.name}", "pin", pin.tip, end, r, pin.name, retract),
+                     _cylinder(f"post {pin.name}", "post", foot, end, w / 2, pin.name)])
+    end = pin.start + pin.axis * L
+    stem = _cylinder(f"pin {pin.name}", "pin", pin.tip, end, r, pin.name, retract)
+    e = frame.T @ end
+    if abs(vertical) <= cos_post:  # a tower behind the pin's end
+        out = frame.T @ pin.axis
+        out[2] = 0.0
+        out /= np.linalg.norm(out)
+        c = e + out * (w / 2)
+        height = math.ceil((e[2] + w / 2 - top) / cat.height_step) * cat.height_step
+        ways.append([stem, _box(f"tower {pin.name}", "tower", [c[0] - w / 2, c[1] - w / 2, top],
+                                [c[0] + w / 2, c[1] + w / 2, top + height], frame, pin.name)])
+    if vertical > -cos_post:  # a tower beside the part, an arm over it to the pin
+        ways.append([stem] + _arm(part, pin, e, frame, top, cat))
+    return ways
+
+
+def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue) -> list[Piece]:
+    """A tower outside the part's footprint, along the plate from the part's centre
+    through the pin's end ``e`` (plate coordinates), and an arm from it to above ``e``."""
+    w = cat.support_width
+    away = frame.T @ (frame @ e - part.center_mass)
+    away[2] = 0.0
+    n = np.linalg.norm(away)
+    away = away / n if n > 1e-9 * part.size else np.array([1.0, 0.0, 0.0])
+    verts = part.vertices @ frame
+    reach = max(float(np.max((verts[:, :2] - e[:2]) @ away[:2])) + cat.clearance + w / 2, w)
+    col = e[:2] + away[:2] * (reach + w / 2)
+    height = math.ceil((max(e[2], float(verts[:, 2].max())) + w + cat.clearance - top)
+                       / cat.height_step) * cat.height_step
+    tower = _box(f"tower {pin.name}", "tower", [col[0] - w / 2, col[1] - w / 2, top],
+                 [col[0] + w / 2, col[1] + w / 2, top + height], frame, pin.name)
+    a0, a1 = e[:2] - away[:2] * (w / 2), col[:2]
+    side = (w / 2) * (1 - np.abs(away[:2]))
+    lo, hi = np.minimum(a0, a1) - side, np.maximum(a0, a1) + side
+    arm = _box(f"arm {pin.name}", "arm", [lo[0], lo[1], top + height - w], [hi[0], hi[1], top + height],
+               frame, pin.name)
+    drop = max(0.0, (top + height - w) - e[2])
+    if drop <= 0:
+        return [tower, arm]
+    hanger = _box(f"hanger {pin.name}", "hanger", [e[0] - w / 2, e[1] - w / 2, e[2]],
+                  [e[0] + w / 2, e[1] + w / 2, top + height - w], frame, pin.name)
+    return [tower, arm, hanger]
+
+
+class _Clearance:
+    """How near a set of pieces comes to the part (module doc): the part's points and
+    exact signed distance, built once per part."""
+
+    def __init__(self, part: Part, pins: list[_Pin], cat: Catalogue):
+        import igl
+
+        self.part, self.cat = part, cat
+        self.points = _part_points(part)
+        self.v = np.ascontiguousarray(part.vertices)
+        self.f = np.ascontiguousarray(part.faces, dtype=np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.v, self.f)
+        self.pins = {p.name: p for p in pins}
+        self.spacing = SAMPLE_SPACING * part.size
+
+    def signed(self, s: np.ndarray) -> np.ndarray:
+        """(n,) signed distance of points ``s`` to the part's surface, negative inside:
+        the distance from the AABB tree built once; the side from the closest triangle's
+        normal, and from the winding number wherever that says inside or the point is
+        within twice the clearance of the surface (beside an edge the closest triangle's
+        side can be wrong; the winding number is exact, and costs ~40 ms a call)."""
+        import igl
+
+        d2, tri, closest = self.tree.squared_distance(self.v, self.f, np.ascontiguousarray(s))
+        d = np.sqrt(np.asarray(d2))
+        outward = -self.part.normals[np.asarray(tri, dtype=np.int64)]
+        inside = np.einsum("ij,ij->i", s - np.asarray(closest), outward) < 0
+        check = inside | (d < 2 * self.cat.clearance)
+        if check.any():
+            inside[check] = igl.fast_winding_number(self.v, self.f, np.ascontiguousarray(s[check])) > 0.5
+        return np.where(inside, -d, d)
+
+    def of(self, piece: Piece) -> tuple[float, int]:
+        """(least signed distance of its samples to the part, part points inside it)."""
+        s = piece.samples(self.spacing)
+        keep = np.ones(len(self.points), bool)
+        if piece.kind == "pin":  # it meets its contact: judge its body beyond the part
+            pin = self.pins[piece.carries]
+            start = self.cat.clearance + 0.05 * pin.radius
+            s = s[(s - pin.start) @ pin.axis > start]
+            keep = (self.points - pin.start) @ pin.axis > start
+        d = float(np.min(self.signed(s))) if len(s) else np.inf
+        return d, int(piece.contains(self.points[keep]).sum())
+
+    def clear(self, pieces) -> bool:
+        for p in pieces:
+            d, inside = self.of(p)
+            if inside or d < self.cat.clearance:
+                return False
+        return True
+
+
+def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gauge: _Clearance):
+    """(pieces, plate top, posts, arms, plate frame) for the pose ``up``: each pin held
+    the first way that keeps clear of the part (:func:`_ways`; the last way when none
+    does), posts thinned where neighbours crowd them, overlapping towers merged."""
+    frame = _plate_frame(up)
+    top = _plate_top(part, pins, up, cat)
+    chosen = []
+    for pin in pins:
+        ways = _ways(part, pin, up, frame, top, cat)
+        chosen.append(next((w for w in ways if gauge.clear(w[1:])), ways[-1]))
+    pieces = _thin_posts([p for w in chosen for p in w], frame, cat)
+    pieces = _merge_towers(pieces, frame, gauge)
+    posts = sum(p.kind == "post" for p in pieces)
+    arms = sum(p.kind == "arm" for p in pieces)
+    return pieces, top, posts, arms, frame
+
+
+def _thin_posts(pieces, frame, cat: Catalogue):
+    """Posts no thicker than half the gap to the nearest other post's axis allows (at
+    least their pin's radius): two rests beside a hole pin share the plate's room."""
+    from dataclasses import replace
+
+    posts = [p for p in pieces if p.kind == "post"]
+    pins = {p.carries: p for p in pieces if p.kind == "pin"}
+    out = []
+    for p in pieces:
+        if p.kind != "post":
+            out.append(p)
+            continue
+        xy = (frame.T @ np.asarray(p.centre))[:2]
+        gaps = [np.linalg.norm(xy - (frame.T @ np.asarray(q.centre))[:2]) for q in posts if q is not p]
+        r = p.half[0] if not gaps else min(p.half[0], min(gaps) / 2 - cat.clearance)
+        r = max(r, pins[p.carries].half[0])
+        out.append(replace(p, half=(r, r, p.half[2])))
+    return out
+
+
+def _merge_towers(pieces, frame, gauge: _Clearance):
+    """Towers of different pins that overlap become one tower spanning both, where the
+    union keeps clear of the part (a kit's wider block carrying two pins)."""
+    towers = [p for p in pieces if p.kind == "tower"]
+    rest = [p for p in pieces if p.kind != "tower"]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(towers)):
+            for j in range(i + 1, len(towers)):
+                a, b = towers[i], towers[j]
+                lo_a, hi_a = _span(a, frame)
+                lo_b, hi_b = _span(b, frame)
+                if np.all(lo_a < hi_b) and np.all(lo_b < hi_a):
+                    both = _box(f"{a.name} + {b.name.removeprefix('tower ')}", "tower",
+                                np.minimum(lo_a, lo_b), np.maximum(hi_a, hi_b), frame,
+                                f"{a.carries}+{b.carries}")
+                    if gauge.clear([both]):
+                        towers = [t for k, t in enumerate(towers) if k not in (i, j)] + [both]
+                        merged = True
+                        break
+            if merged:
+                break
+    return rest + towers
+
+
+def _span(p: Piece, frame) -> tuple[np.ndarray, np.ndarray]:
+    c = frame.T @ np.asarray(p.centre)
+    return c - np.asarray(p.half), c + np.asarray(p.half)
+
+
+def _plate(part: Part, pieces, top: float, frame: np.ndarray, cat: Catalogue) -> Piece:
+    pts = [part.vertices @ frame] + [p.samples(max(p.half)) @ frame for p in pieces]
+    xy = np.vstack(pts)[:, :2]
+    lo, hi = xy.min(axis=0) - cat.plate_margin, xy.max(axis=0) + cat.plate_margin
+    return _box("base plate", "plate", [lo[0], lo[1], top - cat.plate_thickness], [hi[0], hi[1], top],
+                frame)
+
+
+def _part_points(part: Part) -> np.ndarray:
+    tri = part.vertices[part.faces]
+    return np.vstack([part.vertices, tri.mean(axis=1)])
+
+
+def _interferences(part: Part, pieces, gauge: _Clearance):
+    """(clearance per piece to the part, faults): module doc. The plate stands below the
+    part's lowest point by construction and is tested with the part's points only."""
+    clear, faults = {}, []
+    unit = part.source.get("units") or "m"
+    for piece in pieces:
+        if piece.kind == "plate":
+            inside = int(piece.contains(gauge.points).sum())
+            d = float(np.min(gauge.points @ np.asarray(piece.axes)[:, 2])
+                      - (np.asarray(piece.centre) @ np.asarray(piece.axes)[:, 2] + piece.half[2]))
+        else:
+            d, inside = gauge.of(piece)
+        clear[piece.name] = d
+        if d < gauge.cat.clearance or inside:
+            faults.append(f"{piece.name} comes within {max(d, 0.0) / part.scale:.3g} {unit} of the part"
+                          + (f" ({inside} of its points inside it)" if inside else ""))
+    return clear, faults + _overlaps(part, pieces)
+
+
+def _overlaps(part: Part, pieces) -> list[str]:
+    """Pieces of different pins that overlap, and supports that do not stand on the plate
+    (MuJoCo's convex distance between the pieces)."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    for p in pieces:
+        g = spec.worldbody.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_BOX if p.shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+        g.size = list(p.half) if p.shape == "box" else [p.half[0], p.half[2], 0.0]
+        g.pos = list(p.centre)
+        ax = np.asarray(p.axes)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, ax.reshape(-1))
+        g.quat = q
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    faults = []
+    plate = next(i for i, p in enumerate(pieces) if p.kind == "plate")
+    for i, a in enumerate(pieces):
+        for j in range(i + 1, len(pieces)):
+            b = pieces[j]
+            if a.carries is not None and b.carries is not None and (
+                    set(a.carries.split("+")) & set(b.carries.split("+"))):
+                continue  # a pin and its own support
+            if plate in (i, j):
+                other = b if i == plate else a
+                if other.kind == "pin":
+                    dist = mujoco.mj_geomDistance(m, d, i, j, part.size, None)
+                    if dist < 0:
+                        faults.append(f"{other.name} runs into the base plate")
+                continue
+            dist = mujoco.mj_geomDistance(m, d, i, j, part.size, None)
+            if dist < 0:
+                faults.append(f"{a.name} and {b.name} overlap by {-dist / part.scale:.3g} "
+                              f"{part.source.get('units') or 'm'}")
+    for i, p in enumerate(pieces):
+        if p.kind in ("post", "tower"):
+            c, ax, h = p.frame
+            foot = float(np.min(p.samples(max(h)) @ np.asarray(pieces[plate].axes)[:, 2]))
+            top = float(np.asarray(pieces[plate].centre) @ np.asarray(pieces[plate].axes)[:, 2]
+                        + pieces[plate].half[2])
+            if abs(foot - top) > STAND_RTOL * part.size + 1e-12:
+                faults.append(f"{p.name} does not stand on the base plate")
+    return faults
+
+
+def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat: Catalogue):
+    """(loading direction or None, what each direction tried said): module doc."""
+    loc, _ = fixture.locators_and_clamps()
+    frame = _plate_frame(up)
+    dirs = [up] + [s * frame[:, k] for k in (0, 1) for s in (1, -1)] + [-up]
+    pts = _part_points(part)
+    rays = RayCaster(part)
+    clamps = {p.name for p in pins if p.clamp}
+    swung = {p.carries for p in pieces if p.kind == "arm" and p.carries in clamps}
+    moved = [p.moved(p.retract) if p.retract is not None else p for p in pieces
+             if not (p.carries in swung and p.kind in ("arm", "hanger", "pin"))]  # swings clear
+    extent = np.ptp(np.vstack([pts] + [p.samples(max(p.half)) for p in pieces]), axis=0)
+    travel = float(np.linalg.norm(extent)) + cat.clearance
+    tried = []
+    by_name = {p.name: p for p in pins}
+    for u in dirs:
+        blocked = [fixture.names[k] for k in loc if fixture.hole_pin(k) is None
+                   and fixture.normals[k] @ u < -1e-6]
+        if blocked:
+            tried.append((tuple(map(float, u)), f"locators {', '.join(blocked)} stand in the way"))
+            continue
+        hit = _swept_hits(part, rays, pts, moved, by_name, u, travel, cat)
+        tried.append((tuple(map(float, u)), "clear" if hit is None else f"the part meets {hit}"))
+        if hit is None:
+            return tuple(map(float, u)), tuple(tried)
+    return None, tuple(tried)
+
+
+def _swept_hits(part, rays, pts, pieces, by_name, u, travel, cat) -> str | None:
+    """The first piece the part meets when it moves ``travel`` along ``u``, or None."""
+    spacing = SAMPLE_SPACING * part.size
+    for piece in pieces:
+        if piece.kind == "plate" and u @ np.asarray(piece.axes)[:, 2] > 0:
+            continue  # lifting off the plate
+        keep = np.ones(len(pts), bool)
+        s = piece.samples(spacing)
+        if piece.kind == "pin":  # a pin's end at its contact moves off it, or along it
+            pin = by_name[piece.carries]
+            start = cat.clearance + 0.05 * pin.radius
+            keep = (pts - pin.start) @ pin.axis > start
+            s = s[(s - pin.start) @ pin.axis > start]
+        if piece.swept(pts[keep], u, travel).any():
+            return piece.name
+        if len(s):
+            d = rays.first_hits(np.ascontiguousarray(s), np.ascontiguousarray(np.broadcast_to(-u, s.shape)))
+            if np.any(d < travel):
+                return piece.name
+    return None
+
+
+def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
+    """The hardware of ``fixture`` (a :class:`~fixverify.planning.fixture.Fixture`: a
+    designer's, or a plan's through ``fixture_from_plan``): module doc."""
+    cat = catalogue or Catalogue.read()
+    part = fixture.part
+    pins = _pins(fixture)
+    gauge = _Clearance(part, pins, cat)
+    best = None
+    for k in (2, 0, 1):
+        for s in (-1.0, 1.0):
+            up = np.eye(3)[k] * -s  # +z up first (the CAD's own), then the other axes
+            pieces, top, posts, arms, frame = _supports(part, pins, up, cat, gauge)
+            pieces = [_plate(part, pieces, top, frame, cat)] + pieces
+            clear, faults = _interferences(part, pieces, gauge)
+            score = (len(faults), -posts, arms)
+            if best is None or score < best[0]:
+                best = (score, up, pieces, clear, faults)
+            if not faults and arms == 0 and posts == sum(p.axis @ up < 0 for p in pins):
+                break  # nothing better to find: every downward pin on a post, no arm
+        else:
+            continue
+        break
+    _, up, pieces, clear, faults = best
+    loading, tried = _loading(part, fixture, pieces, pins, up, cat)
+    return Build(tuple(map(float, up)), tuple(pieces), loading, tried, clear, tuple(faults), cat)

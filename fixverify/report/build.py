@@ -1,0 +1,127 @@
+"""A built fixture's files: ``fixverify build PLAN_OR_FIXTURE -o DIR`` writes
+
+* ``DIR/build.json``: the pose, the loading direction, every piece (kind, shape, centre,
+  axes, size in the part's unit), each piece's clearance to the part, the interferences;
+* ``DIR/fixture.glb``: the part and the hardware, one node per piece (metres);
+* ``DIR/fixture.png``: the picture of the part, its pins and the hardware;
+* ``DIR/fixture.step``: an assembly, one solid per piece (and the part, when it came from
+  a STEP file), in millimetres, written with build123d (``pip install 'fixverify[cad]'``;
+  without it the other files are written and the command says what to install).
+
+build123d rather than cadquery: both wrap OpenCASCADE; build123d's builder API is plain
+Python objects and context managers (a box is ``Box(l, w, h)`` moved by a ``Location``),
+it is typed, released often (0.13 in 2026), and installs from wheels with its
+OpenCASCADE bindings (``cadquery-ocp``); cadquery pulls the same kernel with a fluent
+string-selector API and a heavier dependency set (its own ``casadi``, ``ezdxf``,
+``multimethod``, ``nlopt``). fixverify already reads STEP with cascadio, so CAD output is
+the only use: an optional extra.
+
+Every file is written to a temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from ..atomic import write_atomic
+from ..planning.hardware import Build, Piece
+from .page import FixtureView
+
+__all__ = ["BuiltView", "cad_available", "piece_mesh", "write_build"]
+
+
+class BuiltView(FixtureView):
+    """A fixture with its hardware, as the pictures read it (``hardware``: the pieces)."""
+
+    def __init__(self, fixture, build: Build):
+        super().__init__(fixture)
+        object.__setattr__(self, "hardware", build.pieces)
+
+
+def cad_available() -> bool:
+    try:
+        import build123d  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def piece_mesh(piece: Piece):
+    """The piece as a trimesh mesh (metres, part frame)."""
+    import trimesh
+
+    c, ax, h = piece.frame
+    t = np.eye(4)
+    t[:3, :3], t[:3, 3] = ax, c
+    if piece.shape == "box":
+        return trimesh.creation.box(extents=2 * h, transform=t)
+    return trimesh.creation.cylinder(radius=h[0], height=2 * h[2], sections=32, transform=t)
+
+
+def _glb(part, build: Build) -> bytes:
+    import trimesh
+
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(part.vertices, part.faces, process=False), node_name="part",
+                       geom_name="part")
+    for k, p in enumerate(build.pieces):
+        name = f"{k:02d} {p.name}"
+        scene.add_geometry(piece_mesh(p), node_name=name, geom_name=name)
+    return scene.export(file_type="glb")
+
+
+def _step(part, build: Build, path: str) -> int:
+    """Write the assembly (mm); returns the number of solids."""
+    from build123d import Box, Compound, Cylinder, Location, Plane, Unit, export_step, import_step
+
+    mm = 1000.0
+    children = []
+    for p in build.pieces:
+        c, ax, h = p.frame
+        solid = Box(*(2 * h * mm)) if p.shape == "box" else Cylinder(h[0] * mm, 2 * h[2] * mm)
+        solid = solid.locate(Location(Plane(origin=tuple(c * mm), x_dir=tuple(ax[:, 0]),
+                                            z_dir=tuple(ax[:, 2]))))
+        solid.label = p.name
+        children.append(solid)
+    src = part.source.get("path") or ""
+    if src.lower().endswith((".step", ".stp")):
+        shape = import_step(src)
+        shape.label = "part"
+        children.append(shape)
+    tmp = path + ".tmp.step"
+    export_step(Compound(label="fixture", children=children), tmp, unit=Unit.MM)
+    os.replace(tmp, path)
+    return len(children)
+
+
+def write_build(folder: str, fixture, build: Build, picture: bool = True) -> dict:
+    """Write the build's files into ``folder`` (module doc); returns {file: path or the
+    reason it was not written}."""
+    os.makedirs(folder, exist_ok=True)
+    part = fixture.part
+    unit = fixture.unit
+    out = {}
+    doc = build.as_dict(part.scale, unit)
+    path = os.path.join(folder, "build.json")
+    write_atomic(path, json.dumps(doc, indent=1) + "\n")
+    out["build.json"] = path
+    path = os.path.join(folder, "fixture.glb")
+    write_atomic(path, _glb(part, build))
+    out["fixture.glb"] = path
+    if picture:
+        from .pictures import draw_plan
+
+        pic = draw_plan(BuiltView(fixture, build), part=part, verdict=None)
+        path = os.path.join(folder, "fixture.png")
+        write_atomic(path, pic.png)
+        out["fixture.png"] = path
+    path = os.path.join(folder, "fixture.step")
+    if cad_available():
+        _step(part, build, path)
+        out["fixture.step"] = path
+    else:
+        out["fixture.step"] = "not written: the STEP needs build123d (pip install 'fixverify[cad]')"
+    return out
