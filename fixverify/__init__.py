@@ -22,12 +22,19 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .bundled import bundled
 from .errors import BaselineError, FixverifyError, MeshError, OptionError, PlanFileError
+from .geometry.holes import Hole, HolePin, find_holes
 from .geometry.locating import Accuracy, accuracy
 from .geometry.mesh import Part, load_part
 from .geometry.sampling import random_sequence, surface_sequence
-from .geometry.holes import Hole, HolePin, find_holes
-from .geometry.wrench import (FreeMotion, assess, contact_wrenches, escape_wrench, free_motion, quality,
-                             quality_capped)
+from .geometry.wrench import (
+    FreeMotion,
+    assess,
+    contact_wrenches,
+    escape_wrench,
+    free_motion,
+    quality,
+    quality_capped,
+)
 from .planning.files import read_plan, write_plan
 from .planning.fixture import Fixture, read_fixture, write_fixture
 from .planning.options import PlanOptions

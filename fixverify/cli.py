@@ -505,8 +505,8 @@ def cmd_build(a) -> int:
           f"{build.catalogue.clearance / scale:.3g} {unit}; pins at their contacts excepted)")
     for line in build.interferences:
         print(f"INTERFERENCE {line}")
-    for name, where in files.items():
-        print(f"{'wrote' if os.path.isabs(where) or os.path.exists(where) else 'skipped':9s} {where}")
+    for where in files.values():
+        print(f"{'wrote' if os.path.exists(where) else 'skipped':9s} {where}")
     return 0 if build.ok else 1
 
 

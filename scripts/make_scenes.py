@@ -14,6 +14,8 @@
   (a few dozen triangles) so that it exercises remeshing; non-convex, for verification.
 * block.stl: a 100 x 60 x 30 mm block (numbers in mm) with one corner chamfered, for the
   3-2-1-plus-clamp fixture files block_fixture.toml and block_fixture_misplaced.toml.
+* plate.step: the test corpus's plate_holes.step (scripts/make_corpus.py), copied, for the
+  face-and-two-holes fixture file plate_fixture.toml; --check compares the two.
 """
 
 from __future__ import annotations
@@ -53,6 +55,12 @@ def main(argv=None) -> int:
                 fh.write(data)
             os.replace(tmp, path)
             print(f"wrote {path} ({len(f)} triangles)", file=sys.stderr)
+    plate = os.path.join(os.path.dirname(SCENES), "..", "tests", "data", "corpus", "plate_holes.step")
+    if args.check and os.path.exists(plate):
+        same = open(plate, "rb").read() == open(os.path.join(args.out, "plate.step"), "rb").read()
+        print(f"plate.step: {'identical to' if same else 'DIFFERS from'} the corpus's plate_holes.step",
+              file=sys.stderr)
+        bad += not same
     return 1 if bad else 0
 
 

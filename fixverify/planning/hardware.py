@@ -16,8 +16,9 @@ default is ``fixverify/scenes/catalogue.toml``):
   plate behind the pin's end; pointing up, a tower beside the part and an *arm* over it to
   the pin. A pin is at least the kit's pin length and 3 of its radii long.
 * **Clamps** are the fixture's clamp contacts (a designer's roles, else conditioning's):
-  their pins are plungers that retract along their axis by the kit's stroke; a clamp on
-  an arm over the part is a swing clamp, whose arm swings clear for loading.
+  their pins are plungers that retract along their axis by the kit's stroke (into their
+  support, for loading); a clamp on an arm over the part is a swing clamp, whose arm
+  swings clear. Its tower or post stays where it stands.
 * **Checks** (:func:`_interferences`, :func:`_loading`): no piece comes nearer the part
   than the kit's clearance but where a pin meets its contact (hardware sampled at a
   spacing of SAMPLE_SPACING of the part's size, against the part's exact signed distance;
@@ -28,7 +29,10 @@ default is ``fixverify/scenes/catalogue.toml``):
   moves off or along each pin, never into one; and the part swept along it, the length
   of the whole fixture, meets no piece: the part's points against the pieces, the
   pieces' sample points against the part). Up is tried first, then the part's other axis
-  directions.
+  directions, then the direction most away from every locator (a 3-2-1 lifts off its
+  three faces at once). A seven-pin form closure whose six locators face each other (a
+  plan made for Q alone) has none: every way out runs into a locator, and the build says
+  which.
 
 Lengths in metres, in the part's frame (the plate's axes are the part's).
 """
@@ -276,6 +280,7 @@ class _Pin:
     radius: float
     clamp: bool
     start: np.ndarray  # where the pin's body leaves the part (a hole's entry, or the tip)
+    in_hole: bool = False
 
 
 def _pins(fixture) -> list[_Pin]:
@@ -289,7 +294,7 @@ def _pins(fixture) -> list[_Pin]:
         elif hp.name not in done:
             done.add(hp.name)
             out.append(_Pin(hp.name, hp.tip, -np.asarray(hp.hole.direction), hp.pin_radius, False,
-                            np.asarray(hp.hole.entry)))
+                            np.asarray(hp.hole.entry), in_hole=True))
     return out
 
 
@@ -508,9 +513,11 @@ def _plate(part: Part, pieces, top: float, frame: np.ndarray, cat: Catalogue) ->
                 frame)
 
 
-def _part_points(part: Part) -> np.ndarray:
-    tri = part.vertices[part.faces]
-    return np.vstack([part.vertices, tri.mean(axis=1)])
+def _part_points(part: Part, skip=()) -> np.ndarray:
+    """(n, 3) the part's vertices and the barycentres of its triangles but ``skip``."""
+    keep = np.ones(part.triangle_count, bool)
+    keep[list(skip)] = False
+    return np.vstack([part.vertices, part.vertices[part.faces[keep]].mean(axis=1)])
 
 
 def _interferences(part: Part, pieces, gauge: _Clearance):
@@ -569,9 +576,9 @@ def _overlaps(part: Part, pieces) -> list[str]:
             if dist < 0:
                 faults.append(f"{a.name} and {b.name} overlap by {-dist / part.scale:.3g} "
                               f"{part.source.get('units') or 'm'}")
-    for i, p in enumerate(pieces):
+    for p in pieces:
         if p.kind in ("post", "tower"):
-            c, ax, h = p.frame
+            h = np.asarray(p.half)
             foot = float(np.min(p.samples(max(h)) @ np.asarray(pieces[plate].axes)[:, 2]))
             top = float(np.asarray(pieces[plate].centre) @ np.asarray(pieces[plate].axes)[:, 2]
                         + pieces[plate].half[2])
@@ -585,12 +592,16 @@ def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat:
     loc, _ = fixture.locators_and_clamps()
     frame = _plate_frame(up)
     dirs = [up] + [s * frame[:, k] for k in (0, 1) for s in (1, -1)] + [-up]
-    pts = _part_points(part)
+    away = _away_from(fixture.normals[list(loc)])
+    if away is not None and max(abs(away @ d) for d in dirs) < 1 - 1e-9:
+        dirs.append(away)  # an oblique way out: e.g. off a 3-2-1's three faces at once
+    walls = [t for hp in fixture.hole_pins for t in hp.hole.triangles]
+    pts = _part_points(part, walls)  # a bore's facets' centres stand inside its circle
     rays = RayCaster(part)
     clamps = {p.name for p in pins if p.clamp}
-    swung = {p.carries for p in pieces if p.kind == "arm" and p.carries in clamps}
-    moved = [p.moved(p.retract) if p.retract is not None else p for p in pieces
-             if not (p.carries in swung and p.kind in ("arm", "hanger", "pin"))]  # swings clear
+    # a clamp's pin retracts into its support and an arm over the part swings clear; its
+    # tower or post stays where it stands
+    moved = [p for p in pieces if not (p.carries in clamps and p.kind in ("arm", "hanger", "pin"))]
     extent = np.ptp(np.vstack([pts] + [p.samples(max(p.half)) for p in pieces]), axis=0)
     travel = float(np.linalg.norm(extent)) + cat.clearance
     tried = []
@@ -608,6 +619,22 @@ def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat:
     return None, tuple(tried)
 
 
+def _away_from(normals: np.ndarray):
+    """The unit direction u with the largest least share ``min n_k . u`` along the
+    locators' inward normals (a small LP over the cube of directions), when that share is
+    not negative: the part moves off or along every locator. None when every direction
+    runs into one."""
+    from scipy.optimize import linprog
+
+    n = np.asarray(normals, dtype=np.float64)
+    res = linprog(c=[0, 0, 0, -1.0], A_ub=np.hstack([-n, np.ones((len(n), 1))]), b_ub=np.zeros(len(n)),
+                  bounds=[(-1, 1)] * 3 + [(None, None)], method="highs")
+    if res.status != 0 or res.x[3] < -1e-9 or np.linalg.norm(res.x[:3]) < 1e-9:
+        return None
+    u = res.x[:3] / np.linalg.norm(res.x[:3])
+    return u if np.min(n @ u) >= -1e-9 else None
+
+
 def _swept_hits(part, rays, pts, pieces, by_name, u, travel, cat) -> str | None:
     """The first piece the part meets when it moves ``travel`` along ``u``, or None."""
     spacing = SAMPLE_SPACING * part.size
@@ -616,11 +643,14 @@ def _swept_hits(part, rays, pts, pieces, by_name, u, travel, cat) -> str | None:
             continue  # lifting off the plate
         keep = np.ones(len(pts), bool)
         s = piece.samples(spacing)
-        if piece.kind == "pin":  # a pin's end at its contact moves off it, or along it
+        if piece.kind == "pin":
             pin = by_name[piece.carries]
             start = cat.clearance + 0.05 * pin.radius
-            keep = (pts - pin.start) @ pin.axis > start
-            s = s[(s - pin.start) @ pin.axis > start]
+            s = s[(s - pin.start) @ pin.axis > start]  # its samples out of the part
+            if not pin.in_hole:  # its end at its contact moves off it, or along it
+                keep = (pts - pin.start) @ pin.axis > start
+            # (a pin in a hole stands clear of its wall, whose vertices are on the bore's
+            # circle: they all count, and meet the pin in any move but along its axis)
         if piece.swept(pts[keep], u, travel).any():
             return piece.name
         if len(s):

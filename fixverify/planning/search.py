@@ -65,7 +65,6 @@ from .pins import (
     Contactable,
     allowed_mask,
     contactable,
-    spaced,
 )
 
 __all__ = ["MODES", "Contact", "Plan", "PlanOptions", "SearchOutcome", "SearchProblem",

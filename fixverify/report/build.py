@@ -8,13 +8,14 @@
   a STEP file), in millimetres, written with build123d (``pip install 'fixverify[cad]'``;
   without it the other files are written and the command says what to install).
 
-build123d rather than cadquery: both wrap OpenCASCADE; build123d's builder API is plain
-Python objects and context managers (a box is ``Box(l, w, h)`` moved by a ``Location``),
-it is typed, released often (0.13 in 2026), and installs from wheels with its
-OpenCASCADE bindings (``cadquery-ocp``); cadquery pulls the same kernel with a fluent
-string-selector API and a heavier dependency set (its own ``casadi``, ``ezdxf``,
-``multimethod``, ``nlopt``). fixverify already reads STEP with cascadio, so CAD output is
-the only use: an optional extra.
+build123d rather than cadquery (both wrap OpenCASCADE, checked on PyPI's metadata in
+December 2026): build123d 0.13 builds with plain Python objects (``Box(l, w, h)`` moved
+by a ``Location``), is typed, and takes the kernel without VTK (``cadquery-ocp-novtk``,
+150 MB installed here) with ezdxf, sympy, scikit-learn and ipython beside it; cadquery 2.8
+takes the kernel with VTK (``cadquery-ocp``) and adds casadi, nlopt, multimethod and the
+trame web-viewer stack, for a fluent string-selector API fixverify does not need.
+fixverify reads STEP with cascadio already, so CAD output is the only use: an optional
+extra, ``fixverify[cad]``.
 
 Every file is written to a temporary name and renamed.
 """

@@ -1,0 +1,100 @@
+"""The fixture's hardware (fixverify.planning.hardware): a pose on a base plate, a support
+under every pin, interference and loading checks, and the files a toolmaker gets."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import fixverify
+from fixverify.errors import PlanFileError
+from fixverify.planning.hardware import Catalogue, _box, _cylinder, build_fixture
+
+from ..conftest import ROOT
+
+FIXTURES = os.path.join(ROOT, "tests", "data", "fixtures")
+
+
+@pytest.fixture(scope="module")
+def plate():
+    f = fixverify.read_fixture(fixverify.bundled("plate_fixture.toml"))
+    return f, build_fixture(f)
+
+
+def test_the_plate_stands_on_posts_loads_upward_and_clears_the_part(plate):
+    f, b = plate
+    assert b.ok and b.interferences == ()
+    np.testing.assert_allclose(b.up, [0, 0, 1])
+    np.testing.assert_allclose(b.loading, [0, 0, 1])  # lifted off its rests, off its pins
+    kinds = [p.kind for p in b.pieces]
+    assert kinds.count("plate") == 1 and kinds.count("post") == 5  # three rests, two hole pins
+    assert kinds.count("pin") == 6  # R1-R3, P1, P2 and the clamp K1
+    cat = b.catalogue
+    for p in b.pieces:  # the kit's clearance to the part, but where a pin meets its contact
+        assert b.clearances[p.name] >= cat.clearance, p.name
+    # every post stands on the plate and reaches its pin's end
+    plate_top = b.pieces[0].centre[2] + b.pieces[0].half[2]
+    for p in b.pieces:
+        if p.kind == "post":
+            assert p.centre[2] - p.half[2] == pytest.approx(plate_top, abs=1e-12)
+            heights = 2 * p.half[2] / cat.height_step
+            assert heights == pytest.approx(round(heights))  # on the kit's steps
+
+
+def test_a_clamp_that_cannot_retract_leaves_no_way_in():
+    f = fixverify.read_fixture(os.path.join(FIXTURES, "plate_boxed_in_fixture.toml"))
+    b = build_fixture(f)
+    assert b.loading is None and not b.ok
+    said = dict((tuple(d), why) for d, why in b.loading_tried)
+    assert said[(0.0, 0.0, 1.0)] == "locators K1 stand in the way"
+    assert len(said) == 6 and all(why != "clear" for why in said.values())
+
+
+def test_the_swept_test_is_exact_for_boxes_and_cylinders():
+    rng = np.random.default_rng(1)
+    frame = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    for piece in (_box("b", "tower", [-1, -2, -0.5], [1, 2, 0.5], frame),
+                  _cylinder("c", "pin", [0, 0, -1], [0.3, 0.2, 1], 0.4)):
+        pts = rng.uniform(-3, 3, size=(3000, 3))
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        stepped = np.zeros(len(pts), bool)
+        for t in np.linspace(0.0, 2.0, 2001):
+            stepped |= piece.contains(pts + u * t)
+        exact = piece.swept(pts, u, 2.0)
+        assert exact.sum() > 20
+        assert np.count_nonzero(exact != stepped) <= 2  # a step of 1e-3 may graze past a corner
+
+
+def test_a_catalogue_of_your_own_and_its_errors(tmp_path):
+    path = tmp_path / "kit.toml"
+    text = open(fixverify.bundled("catalogue.toml")).read()
+    path.write_text(text.replace('units = "mm"', 'units = "in"').replace("width = 20.0", "width = 1.0"))
+    cat = Catalogue.read(path)
+    assert cat.support_width == pytest.approx(0.0254)
+    path.write_text(text.replace("stroke = 8.0", "stroke = -1"))
+    with pytest.raises(PlanFileError, match=r"\[clamp\] stroke = -1; give a positive number of mm"):
+        Catalogue.read(path)
+
+
+@pytest.mark.slow
+def test_the_files_a_toolmaker_gets(plate, tmp_path):
+    from fixverify.report.build import cad_available, write_build
+
+    f, b = plate
+    out = write_build(str(tmp_path), f, b)
+    doc = json.load(open(out["build.json"]))
+    assert doc["loading_direction"] == [0.0, 0.0, 1.0] and len(doc["pieces"]) == len(b.pieces)
+    import trimesh
+
+    glb = trimesh.load(out["fixture.glb"])
+    assert len(glb.geometry) == len(b.pieces) + 1  # and the part
+    assert open(out["fixture.png"], "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    if cad_available():
+        from build123d import import_step
+
+        back = import_step(out["fixture.step"])
+        assert len(back.solids()) == len(b.pieces) + 1  # one solid per piece, and the part
