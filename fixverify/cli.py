@@ -492,6 +492,17 @@ def cmd_build(a) -> int:
     fixture = _fixture_of(a.target)
     build = build_fixture(fixture, Catalogue.read(a.catalogue))
     files = write_build(a.output, fixture, build)
+    report = None
+    if not a.no_verify:  # the fixture verified with its hardware in the scene
+        from .planning.files import write_json_atomic
+        from .sim.scene import fixture_scene, write_scene
+        from .sim.verify import verify
+
+        report = _with_progress(a, "trials", "trial", verify, fixture, hardware=build,
+                                trials=a.trials)
+        files["report.json"] = os.path.join(a.output, "report.json")
+        write_json_atomic(files["report.json"], report.as_dict())
+        files["scene.xml"] = write_scene(fixture_scene(fixture, hardware=build), a.output)
     unit, scale = fixture.unit, fixture.part.scale
     up = ", ".join(f"{x:+.0f}" for x in build.up)
     print(f"pose      the base plate's normal (up) along ({up}) of the part's axes; "
@@ -505,9 +516,13 @@ def cmd_build(a) -> int:
           f"{build.catalogue.clearance / scale:.3g} {unit}; pins at their contacts excepted)")
     for line in build.interferences:
         print(f"INTERFERENCE {line}")
+    if report is not None:
+        print(f"verify    {report.verdict.name} with the hardware in the scene ({report.reason.message})")
     for where in files.values():
         print(f"{'wrote' if os.path.exists(where) else 'skipped':9s} {where}")
-    return 0 if build.ok else 1
+    if not build.ok:
+        return 1
+    return 0 if report is None else _verdict_exit(report)
 
 
 def _kinds(build) -> str:
@@ -752,6 +767,12 @@ def build_args(p) -> None:
     p.add_argument("--catalogue", default=None, metavar="TOML",
                    help="your kit's sizes (fixverify.catalogue/1; default: the bundled "
                         "fixverify/scenes/catalogue.toml)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="lay out and check the hardware only (by default the fixture is also "
+                        "verified in MuJoCo with the hardware in the scene: DIR/report.json, "
+                        "DIR/scene.xml)")
+    p.add_argument("--trials", type=int, default=12, help="random trials per mode (default 12)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
 def render_args(p) -> None:
@@ -814,8 +835,9 @@ COMMANDS = (
             "Write DIR/scene.xml (for the MuJoCo viewer) and DIR/scene.mjb (the compiled model).", scene_args, cmd_scene),
     Command("build", "the fixture's hardware: plate, supports, clamps, loading (STEP, GLB, PNG)",
             "Build the fixture a toolmaker makes: a base plate, a support under every pin, "
-            "clamps that retract, the direction the part loads in; checked for interference. "
-            "Exit 0 when it fits and loads, 1 when not.", build_args, cmd_build),
+            "clamps that retract, the direction the part loads in; checked for interference, "
+            "and verified in MuJoCo with the hardware in the scene. Exit 0 when it fits, loads "
+            "and PASSes, 1 when not, 3 when the simulator cannot judge it.", build_args, cmd_build),
     Command("render", "picture of the part and its fixtures (PNG)",
             "Render the part and its fixtures.", render_args, cmd_render),
     Command("plot", "Q against visits (PNG), like the paper's Fig. 6",

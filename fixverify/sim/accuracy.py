@@ -134,7 +134,7 @@ def prove_accuracy(ctx, locators, clamps, g: np.ndarray) -> dict:
     scene = assemble_scene(part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
                            centres=ctx.scene.fixture_centres, clamps=clamps, pin_radii=f.pin_radii,
                            clamp_mass=CLAMP_MASS * ctx.mass, patches=ctx.scene.patches,
-                           hole_pins=f.hole_of)
+                           hole_pins=f.hole_of, hardware=ctx.hardware)
     m = scene.model
     clamp_dofs = [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"slide{k}")]
                   for k in clamps]

@@ -41,6 +41,7 @@ from .scene import (
     Scene,
     SimSettings,
     assemble_scene,
+    hardware_contacts,
     sim_contacts,
     sim_settings,
 )
@@ -115,13 +116,18 @@ class TrialResult:
     hold_T: float = HOLD_T  # how long the full push was held, in T
     #: (k,) normal force on each fixture at the trial's last step, N (the report's arrows)
     fixture_forces: tuple[float, ...] = ()
+    #: the built fixture's pieces the part touched during the trial (fixverify build)
+    touched: tuple[str, ...] = ()
 
     def as_dict(self) -> dict:
-        return {"kind": self.kind, "direction": list(self.direction),
-                "magnitude": self.magnitude, "held": self.held,
-                "max_translation": self.max_translation, "max_rotation": self.max_rotation,
-                "max_fixture_force": self.max_fixture_force, "warnings": self.warnings,
-                "hold_T": self.hold_T, "fixture_forces": list(self.fixture_forces)}
+        d = {"kind": self.kind, "direction": list(self.direction),
+             "magnitude": self.magnitude, "held": self.held,
+             "max_translation": self.max_translation, "max_rotation": self.max_rotation,
+             "max_fixture_force": self.max_fixture_force, "warnings": self.warnings,
+             "hold_T": self.hold_T, "fixture_forces": list(self.fixture_forces)}
+        if self.touched:
+            d["touched_hardware"] = list(self.touched)
+        return d
 
 
 @dataclass(frozen=True)
@@ -164,6 +170,7 @@ class Context:
     results: dict = field(default_factory=dict)  # name -> CheckResult, of earlier checks
     capped_scene: Scene | None = None  # built by the first capped check that needs it
     simulate_always: bool = False  # run the trials whatever the analytic checks say
+    hardware: tuple = ()  # a built fixture's pieces, in every scene (fixverify build)
 
     @property
     def settings(self) -> SimSettings:
@@ -236,7 +243,7 @@ class Context:
                               centres=self.scene.fixture_centres[keep], pin_radii=f.pin_radii[keep],
                               stiffening=self.settings.stiffening,
                               patches=[self.scene.patches[k] for k in keep],
-                              hole_pins=[f.hole_pin(k) for k in keep])
+                              hole_pins=[f.hole_pin(k) for k in keep], hardware=self.hardware)
 
 
 def a_max(force: float, mass: float, magnitude: float, gravity: bool) -> float:
@@ -297,9 +304,12 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
     qrel = np.empty(4)
     force6 = np.empty(6)
     stop_at = max(MOVED_STOP * s.size, 2.0 * bound)  # past it the trial cannot hold
+    touched: set[str] = set()
     for i in range(n_total):
         d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
         mujoco.mj_step(m, d)
+        if scene.hardware:
+            touched.update(scene.hardware[g] for g, _, _ in hardware_contacts(scene))
         max_t = max(max_t, float(np.linalg.norm(d.qpos[:3] - x0)))
         mujoco.mju_mulQuat(qrel, q0inv, d.qpos[3:7])
         max_r = max(max_r, 2.0 * float(np.arccos(min(1.0, abs(qrel[0])))))
@@ -316,7 +326,7 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
     held = max_t <= bound and rho * max_r <= bound
     return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
                        max_r, max_f, int(np.sum(d.warning.number)), float(hold_t),
-                       fixture_forces(scene))
+                       fixture_forces(scene), tuple(sorted(touched)))
 
 
 def fixture_forces(scene: Scene) -> tuple[float, ...]:
@@ -447,6 +457,19 @@ def buildable(ctx: Context) -> CheckResult:
             for k in range(f.count)]
     bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
     data = {"locators": rows, "unit": unit}
+    if ctx.scene.hardware_touching:  # at rest, before any push
+        names = sorted({n for n, _, _ in ctx.scene.hardware_touching})
+        data["hardware_touching"] = names
+        pts = np.vstack([ctx.part.vertices, ctx.part.centroids])
+        real = [p.name for p in ctx.hardware if p.name in names and p.contains(pts).any()]
+        if real:  # the part's own surface runs into it: the hardware does not fit
+            return CheckResult("buildable", "fail", f"{', '.join(real)} of the built fixture "
+                               "runs into the part", (Reason.NOT_BUILDABLE,), data)
+        return CheckResult("buildable", "fail", f"in MuJoCo the part's convex pieces touch "
+                           f"{', '.join(names)} at rest, where the part itself leaves it room "
+                           "(the simulator's limit)", (Reason.NOT_SIMULABLE,), data,
+                           notes=tuple(f"{n}: the convex pieces reach it, the part does not"
+                                       for n in names))
     if bad and all(kinds[k] == MODEL for k in range(f.count) if faults[k]):
         notes = tuple(f"locator {n!r} cannot be simulated faithfully: {why}" for n, why in bad)
         return CheckResult("buildable", "fail", f"{len(bad)} of {f.count} contacts lie where the "
@@ -542,6 +565,11 @@ def _mode_result(ctx: Context, name: str, trials, bound: float, fail_reason: Rea
         reasons.append(Reason.BOUND_TOO_LOOSE)
     if held < len(trials) or extra_fail:
         reasons.append(fail_reason)
+    touched = sorted(set().union(*(t.touched for t in trials)))
+    if touched:  # held by the hardware, not by its pins
+        reasons.append(Reason.HARDWARE_CONTACT)
+        line += f"   the part touched {', '.join(touched)}"
+        data["touched_hardware"] = touched
     return CheckResult(name, "fail" if reasons else "pass", line, tuple(reasons), data, tuple(trials),
                        tuple(notes))
 
@@ -582,7 +610,7 @@ def _capped_scene(ctx: Context) -> Scene:
             ctx.part, ctx.pieces, f.points, f.normals, mass=ctx.mass, force=ctx.force,
             capped=True, gravity=ctx.gravity, centres=ctx.scene.fixture_centres,
             pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
-            patches=ctx.scene.patches, hole_pins=f.hole_of)
+            patches=ctx.scene.patches, hole_pins=f.hole_of, hardware=ctx.hardware)
     return ctx.capped_scene
 
 
@@ -677,7 +705,10 @@ def threshold(ctx: Context) -> CheckResult:
             got = "no contact" if cap is None else f"{cap / (qc * ctx.scale):.3g} Q_capped F"
             line += f" (where it settled its pins resist {got}: something else holds it)"
     reasons = (((Reason.CAPPED_SLIP,) if not hold.held else ())
-               + ((Reason.THRESHOLD,) if slip.held and not reseated else ()))
+               + ((Reason.THRESHOLD,) if slip.held and not reseated else ())
+               + ((Reason.HARDWARE_CONTACT,) if hold.touched else ()))
+    if hold.touched:
+        line += f"   at 0.95 the part touched {', '.join(hold.touched)}"
     notes = ()
     if reseated:
         notes = ("under 1.05 Q_capped F the part re-seated on its pins instead of slipping: the "
@@ -741,12 +772,15 @@ def controls(ctx: Context) -> CheckResult:
             patches[i] = contact_patches(ctx.part, pts[[i]], nrm[[i]], [tip], [tri])[0]
             sc = assemble_scene(ctx.part, ctx.pieces, pts, nrm, mass=ctx.mass, force=ctx.force,
                                 pin_radii=f.pin_radii, stiffening=ctx.settings.stiffening,
-                                patches=patches, hole_pins=f.hole_of)
+                                patches=patches, hole_pins=f.hole_of, hardware=ctx.hardware)
             trials.append(_control(ctx, sc, f"moved_{f.names[i]}_to_{tri}", pts, nrm))
     else:
         trials.append(_control(ctx, ctx.subscene(list(range(f.count))), "escape", f.points, f.normals))
     held = [t.kind for t in trials if t.held]
     line = f"{len(trials) - len(held)}/{len(trials)} moved ({', '.join(t.kind for t in trials)})"
+    stopped = [f"{t.kind} by {', '.join(t.touched)}" for t in trials if t.held and t.touched]
+    if stopped:  # a support stood where the broken fixture let the part go
+        line += f"; held by the hardware: {'; '.join(stopped)}"
     if redundant:
         line += f"; redundant contacts (removing one leaves form closure): {', '.join(redundant)}"
     data = {"redundant": redundant}

@@ -37,6 +37,7 @@ class Reason(enum.Enum):
     BOUND_TOO_LOOSE = "a drift bound exceeds 1 % of the part's size (Q_capped from MuJoCo's contacts is tiny): these settings cannot judge whether the part stays put"
     FREE_MOTION = "the surface admits a motion no frictionless contact resists (a body of revolution): no fixture of this kind holds the real part"
     FACETS_ONLY = "the contacts hold the mesh's facets, not the real part: with the normals of the smooth surface the facets stand for, they leave a motion free or nearly so (a round rim's facets stop a turn the real rim does not); locate it on flat faces or in its holes"
+    HARDWARE_CONTACT = "in a trial that must hold, the part touched a piece of the built fixture (a support or the plate): it was held by the hardware, not by its pins alone"
     SIM_WARNING = "MuJoCo raised a warning during a trial"
     ACCURACY_MISMATCH = "displacing the locators in MuJoCo moved the part differently from G^-1 dh (or the swapped-G control was not caught): the accuracy figures are not confirmed"
 
@@ -53,7 +54,8 @@ class Reason(enum.Enum):
 REASON_ORDER = (
     Reason.QUALITY_MISMATCH, Reason.NOT_FORM_CLOSURE, Reason.FREE_MOTION, Reason.FACETS_ONLY,
     Reason.NOT_SIMULABLE, Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
-    Reason.NOT_BUILDABLE, Reason.NOT_LOCATED, Reason.BOUND_TOO_LOOSE, Reason.RIGID_DRIFT,
+    Reason.NOT_BUILDABLE, Reason.NOT_LOCATED, Reason.BOUND_TOO_LOOSE, Reason.HARDWARE_CONTACT,
+    Reason.RIGID_DRIFT,
     Reason.CAPPED_SLIP, Reason.THRESHOLD, Reason.ACCURACY_MISMATCH,
 )
 

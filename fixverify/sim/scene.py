@@ -43,7 +43,9 @@ from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec
 from .patches import contact_patches
 
 __all__ = [
-    "Scene", "SimSettings", "assemble_scene", "build_scene", "quality_sim", "sim_settings",
+    "Scene", "SimSettings", "assemble_scene", "build_scene", "fixture_scene", "hardware_contacts",
+    "quality_sim",
+    "sim_settings",
     "write_scene",
 ]
 
@@ -97,6 +99,9 @@ GRAVITY = 9.81
 SOLVER_TOLERANCE = 1e-12
 #: Colour of a fixture's pin in the scene.
 PIN_RGBA = (0.85, 0.2, 0.15, 1.0)
+#: A built fixture's plate and supports (fixverify build), in the viewer's group 4.
+HARDWARE_RGBA = (0.65, 0.67, 0.7, 1.0)
+HARDWARE_GROUP = 4
 #: Colour of the contacts' patches (hidden in MuJoCo's viewer unless group 3 is shown).
 PATCH_RGBA = (0.2, 0.6, 0.3, 1.0)
 PATCH_GROUP = 3
@@ -178,6 +183,11 @@ class Scene:
     stray: tuple = ()
     #: each contact's patch of the part's surface, the one its tip collides with
     patches: tuple = ()
+    #: a built fixture's plate and supports in the scene (fixverify build): geom id -> the
+    #: piece's name; they collide with the part's convex pieces
+    hardware: dict = field(default_factory=dict)
+    #: pieces of hardware touching the part at rest: (name, world point (3,), distance)
+    hardware_touching: tuple = ()
 
     @property
     def xml(self) -> str:
@@ -196,7 +206,8 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
 
 def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
           gravity: bool, inertia: np.ndarray, patches, clamps=(),
-          clamp_mass: float | None = None, pin_radii=None, hole_pins=()) -> mujoco.MjSpec:
+          clamp_mass: float | None = None, pin_radii=None, hole_pins=(),
+          hardware=()) -> mujoco.MjSpec:
     """The scene's MjSpec (module doc): options and contact defaults, the part body with
     its pieces and the contacts' patches, a fixed pin or a plunger per contact, each tip
     paired with its patch, the plungers' actuators; each pin in a hole drawn along the
@@ -233,7 +244,25 @@ def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: b
         out = np.asarray(hp.hole.entry) - np.asarray(hp.hole.direction) * (PIN_LENGTH * hp.pin_radius)
         add_pin(spec.worldbody, hp.tip, out, radius=hp.pin_radius, rgba=PIN_RGBA,
                 shaft=f"hole_pin{j}")
+    for j, piece in enumerate(p for p in hardware if p.kind != "pin"):
+        _hardware_geom(spec.worldbody, f"hw{j}", piece, s)
     return spec
+
+
+def _hardware_geom(body, name: str, piece, s: SimSettings) -> None:
+    """A built fixture's plate or support as a fixed geom that the part's convex pieces
+    collide with (the pins are the scene's own fixtures)."""
+    g = body.add_geom()
+    g.name = name
+    g.type = mujoco.mjtGeom.mjGEOM_BOX if piece.shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+    g.size = list(piece.half) if piece.shape == "box" else [piece.half[0], piece.half[2], 0.0]
+    g.pos = list(piece.centre)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(piece.axes, dtype=np.float64).reshape(-1))
+    g.quat = q
+    g.rgba = HARDWARE_RGBA
+    g.group = HARDWARE_GROUP
+    g.contype, g.conaffinity, g.margin, g.gap = 0, 1, 0.0, s.margin
 
 
 def _unique(hole_pins) -> list:
@@ -373,6 +402,23 @@ def sim_contacts(scene: Scene):
     return np.array(pts).reshape(-1, 3), np.array(nrm).reshape(-1, 3), np.array(who, dtype=int)
 
 
+def hardware_contacts(scene: Scene) -> list:
+    """(geom, world point (3,), distance) of every contact of the part with a piece of a
+    built fixture's hardware now."""
+    m, d = scene.model, scene.data
+    out = []
+    for i in range(d.ncon):
+        con = d.contact[i]
+        g1, g2 = int(con.geom1), int(con.geom2)
+        g = g1 if g1 in scene.hardware else g2 if g2 in scene.hardware else None
+        other = g2 if g == g1 else g1
+        if g is None or m.geom_bodyid[other] != scene.part_body:
+            continue
+        if con.dist <= GAP_BOUND * scene.settings.size:
+            out.append((g, np.array(con.pos), float(con.dist)))
+    return out
+
+
 def stray_contacts(scene: Scene, points, radii) -> tuple:
     """Contacts of a fixture with the part other than its planned one (module doc):
     every contact of a pin's body, and tip contacts farther than STRAY_RADII r from the
@@ -421,6 +467,7 @@ def assemble_scene(
     triangles=None,
     patches=None,
     hole_pins=None,
+    hardware=None,
 ) -> Scene:
     """Compile the scene for a part, its convex pieces and a contact set (low level).
 
@@ -458,6 +505,9 @@ def assemble_scene(
         (:class:`fixverify.geometry.holes.HolePin`), or None for a pin on a face. A hole
         contact's patch is the plane of the hole's cylinder at it, its tip has no shaft of
         its own, and the pin is drawn along the hole's axis.
+    hardware : sequence of Piece, optional
+        A built fixture's pieces (:mod:`fixverify.planning.hardware`): its plate and
+        supports collide with the part's convex pieces (its pins are the fixtures).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -476,13 +526,18 @@ def assemble_scene(
         gaps = np.zeros(len(points))
     spec = _spec(part, pieces, s, centres, normals, capped, gravity, inertia, patches,
                  clamps=tuple(int(k) for k in clamps), clamp_mass=clamp_mass,
-                 pin_radii=pin_radii, hole_pins=holes)
+                 pin_radii=pin_radii, hole_pins=holes, hardware=tuple(hardware or ()))
     m = compile_spec(spec)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     fixture_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"fixture{k}") for k in range(len(points))]
     scene = Scene(spec, m, d, s, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "part"),
                   fixture_geoms, centres, normals, capped, gaps=gaps, patches=tuple(patches))
+    named = [p for p in (hardware or ()) if p.kind != "pin"]
+    scene.hardware = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"hw{j}"): p.name
+                      for j, p in enumerate(named)}
+    scene.hardware_touching = tuple(
+        (scene.hardware[g], pos, dist) for g, pos, dist in hardware_contacts(scene))
     sp, sn, sk = sim_contacts(scene)
     scene.sim_points, scene.sim_normals, scene.sim_fixture = sp, sn, sk
     if len(sk):
@@ -533,6 +588,26 @@ def build_scene(
     return assemble_scene(part, pieces, plan.points, plan.normals, mass=mass, force=force,
                           capped=capped, gravity=gravity, pin_radii=plan.pin_radii,
                           hole_pins=plan.hole_of or None)
+
+
+def fixture_scene(fixture, *, hardware=(), mass: float | None = None, density: float = 1000.0,
+                  force: float | None = None, coacd=None, use_cache: bool = True) -> Scene:
+    """The rigid scene of a fixture (a designer's, or a plan's through
+    ``fixture_from_plan``) with a built fixture's ``hardware`` standing in it (the
+    :class:`~fixverify.planning.hardware.Build`'s pieces): what ``fixverify build`` writes
+    as DIR/scene.xml."""
+    from ..geometry.decompose import CoacdOptions, decompose_part
+
+    part = fixture.part
+    if coacd is None and fixture.coacd:
+        coacd = CoacdOptions.from_dict(fixture.coacd)
+    pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
+    mass = density * part.volume if mass is None else mass
+    return assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass,
+                          force=GRAVITY * mass if force is None else force,
+                          pin_radii=fixture.pin_radii, triangles=fixture.triangles,
+                          hole_pins=fixture.hole_of or None,
+                          hardware=tuple(getattr(hardware, "pieces", hardware) or ()))
 
 
 def quality_sim(scene: Scene, lam: float, reference):

@@ -189,7 +189,7 @@ def _check_options(trials, scale, density, mass) -> None:
 
 def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gravity, coacd,
              use_cache, locator_tolerance, prove_accuracy, progress,
-             simulate_always: bool = False) -> Context:
+             simulate_always: bool = False, hardware=()) -> Context:
     part = fixture.part
     ratio = fixture.mesh.get("free_motion_ratio")
     if not isinstance(ratio, (int, float)):  # fixture files, and plans from before the ratio
@@ -206,7 +206,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
                              "skipped": "the contacts are not form closure: no trial runs"}
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
                            gravity=gravity, pin_radii=fixture.pin_radii, triangles=fixture.triangles,
-                           hole_pins=fixture.hole_of,
+                           hole_pins=fixture.hole_of, hardware=hardware,
                            stiffening=stiffness_for(fixture, part, mass, force, scale, gravity))
     total = 2 * trials + 3 + fixture.count + (6 * 2 + 4 if prove_accuracy else 0)
     done = [0]
@@ -219,7 +219,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
     ctx = Context(fixture, part, pieces, mass, force, gravity, scale, trials,
                   np.random.default_rng(seed), scene,
                   quality_sim(scene, fixture.lam, fixture.reference_point), float(ratio),
-                  locator_tolerance, prove_accuracy, tick, dinfo)
+                  locator_tolerance, prove_accuracy, tick, dinfo, hardware=tuple(hardware))
     return ctx
 
 
@@ -240,6 +240,7 @@ def verify(
     prove_accuracy: bool = False,
     simulate_always: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    hardware=None,
 ) -> Report:
     """Verify a plan or a designer's fixture in MuJoCo physics (module doc).
 
@@ -274,6 +275,10 @@ def verify(
         ``scripts/validate_verifier.py``. The verdict still counts every check.
     progress : callable(done, total), optional
         Called after every trial.
+    hardware : Build or sequence of Piece, optional
+        A built fixture (:func:`fixverify.planning.hardware.build_fixture`): its plate and
+        supports stand in every scene, colliding with the part; a trial that must hold
+        fails when the part touches one (reason ``hardware_contact``).
 
     Returns
     -------
@@ -296,7 +301,8 @@ def verify(
     ctx = _context(fixture, force=force, mass=mass, density=density, trials=trials, seed=seed,
                    scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
                    locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,
-                   progress=progress, simulate_always=simulate_always)
+                   progress=progress, simulate_always=simulate_always,
+                   hardware=tuple(getattr(hardware, "pieces", hardware) or ()))
     ctx.simulate_always = bool(simulate_always)
     seconds = {"setup": time.perf_counter() - t0}
     results = []
