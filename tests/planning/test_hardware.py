@@ -98,3 +98,14 @@ def test_the_files_a_toolmaker_gets(plate, tmp_path):
 
         back = import_step(out["fixture.step"])
         assert len(back.solids()) == len(b.pieces) + 1  # one solid per piece, and the part
+
+
+@pytest.mark.parametrize("name", ["bracket_fixture.toml", "block_fixture.toml"])
+def test_the_bundled_3_2_1_fixtures_build_and_lift_off_their_rests(name):
+    f = fixverify.read_fixture(fixverify.bundled(name))
+    b = build_fixture(f)
+    assert b.ok, (b.interferences, b.loading_tried)
+    np.testing.assert_allclose(b.up, [0, 0, 1])
+    np.testing.assert_allclose(b.loading, [0, 0, 1])
+    rests = [p for p in b.pieces if p.kind == "post"]
+    assert {p.carries for p in rests} == {"A1", "A2", "A3"}  # the rests stand on posts
