@@ -491,6 +491,7 @@ def cmd_build(a) -> int:
 
     fixture = _fixture_of(a.target)
     build = build_fixture(fixture, Catalogue.read(a.catalogue))
+    fixture = build.fixture_of(fixture)  # a plan's contacts get the roles its loading needs
     files = write_build(a.output, fixture, build)
     report = None
     if not a.no_verify:  # the fixture verified with its hardware in the scene

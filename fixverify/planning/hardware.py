@@ -231,10 +231,19 @@ class Build:
     clearances: dict = field(default_factory=dict)
     interferences: tuple[str, ...] = ()
     catalogue: Catalogue = field(default_factory=Catalogue)
+    #: the roles the build gave a fixture that had none (a plan's): the contacts that
+    #: must retract for the loading direction are its clamps; empty: the fixture's own
+    roles: tuple = ()
 
     @property
     def ok(self) -> bool:
         return not self.interferences and self.loading is not None
+
+    def fixture_of(self, fixture):
+        """``fixture`` with the roles the build chose for it (unchanged when none)."""
+        from dataclasses import replace
+
+        return replace(fixture, roles=tuple(self.roles)) if self.roles else fixture
 
     def as_dict(self, scale: float = 1.0, unit: str = "m") -> dict:
         return {"format": "fixverify.build/1", "unit": unit, "up": list(self.up),
@@ -660,28 +669,70 @@ def _swept_hits(part, rays, pts, pieces, by_name, u, travel, cat) -> str | None:
     return None
 
 
+def _roles_for_loading(fixture, u: np.ndarray):
+    """Roles that let the part load along ``u`` (a fixture with none given, a plan's):
+    the face contacts whose inward normal points against ``u`` become clamps (they
+    retract), and the six best-conditioned of the rest locate; None when a pin in a hole
+    stands against ``u`` or the rest cannot locate the part."""
+    from ..geometry.locating import choose_locators
+
+    against = [k for k in range(fixture.count) if fixture.normals[k] @ u < -1e-6]
+    if any(fixture.hole_pin(k) is not None for k in against) or fixture.count - len(against) < 6:
+        return None
+    try:
+        loc = choose_locators(fixture.points, fixture.normals, fixture.reference_point,
+                              fixture.part.rho, clamps=against)
+    except ValueError:
+        return None
+    g = np.linalg.svd(np.hstack([fixture.normals[list(loc)],
+                                 np.cross(fixture.points[list(loc)] - fixture.reference_point,
+                                          fixture.normals[list(loc)]) / fixture.part.rho]),
+                      compute_uv=False)
+    if g[-1] < 1e-9 * g[0]:
+        return None  # the rest leave a motion free: they do not locate
+    return tuple("locator" if k in loc else "clamp" for k in range(fixture.count))
+
+
 def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     """The hardware of ``fixture`` (a :class:`~fixverify.planning.fixture.Fixture`: a
-    designer's, or a plan's through ``fixture_from_plan``): module doc."""
+    designer's, or a plan's through ``fixture_from_plan``): module doc. A fixture without
+    roles (a plan's) gets the roles that let it load along the pose's up, where some do:
+    the contacts that push against that direction become the clamps."""
     cat = catalogue or Catalogue.read()
+    if not any(fixture.roles):
+        for k in (2, 0, 1):
+            for sgn in (1.0, -1.0):
+                up = np.eye(3)[k] * sgn
+                roles = _roles_for_loading(fixture, up)
+                if roles is None:
+                    continue
+                from dataclasses import replace
+
+                built = _build(replace(fixture, roles=roles), cat, first_up=up)
+                if built.ok:
+                    return replace(built, roles=roles)
+    return _build(fixture, cat)
+
+
+def _build(fixture, cat: Catalogue, first_up=None) -> Build:
+    """:func:`build_fixture` with the fixture's roles as they are; ``first_up`` tried first."""
     part = fixture.part
     pins = _pins(fixture)
     gauge = _Clearance(part, pins, cat)
     best = None
-    for k in (2, 0, 1):
-        for s in (-1.0, 1.0):
-            up = np.eye(3)[k] * -s  # +z up first (the CAD's own), then the other axes
-            pieces, top, posts, arms, frame = _supports(part, pins, up, cat, gauge)
-            pieces = [_plate(part, pieces, top, frame, cat)] + pieces
-            clear, faults = _interferences(part, pieces, gauge)
-            score = (len(faults), -posts, arms)
-            if best is None or score < best[0]:
-                best = (score, up, pieces, clear, faults)
-            if not faults and arms == 0 and posts == sum(p.axis @ up < 0 for p in pins):
-                break  # nothing better to find: every downward pin on a post, no arm
-        else:
-            continue
-        break
+    ups = [np.eye(3)[k] * sgn for k in (2, 0, 1) for sgn in (1.0, -1.0)]  # +z first: the CAD's
+    if first_up is not None:
+        ups = [first_up] + [u for u in ups if not np.allclose(u, first_up)]
+    for up in ups:
+        pieces, top, posts, arms, frame = _supports(part, pins, up, cat, gauge)
+        pieces = [_plate(part, pieces, top, frame, cat)] + pieces
+        clear, faults = _interferences(part, pieces, gauge)
+        score = (len(faults), -posts, arms)
+        if best is None or score < best[0]:
+            best = (score, up, pieces, clear, faults)
+        if not faults and (first_up is not None or (
+                arms == 0 and posts == sum(p.axis @ up < 0 for p in pins))):
+            break  # nothing better to find (or the pose the roles were chosen for)
     _, up, pieces, clear, faults = best
     loading, tried = _loading(part, fixture, pieces, pins, up, cat)
     return Build(tuple(map(float, up)), tuple(pieces), loading, tried, clear, tuple(faults), cat)

@@ -109,3 +109,18 @@ def test_the_bundled_3_2_1_fixtures_build_and_lift_off_their_rests(name):
     np.testing.assert_allclose(b.loading, [0, 0, 1])
     rests = [p for p in b.pieces if p.kind == "post"]
     assert {p.carries for p in rests} == {"A1", "A2", "A3"}  # the rests stand on posts
+
+
+def test_a_plans_clamps_are_the_contacts_its_loading_direction_needs_to_retract():
+    from fixverify.planning.files import part_for_plan
+    from fixverify.planning.fixture import fixture_from_plan
+
+    p = fixverify.plan(fixverify.bundled("bracket.stl"), kicks=2)
+    f = fixture_from_plan(p, part_for_plan(p))
+    b = build_fixture(f)
+    assert b.ok and b.roles, b.loading_tried
+    u = np.asarray(b.loading)
+    against = {k for k in range(f.count) if f.normals[k] @ u < -1e-6}
+    assert against and {k for k, r in enumerate(b.roles) if r == "clamp"} >= against
+    assert b.fixture_of(f).locators_and_clamps()[1] == tuple(
+        k for k, r in enumerate(b.roles) if r == "clamp")
