@@ -15,13 +15,16 @@ the symmetry. Here the planner builds that fixture:
    lever), then the round pin in the larger hole, then by the holes' order; the first
    HOLE_PAIRS are tried.
 2. **Face contacts** (:func:`add_and_swap`): the pins' six wall contacts are kept, and
-   FACE_CONTACTS contacts on the faces are added one at a time where they raise the Q of
-   the whole set most, from a pool of POOL contactable triangles drawn with the plan's
-   seed (each at its barycentre, with the plan's pin; two face pins keep their radii apart
-   and a face pin keeps its radius clear of a pin's hole); then each is swapped for the
-   pool's best while a swap raises Q, at most SWAP_PASSES passes. Four contacts are what
-   the three rests and a clamp of the classic layout need beside the pins' three held
-   directions; Q chooses where they go.
+   three rests (inward normals within REST_DEG of the pins' way into their holes: they
+   push the part onto the pins' base) and a clamp (pushing back) are added one at a time
+   where they raise the Q of the whole set most, from a pool of POOL contactable
+   triangles drawn with the plan's seed (each at its barycentre, with the plan's pin; two
+   face pins keep their radii apart and a face pin keeps its radius clear of a pin's
+   hole); then each is swapped for its pool's best while a swap raises Q, at most
+   SWAP_PASSES passes. That is the classic layout: the rests hold the axis's tilt, the
+   clamp holds the part down, and the part lifts off its rests and pins along the pins'
+   axis once the clamp retracts (``fixverify build``). Where no pair of holes has such
+   faces, four face contacts go wherever Q likes.
 3. **The best pair** by Q (ties to the earlier pair) is the layout.
 
 Q is the same wrench-space Q as any plan's (the ten contacts' positive hull), so a layout
@@ -45,12 +48,18 @@ __all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "add_and_swap", "hole_pa
 
 #: Pairs of holes tried (the farthest apart first).
 HOLE_PAIRS = 4
-#: Contacts on the faces beside the two pins.
-FACE_CONTACTS = 4
+#: Contacts on the faces beside the two pins: RESTS pushing the part along the pins' way
+#: into their holes and CLAMPS pushing it back (the classic layout, which a base plate
+#: holds and the part lifts off), or, where no pair of holes allows that, FACE_CONTACTS
+#: anywhere Q likes.
+RESTS, CLAMPS = 3, 1
+FACE_CONTACTS = RESTS + CLAMPS
+#: A rest's (a clamp's) inward normal within this angle of the pins' way in (out).
+REST_DEG = 10.0
 #: Candidate triangles for the face contacts (drawn with the plan's seed).
 POOL = 250
 #: Passes of swaps over the face contacts, at most.
-SWAP_PASSES = 3
+SWAP_PASSES = 10
 #: Two hole axes are parallel within this angle (degrees): both pins stand on one base.
 PARALLEL_DEG = 1.0
 
@@ -64,6 +73,7 @@ class HoleLayout:
     faces: np.ndarray  # (m,) int64 triangles
     quality: float
     tried: tuple[dict, ...]
+    classic: bool = True  # three rests and a clamp (else the face contacts Q chose freely)
 
 
 def _ends(h: Hole) -> list[Hole]:
@@ -115,15 +125,48 @@ def _clear_of_pins(points: np.ndarray, radii: np.ndarray, pins, scale: float) ->
     return ok
 
 
+def _spread(rests: np.ndarray, clamps: np.ndarray, points: np.ndarray, radii: np.ndarray,
+            axis) -> list[int] | None:
+    """A start for the classic layout's swaps: three rests spread widest across the pins'
+    axis (the first farthest from the rests' middle, the second farthest from it, the
+    third making the largest triangle) and the clamp nearest the middle of their triangle;
+    None when a pool has too few places. (A greedy start from no contacts adds the rests
+    while the set has no closure yet, guided by nothing, and the swaps then keep two rests
+    side by side: a quarter of the Q of a spread layout on the corpus plate.)"""
+    if len(rests) < RESTS or len(clamps) < CLAMPS:
+        return None
+    a = np.asarray(axis, dtype=np.float64)
+    flat = points[rests] - np.outer(points[rests] @ a, a)  # across the axis
+    mid = flat.mean(axis=0)
+    i = int(np.argmax(np.linalg.norm(flat - mid, axis=1)))
+    j = int(np.argmax(np.linalg.norm(flat - flat[i], axis=1)))
+    k = int(np.argmax(np.linalg.norm(np.cross(flat[j] - flat[i], flat - flat[i]), axis=1)))
+    chosen = [int(rests[i]), int(rests[j]), int(rests[k])]
+    if len(set(chosen)) < RESTS:
+        return None
+    centre = flat[[i, j, k]].mean(axis=0)
+    room = spaced(clamps, points, chosen, radii)
+    if not len(room):
+        return None
+    cflat = points[room] - np.outer(points[room] @ a, a)
+    return chosen + [int(room[int(np.argmin(np.linalg.norm(cflat - centre, axis=1)))])]
+
+
 def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: np.ndarray,
-                 cur, extra: int, passes: int, fixed: np.ndarray | None = None):
+                 cur, extra: int, passes: int, fixed: np.ndarray | None = None, slots=None):
     """(contacts, Q): ``extra`` contacts added to ``cur`` one at a time, each where it
     raises Q most (Q of the ``fixed`` wrenches (m, 6) and the contacts' ``wall`` rows),
     then each contact swapped for the pool's best while a swap raises Q, at most
-    ``passes`` passes; every pin keeps ``radii`` apart (:func:`spaced`). Q compared after
-    rounding to EQUAL_Q_RTOL, ties to the pool's order. None for the contacts when the
-    pool has no room for the next one (how many there were is ``len(cur)``)."""
+    ``passes`` passes; every pin keeps ``radii`` apart (:func:`spaced`). Contact i comes
+    from ``slots[i]`` when given (one pool for each contact of ``cur`` and each added),
+    else from ``pool``. Q compared after rounding to EQUAL_Q_RTOL, ties to the pool's
+    order. None for the contacts when a pool has no room for the next one (how many there
+    were is ``len(cur)``)."""
     fixed = np.zeros((0, 6)) if fixed is None else fixed
+    slots = [pool] * (len(cur) + extra) if slots is None else list(slots)
+
+    def pool_of(i: int) -> np.ndarray:
+        return slots[i]
 
     def best(base, cand):
         q = np.array([quality_of_wrenches(np.vstack([fixed, wall[base + [int(t)]]])) for t in cand])
@@ -133,7 +176,7 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
 
     cur = [int(t) for t in cur]
     for _ in range(extra):
-        cand = spaced(pool, points, cur, radii)
+        cand = spaced(pool_of(len(cur)), points, cur, radii)
         if not len(cand):
             return None, len(cur)
         cur.append(best(cur, cand)[0])
@@ -142,7 +185,7 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
         changed = False
         for i in range(len(cur)):
             others = cur[:i] + cur[i + 1:]
-            cand = spaced(pool, points, others, radii)
+            cand = spaced(pool_of(i), points, others, radii)
             if not len(cand):
                 continue
             t, q = best(others, cand)
@@ -176,19 +219,31 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     where = np.flatnonzero(allowed)
     rng = np.random.default_rng([seed, 22])
     pool_all = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
+    normals = frame[1]
+    cos_rest = math.cos(math.radians(REST_DEG))
     tried, best = [], None
-    for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
-        pins = _pins(round_hole, diamond_hole)
-        pts = np.vstack([p.contacts()[0] for p in pins]) / scale
-        nrm = np.vstack([p.contacts()[1] for p in pins])
-        fixed = contact_wrenches(pts, nrm, lam, reference)
-        pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
-        faces, q = add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS, SWAP_PASSES,
-                                fixed)
-        tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
-                      "quality": None if faces is None else float(q)})
-        if faces is not None and (best is None or q > best[2]):
-            best = (pins, np.array(faces, dtype=np.int64), float(q))
+    for classic in (True, False):  # three rests and a clamp; else wherever Q likes
+        for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
+            pins = _pins(round_hole, diamond_hole)
+            pts = np.vstack([p.contacts()[0] for p in pins]) / scale
+            nrm = np.vstack([p.contacts()[1] for p in pins])
+            fixed = contact_wrenches(pts, nrm, lam, reference)
+            pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
+            if classic:  # rests push the part along the pins' way in, the clamp back
+                along = normals[pool] @ np.asarray(round_hole.direction)
+                slots = [pool[along >= cos_rest]] * RESTS + [pool[along <= -cos_rest]] * CLAMPS
+                start = _spread(slots[0], slots[-1], centroids, radii, round_hole.direction)
+                faces, q = (None, 0) if start is None else add_and_swap(
+                    wall, pool, centroids, radii, start, 0, SWAP_PASSES, fixed, slots)
+            else:
+                faces, q = add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS,
+                                        SWAP_PASSES, fixed)
+            tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
+                          "classic": classic, "quality": None if faces is None else float(q)})
+            if faces is not None and q > 0 and (best is None or q > best[2]):
+                best = (pins, np.array(faces, dtype=np.int64), float(q), classic)
+        if best is not None:
+            break
     if best is None:
         return None
-    return HoleLayout(best[0], best[1], best[2], tuple(tried))
+    return HoleLayout(best[0], best[1], best[2], tuple(tried), best[3])

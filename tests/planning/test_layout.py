@@ -39,7 +39,7 @@ def test_pairs_are_parallel_entered_from_one_side_and_farthest_first():
 def test_the_flange_no_face_fixture_holds_plans_on_its_holes():
     # close to a body of revolution: its faces admit a free turn; its holes do not
     p = _quiet_plan(os.path.join(CORPUS, "flange.step"), kicks=0, max_visits=300)
-    assert p.pins["layout"] == "face and two holes" and p.form_closure and p.quality > 0.2
+    assert p.pins["layout"] == "face and two holes" and p.form_closure and p.quality > 0.15
     assert len(p.contacts) == 10
     assert p.contact_names == ["c1", "c2", "c3", "c4", "P1.1", "P1.2", "P1.3", "P1.4", "P2.1", "P2.2"]
     kinds = [h["pin"] for h in p.pins["hole_pins"]]
