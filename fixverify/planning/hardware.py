@@ -362,6 +362,15 @@ def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[
                                 [c[0] + w / 2, c[1] + w / 2, top + height], frame, pin.name)])
     if vertical > -cos_post:  # a tower beside the part, an arm over it to the pin
         ways.append([stem] + _arm(part, pin, e, frame, top, cat))
+        if vertical > cos_post:  # a pin pointing up: its hanger above whatever rises under it
+            verts = part.vertices @ frame
+            under = np.all(np.abs(verts[:, :2] - e[:2]) < w / 2 + cat.clearance, axis=1)
+            rise = float(verts[under, 2].max()) + 2 * cat.clearance if under.any() else e[2]
+            if rise > e[2]:  # lengthen the pin (a swing clamp's longer spindle) to clear it
+                longer = L + (rise - e[2]) / vertical
+                end = pin.start + pin.axis * longer
+                ways.append([_cylinder(f"pin {pin.name}", "pin", pin.tip, end, r, pin.name, retract)]
+                            + _arm(part, pin, frame.T @ end, frame, top, cat))
     return ways
 
 
@@ -522,6 +531,29 @@ def _plate(part: Part, pieces, top: float, frame: np.ndarray, cat: Catalogue) ->
                 frame)
 
 
+def _swept_points(part: Part, hole_pins) -> np.ndarray:
+    """(n, 3) the part's points the loading sweep moves: its vertices and barycentres, a
+    pin's hole's wall put on the hole's own cylinder (the CAD's bore is round: its facets'
+    centres, and the vertices remeshing put on their chords, stand inside it)."""
+    walls = np.zeros(part.triangle_count, bool)
+    for hp in hole_pins:
+        walls[list(hp.hole.triangles)] = True
+    on_wall = np.zeros(len(part.vertices), bool)
+    on_wall[np.unique(part.faces[walls])] = True
+    keep = np.ones(part.triangle_count, bool)
+    keep[walls] = False
+    pts = [part.vertices[~on_wall], part.vertices[part.faces[keep]].mean(axis=1)]
+    for hp in hole_pins:
+        v = part.vertices[np.unique(part.faces[list(hp.hole.triangles)])]
+        e, a = np.asarray(hp.hole.entry), np.asarray(hp.hole.direction)
+        rel = v - e
+        axial = np.outer(rel @ a, a)
+        radial = rel - axial
+        pts.append(e + axial + radial * (hp.hole.radius / np.maximum(
+            np.linalg.norm(radial, axis=1, keepdims=True), 1e-300)))
+    return np.vstack(pts)
+
+
 def _part_points(part: Part, skip=()) -> np.ndarray:
     """(n, 3) the part's vertices and the barycentres of its triangles but ``skip``."""
     keep = np.ones(part.triangle_count, bool)
@@ -604,8 +636,7 @@ def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat:
     away = _away_from(fixture.normals[list(loc)])
     if away is not None and max(abs(away @ d) for d in dirs) < 1 - 1e-9:
         dirs.append(away)  # an oblique way out: e.g. off a 3-2-1's three faces at once
-    walls = [t for hp in fixture.hole_pins for t in hp.hole.triangles]
-    pts = _part_points(part, walls)  # a bore's facets' centres stand inside its circle
+    pts = _swept_points(part, fixture.hole_pins)
     rays = RayCaster(part)
     clamps = {p.name for p in pins if p.clamp}
     # a clamp's pin retracts into its support and an arm over the part swings clear; its
