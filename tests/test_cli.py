@@ -137,3 +137,23 @@ def test_plan_contacts_option(small_cube_stl, tmp_path, capsys):
     assert len(json.loads(out.read_text())["contacts"]) == 9
     r = run_cli("plan", small_cube_stl, "--contacts", "5", "-q")
     assert r.returncode == 2 and "contacts=5" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_build_writes_the_toolmakers_files_and_says_how_the_part_loads(tmp_path):
+    out = tmp_path / "built"
+    r = run_cli("build", BLOCK_FIXTURE, "-o", str(out), "--no-verify", "-q")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "loading   along (+0, +0, +1), clamps retracted" in r.stdout
+    for name in ("build.json", "fixture.glb", "fixture.png"):
+        assert (out / name).is_file(), name
+    from fixverify.report.build import cad_available
+
+    assert (out / "fixture.step").is_file() == cad_available()
+    doc = json.loads((out / "build.json").read_text())
+    assert doc["unit"] == "mm" and doc["interferences"] == [] and doc["loading_direction"] == [0.0, 0.0, 1.0]
+    bad = tmp_path / "kit.toml"
+    bad.write_text('format = "fixverify.catalogue/1"\n[plate]\nthickness = 0\n')
+    r = run_cli("build", BLOCK_FIXTURE, "-o", str(tmp_path / "x"), "--catalogue", str(bad), "-q")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "[plate] thickness = 0; give a positive number of mm" in r.stderr
+    assert not (tmp_path / "x").exists()  # nothing half-written
