@@ -488,8 +488,9 @@ def cmd_scene(a) -> int:
 def cmd_build(a) -> int:
     from .planning.hardware import Catalogue, build_fixture
     from .report.build import write_build
+    from .sim.verify import as_fixture
 
-    fixture = _fixture_of(a.target)
+    fixture = as_fixture(a.target)
     build = build_fixture(fixture, Catalogue.read(a.catalogue))
     fixture = build.fixture_of(fixture)  # a plan's contacts get the roles its loading needs
     files = write_build(a.output, fixture, build)
@@ -531,19 +532,6 @@ def _kinds(build) -> str:
 
     n = Counter(p.kind for p in build.pieces)
     return ", ".join(f"{v} {k}{'s' if v > 1 else ''}" for k, v in n.items())
-
-
-def _fixture_of(path: str):
-    """A plan file or a fixture file, as a Fixture."""
-    if path.lower().endswith(".toml"):
-        from .planning.fixture import read_fixture
-
-        return read_fixture(path)
-    from .planning.files import part_for_plan, read_plan
-    from .planning.fixture import fixture_from_plan
-
-    plan = read_plan(path)
-    return fixture_from_plan(plan, part_for_plan(plan))
 
 
 def cmd_render(a) -> int:

@@ -32,7 +32,7 @@ import numpy as np
 
 from .mesh import Part, RayCaster, smooth_components
 
-__all__ = ["PIN_CONTACTS", "Hole", "HolePin", "find_holes", "hole_at", "hole_pin"]
+__all__ = ["PIN_CONTACTS", "Hole", "HolePin", "distinct_pins", "find_holes", "hole_at", "hole_pin"]
 
 #: Neighbouring triangles whose normals differ by less than this belong to one smooth
 #: region of a mesh (a CAD export facets a bore at 10-30 degrees a facet; the rim between
@@ -313,6 +313,12 @@ class HolePin:
             raise ValueError(f"not a pin in a hole: {d!r}")
         return cls(str(d["name"]), d["pin"], hole, float(d["pin_radius"]), float(d["engaged"]),
                    tuple(float(x) for x in d["across"]))
+
+
+def distinct_pins(hole_of) -> list[HolePin]:
+    """The distinct pins of a per-contact list (each contact's pin in a hole, or None for a
+    face contact), in order of their first contact."""
+    return list({id(h): h for h in hole_of or () if h is not None}.values())
 
 
 def hole_at(holes: list[Hole], point) -> Hole | None:

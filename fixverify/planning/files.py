@@ -306,7 +306,9 @@ def _check_hole_pins(plan: Plan, part: Part) -> None:
         pins = plan_hole_pins(plan, part)
     except (KeyError, TypeError, ValueError):
         raise PlanFileError("pins.hole_pins: a pin is malformed; re-plan it") from None
-    for p in {id(p): p for p in pins if p is not None}.values():
+    from ..geometry.holes import distinct_pins
+
+    for p in distinct_pins(pins):
         if not p.hole.triangles:
             e = ", ".join(f"{x:.6g}" for x in p.hole.entry)
             raise PlanFileError(f"pin {p.name!r}: the part has no hole of radius {p.hole.radius:.6g} m "

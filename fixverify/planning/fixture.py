@@ -47,7 +47,15 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import PlanFileError
-from ..geometry.holes import PIN_CONTACTS, HolePin, default_across, find_holes, hole_at, hole_pin
+from ..geometry.holes import (
+    PIN_CONTACTS,
+    HolePin,
+    default_across,
+    distinct_pins,
+    find_holes,
+    hole_at,
+    hole_pin,
+)
 from ..geometry.locating import choose_locators
 from ..geometry.mesh import UNITS, Part, load_part
 from ..geometry.remesh import closest_points
@@ -108,11 +116,7 @@ class Fixture:
     @property
     def hole_pins(self) -> tuple[HolePin, ...]:
         """The fixture's pins in holes, each once, in file order."""
-        out: list[HolePin] = []
-        for h in self.hole_of:
-            if h is not None and all(h is not o for o in out):
-                out.append(h)
-        return tuple(out)
+        return tuple(distinct_pins(self.hole_of))
 
     @cached_property
     def wrench_quality(self):
@@ -331,36 +335,30 @@ def _contacts(part: Part, entries: list[_Entry], path: str, units: str) -> _Cont
     pins = _hole_pins(part, [e for e in entries if e.kind == "hole"], path, units)
     snapped, tri, off = _snap(part, faces, path, units) if faces else (
         np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0))
-    out = _Contacts([], [], [], [], [], [], [], [], [])
+    rows = []  # (name, role, point, normal, triangle, radius, offset, normal error, pin)
     face_k = 0
     for e in entries:
         if e.kind == "face":
             n = part.normals[tri[face_k]]
             err = (None if e.normal is None else
                    float(np.degrees(np.arccos(np.clip(e.normal @ n, -1, 1)))))
-            rows = [(e.name, e.role, snapped[face_k], n, int(tri[face_k]), e.radius,
-                     float(off[face_k]), err, None)]
+            rows.append((e.name, e.role, snapped[face_k], n, int(tri[face_k]), e.radius,
+                         float(off[face_k]), err, None))
             face_k += 1
         else:
             hp = pins[e.name]
             pts, nrm = hp.contacts()
             _, wall, _ = closest_points(pts, part.vertices, part.faces)
-            rows = [(f"{e.name}.{j + 1}", None, pts[j], nrm[j], int(wall[j]), hp.pin_radius, 0.0,
-                     None, hp) for j in range(len(pts))]
-        for row in rows:
-            for lst, x in zip((out.names, out.roles, out.points, out.normals, out.triangles,
-                               out.radii, out.offsets, out.errors, out.holes), row):
-                lst.append(x)
-    taken = set()
-    for n in out.names:
-        if n in taken:
-            raise PlanFileError(f"{path}: two contacts are named {n!r} (a hole locator's contacts "
-                                "are named after it, .1 to .4); rename one locator")
-        taken.add(n)
-    return _Contacts(out.names, out.roles, np.array(out.points).reshape(-1, 3),
-                     np.array(out.normals).reshape(-1, 3), np.array(out.triangles, np.int64),
-                     np.array(out.radii, np.float64), np.array(out.offsets, np.float64),
-                     out.errors, out.holes)
+            rows += [(f"{e.name}.{j + 1}", None, pts[j], nrm[j], int(wall[j]), hp.pin_radius, 0.0,
+                      None, hp) for j in range(len(pts))]
+    names, roles, points, normals, triangles, radii, offsets, errors, holes = map(list, zip(*rows))
+    twice = next((n for k, n in enumerate(names) if n in names[:k]), None)
+    if twice is not None:
+        raise PlanFileError(f"{path}: two contacts are named {twice!r} (a hole locator's contacts "
+                            "are named after it, .1 to .4); rename one locator")
+    return _Contacts(names, roles, np.array(points).reshape(-1, 3), np.array(normals).reshape(-1, 3),
+                     np.array(triangles, np.int64), np.array(radii, np.float64),
+                     np.array(offsets, np.float64), errors, holes)
 
 
 def _hole_pins(part: Part, entries: list[_Entry], path: str, units: str) -> dict[str, HolePin]:

@@ -417,6 +417,7 @@ class _Clearance:
         self.tree.init(self.v, self.f)
         self.pins = {p.name: p for p in pins}
         self.spacing = SAMPLE_SPACING * part.size
+        self._seen: dict = {}  # id -> (piece, its measure): the piece kept, so its id stays its
 
     def signed(self, s: np.ndarray) -> np.ndarray:
         """(n,) signed distance of points ``s`` to the part's surface, negative inside:
@@ -436,7 +437,16 @@ class _Clearance:
         return np.where(inside, -d, d)
 
     def of(self, piece: Piece) -> tuple[float, int]:
-        """(least signed distance of its samples to the part, part points inside it)."""
+        """(least signed distance of its samples to the part, part points inside it);
+        once a piece (the layout's choice of ways asks first, the interference check
+        again)."""
+        seen = self._seen.get(id(piece))
+        if seen is not None and seen[0] is piece:
+            return seen[1]
+        self._seen[id(piece)] = (piece, self._measure(piece))
+        return self._seen[id(piece)][1]
+
+    def _measure(self, piece: Piece) -> tuple[float, int]:
         s = piece.samples(self.spacing)
         keep = np.ones(len(self.points), bool)
         if piece.kind == "pin":  # it meets its contact: judge its body beyond the part
@@ -554,11 +564,9 @@ def _swept_points(part: Part, hole_pins) -> np.ndarray:
     return np.vstack(pts)
 
 
-def _part_points(part: Part, skip=()) -> np.ndarray:
-    """(n, 3) the part's vertices and the barycentres of its triangles but ``skip``."""
-    keep = np.ones(part.triangle_count, bool)
-    keep[list(skip)] = False
-    return np.vstack([part.vertices, part.vertices[part.faces[keep]].mean(axis=1)])
+def _part_points(part: Part) -> np.ndarray:
+    """(n, 3) the part's vertices and the barycentres of its triangles."""
+    return np.vstack([part.vertices, part.centroids])
 
 
 def _interferences(part: Part, pieces, gauge: _Clearance):

@@ -456,7 +456,9 @@ def pin_faults(part: Part, points, normals, triangles, radii,
         kind: list[str | None] = [None] * len(hole_of)
         for k, why, what in zip(faces, found, face_kinds):
             faults[k], kind[k] = why, what
-        for hp in {id(h): h for h in hole_of if h is not None}.values():
+        from ..geometry.holes import distinct_pins
+
+        for hp in distinct_pins(hole_of):
             why = hole_pin_fault(part, hp)
             for k, h in enumerate(hole_of):
                 if h is hp and why is not None:

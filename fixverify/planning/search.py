@@ -1288,7 +1288,7 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
     layout = problem.options.contacts.layout
     out = found.outcome
     real = out.closed and out.free_motion is None
-    facets_only = real and len(out.state.cur) == 7 and not _real_part_holds(problem, out.state.cur)
+    facets_only = real and not _real_part_holds(problem, out.state.cur)
     if layout == "faces" or (layout == "auto" and real and not facets_only):
         if facets_only:
             _warn_facets_only(problem)
@@ -1329,15 +1329,14 @@ def _warn_facets_only(problem: SearchProblem) -> None:
 
 
 def _real_part_holds(problem: SearchProblem, cur: np.ndarray) -> bool:
-    """The face set ``cur`` holds on the smooth surface the mesh stands for too (its Q with
-    :func:`fixverify.geometry.surfaces.smooth_normals` at least SMOOTH_Q_SHARE of its Q on
-    the facets), not on a round rim's facets only."""
+    """The search's seven ``cur`` hold on the smooth surface the mesh stands for too (their
+    Q with :func:`fixverify.geometry.surfaces.smooth_normals` at least SMOOTH_Q_SHARE of
+    their Q on the facets), not on a round rim's facets only."""
     from ..geometry.surfaces import smooth_normals
 
     part = problem.part
-    centroids, normals, lam_frame, reference = problem.frame
-    q = _quality7(problem.wall[cur]) if len(cur) == 7 else quality(
-        centroids[cur], normals[cur], lam_frame, reference)
+    centroids, _, lam_frame, reference = problem.frame
+    q = _quality7(problem.wall[cur])
     smooth = smooth_normals(part, part.centroids[cur], cur)
     return quality(centroids[cur], smooth, lam_frame, reference) >= SMOOTH_Q_SHARE * q
 
@@ -1353,10 +1352,11 @@ def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: fl
     centroids, normals, lam_frame, reference = problem.frame
     scale = part.scale if part.unit_vertices is not None else 1.0
     faces = layout.faces
-    hole_pts = np.vstack([p.contacts()[0] for p in layout.pins])
-    hole_nrm = np.vstack([p.contacts()[1] for p in layout.pins])
+    walls_of = [p.contacts() for p in layout.pins]
+    hole_pts = np.vstack([pts for pts, _ in walls_of])
+    hole_nrm = np.vstack([nrm for _, nrm in walls_of])
     _, walls, _ = closest_points(hole_pts, part.vertices, part.faces)
-    owner = [p.name for p in layout.pins for _ in range(len(p.contacts()[0]))]
+    owner = [p for p, (pts, _) in zip(layout.pins, walls_of) for _ in pts]
     wq = assess(np.vstack([centroids[faces], hole_pts / scale]),
                 np.vstack([normals[faces], hole_nrm]), lam_frame, reference)
     contacts = tuple(
@@ -1365,26 +1365,16 @@ def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: fl
     ) + tuple(
         Contact(int(t), tuple(map(float, p)), tuple(float(x) + 0.0 for x in n),
                 *part.surface_of(int(t)), hole=name)
-        for t, p, n, name in zip(walls, hole_pts, hole_nrm, owner)
+        for t, p, n, name in zip(walls, hole_pts, hole_nrm, (o.name for o in owner))
     )
     pins = _pins_summary(problem, found, found.outcome.state.cur, coacd)
     pins["layout"] = "face and two holes"
     pins["hole_pins"] = [p.as_dict() for p in layout.pins]
     pins["hole_pairs_tried"] = list(layout.tried)
     pins["contact_radii"] = ([float(found.radii[t]) * part.scale for t in faces]
-                             + [p.pin_radius for p in layout.pins
-                                for _ in range(len(p.contacts()[0]))])
+                             + [p.pin_radius for p in owner])
     pins.pop("needs_smaller_pin", None)
-    out = found.outcome
-    trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, wq.quality)
-    s = problem.options.search
-    stats = SearchStats(
-        mode=s.mode, seed=s.seed, visits=int(out.visits), changes=out.state.changes,
-        visits_to_90pct=v90, quality_at_10pct=q10, seconds=float(seconds), stop=out.stop,
-        accept=s.accept, sequence=s.sequence, sampling=s.sampling,
-        refine_passes=out.refine_passes, refine_changes=out.refine_changes,
-        quality_after_sweep=out.quality_after_sweep, kicks=int(out.kicks_made),
-        kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled))
+    stats, trace_visit, trace_quality = _search_stats(problem, found.outcome, wq.quality, seconds)
     mesh_info = dict(part.source)
     mesh_info["free_motion_ratio"] = ratio
     return Plan(mesh=mesh_info, lam=float(problem.lam), lam_option=problem.options.objective.lam_option,
@@ -1484,6 +1474,26 @@ def _trace_summary(trace: np.ndarray, visits: int, final_q: float):
     return tvis[change].astype(np.int64), tq[change].astype(np.float64), v90, q10
 
 
+def _search_stats(problem: SearchProblem, out: SearchOutcome, quality_final: float,
+                  seconds: float, slid=None):
+    """(SearchStats, trace visits, trace Q) of the search ``out`` whose plan ends at
+    ``quality_final`` (after the slide ``slid``, when one was made)."""
+    trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, quality_final)
+    s = problem.options.search
+    stats = SearchStats(
+        mode=s.mode, seed=s.seed, visits=int(out.visits), changes=out.state.changes,
+        visits_to_90pct=v90, quality_at_10pct=q10, seconds=float(seconds), stop=out.stop,
+        accept=s.accept, sequence=s.sequence, sampling=s.sampling,
+        refine_passes=out.refine_passes, refine_changes=out.refine_changes,
+        quality_after_sweep=out.quality_after_sweep,
+        kicks=int(out.kicks_made), kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled),
+        slide_steps=0 if slid is None else slid.steps,
+        slid=0 if slid is None else slid.moved,
+        quality_before_slide=None if slid is None else float(slid.quality_before),
+    )
+    return stats, trace_visit, trace_quality
+
+
 def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
                free_motion_ratio: float, pins: dict, goal: dict, seconds: float,
                slid=None) -> Plan:
@@ -1497,19 +1507,7 @@ def _make_plan(problem: SearchProblem, out: SearchOutcome, cur: np.ndarray,
     else:
         cur, at, normal_at = slid.triangles, slid.points, slid.normals
     wq = assess(at, normal_at, lam_frame, reference)
-    trace_visit, trace_quality, v90, q10 = _trace_summary(out.trace, out.visits, wq.quality)
-    s = opts.search
-    stats = SearchStats(
-        mode=s.mode, seed=s.seed, visits=int(out.visits), changes=out.state.changes,
-        visits_to_90pct=v90, quality_at_10pct=q10, seconds=float(seconds), stop=out.stop,
-        accept=s.accept, sequence=s.sequence, sampling=s.sampling,
-        refine_passes=out.refine_passes, refine_changes=out.refine_changes,
-        quality_after_sweep=out.quality_after_sweep,
-        kicks=int(out.kicks_made), kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled),
-        slide_steps=0 if slid is None else slid.steps,
-        slid=0 if slid is None else slid.moved,
-        quality_before_slide=None if slid is None else float(slid.quality_before),
-    )
+    stats, trace_visit, trace_quality = _search_stats(problem, out, wq.quality, seconds, slid)
     metres = at * part.scale if part.unit_vertices is not None else at
     contacts = tuple(
         Contact(int(t), tuple(map(float, p)), tuple(map(float, nv)), *part.surface_of(int(t)))

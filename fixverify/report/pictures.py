@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..atomic import write_atomic
+from ..geometry.holes import distinct_pins
 from ..geometry.mesh import Part
 
 __all__ = ["Picture", "cover_views", "draw_plan", "plot_trace", "render_plan"]
@@ -172,7 +173,7 @@ def drawn_pins(part: Part, plan) -> tuple[np.ndarray, np.ndarray, list]:
     ends = starts - np.asarray(plan.normals) * length
     labels: list = list(fixture_names(plan))
     holes = getattr(plan, "hole_of", ()) or ()
-    for hp in {id(h): h for h in holes if h is not None}.values():
+    for hp in distinct_pins(holes):
         ks = [k for k, h in enumerate(holes) if h is hp]
         entry, out = np.asarray(hp.hole.entry), np.asarray(hp.hole.entry) - np.asarray(hp.hole.direction) * length
         cut = np.linspace(0.0, 1.0, len(ks) + 1)

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import OptionError
+from ..geometry.holes import distinct_pins
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
 from ..planning.pins import PIN_LENGTH
@@ -240,7 +241,7 @@ def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: b
         else:
             _pin(spec.worldbody, k, pc, n, radii[k], s, shaft)
         _pair(spec, k, s)
-    for j, hp in enumerate(_unique(hole_pins)):
+    for j, hp in enumerate(distinct_pins(hole_pins)):
         out = np.asarray(hp.hole.entry) - np.asarray(hp.hole.direction) * (PIN_LENGTH * hp.pin_radius)
         add_pin(spec.worldbody, hp.tip, out, radius=hp.pin_radius, rgba=PIN_RGBA,
                 shaft=f"hole_pin{j}")
@@ -264,14 +265,6 @@ def _hardware_geom(body, name: str, piece, s: SimSettings) -> None:
     g.group = HARDWARE_GROUP
     g.contype, g.conaffinity, g.margin, g.gap = 0, 1, 0.0, s.margin
 
-
-def _unique(hole_pins) -> list:
-    """The distinct pins in holes of a per-contact list (None for face contacts)."""
-    out: list = []
-    for h in hole_pins or ():
-        if h is not None and all(h is not o for o in out):
-            out.append(h)
-    return out
 
 
 def _pair(spec: mujoco.MjSpec, k: int, s: SimSettings) -> None:

@@ -64,7 +64,7 @@ from .defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
 from .reasons import INCONCLUSIVE_REASONS, REASON_ORDER, Reason, Verdict
 from .scene import GRAVITY, assemble_scene, quality_sim
 
-__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "verify"]
+__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "as_fixture", "verify"]
 
 
 @dataclass(frozen=True)
@@ -166,7 +166,7 @@ class Report:
         }
 
 
-def _as_fixture(target, part: Part | None) -> Fixture:
+def as_fixture(target, part: Part | None = None) -> Fixture:
     """A Plan, a Fixture, or the path of a plan (.json) or fixture (.toml) file."""
     if isinstance(target, (str, os.PathLike)):
         path = os.fspath(target)
@@ -297,7 +297,7 @@ def verify(
     """
     _check_options(trials, scale, density, mass)
     t0 = time.perf_counter()
-    fixture = _as_fixture(target, part)
+    fixture = as_fixture(target, part)
     ctx = _context(fixture, force=force, mass=mass, density=density, trials=trials, seed=seed,
                    scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
                    locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,

@@ -13,7 +13,7 @@ from fixverify import plan
 from fixverify.planning.files import part_for_plan
 from fixverify.planning.fixture import fixture_from_plan, read_fixture, write_fixture
 from fixverify.sim.accuracy import TOLERANCE, prove_accuracy
-from fixverify.sim.verify import Reason, Verdict, _as_fixture, _context, verify
+from fixverify.sim.verify import Reason, Verdict, _context, as_fixture, verify
 
 from ..conftest import SCENES
 
@@ -110,7 +110,7 @@ def test_plan_fixture_file_verify_round_trip(small_cube_stl, tmp_path):
             assert b.accuracy[key] == pytest.approx(value, rel=1e-9), key
         else:
             assert b.accuracy[key] == value, key
-    assert _as_fixture(str(out), None).count == 7
+    assert as_fixture(str(out), None).count == 7
     assert np.isfinite(b.accuracy["worst_displacement_per_unit"])
 
 
