@@ -67,7 +67,7 @@ def _lam_arg(text: str):
 def _add_plan_options(p: argparse.ArgumentParser) -> None:
     from .geometry.mesh import REMESH_CHOICES, UNITS
     from .geometry.sampling import ORDERS
-    from .planning.options import ACCEPT, LAYOUTS, MAX_CONTACTS, MODES, SEQUENCES
+    from .planning.options import ACCEPT, BUILDABLE_FROM, LAYOUTS, MAX_CONTACTS, MODES, SEQUENCES
     from .planning.pins import PIN_RADIUS_FLOOR, PIN_RADIUS_FRACTION, REGION_NORMAL_DEG
     from .planning.search import DEFAULT_KICKS
 
@@ -123,6 +123,11 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "fixture, a round and a diamond pin in two of the part's holes and face "
                         "contacts; auto (default): faces, and the holes when no face fixture holds "
                         "the part")
+    g.add_argument("--buildable-from", choices=BUILDABLE_FROM, default=None,
+                   help="base: a fixture a base plate builds and the part loads into, the 3-2-1 "
+                        "(three rests, two side and one end locator) and clamps retracting "
+                        "(up to 9 contacts where 7 cannot close), its hardware built and "
+                        "checked while planning (default: the contacts Q likes)")
     g.add_argument("--contacts", type=int, default=7, metavar="N",
                    help=f"contacts in the plan, 7 (default, the paper) to {MAX_CONTACTS}: a thin plate "
                         "needs 8 or more")
@@ -170,7 +175,8 @@ def _plan_kwargs(a) -> dict:
                 sampling=a.sampling, units=a.units, remesh=a.remesh, kicks=a.kicks, slide=a.slide,
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
                 forbid=_regions(a, "forbid"), objective=a.objective,
-                max_displacement=a.max_displacement, contacts=a.contacts, layout=a.layout)
+                max_displacement=a.max_displacement, contacts=a.contacts, layout=a.layout,
+                buildable_from=a.buildable_from)
 
 
 def _print_plan(plan, out) -> None:
@@ -243,7 +249,20 @@ def _print_plan(plan, out) -> None:
 
 
 def _layout_text(pins: dict, scale: float, unit: str) -> str:
-    """The face-and-two-holes layout in words: each pin, its hole and radius."""
+    """The layout in words: a 3-2-1's pose, roles and whether it builds; the
+    face-and-two-holes layout's pins, their holes and radii."""
+    if pins.get("up") is not None and pins.get("roles"):
+        def axis(v) -> str:
+            k = max(range(3), key=lambda i: abs(v[i]))
+            return ("+" if v[k] > 0 else "-") + "xyz"[k]
+
+        roles = pins["roles"]
+        clamps = ", ".join(f"c{k + 1}" for k, r in enumerate(roles) if r == "clamp")
+        built = "its hardware builds and loads" if pins.get("builds") else \
+            "NO layout tried builds (fixverify build says why)"
+        return (f"{pins['layout']}: base plate up {axis(pins['up'])}, rests c1-c3, sides c4-c5 "
+                f"facing {axis(pins['side'])}, end c6 facing {axis(pins['end'])}, clamps {clamps}; "
+                f"{built}")
     parts = []
     for h in pins.get("hole_pins") or []:
         e = ", ".join(f"{x / scale:.4g}" for x in h["entry"])
@@ -523,6 +542,9 @@ def cmd_build(a) -> int:
     for where in files.values():
         print(f"{'wrote' if os.path.exists(where) else 'skipped':9s} {where}")
     if not build.ok:
+        if fixture.up is None and build.loading is None and fixture.source is None:  # a plan's
+            print("hint      a plan made for Q alone often locks the part in: re-plan it with "
+                  "fixverify plan --buildable-from base")
         return 1
     return 0 if report is None else _verdict_exit(report)
 

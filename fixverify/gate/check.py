@@ -49,7 +49,8 @@ PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (fl
              "patience": int, "max_visits": int, "time_budget": (float, int), "accept": str,
              "sequence": str, "sampling": str, "units": str, "remesh": str, "kicks": int, "slide": bool, "body": int,
              "pin_radius": (float, int), "allow": list, "forbid": list, "objective": str,
-             "max_displacement": (float, int), "contacts": int, "layout": str}
+             "max_displacement": (float, int), "contacts": int, "layout": str,
+             "buildable_from": str}
 
 
 @dataclass(frozen=True)

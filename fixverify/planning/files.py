@@ -18,6 +18,7 @@ from ..atomic import write_atomic
 from ..errors import PlanFileError
 from ..geometry.mesh import UNITS, Part, load_part
 from ..tolerances import ON_TRIANGLE_RTOL, UNIT_NORMAL_TOL
+from .fixture import plan_hole_pins
 from .search import Contact, Plan, SearchStats, StopReason
 
 __all__ = [
@@ -278,19 +279,6 @@ def part_for_plan(plan: Plan, part: Part | None = None) -> Part:
             )
     _check_hole_pins(plan, part)
     return part
-
-
-def plan_hole_pins(plan: Plan, part: Part) -> tuple:
-    """Per contact, its pin in a hole with the hole's wall found on ``part``
-    (:meth:`HolePin.from_dict`), or None; empty when the plan has none."""
-    rows = (plan.pins or {}).get("hole_pins") or []
-    if not rows:
-        return ()
-    from ..geometry.holes import HolePin, find_holes
-
-    holes = find_holes(part)
-    by_name = {r["name"]: HolePin.from_dict(r, holes) for r in rows}
-    return tuple(by_name.get(c.hole) if c.hole else None for c in plan.contacts)
 
 
 def _check_hole_pins(plan: Plan, part: Part) -> None:

@@ -66,7 +66,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["FORMAT", "Fixture", "fixture_from_plan", "read_fixture", "write_fixture"]
+__all__ = ["FORMAT", "Fixture", "fixture_from_plan", "plan_hole_pins", "read_fixture", "write_fixture"]
 
 FORMAT = "fixverify.fixture/1"
 ROLES = ("locator", "clamp")
@@ -104,6 +104,7 @@ class Fixture:
     claimed_quality: float | None = None  # a plan's Q, checked against the contacts
     coacd: dict | None = None  # a plan's CoACD options (its contacts were chosen on them)
     hole_of: tuple[HolePin | None, ...] = ()  # per contact: its pin in a hole, or None (face)
+    up: tuple[float, float, float] | None = None  # a plan's base plate up (buildable_from)
 
     @property
     def count(self) -> int:
@@ -420,14 +421,29 @@ def _snap(part: Part, entries: list[_Entry], path: str, units: str):
     return snapped, tri, off
 
 
+def plan_hole_pins(plan, part: Part) -> tuple:
+    """Per contact, its pin in a hole with the hole's wall found on ``part``
+    (:meth:`HolePin.from_dict`), or None; empty when the plan has none."""
+    rows = (plan.pins or {}).get("hole_pins") or []
+    if not rows:
+        return ()
+    holes = find_holes(part)
+    by_name = {r["name"]: HolePin.from_dict(r, holes) for r in rows}
+    return tuple(by_name.get(c.hole) if c.hole else None for c in plan.contacts)
+
+
 def fixture_from_plan(plan, part: Part) -> Fixture:
     """A plan's contacts as a fixture (names c1..c7, a pin in a hole's P1.1..; roles left
-    to conditioning)."""
-    from .files import plan_hole_pins
-
+    to conditioning unless the plan laid them out: a buildable plan's locators and clamps,
+    and its base plate's up)."""
     k = len(plan.contacts)
+    roles = plan.pins.get("roles")
+    roles = tuple(roles) if isinstance(roles, list) and len(roles) == k and all(
+        r in ("locator", "clamp") for r in roles) else (None,) * k
+    up = plan.pins.get("up")
+    up = tuple(map(float, up)) if isinstance(up, list) and len(up) == 3 else None
     return Fixture(mesh=dict(plan.mesh), names=tuple(plan.contact_names),
-                   roles=(None,) * k, points=plan.points, normals=plan.normals,
+                   roles=roles, up=up, points=plan.points, normals=plan.normals,
                    triangles=np.array([c.triangle for c in plan.contacts]),
                    pin_radii=plan.pin_radii, offsets=np.zeros(k), normal_errors_deg=(None,) * k,
                    lam=plan.lam, lam_option=plan.lam_option,

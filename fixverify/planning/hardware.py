@@ -53,7 +53,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "build_fixture"]
+__all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "build_fixture", "pins_clear",
+           "supports_clear"]
 
 CATALOGUE_FORMAT = "fixverify.catalogue/1"
 #: A pin pointing within this angle of straight down stands on a post; within it of
@@ -361,7 +362,7 @@ def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[
         ways.append([stem, _box(f"tower {pin.name}", "tower", [c[0] - w / 2, c[1] - w / 2, top],
                                 [c[0] + w / 2, c[1] + w / 2, top + height], frame, pin.name)])
     if vertical > -cos_post:  # a tower beside the part, an arm over it to the pin
-        ways.append([stem] + _arm(part, pin, e, frame, top, cat))
+        stems = [(stem, e)]
         if vertical > cos_post:  # a pin pointing up: its hanger above whatever rises under it
             verts = part.vertices @ frame
             under = np.all(np.abs(verts[:, :2] - e[:2]) < w / 2 + cat.clearance, axis=1)
@@ -369,19 +370,33 @@ def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[
             if rise > e[2]:  # lengthen the pin (a swing clamp's longer spindle) to clear it
                 longer = L + (rise - e[2]) / vertical
                 end = pin.start + pin.axis * longer
-                ways.append([_cylinder(f"pin {pin.name}", "pin", pin.tip, end, r, pin.name, retract)]
-                            + _arm(part, pin, frame.T @ end, frame, top, cat))
+                stems.append((_cylinder(f"pin {pin.name}", "pin", pin.tip, end, r, pin.name, retract),
+                              frame.T @ end))
+        for s, at in stems:
+            ways += [[s] + _arm(part, pin, at, frame, top, cat, away) for away in _arm_ways(part, at, frame)]
     return ways
 
 
-def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue) -> list[Piece]:
-    """A tower outside the part's footprint, along the plate from the part's centre
-    through the pin's end ``e`` (plate coordinates), and an arm from it to above ``e``."""
-    w = cat.support_width
+def _arm_ways(part: Part, e: np.ndarray, frame) -> list[np.ndarray]:
+    """The plate directions (plate coordinates) an arm to the pin's end ``e`` may come
+    from: from the part's centre through ``e`` first, then the plate's four axis
+    directions, the one with the least of the part to reach over first."""
     away = frame.T @ (frame @ e - part.center_mass)
     away[2] = 0.0
     n = np.linalg.norm(away)
-    away = away / n if n > 1e-9 * part.size else np.array([1.0, 0.0, 0.0])
+    first = [away / n] if n > 1e-9 * part.size else []
+    verts = part.vertices @ frame
+    axes = [s * np.eye(3)[k] for k in (0, 1) for s in (1.0, -1.0)]
+    axes.sort(key=lambda a: float(np.max((verts[:, :2] - e[:2]) @ a[:2])))
+    return first + [a for a in axes if not first or abs(a @ first[0]) < 1 - 1e-9]
+
+
+def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue,
+         away: np.ndarray) -> list[Piece]:
+    """A tower outside the part's footprint, along the plate from the pin's end ``e``
+    (plate coordinates) in the plate direction ``away``, and an arm from it to above
+    ``e``."""
+    w = cat.support_width
     verts = part.vertices @ frame
     reach = max(float(np.max((verts[:, :2] - e[:2]) @ away[:2])) + cat.clearance + w / 2, w)
     col = e[:2] + away[:2] * (reach + w / 2)
@@ -465,21 +480,151 @@ class _Clearance:
         return True
 
 
+def pins_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndarray,
+               catalogue: Catalogue | None = None) -> np.ndarray:
+    """(n,) bool: the kit's pin at each contact (``tips`` (n, 3) metres, inward
+    ``normals``, ``radii`` metres; its length as a build makes it) keeps the kit's
+    clearance from the part beyond its contact, as :func:`build_fixture` checks it: the
+    planner's test for buildable plans. One signed-distance query for all of them."""
+    cat = catalogue or Catalogue.read()
+    pins = [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
+            for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
+    if not pins:
+        return np.zeros(0, bool)
+    gauge = _Clearance(part, pins, cat)
+    start = cat.clearance + 0.05 * np.array([p.radius for p in pins])
+    chunks = []
+    for p, s0 in zip(pins, start):
+        piece = _cylinder(p.name, "pin", p.tip, p.tip + p.axis * _length(p, cat),
+                          p.radius if p.radius > 0 else POINT_PIN_SHARE * cat.support_width)
+        x = piece.samples(gauge.spacing)
+        chunks.append(x[(x - p.start) @ p.axis > s0])
+    d = gauge.signed(np.vstack(chunks))
+    ends = np.cumsum([len(c) for c in chunks])
+    return np.array([len(c) == 0 or float(np.min(d[e - len(c):e])) >= cat.clearance
+                     for c, e in zip(chunks, ends)], dtype=bool)
+
+
+def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndarray,
+                   up, catalogue: Catalogue | None = None) -> np.ndarray:
+    """(n,) bool: each contact's first support in the pose ``up`` (a post under a pin
+    pointing down, a tower behind one pointing sideways, :func:`_ways`) keeps the kit's
+    clearance from the part, on a plate under the part's lowest point; a pin pointing up
+    (held by an arm, whose way is chosen in the build) counts as clear. The planner's test
+    of where a buildable plan's locators can stand, sampled at 3 times the build's
+    spacing; the build checks the fixture exactly."""
+    cat = catalogue or Catalogue.read()
+    up = np.asarray(up, dtype=np.float64)
+    frame = _plate_frame(up)
+    pins = [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
+            for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
+    ok = np.ones(len(pins), bool)
+    if not pins:
+        return ok
+    top = _plate_top(part, [], up, cat)
+    gauge = _Clearance(part, pins, cat)
+    spacing = 3 * gauge.spacing
+    cos_post = math.cos(math.radians(POST_DEG))
+    chunks, owners, pieces = [], [], []
+    for i, pin in enumerate(pins):
+        if pin.axis @ up > cos_post:
+            continue
+        pin_top = top if pin.axis @ up >= -cos_post else min(
+            top, math.floor(((pin.start + pin.axis * _length(pin, cat)) @ up - cat.height_step)
+                            / cat.height_step) * cat.height_step)
+        for piece in _ways(part, pin, up, frame, pin_top, cat)[0][1:]:
+            chunks.append(piece.samples(spacing))
+            owners.append(i)
+            pieces.append(piece)
+    if not chunks:
+        return ok
+    d = gauge.signed(np.vstack(chunks))
+    ends = np.cumsum([len(c) for c in chunks])
+    for i, piece, c, e in zip(owners, pieces, chunks, ends):
+        if float(np.min(d[e - len(c):e])) < cat.clearance or piece.contains(gauge.points).any():
+            ok[i] = False
+    return ok
+
+
 def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gauge: _Clearance):
     """(pieces, plate top, posts, arms, plate frame) for the pose ``up``: each pin held
     the first way that keeps clear of the part (:func:`_ways`; the last way when none
     does), posts thinned where neighbours crowd them, overlapping towers merged."""
     frame = _plate_frame(up)
     top = _plate_top(part, pins, up, cat)
-    chosen = []
-    for pin in pins:
-        ways = _ways(part, pin, up, frame, top, cat)
-        chosen.append(next((w for w in ways if gauge.clear(w[1:])), ways[-1]))
+    ways = [_ways(part, pin, up, frame, top, cat) for pin in pins]
+    chosen: list = [None] * len(pins)
+    # pins on posts first, then on towers, then those held over the part by an arm: each
+    # takes the first way clear of the part and of the pieces already placed
+    def rank(i: int) -> int:
+        kinds = {p.kind for p in ways[i][0]}
+        return 0 if "post" in kinds else 2 if "arm" in kinds else 1
+
+    for i in sorted(range(len(pins)), key=rank):
+        chosen[i] = _first_way(ways[i], [p for w in chosen if w is not None for p in w],
+                               frame, cat, gauge)
     pieces = _thin_posts([p for w in chosen for p in w], frame, cat)
     pieces = _merge_towers(pieces, frame, gauge)
     posts = sum(p.kind == "post" for p in pieces)
     arms = sum(p.kind == "arm" for p in pieces)
     return pieces, top, posts, arms, frame
+
+
+def _first_way(ways: list[list[Piece]], placed: list[Piece], frame, cat: Catalogue,
+               gauge: _Clearance) -> list[Piece]:
+    """The first of a pin's ``ways`` whose supports keep clear of the part and cross no
+    piece ``placed``; else the first of them with its arm raised over what it crosses;
+    else the first clear of the part (its overlap is reported); else the last."""
+    spacing = SAMPLE_SPACING * gauge.part.size
+    clear = []
+    for w in ways:
+        if gauge.clear(w[1:]):
+            if not _crosses(w, placed, spacing, cat.clearance):
+                return w
+            clear.append(w)
+    for w in clear:
+        up = _raised(w, placed, frame, cat)
+        if up is not w and gauge.clear(up[1:]) and not _crosses(up, placed, spacing, cat.clearance):
+            return up
+    return clear[0] if clear else ways[-1]
+
+
+def _raised(way: list[Piece], placed: list[Piece], frame, cat: Catalogue) -> list[Piece]:
+    """``way`` with its arm (and its tower's top, its hanger) raised, on the kit's step,
+    over the top of every placed piece under the arm's footprint; ``way`` when it has no
+    arm or nothing stands under it."""
+    arm = next((p for p in way if p.kind == "arm"), None)
+    if arm is None:
+        return way
+    lo, hi = _span(arm, frame)
+    tops = [_span(p, frame)[1][2] for p in placed
+            if np.all(_span(p, frame)[0][:2] < hi[:2]) and np.all(lo[:2] < _span(p, frame)[1][:2])]
+    if not tops or max(tops) + cat.clearance <= lo[2]:
+        return way
+    by = math.ceil((max(tops) + cat.clearance - lo[2]) / cat.height_step) * cat.height_step
+    out = []
+    for p in way:
+        if p.kind in ("arm", "tower", "hanger"):
+            a, b = _span(p, frame)
+            b = b + np.array([0.0, 0.0, by])
+            a = a + np.array([0.0, 0.0, by]) if p.kind == "arm" else a
+            p = _box(p.name, p.kind, a, b, frame, p.carries)
+        out.append(p)
+    return out
+
+
+def _crosses(way: list[Piece], placed: list[Piece], spacing: float, grow: float) -> bool:
+    """Some piece of ``way`` and one ``placed`` overlap (the samples of either inside the
+    other grown by ``grow``; two towers may: they merge). A quick test to choose among the
+    ways; the built fixture is checked exactly (:func:`_overlaps`)."""
+    for a in way:
+        sa = a.samples(spacing)
+        for b in placed:
+            if a.kind == b.kind == "tower":
+                continue
+            if b.contains(sa, grow).any() or a.contains(b.samples(spacing), grow).any():
+                return True
+    return False
 
 
 def _thin_posts(pieces, frame, cat: Catalogue):
@@ -736,8 +881,11 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     """The hardware of ``fixture`` (a :class:`~fixverify.planning.fixture.Fixture`: a
     designer's, or a plan's through ``fixture_from_plan``): module doc. A fixture without
     roles (a plan's) gets the roles that let it load along the pose's up, where some do:
-    the contacts that push against that direction become the clamps."""
+    the contacts that push against that direction become the clamps. A fixture with its
+    plate's up (a buildable plan's) is built in that pose only."""
     cat = catalogue or Catalogue.read()
+    if fixture.up is not None and any(fixture.roles):  # a 3-2-1 stands as it was laid out
+        return _build(fixture, cat, first_up=np.asarray(fixture.up, dtype=np.float64), only=True)
     if not any(fixture.roles):
         for k in (2, 0, 1):
             for sgn in (1.0, -1.0):
@@ -753,15 +901,16 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     return _build(fixture, cat)
 
 
-def _build(fixture, cat: Catalogue, first_up=None) -> Build:
-    """:func:`build_fixture` with the fixture's roles as they are; ``first_up`` tried first."""
+def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
+    """:func:`build_fixture` with the fixture's roles as they are; ``first_up`` tried first
+    (``only``: alone)."""
     part = fixture.part
     pins = _pins(fixture)
     gauge = _Clearance(part, pins, cat)
     best = None
     ups = [np.eye(3)[k] * sgn for k in (2, 0, 1) for sgn in (1.0, -1.0)]  # +z first: the CAD's
     if first_up is not None:
-        ups = [first_up] + [u for u in ups if not np.allclose(u, first_up)]
+        ups = [first_up] + ([] if only else [u for u in ups if not np.allclose(u, first_up)])
     for up in ups:
         pieces, top, posts, arms, frame = _supports(part, pins, up, cat, gauge)
         pieces = [_plate(part, pieces, top, frame, cat)] + pieces

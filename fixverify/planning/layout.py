@@ -18,7 +18,8 @@ the symmetry. Here the planner builds that fixture:
    three rests (inward normals within REST_DEG of the pins' way into their holes: they
    push the part onto the pins' base) and a clamp (pushing back) are added one at a time
    where they raise the Q of the whole set most, from a pool of POOL contactable
-   triangles drawn with the plan's seed (each at its barycentre, with the plan's pin; two
+   triangles drawn with the plan's seed (those where the kit's pin keeps its clearance
+   from the part, as ``fixverify build`` checks it) (each at its barycentre, with the plan's pin; two
    face pins keep their radii apart and a face pin keeps its radius clear of a pin's
    hole); then each is swapped for its pool's best while a swap raises Q, at most
    SWAP_PASSES passes. That is the classic layout: the rests hold the axis's tilt, the
@@ -44,7 +45,7 @@ from ..tolerances import EQUAL_Q_RTOL
 from .pins import spaced
 
 __all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "add_and_swap", "hole_pairs",
-           "plan_hole_layout"]
+           "plan_hole_layout", "widest_three"]
 
 #: Pairs of holes tried (the farthest apart first).
 HOLE_PAIRS = 4
@@ -135,21 +136,32 @@ def _spread(rests: np.ndarray, clamps: np.ndarray, points: np.ndarray, radii: np
     side by side: a quarter of the Q of a spread layout on the corpus plate.)"""
     if len(rests) < RESTS or len(clamps) < CLAMPS:
         return None
-    a = np.asarray(axis, dtype=np.float64)
-    flat = points[rests] - np.outer(points[rests] @ a, a)  # across the axis
-    mid = flat.mean(axis=0)
-    i = int(np.argmax(np.linalg.norm(flat - mid, axis=1)))
-    j = int(np.argmax(np.linalg.norm(flat - flat[i], axis=1)))
-    k = int(np.argmax(np.linalg.norm(np.cross(flat[j] - flat[i], flat - flat[i]), axis=1)))
-    chosen = [int(rests[i]), int(rests[j]), int(rests[k])]
-    if len(set(chosen)) < RESTS:
+    chosen = widest_three(rests, points, axis)
+    if chosen is None:
         return None
-    centre = flat[[i, j, k]].mean(axis=0)
+    a = np.asarray(axis, dtype=np.float64)
+    centre = (points[chosen] - np.outer(points[chosen] @ a, a)).mean(axis=0)
     room = spaced(clamps, points, chosen, radii)
     if not len(room):
         return None
     cflat = points[room] - np.outer(points[room] @ a, a)
     return chosen + [int(room[int(np.argmin(np.linalg.norm(cflat - centre, axis=1)))])]
+
+
+def widest_three(cands: np.ndarray, points: np.ndarray, axis) -> list[int] | None:
+    """Three of ``cands`` spread widest across ``axis``: the first farthest from their
+    middle, the second farthest from it, the third making the largest triangle (seen
+    along ``axis``); None when fewer than three distinct places."""
+    if len(cands) < 3:
+        return None
+    a = np.asarray(axis, dtype=np.float64)
+    flat = points[cands] - np.outer(points[cands] @ a, a)  # across the axis
+    mid = flat.mean(axis=0)
+    i = int(np.argmax(np.linalg.norm(flat - mid, axis=1)))
+    j = int(np.argmax(np.linalg.norm(flat - flat[i], axis=1)))
+    k = int(np.argmax(np.linalg.norm(np.cross(flat[j] - flat[i], flat - flat[i]), axis=1)))
+    chosen = [int(cands[i]), int(cands[j]), int(cands[k])]
+    return chosen if len(set(chosen)) == 3 else None
 
 
 def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: np.ndarray,
@@ -197,7 +209,8 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
 
 
 def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
-                     allowed: np.ndarray, radii: np.ndarray, seed: int) -> HoleLayout | None:
+                     allowed: np.ndarray, radii: np.ndarray, seed: int,
+                     reach=None) -> HoleLayout | None:
     """The best face-and-two-holes layout (module doc), or None when no two holes pair.
 
     Parameters
@@ -213,12 +226,17 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
         input's unit).
     seed : int
         Draws the pool.
+    reach : callable, optional
+        ``reach(triangles) -> (p,) bool``: where the kit's pin keeps its clearance from
+        the part (:func:`fixverify.planning.hardware.pins_clear`); the pool keeps those.
     """
     centroids, _, lam, reference = frame
     scale = part.scale if part.unit_vertices is not None else 1.0
     where = np.flatnonzero(allowed)
     rng = np.random.default_rng([seed, 22])
     pool_all = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
+    if reach is not None:
+        pool_all = pool_all[reach(pool_all)]
     normals = frame[1]
     cos_rest = math.cos(math.radians(REST_DEG))
     tried, best = [], None

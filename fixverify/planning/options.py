@@ -26,7 +26,7 @@ from ..errors import OptionError
 from ..geometry.sampling import ORDERS
 
 __all__ = ["ContactOptions", "ObjectiveOptions", "PlanOptions", "SearchOptions",
-           "StopOptions", "ACCEPT", "DEFAULT_SAMPLING", "LAYOUTS", "MAX_CONTACTS", "MODES", "OBJECTIVES",
+           "StopOptions", "ACCEPT", "BUILDABLE_FROM", "DEFAULT_SAMPLING", "LAYOUTS", "MAX_CONTACTS", "MODES", "OBJECTIVES",
            "SEQUENCES"]
 
 MODES = ("refined", "paper")
@@ -34,6 +34,9 @@ ACCEPT = ("equal", "strict")
 SEQUENCES = ("surface", "random")
 OBJECTIVES = ("quality", "accuracy", "bounded")
 LAYOUTS = ("auto", "faces", "holes")
+#: What ``buildable_from`` takes: "base", a base plate and the 3-2-1
+#: (:mod:`fixverify.planning.buildable`).
+BUILDABLE_FROM = ("base",)
 
 #: Most contacts a plan may have (N-contact Q is tested against LPs up to 20).
 MAX_CONTACTS = 20
@@ -184,6 +187,10 @@ class ContactOptions:
         fixture, a round and a diamond pin in two of the part's holes and face contacts
         (:mod:`fixverify.planning.layout`); "auto" (default): faces, and the holes when no
         face fixture holds the part.
+    buildable_from : {None, "base"}
+        "base": a fixture a base plate builds, the 3-2-1 (three rests, two side locators,
+        one end locator) and clamps, its hardware built and loaded
+        (:mod:`fixverify.planning.buildable`); None (default): the contacts Q likes.
     """
 
     count: int = 7
@@ -192,9 +199,12 @@ class ContactOptions:
     forbid: list | None = None
     allowed: np.ndarray | None = field(default=None, compare=False, repr=False)
     layout: str = "auto"
+    buildable_from: str | None = None
 
     def __post_init__(self):
         _choice("layout", self.layout, LAYOUTS)
+        if self.buildable_from is not None:
+            _choice("buildable_from", self.buildable_from, BUILDABLE_FROM)
         c = self.count
         if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not (
                 7 <= c <= MAX_CONTACTS):
@@ -254,6 +264,7 @@ FLAT = {
     "contacts": ("contacts", "count"), "pin_radius": ("contacts", "pin_radius"),
     "allow": ("contacts", "allow"), "forbid": ("contacts", "forbid"),
     "allowed": ("contacts", "allowed"), "layout": ("contacts", "layout"),
+    "buildable_from": ("contacts", "buildable_from"),
     "objective": ("objective", "objective"), "max_displacement": ("objective", "max_displacement"),
     "lam": ("objective", "lam"),
 }

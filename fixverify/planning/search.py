@@ -1266,6 +1266,8 @@ def plan(
         return _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
     for w in said:  # the face search's warnings stand when no hole layout replaces it
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if options.contacts.buildable_from == "base":
+        return _base_plan(problem, found, ratio, coacd, t0)
     cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
@@ -1300,7 +1302,7 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
     user = found.contactable.allowed
     holes = [h for h in find_holes(part) if user[list(h.triangles)].all()]  # the user's regions
     result = plan_hole_layout(part, holes, problem.frame, problem.wall, found.contactable.mask,
-                              found.radii, problem.options.search.seed)
+                              found.radii, problem.options.search.seed, _kit_pins_fit(problem, found))
     if layout == "holes" and result is None:
         raise OptionError(
             f"{part.source.get('path')}: layout='holes' needs two holes with parallel axes "
@@ -1316,6 +1318,82 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
                       f"objective={problem.options.objective.objective!r} applies to face plans",
                       stacklevel=4)
     return result
+
+
+def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float) -> Plan:
+    """The plan of the best 3-2-1 layout whose hardware builds from a base plate
+    (:mod:`fixverify.planning.buildable`); its roles and the plate's up in ``pins``, the
+    layouts tried beside them. A part with no such layout, or none that builds, gets the
+    reason as a warning (the Q-only plan when no pose has the faces for a 3-2-1)."""
+    from .buildable import plan_base_layout
+    from .fixture import fixture_from_plan
+    from .hardware import build_fixture
+
+    part, opts = problem.part, problem.options
+    where = part.source.get("path")
+    search7 = found.outcome.state.cur
+
+    def pins_of(tri, roles, up) -> dict:
+        pins = _pins_summary(problem, found, search7, coacd)
+        pins.update(layout="3-2-1 from the base", roles=list(roles), up=list(map(float, up)))
+        if found.mixed:
+            pins["contact_radii"] = [float(found.radii[t]) * part.scale for t in tri]
+        return pins
+
+    def build(tri, roles, up):
+        p = _make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
+                       {"objective": "quality"}, 0.0)
+        b = build_fixture(fixture_from_plan(p, part))
+        return b.ok, _build_said(b)
+
+    if opts.objective.objective != "quality":
+        warnings.warn(f"{where}: buildable_from='base' optimises Q of the 3-2-1; "
+                      f"objective={opts.objective.objective!r} applies to other plans", stacklevel=3)
+    reach = _kit_pins_fit(problem, found, supports=True)
+
+    base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
+                            opts.search.seed, opts.contacts.count, build, reach)
+    if base is None:
+        warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1 "
+                      "(three rests, two side and one end locator along the part's axes); "
+                      "the plan is the one Q likes. Design the fixture of your own", stacklevel=3)
+        cur = found.outcome.state.cur
+        return _make_plan(problem, found.outcome, cur, ratio, _pins_summary(problem, found, cur, coacd),
+                          {"objective": "quality"}, time.perf_counter() - t0)
+    if not base.built:
+        warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "
+                      "the plan is the best by Q: see fixverify build's report", stacklevel=3)
+    pins = pins_of(base.triangles, base.roles, base.up)
+    pins.update(side=list(base.side), end=list(base.end), builds=base.built,
+                layouts_tried=list(base.tried))
+    return _make_plan(problem, found.outcome, base.triangles, ratio, pins, {"objective": "quality"},
+                      time.perf_counter() - t0)
+
+
+def _kit_pins_fit(problem: SearchProblem, found: _PinSearch, supports: bool = False):
+    """``reach(triangles, up=None) -> bool array``: the default kit's pin keeps its
+    clearance from the part at each triangle (:func:`fixverify.planning.hardware.pins_clear`),
+    and with ``supports`` and a pose ``up``, its support from that pose's plate
+    (:func:`fixverify.planning.hardware.supports_clear`)."""
+    from .hardware import pins_clear, supports_clear
+
+    part = problem.part
+    scale = part.scale if part.unit_vertices is not None else 1.0
+
+    def reach(tri, up=None):
+        args = (part, problem.frame[0][tri] * scale, problem.frame[1][tri], found.radii[tri] * part.scale)
+        return pins_clear(*args) if up is None or not supports else supports_clear(*args, up)
+
+    return reach
+
+
+def _build_said(b) -> str:
+    """A build's result in a line: "builds", its first interference, or why it cannot load."""
+    if b.interferences:
+        return b.interferences[0]
+    if b.loading is None:
+        return "no loading direction: " + "; ".join(why for _, why in b.loading_tried[:2])
+    return "builds"
 
 
 def _warn_facets_only(problem: SearchProblem) -> None:

@@ -124,3 +124,51 @@ def test_a_plans_clamps_are_the_contacts_its_loading_direction_needs_to_retract(
     assert against and {k for k, r in enumerate(b.roles) if r == "clamp"} >= against
     assert b.fixture_of(f).locators_and_clamps()[1] == tuple(
         k for k, r in enumerate(b.roles) if r == "clamp")
+
+
+def test_an_arm_finds_its_way_round_the_towers_it_would_cross():
+    # block_inch's Q plan, its top contact the clamp: the arm from the part's centre
+    # through the clamp's pin ran into tower c6 (0.0756 in); another way round is taken
+    f = fixverify.read_fixture(os.path.join(FIXTURES, "block_inch_arm_fixture.toml"))
+    b = build_fixture(f)
+    assert b.ok and b.interferences == (), b.interferences
+    np.testing.assert_allclose(b.up, [0, 0, 1])
+    np.testing.assert_allclose(b.loading, [0, 0, 1])
+    arm = next(p for p in b.pieces if p.kind == "arm")
+    assert arm.carries == "c2"
+
+
+def _l_bracket():
+    from fixverify.geometry.mesh import part_from_arrays
+    from fixverify.shapes import bracket
+
+    v, faces = bracket()  # base 80 x 12 mm, wall 12 mm thick and 60 high, 40 deep
+    return part_from_arrays(v - v.min(axis=0), faces), 1e-3
+
+
+def test_the_planners_pin_test_is_the_builds_clearance():
+    from fixverify.planning.hardware import pins_clear
+
+    part, mm = _l_bracket()
+    # pins of 2 mm radius on the base's top beside the wall (its face at x = 12 mm): a gap
+    # of 1 mm, of 0.2 mm (below the kit's 0.5), and one cutting into the wall
+    tips = np.array([[x, 20, 12] for x in (15.0, 14.2, 13.0)]) * mm
+    ok = pins_clear(part, tips, np.tile([0.0, 0.0, -1.0], (3, 1)), np.full(3, 2 * mm))
+    assert ok.tolist() == [True, False, False]
+
+
+def test_a_locator_stands_where_its_support_clears_the_part():
+    from fixverify.planning.hardware import supports_clear
+
+    part, mm = _l_bracket()
+    tips = np.array([[40, 20, 0], [12, 20, 40], [0, 20, 30], [6, 20, 60]]) * mm
+    inward = np.array([[0, 0, 1], [-1, 0, 0], [1, 0, 0], [0, 0, -1]], float)
+    ok = supports_clear(part, tips, inward, np.full(4, 2 * mm), [0, 0, 1])
+    # a rest's post under the base; the wall's inner face, whose tower would stand in the
+    # base; its outer face, a tower beside the part; the wall's top (an arm's, counted clear)
+    assert ok.tolist() == [True, False, True, True]
+    # upside down, the base's top is the rests' face: a post 20 mm wide fits 40 mm from the
+    # wall, not 3 mm from it
+    tips = np.array([[40, 20, 12], [15, 20, 12]]) * mm
+    ok = supports_clear(part, tips, np.tile([0.0, 0.0, -1.0], (2, 1)), np.full(2, 2 * mm), [0, 0, -1])
+    assert ok.tolist() == [True, False]

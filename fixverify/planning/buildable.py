@@ -1,0 +1,227 @@
+"""A fixture buildable from a base plate: the 3-2-1 layout and its clamps.
+
+A plan made for Q alone puts its seven contacts wherever the wrench space likes: often
+three pairs of contacts facing each other across the part. Every way out of such a fixture
+runs into a locator, so no part can be loaded into it (``fixverify build`` says which
+locators stand in the way). A toolmaker's fixture is the classic 3-2-1: three *rests*
+under the part on the base plate, two *side* locators on one side face, one *end* locator
+on another, and clamps that push the part into that corner and retract to let it in and
+out. ``plan(..., buildable_from="base")`` plans that fixture:
+
+1. **Poses.** For each of the part's six axis directions as the plate's ``up`` and each
+   choice of the side (h1) and end (h2) directions across it (the plate's axes, both
+   ways: 8 a pose), the pools of candidate triangles: rests whose inward normal is within
+   REST_DEG of ``up``, sides within it of ``h1``, ends of ``h2`` (each of them pushing
+   the part off its way out, never into it: their normals have no share against ``up``),
+   and clamps (candidates pushing against ``up``, ``h1`` or ``h2``, the corner's three
+   ways: with three clamps or more, one against each, with two, one against ``up`` and
+   one across it, the rest any of them). A pool of POOL contactable triangles drawn with the plan's seed,
+   and PER_FACE_WAY facing each axis direction, feeds them all (:func:`_pool`): those
+   where the kit's pin keeps its clearance from the part, as the build checks it
+   (:func:`fixverify.planning.hardware.pins_clear`); a locator only where its support, a
+   post or a tower from the pose's plate, clears the part too
+   (:func:`fixverify.planning.hardware.supports_clear`).
+2. **A start** (:func:`_start`): three rests spread widest across ``up``, the two sides
+   farthest apart across ``h1``, the end nearest the middle of its face; then the clamps
+   added one at a time where they raise Q most (:func:`fixverify.planning.layout.add_and_swap`).
+3. **Swaps.** The BEST_STARTS layouts with the highest start Q are improved by 1-swap
+   passes (each contact for the best of its own pool, at most SWAP_PASSES).
+4. **Built.** In the order of their Q, each layout's fixture is built
+   (:func:`fixverify.planning.hardware.build_fixture` with the default kit, standing on
+   its pose's plate only, rests, sides and end as locators and the rest as clamps); the
+   first that builds without interference and loads is the plan. None of them builds:
+   the next BEST_STARTS by start Q, up to MOST_LAYOUTS; then the best by Q, and the
+   build's complaint is the plan's warning.
+
+Q is the same wrench-space Q as any plan's, so a buildable plan and a Q-only plan compare
+directly; a 3-2-1 gives up some Q for a fixture that can be made.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..tolerances import EQUAL_Q_RTOL
+from .layout import POOL, REST_DEG, SWAP_PASSES, add_and_swap, widest_three
+from .pins import spaced
+
+__all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
+#: Layouts (pose and corner) improved by swaps and built at a time: those of the highest
+#: start Q first; at most MOST_LAYOUTS of them, until one builds.
+BEST_STARTS = 4
+MOST_LAYOUTS = 16
+#: Locators of the 3-2-1: rests, sides, end.
+RESTS, SIDES, ENDS = 3, 2, 1
+#: Where no layout of the asked contacts closes, clamps are added up to this many contacts
+#: (six locators and three clamps: one into each side of the corner, as a box needs).
+MOST_CONTACTS = 9
+#: Candidates facing each axis direction, at least, in the pool.
+PER_FACE_WAY = 40
+
+
+@dataclass(frozen=True)
+class BaseLayout:
+    """A planned 3-2-1 fixture: its triangles (rests, sides, end, then clamps), their
+    roles, the plate's up, the side and end directions, Q, whether its hardware builds
+    (and what the build said when not), and the layouts tried."""
+
+    triangles: np.ndarray  # (k,) int64
+    roles: tuple[str, ...]
+    up: tuple[float, float, float]
+    side: tuple[float, float, float]
+    end: tuple[float, float, float]
+    quality: float
+    built: bool
+    build_said: str
+    tried: tuple[dict, ...]
+
+
+def _corners():
+    """(up, h1, h2) for the six ups and the 8 sides and ends across each (module doc)."""
+    axes = [s * np.eye(3)[k] for k in (2, 0, 1) for s in (1.0, -1.0)]
+    for up in axes:
+        across = [a for a in axes if abs(a @ up) < 0.5]
+        for h1 in across:
+            for h2 in across:
+                if abs(h1 @ h2) < 0.5:
+                    yield up, h1, h2
+
+
+def _start(slots, points: np.ndarray, radii: np.ndarray, up, h1) -> list[int] | None:
+    """The rests spread widest across ``up``, the sides farthest apart across ``h1``, the
+    end nearest the middle of its pool (module doc); None when a pool is too small."""
+    rests, sides, ends = slots[0], slots[RESTS], slots[RESTS + SIDES]
+    if len(rests) < RESTS or len(sides) < SIDES or not len(ends):
+        return None
+    chosen = widest_three(rests, points, up)
+    if chosen is None:
+        return None
+    room = spaced(sides, points, chosen, radii)
+    if len(room) < SIDES:
+        return None
+    flat = points[room] - np.outer(points[room] @ h1, h1)
+    i = int(np.argmax(np.linalg.norm(flat - flat.mean(axis=0), axis=1)))
+    j = int(np.argmax(np.linalg.norm(flat - flat[i], axis=1)))
+    if i == j:
+        return None
+    chosen += [int(room[i]), int(room[j])]
+    room = spaced(ends, points, chosen, radii)
+    if not len(room):
+        return None
+    return chosen + [int(room[int(np.argmin(np.linalg.norm(points[room] - points[room].mean(axis=0), axis=1)))])]
+
+
+def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
+                     radii: np.ndarray, seed: int, count: int, build, reach) -> BaseLayout | None:
+    """The best 3-2-1 layout that builds (module doc), else the best by Q; None when no
+    pose has the faces for one.
+
+    Parameters
+    ----------
+    frame : tuple
+        The planning frame (centroids (f, 3), normals (f, 3), lam, reference (3,)), in the
+        input's unit; ``wall`` (f, 6) float its wrenches.
+    allowed : (f,) bool
+        Triangles a pin may touch; ``radii`` (f,) float its radius there.
+    seed : int
+        Draws the pool.
+    count : int
+        Contacts: six locators and ``count - 6`` clamps.
+    build : callable
+        ``build(triangles, roles, up) -> (ok, said)``: whether the layout's fixture builds
+        and loads standing on ``up``, and what the build said.
+    reach : callable
+        ``reach(triangles, up=None) -> (p,) bool``: the kit's pin fits there (the pool
+        keeps those); with ``up``, its support stands clear on that pose's plate too.
+    """
+    centroids, normals = frame[0], frame[1]
+    pool = _pool(normals, allowed, seed)
+    pool = pool[reach(pool)]
+    stands = {}
+
+    def stands_on(up) -> np.ndarray:  # the pool's supports clear of the part on up's plate
+        key = tuple(up)
+        if key not in stands:
+            stands[key] = pool[reach(pool, up)]
+        return stands[key]
+    for k in range(count, max(count, MOST_CONTACTS) + 1):
+        starts = _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS, stands_on)
+        if any(s[-1] > 0 for s in starts):
+            break  # (a box needs three clamps, one into each side of the corner)
+    if not starts:
+        return None
+    clamps = len(starts[0][-2]) - RESTS - SIDES - ENDS
+    starts.sort(key=lambda s: s[:2])
+    roles = ("locator",) * (RESTS + SIDES + ENDS) + ("clamp",) * clamps
+    tried, best = [], None
+    for at in range(0, min(len(starts), MOST_LAYOUTS), BEST_STARTS):
+        done = []
+        for *_, up, h1, h2, slots, cur, q in starts[at:at + BEST_STARTS]:
+            better, q2 = add_and_swap(wall, pool, centroids, radii, cur, 0, SWAP_PASSES, slots=slots)
+            if better is not None and q2 > q:
+                cur, q = better, q2
+            done.append((q, up, h1, h2, np.array(cur, dtype=np.int64)))
+        done.sort(key=lambda d: -d[0])  # stable: ties keep the start order
+        for q, up, h1, h2, tri in done:
+            ok, said = build(tri, roles, up) if q > 0 else (False, "no form closure")
+            tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
+                          "end": list(map(float, h2)), "quality": float(q), "builds": bool(ok),
+                          "build": said})
+            layout = BaseLayout(tri, roles, tuple(map(float, up)), tuple(map(float, h1)),
+                                tuple(map(float, h2)), float(q), bool(ok), said, ())
+            if best is None or ok or (not best.built and q > best.quality):
+                best = layout
+            if ok:
+                break
+        if best.built:
+            break
+    from dataclasses import replace
+
+    return replace(best, tried=tuple(tried))
+
+
+def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int) -> np.ndarray:
+    """(p,) sorted triangles: POOL of the allowed ones drawn with ``seed``, and up to
+    PER_FACE_WAY of those facing each of the six axis directions (within REST_DEG), so
+    that a small face (an extrusion's end, 0.5 % of its triangles) has candidates too."""
+    where = np.flatnonzero(allowed)
+    rng = np.random.default_rng([seed, 321])
+    picks = [rng.choice(where, size=min(POOL, len(where)), replace=False)]
+    cos_rest = math.cos(math.radians(REST_DEG))
+    for k in range(3):
+        for s in (1.0, -1.0):
+            way = where[s * normals[where, k] >= cos_rest]
+            picks.append(rng.choice(way, size=min(PER_FACE_WAY, len(way)), replace=False))
+    return np.unique(np.concatenate(picks)).astype(np.int64)
+
+
+def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> list[tuple]:
+    """For every pose and corner with the faces for a 3-2-1 (:func:`_corners`): its start
+    and the clamps added (module doc), as (sort key, index, up, h1, h2, slots, contacts,
+    Q). A locator goes only where its support stands clear of the part on the pose's
+    plate (``stands_on(up)``: those of the pool)."""
+    cos_rest = math.cos(math.radians(REST_DEG))
+    n = normals[pool]
+    starts = []
+    for up, h1, h2 in _corners():
+        along = [n @ up, n @ h1, n @ h2]
+        off = (along[0] >= -1e-9) & np.isin(pool, stands_on(up))  # off its way out, supported
+        rest, side, end = (pool[(a >= cos_rest) & off] for a in along)
+        back = [pool[a < -1e-6] for a in along]  # against up, h1, h2
+        against = pool[(along[0] < -1e-6) | (along[1] < -1e-6) | (along[2] < -1e-6)]
+        # one clamp against each of the corner's ways where there are three, the rest anywhere
+        ways = back if clamps >= 3 else [back[0], np.union1d(back[1], back[2])] if clamps == 2 else []
+        slots = [rest] * RESTS + [side] * SIDES + [end] * ENDS + ways + [against] * (clamps - len(ways))
+        if any(not len(x) for x in slots):
+            continue
+        six = _start(slots, centroids, radii, up, h1)
+        if six is None:
+            continue
+        cur, q = add_and_swap(wall, pool, centroids, radii, six, clamps, 0, slots=slots)
+        if cur is not None:
+            starts.append((-round(q / EQUAL_Q_RTOL) if q > 0 else math.inf, len(starts), up, h1, h2,
+                           slots, cur, q))
+    return starts

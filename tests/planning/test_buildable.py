@@ -1,0 +1,50 @@
+"""Plans a base plate builds (fixverify.planning.buildable): the 3-2-1 and its clamps, the
+hardware built and loaded while planning."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import fixverify
+from fixverify.errors import OptionError
+from fixverify.planning.buildable import REST_DEG
+from fixverify.planning.files import part_for_plan
+from fixverify.planning.fixture import fixture_from_plan
+from fixverify.planning.hardware import build_fixture
+
+
+@pytest.fixture(scope="module")
+def block_plan():
+    return fixverify.plan(fixverify.bundled("block.stl"), units="mm", buildable_from="base", kicks=2)
+
+
+@pytest.mark.slow
+def test_a_buildable_plan_is_a_3_2_1_that_builds_and_loads(block_plan):
+    p = block_plan
+    assert p.form_closure and p.quality > 0
+    pins = p.pins
+    assert pins["layout"] == "3-2-1 from the base" and pins["builds"] is True
+    roles = pins["roles"]
+    assert roles[:6] == ["locator"] * 6 and set(roles[6:]) == {"clamp"}
+    up, side, end = (np.asarray(pins[k]) for k in ("up", "side", "end"))
+    cos = math.cos(math.radians(REST_DEG))
+    n = p.normals
+    assert np.all(n[:3] @ up >= cos) and np.all(n[3:5] @ side >= cos) and n[5] @ end >= cos
+    for k in range(6, len(n)):  # each clamp pushes against one of the corner's ways
+        assert min(n[k] @ up, n[k] @ side, n[k] @ end) < 0
+
+    f = fixture_from_plan(p, part_for_plan(p))
+    assert f.roles == tuple(roles) and f.up == tuple(up)
+    b = build_fixture(f)
+    assert b.ok and b.interferences == ()
+    np.testing.assert_allclose(b.up, up)
+    np.testing.assert_allclose(b.loading, up)  # the part lifts off its rests, past its locators
+    assert f.locators_and_clamps()[1] == tuple(range(6, len(n)))
+
+
+def test_buildable_from_takes_base_only():
+    with pytest.raises(OptionError, match=r"buildable_from='sides': choose one of base"):
+        fixverify.plan(fixverify.bundled("cube.stl"), buildable_from="sides")
