@@ -507,12 +507,16 @@ def cmd_scene(a) -> int:
 def cmd_build(a) -> int:
     from .planning.hardware import Catalogue, build_fixture
     from .report.build import write_build
-    from .sim.verify import as_fixture
 
-    fixture = as_fixture(a.target)
+    fixture, planned = _build_target(a)
     build = build_fixture(fixture, Catalogue.read(a.catalogue))
     fixture = build.fixture_of(fixture)  # a plan's contacts get the roles its loading needs
     files = write_build(a.output, fixture, build)
+    if planned is not None:
+        from .planning.files import write_plan
+
+        files["plan.json"] = os.path.join(a.output, "plan.json")
+        write_plan(planned, files["plan.json"])
     report = None
     if not a.no_verify:  # the fixture verified with its hardware in the scene
         from .planning.files import write_json_atomic
@@ -547,6 +551,26 @@ def cmd_build(a) -> int:
                   "fixverify plan --buildable-from base")
         return 1
     return 0 if report is None else _verdict_exit(report)
+
+
+def _build_target(a):
+    """(fixture, plan or None): a plan or fixture file as it is; a part's file planned as
+    the 3-2-1 from a base plate (``buildable_from="base"``), the plan written beside the
+    build."""
+    from .sim.verify import as_fixture
+
+    if a.target.lower().endswith((".json", ".toml")):
+        return as_fixture(a.target), None
+    from .geometry.mesh import load_part
+    from .planning.fixture import fixture_from_plan
+    from .planning.search import plan
+
+    part = load_part(a.target, units=a.units)
+    planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base")
+    laid = _layout_text(planned.pins, part.scale, part.source.get("units") or "m") \
+        if planned.pins.get("layout") else "the contacts Q likes (no 3-2-1 fits the part)"
+    print(f"plan      Q = {planned.quality:.6g}, {len(planned.contacts)} contacts: {laid}")
+    return fixture_from_plan(planned, part), planned
 
 
 def _kinds(build) -> str:
@@ -773,8 +797,14 @@ def scene_args(p) -> None:
 
 
 def build_args(p) -> None:
-    p.add_argument("target", help="plan file (fixverify.plan/1) or fixture file (.toml)")
+    p.add_argument("target", help="plan file (fixverify.plan/1), fixture file (.toml), or the "
+                                  "part's file (STL, OBJ, PLY, STEP, ...): planned as the 3-2-1 "
+                                  "from a base plate (plan --buildable-from base), DIR/plan.json")
     p.add_argument("-o", "--output", required=True, help="output folder")
+    from .geometry.mesh import UNITS
+
+    p.add_argument("--units", choices=list(UNITS), default=None,
+                   help="a part's file: the length unit of its numbers (as for plan)")
     p.add_argument("--catalogue", default=None, metavar="TOML",
                    help="your kit's sizes (fixverify.catalogue/1; default: the bundled "
                         "fixverify/scenes/catalogue.toml)")

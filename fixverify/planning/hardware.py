@@ -54,7 +54,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 __all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "build_fixture", "pins_clear",
-           "supports_clear"]
+           "plate_frame", "supports_clear"]
 
 CATALOGUE_FORMAT = "fixverify.catalogue/1"
 #: A pin pointing within this angle of straight down stands on a post; within it of
@@ -62,8 +62,10 @@ CATALOGUE_FORMAT = "fixverify.catalogue/1"
 POST_DEG = 45.0
 #: Hardware surfaces are sampled at this fraction of the part's size for the clearance.
 SAMPLE_SPACING = 0.01
-#: Fewest samples along a piece's edge.
+#: Fewest samples along a piece's edge, and most (a kit's plate under a part read in
+#: the wrong unit, 0.1 mm across, would be sampled every micrometre).
 MIN_SAMPLES = 4
+MAX_SAMPLES = 400
 #: A support stands on the plate when its foot is within this fraction of the size of it.
 STAND_RTOL = 1e-9
 #: The pin of a point contact (radius 0) is drawn and checked at this share of a support's
@@ -183,7 +185,7 @@ class Piece:
         """(n, 3) points on the piece's surface, ``spacing`` apart at most."""
         c, ax, h = self.frame
         if self.shape == "box":
-            g = [np.linspace(-x, x, max(MIN_SAMPLES, int(math.ceil(2 * x / spacing)) + 1)) for x in h]
+            g = [np.linspace(-x, x, _count(2 * x, spacing)) for x in h]
             out = []
             for k in range(3):
                 a, b = [g[j] for j in range(3) if j != k]
@@ -196,13 +198,13 @@ class Piece:
             local = np.vstack(out)
         else:
             r, hz = h[0], h[2]
-            n_around = max(8, int(math.ceil(2 * math.pi * r / spacing)))
+            n_around = max(8, _count(2 * math.pi * r, spacing) - 1)
             phi = 2 * math.pi * np.arange(n_around) / n_around
-            z = np.linspace(-hz, hz, max(MIN_SAMPLES, int(math.ceil(2 * hz / spacing)) + 1))
+            z = np.linspace(-hz, hz, _count(2 * hz, spacing))
             side = np.column_stack([np.repeat(np.cos(phi) * r, len(z)), np.repeat(np.sin(phi) * r, len(z)),
                                     np.tile(z, n_around)])
             rings = [np.column_stack([np.cos(phi) * rr, np.sin(phi) * rr, np.full(n_around, s)])
-                     for rr in np.linspace(0, r, max(2, int(math.ceil(r / spacing)) + 1)) for s in (-hz, hz)]
+                     for rr in np.linspace(0, r, max(2, _count(r, spacing))) for s in (-hz, hz)]
             local = np.vstack([side] + rings)
         return c + local @ ax.T
 
@@ -254,6 +256,11 @@ class Build:
                 "clearance_to_part": {k: v / scale for k, v in self.clearances.items()},
                 "catalogue": self.catalogue.source,
                 "pieces": [p.as_dict(scale) for p in self.pieces]}
+
+
+def _count(length: float, spacing: float) -> int:
+    """Samples along ``length`` at most ``spacing`` apart, MIN_SAMPLES to MAX_SAMPLES."""
+    return min(MAX_SAMPLES, max(MIN_SAMPLES, int(math.ceil(length / spacing)) + 1))
 
 
 def _axis_frame(axis) -> np.ndarray:
@@ -308,7 +315,7 @@ def _pins(fixture) -> list[_Pin]:
     return out
 
 
-def _plate_frame(up: np.ndarray) -> np.ndarray:
+def plate_frame(up: np.ndarray) -> np.ndarray:
     """(3, 3) columns: the plate's two in-plane axes (part axes) and ``up``."""
     i = int(np.argmax(np.abs(up)))
     others = [np.eye(3)[j] for j in range(3) if j != i]
@@ -515,7 +522,7 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
     spacing; the build checks the fixture exactly."""
     cat = catalogue or Catalogue.read()
     up = np.asarray(up, dtype=np.float64)
-    frame = _plate_frame(up)
+    frame = plate_frame(up)
     pins = [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
             for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
     ok = np.ones(len(pins), bool)
@@ -550,7 +557,7 @@ def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gaug
     """(pieces, plate top, posts, arms, plate frame) for the pose ``up``: each pin held
     the first way that keeps clear of the part (:func:`_ways`; the last way when none
     does), posts thinned where neighbours crowd them, overlapping towers merged."""
-    frame = _plate_frame(up)
+    frame = plate_frame(up)
     top = _plate_top(part, pins, up, cat)
     ways = [_ways(part, pin, up, frame, top, cat) for pin in pins]
     chosen: list = [None] * len(pins)
@@ -784,7 +791,7 @@ def _overlaps(part: Part, pieces) -> list[str]:
 def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat: Catalogue):
     """(loading direction or None, what each direction tried said): module doc."""
     loc, _ = fixture.locators_and_clamps()
-    frame = _plate_frame(up)
+    frame = plate_frame(up)
     dirs = [up] + [s * frame[:, k] for k in (0, 1) for s in (1, -1)] + [-up]
     away = _away_from(fixture.normals[list(loc)])
     if away is not None and max(abs(away @ d) for d in dirs) < 1 - 1e-9:

@@ -49,6 +49,7 @@ from ..geometry.wrench import (
     assess,
     contact_wrenches,
     quality,
+    quality_of_wrenches,
 )
 from ..tolerances import (
     EQUAL_Q_RTOL,
@@ -1363,6 +1364,8 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     if not base.built:
         warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "
                       "the plan is the best by Q: see fixverify build's report", stacklevel=3)
+    if base.quality > 0 and not _real_part_holds(problem, base.triangles):
+        _warn_facets_only(problem)
     pins = pins_of(base.triangles, base.roles, base.up)
     pins.update(side=list(base.side), end=list(base.end), builds=base.built,
                 layouts_tried=list(base.tried))
@@ -1407,14 +1410,15 @@ def _warn_facets_only(problem: SearchProblem) -> None:
 
 
 def _real_part_holds(problem: SearchProblem, cur: np.ndarray) -> bool:
-    """The search's seven ``cur`` hold on the smooth surface the mesh stands for too (their
-    Q with :func:`fixverify.geometry.surfaces.smooth_normals` at least SMOOTH_Q_SHARE of
-    their Q on the facets), not on a round rim's facets only."""
+    """The contacts ``cur`` (the search's seven, a layout's more) hold on the smooth
+    surface the mesh stands for too (their Q with
+    :func:`fixverify.geometry.surfaces.smooth_normals` at least SMOOTH_Q_SHARE of their Q
+    on the facets), not on a round rim's facets only."""
     from ..geometry.surfaces import smooth_normals
 
     part = problem.part
     centroids, _, lam_frame, reference = problem.frame
-    q = _quality7(problem.wall[cur])
+    q = _quality7(problem.wall[cur]) if len(cur) == 7 else quality_of_wrenches(problem.wall[cur])
     smooth = smooth_normals(part, part.centroids[cur], cur)
     return quality(centroids[cur], smooth, lam_frame, reference) >= SMOOTH_Q_SHARE * q
 

@@ -31,15 +31,43 @@ from ..atomic import write_atomic
 from ..planning.hardware import Build, Piece
 from .page import FixtureView
 
-__all__ = ["BuiltView", "cad_available", "piece_mesh", "write_build"]
+__all__ = ["BuiltView", "cad_available", "piece_mesh", "upright", "write_build"]
 
 
 class BuiltView(FixtureView):
     """A fixture with its hardware, as the pictures read it (``hardware``: the pieces)."""
 
-    def __init__(self, fixture, build: Build):
+    def __init__(self, fixture, build: Build, title_note: str | None = None):
         super().__init__(fixture)
         object.__setattr__(self, "hardware", build.pieces)
+        object.__setattr__(self, "title_note", title_note)
+
+
+def upright(fixture, build: Build):
+    """(view, part) to draw: the built fixture turned so that its base plate lies at the
+    bottom (the plate's frame, its up along +z: :func:`~fixverify.planning.hardware.plate_frame`),
+    so that a fixture standing on its side or upside down is drawn as it stands; as it is
+    when it stands on +z or holds pins in holes (drawn in the part's frame)."""
+    from dataclasses import replace
+
+    from ..geometry.mesh import part_from_arrays
+    from ..planning.hardware import plate_frame
+
+    part = fixture.part
+    if np.allclose(build.up, [0.0, 0.0, 1.0]) or fixture.hole_pins:
+        return BuiltView(fixture, build), part
+    turn = plate_frame(np.asarray(build.up, dtype=np.float64)).T  # rows: the plate's x, y, up
+    unit = part.source.get("units") or "m"
+    drawn = part_from_arrays(part.vertices @ turn.T / part.scale, part.faces, units=unit,
+                             remesh="never", name=part.source.get("path") or "part")
+    moved = replace(fixture, part=drawn, points=fixture.points @ turn.T, normals=fixture.normals @ turn.T,
+                    reference_point=tuple(map(float, turn @ np.asarray(fixture.reference_point))))
+    pieces = tuple(replace(p, centre=tuple(map(float, turn @ np.asarray(p.centre))),
+                           axes=tuple(map(tuple, turn @ np.asarray(p.axes)))) for p in build.pieces)
+    names = [("+" if v > 0 else "-") + "xyz"[int(np.argmax(np.abs(row)))]
+             for row in turn for v in [row[int(np.argmax(np.abs(row)))]]]
+    note = f"on its base plate: drawn x, y, z are the part's {', '.join(names)}"
+    return BuiltView(moved, replace(build, pieces=pieces), note), drawn
 
 
 def cad_available() -> bool:
@@ -115,7 +143,8 @@ def write_build(folder: str, fixture, build: Build, picture: bool = True) -> dic
     if picture:
         from .pictures import draw_plan
 
-        pic = draw_plan(BuiltView(fixture, build), part=part, verdict=None)
+        view, drawn = upright(fixture, build)
+        pic = draw_plan(view, part=drawn, verdict=None)
         path = os.path.join(folder, "fixture.png")
         write_atomic(path, pic.png)
         out["fixture.png"] = path

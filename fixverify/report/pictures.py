@@ -503,6 +503,8 @@ def _title(part: Part, plan, verdict: str | None, visible: np.ndarray | None) ->
     title = f"{name}: Q = {plan.quality:.4g}{closure}"
     if verdict:
         title += f", verify {verdict}"
+    if getattr(plan, "title_note", None):  # a built fixture drawn in its plate's frame
+        title += f" ({plan.title_note})"
     if reals.min() > 0 and reals.min() < real:  # mixed pins: each its own radius
         pin = f"pins r = {reals.min() / part.scale:.3g} to {real / part.scale:.3g} {unit}"
         if np.any(drawns > reals * (1 + 1e-9)):

@@ -48,3 +48,12 @@ def test_a_buildable_plan_is_a_3_2_1_that_builds_and_loads(block_plan):
 def test_buildable_from_takes_base_only():
     with pytest.raises(OptionError, match=r"buildable_from='sides': choose one of base"):
         fixverify.plan(fixverify.bundled("cube.stl"), buildable_from="sides")
+
+
+def test_the_command_line_asks_for_it():
+    from fixverify.cli import _plan_kwargs, build_parser
+
+    a = build_parser().parse_args(["plan", "part.stl", "--buildable-from", "base"])
+    assert _plan_kwargs(a)["buildable_from"] == "base"
+    a = build_parser().parse_args(["plan", "part.stl"])
+    assert _plan_kwargs(a)["buildable_from"] is None

@@ -172,3 +172,26 @@ def test_a_locator_stands_where_its_support_clears_the_part():
     tips = np.array([[40, 20, 12], [15, 20, 12]]) * mm
     ok = supports_clear(part, tips, np.tile([0.0, 0.0, -1.0], (2, 1)), np.full(2, 2 * mm), [0, 0, -1])
     assert ok.tolist() == [True, False]
+
+
+def test_a_fixture_standing_on_its_side_is_drawn_standing_on_its_plate():
+    from dataclasses import replace
+
+    from fixverify.planning.hardware import plate_frame
+    from fixverify.report.build import upright
+
+    f = fixverify.read_fixture(fixverify.bundled("bracket_fixture.toml"))
+    b = build_fixture(f)
+    view, drawn = upright(f, b)
+    assert drawn is f.part and view.title_note is None  # standing on +z: as it is
+    side = replace(b, up=(0.0, -1.0, 0.0))
+    view, drawn = upright(f, side)
+    turn = plate_frame(np.array([0.0, -1.0, 0.0])).T
+    np.testing.assert_allclose(turn @ [0.0, -1.0, 0.0], [0, 0, 1], atol=1e-15)  # up drawn as +z
+    np.testing.assert_allclose(drawn.center_mass, turn @ np.asarray(f.part.center_mass), atol=1e-9)
+    turned = f.part.vertices @ turn.T
+    np.testing.assert_allclose(np.sort(drawn.vertices, axis=0), np.sort(turned, axis=0), atol=1e-12)
+    np.testing.assert_allclose(view.points, f.points @ turn.T, atol=1e-12)
+    np.testing.assert_allclose(view.hardware[0].centre, turn @ np.asarray(b.pieces[0].centre), atol=1e-12)
+    assert view.title_note == "on its base plate: drawn x, y, z are the part's +x, +z, -y"
+    assert drawn.scale == f.part.scale

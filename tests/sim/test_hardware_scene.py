@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 import fixverify
-from fixverify.planning.hardware import _box, _plate_frame, build_fixture
+from fixverify.planning.hardware import _box, plate_frame, build_fixture
 from fixverify.sim import checks
 from fixverify.sim.reasons import Reason
 from fixverify.sim.verify import Verdict, _context
@@ -20,7 +20,7 @@ def _plate():
 
 def _block_under_r1(gap: float):
     """A block under the plate's rest R1, ``gap`` m below the plate's bottom face."""
-    frame = _plate_frame(np.array([0.0, 0.0, 1.0]))
+    frame = plate_frame(np.array([0.0, 0.0, 1.0]))
     return _box("block under R1", "tower", [-0.075, -0.05, -0.0015 - gap - 0.01],
                 [-0.045, -0.02, -0.0015 - gap], frame)
 
