@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PlanFileError
+from ..errors import OptionError, PlanFileError
 from ..geometry.mesh import UNITS, Part, RayCaster
 
 try:
@@ -65,7 +65,7 @@ SAMPLE_SPACING = 0.01
 #: Fewest samples along a piece's edge, and most (a kit's plate under a part read in
 #: the wrong unit, 0.1 mm across, would be sampled every micrometre).
 MIN_SAMPLES = 4
-MAX_SAMPLES = 400
+MAX_SAMPLES = 150
 #: A support stands on the plate when its foot is within this fraction of the size of it.
 STAND_RTOL = 1e-9
 #: The pin of a point contact (radius 0) is drawn and checked at this share of a support's
@@ -891,6 +891,13 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     the contacts that push against that direction become the clamps. A fixture with its
     plate's up (a buildable plan's) is built in that pose only."""
     cat = catalogue or Catalogue.read()
+    part = fixture.part
+    if part.size < cat.support_width:
+        unit = part.source.get("units") or "m"
+        raise OptionError(
+            f"{part.source.get('path') or 'the part'}: the part is {part.size / part.scale:.3g} {unit} "
+            f"across, smaller than the kit's supports ({cat.support_width / part.scale:.3g} {unit} "
+            "wide): check the part's unit (--units), or give a kit of its size (--catalogue)")
     if fixture.up is not None and any(fixture.roles):  # a 3-2-1 stands as it was laid out
         return _build(fixture, cat, first_up=np.asarray(fixture.up, dtype=np.float64), only=True)
     if not any(fixture.roles):

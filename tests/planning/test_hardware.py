@@ -195,3 +195,17 @@ def test_a_fixture_standing_on_its_side_is_drawn_standing_on_its_plate():
     np.testing.assert_allclose(view.hardware[0].centre, turn @ np.asarray(b.pieces[0].centre), atol=1e-12)
     assert view.title_note == "on its base plate: drawn x, y, z are the part's +x, +z, -y"
     assert drawn.scale == f.part.scale
+
+
+def test_a_part_smaller_than_the_kit_is_refused_in_a_line():
+    from dataclasses import replace
+
+    from fixverify.errors import OptionError
+
+    part, mm = _l_bracket()  # 80 mm; read in the wrong unit it is 80 um across
+    from fixverify.geometry.mesh import part_from_arrays
+
+    tiny = part_from_arrays(part.vertices * 1e-3, part.faces, remesh="never")
+    f = fixverify.read_fixture(fixverify.bundled("bracket_fixture.toml"))
+    with pytest.raises(OptionError, match=r"smaller than the kit's supports .*check the part's unit"):
+        build_fixture(replace(f, part=tiny))
