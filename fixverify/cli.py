@@ -564,9 +564,11 @@ def _build_target(a):
     from .geometry.mesh import load_part
     from .planning.fixture import fixture_from_plan
     from .planning.search import plan
+    from .sim.verify import scene_objection
 
     part = load_part(a.target, units=a.units)
-    planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base")
+    planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base",
+                             layout_check=None if a.no_verify else scene_objection)
     laid = _layout_text(planned.pins, part.scale, part.source.get("units") or "m") \
         if planned.pins.get("layout") else "the contacts Q likes (no 3-2-1 fits the part)"
     print(f"plan      Q = {planned.quality:.6g}, {len(planned.contacts)} contacts: {laid}")

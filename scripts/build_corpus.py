@@ -9,7 +9,9 @@ direction; a plan's clamps are chosen for loading), the STEP written and read ba
 build123d is installed (solids against pieces), and verify with the hardware in the scene
 (4 trials a mode; the user's decomposition cache). One line a part, then the record.
 With --buildable-from base the plans are the 3-2-1 from a base plate
-(fixverify.planning.buildable), and the plan's seconds are a column.
+(fixverify.planning.buildable), each layout checked in MuJoCo's scene at rest as
+fixverify build PART does (fixverify.sim.verify.scene_objection); the plan's seconds are a
+column.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ def main(argv=None) -> int:
     from fixverify.planning.fixture import fixture_from_plan
     from fixverify.planning.hardware import build_fixture
     from fixverify.report.build import _step, cad_available
+    from fixverify.sim.verify import scene_objection
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
                    if "two_blocks" not in p and "assembly" not in p)
@@ -52,7 +55,8 @@ def main(argv=None) -> int:
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
         part = load_part(path, units=unit)
         t = time.perf_counter()
-        p = plan(part, buildable_from=a.buildable_from)
+        p = plan(part, buildable_from=a.buildable_from,  # as fixverify build PART plans it
+                 layout_check=scene_objection if a.buildable_from else None)
         dt_plan = time.perf_counter() - t
         fixture = fixture_from_plan(p, part)
         t = time.perf_counter()

@@ -1208,6 +1208,7 @@ def plan(
     remesh: str = "auto",
     body: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    layout_check: Callable | None = None,
     **flat,
 ) -> Plan:
     """Plan seven (or more) frictionless contacts that immobilise a part.
@@ -1225,6 +1226,11 @@ def plan(
         part's own (MuJoCo's tips collide with it, :mod:`fixverify.sim.patches`).
     progress : callable(done, total), optional
         Called after every chunk of visits.
+    layout_check : callable(fixture, build) -> str or None, optional
+        ``buildable_from``: a layout whose built fixture this objects to (the reason) is
+        passed over like one that does not build. ``fixverify build`` gives
+        :func:`fixverify.sim.verify.scene_objection`: no pin and no support touches
+        MuJoCo's model of the part at rest.
     **flat
         Any option by its flat name, set on top of ``options``
         (:meth:`PlanOptions.from_flat`): ``mode`` ("refined" or "paper"), ``lam``,
@@ -1268,7 +1274,7 @@ def plan(
     for w in said:  # the face search's warnings stand when no hole layout replaces it
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if options.contacts.buildable_from == "base":
-        return _base_plan(problem, found, ratio, coacd, t0)
+        return _base_plan(problem, found, ratio, coacd, t0, layout_check)
     cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
@@ -1321,7 +1327,8 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
     return result
 
 
-def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float) -> Plan:
+def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
+               check=None) -> Plan:
     """The plan of the best 3-2-1 layout whose hardware builds from a base plate
     (:mod:`fixverify.planning.buildable`); its roles and the plate's up in ``pins``, the
     layouts tried beside them. A part with no such layout, or none that builds, gets the
@@ -1344,8 +1351,10 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     def build(tri, roles, up):
         p = _make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
                        {"objective": "quality"}, 0.0)
-        b = build_fixture(fixture_from_plan(p, part))
-        return b.ok, _build_said(b)
+        f = fixture_from_plan(p, part)
+        b = build_fixture(f)
+        why = check(b.fixture_of(f), b) if b.ok and check is not None else None
+        return b.ok and why is None, why or _build_said(b)
 
     if opts.objective.objective != "quality":
         warnings.warn(f"{where}: buildable_from='base' optimises Q of the 3-2-1; "

@@ -64,7 +64,7 @@ from .defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
 from .reasons import INCONCLUSIVE_REASONS, REASON_ORDER, Reason, Verdict
 from .scene import GRAVITY, assemble_scene, quality_sim
 
-__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "as_fixture", "verify"]
+__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "as_fixture", "scene_objection", "verify"]
 
 
 @dataclass(frozen=True)
@@ -176,6 +176,26 @@ def as_fixture(target, part: Part | None = None) -> Fixture:
     if isinstance(target, Fixture):
         return target
     raise OptionError(f"verify needs a Plan, a Fixture or a file path, got {type(target).__name__}")
+
+
+def scene_objection(fixture: Fixture, build) -> str | None:
+    """What MuJoCo's model says against a built fixture before any push, or None: a pin
+    whose body or tip touches the part's convex pieces away from its contact (where the
+    pieces bridge a pocket the trials would judge the approximation), or a support the
+    part touches at rest. The planner's ``layout_check`` for a buildable plan
+    (:func:`fixverify.planning.search.plan`); the decomposition is the one verification
+    uses (cached)."""
+    from .scene import fixture_scene
+
+    scene = fixture_scene(fixture, hardware=build)
+    if scene.stray:
+        names = sorted({fixture.names[k] for k, *_ in scene.stray})
+        return (f"in MuJoCo the pin of {', '.join(names)} touches the part's convex pieces away "
+                "from its contact")
+    if scene.hardware_touching:
+        names = sorted({n for n, *_ in scene.hardware_touching})
+        return f"in MuJoCo {', '.join(names)} touches the part at rest"
+    return None
 
 
 def _check_options(trials, scale, density, mass) -> None:

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 import fixverify
-from fixverify.planning.hardware import _box, plate_frame, build_fixture
+from fixverify.planning.hardware import _box, build_fixture, plate_frame
 from fixverify.sim import checks
 from fixverify.sim.reasons import Reason
 from fixverify.sim.verify import Verdict, _context
@@ -52,3 +52,13 @@ def test_hardware_that_runs_into_the_part_is_not_buildable():
     assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_BUILDABLE
     assert r.check("buildable").data["hardware_touching"] == ["block under R1"]
     assert "block under R1 of the built fixture runs into the part" in r.check("buildable").line
+
+
+def test_the_planners_scene_check_objects_to_what_mujocos_model_touches_at_rest():
+    from fixverify.sim.verify import scene_objection
+
+    f = _plate()
+    b = build_fixture(f)
+    assert scene_objection(f, b) is None  # the built plate fixture: nothing touches at rest
+    into = replace(b, pieces=b.pieces + (_block_under_r1(-0.5e-3),))
+    assert scene_objection(f, into) == "in MuJoCo block under R1 touches the part at rest"
