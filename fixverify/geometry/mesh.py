@@ -16,6 +16,7 @@ import hashlib
 import os
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -120,9 +121,10 @@ class Part:
         _, s, vt = np.linalg.svd(w, full_matrices=False)
         return float(s[-1] / s[0]), vt[-1]
 
-    @property
+    @cached_property
     def size(self) -> float:
-        """Diagonal of the axis-aligned bounding box, metres."""
+        """Diagonal of the axis-aligned bounding box, metres (computed once: the hardware's
+        layout asks it thousands of times)."""
         return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
 
     def surface_of(self, triangle: int) -> tuple[int | None, str | None]:

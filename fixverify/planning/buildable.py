@@ -15,7 +15,7 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    the part off its way out, never into it: their normals have no share against ``up``),
    and clamps (candidates pushing against ``up``, ``h1`` or ``h2``, the corner's three
    ways: with three clamps or more, one against each, with two, one against ``up`` and
-   one across it, the rest any of them). A pool of POOL contactable triangles drawn with the plan's seed,
+   one across it, the rest any of them; a start draws each from CLAMP_POOL of them). A pool of POOL contactable triangles drawn with the plan's seed,
    and PER_FACE_WAY facing each axis direction, feeds them all (:func:`_pool`): those
    where the kit's pin keeps its clearance from the part, as the build checks it
    (:func:`fixverify.planning.hardware.pins_clear`); a locator only where its support, a
@@ -49,6 +49,7 @@ from .layout import POOL, REST_DEG, SWAP_PASSES, add_and_swap, widest_three
 from .pins import spaced
 
 __all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
+
 #: Layouts (pose and corner) improved by swaps and built at a time: those of the highest
 #: start Q first; at most MOST_LAYOUTS of them, until one builds.
 BEST_STARTS = 4
@@ -60,6 +61,8 @@ RESTS, SIDES, ENDS = 3, 2, 1
 MOST_CONTACTS = 9
 #: Candidates facing each axis direction, at least, in the pool.
 PER_FACE_WAY = 40
+#: Candidates of each clamp in a start, at most (:func:`_thinned`).
+CLAMP_POOL = 60
 
 
 @dataclass(frozen=True)
@@ -198,6 +201,15 @@ def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int) -> np.ndarray:
     return np.unique(np.concatenate(picks)).astype(np.int64)
 
 
+def _thinned(cands: np.ndarray) -> np.ndarray:
+    """At most CLAMP_POOL of a clamp's candidates, evenly through the (sorted) pool, for
+    the starts' clamps (a set of 8 or 9 contacts costs an LP a candidate, and 48 corners
+    start); the swaps take the whole pool."""
+    if len(cands) <= CLAMP_POOL:
+        return cands
+    return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
+
+
 def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> list[tuple]:
     """For every pose and corner with the faces for a 3-2-1 (:func:`_corners`): its start
     and the clamps added (module doc), as (sort key, index, up, h1, h2, slots, contacts,
@@ -220,8 +232,9 @@ def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> li
         six = _start(slots, centroids, radii, up, h1)
         if six is None:
             continue
-        cur, q = add_and_swap(wall, pool, centroids, radii, six, clamps, 0, slots=slots)
-        if cur is not None:
+        thin = slots[:RESTS + SIDES + ENDS] + [_thinned(x) for x in slots[RESTS + SIDES + ENDS:]]
+        cur, q = add_and_swap(wall, pool, centroids, radii, six, clamps, 0, slots=thin)
+        if cur is not None:  # (the swaps then draw each clamp from its whole pool)
             starts.append((-round(q / EQUAL_Q_RTOL) if q > 0 else math.inf, len(starts), up, h1, h2,
                            slots, cur, q))
     return starts

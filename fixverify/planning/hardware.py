@@ -339,10 +339,11 @@ def _length(pin: _Pin, cat: Catalogue) -> float:
     return max(cat.pin_length, 3 * pin.radius)
 
 
-def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[list[Piece]]:
+def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue,
+          arms: bool = True) -> list[list[Piece]]:
     """The ways to hold one pin, best first: a post under a pin pointing down, a tower
     behind a pin pointing sideways, a tower beside the part with an arm over it (module
-    doc). Each is [the pin, its support pieces]."""
+    doc; not with ``arms`` False). Each is [the pin, its support pieces]."""
     cos_post = math.cos(math.radians(POST_DEG))
     w = cat.support_width
     r = pin.radius if pin.radius > 0 else POINT_PIN_SHARE * w
@@ -368,7 +369,7 @@ def _ways(part: Part, pin: _Pin, up, frame, top: float, cat: Catalogue) -> list[
         height = math.ceil((e[2] + w / 2 - top) / cat.height_step) * cat.height_step
         ways.append([stem, _box(f"tower {pin.name}", "tower", [c[0] - w / 2, c[1] - w / 2, top],
                                 [c[0] + w / 2, c[1] + w / 2, top + height], frame, pin.name)])
-    if vertical > -cos_post:  # a tower beside the part, an arm over it to the pin
+    if vertical > -cos_post and arms:  # a tower beside the part, an arm over it to the pin
         stems = [(stem, e)]
         if vertical > cos_post:  # a pin pointing up: its hanger above whatever rises under it
             verts = part.vertices @ frame
@@ -539,16 +540,23 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
         pin_top = top if pin.axis @ up >= -cos_post else min(
             top, math.floor(((pin.start + pin.axis * _length(pin, cat)) @ up - cat.height_step)
                             / cat.height_step) * cat.height_step)
-        for piece in _ways(part, pin, up, frame, pin_top, cat)[0][1:]:
+        for piece in _ways(part, pin, up, frame, pin_top, cat, arms=False)[0][1:]:
             chunks.append(piece.samples(spacing))
             owners.append(i)
             pieces.append(piece)
     if not chunks:
         return ok
+    from scipy.spatial import cKDTree
+
     d = gauge.signed(np.vstack(chunks))
     ends = np.cumsum([len(c) for c in chunks])
+    tree = cKDTree(gauge.points)
     for i, piece, c, e in zip(owners, pieces, chunks, ends):
-        if float(np.min(d[e - len(c):e])) < cat.clearance or piece.contains(gauge.points).any():
+        if not ok[i]:
+            continue
+        near = tree.query_ball_point(piece.centre, float(np.linalg.norm(piece.half)))
+        if float(np.min(d[e - len(c):e])) < cat.clearance or (
+                near and piece.contains(gauge.points[near]).any()):
             ok[i] = False
     return ok
 
