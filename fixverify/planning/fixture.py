@@ -8,6 +8,7 @@ Format ``fixverify.fixture/1`` (README, "Verify your own fixture")::
                           # (default: m for meshes, the file's own for STEP)
     pin_radius = 0            # default locator radius (0: a point or crowned tip)
     lam = "auto"              # torque weight: auto (1/rho) or a number in 1/unit
+    up = [0, 0, 1]            # optional: the base plate's normal, a part axis (fixverify build)
 
     [[locator]]
     name = "A1"
@@ -182,6 +183,7 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     else:
         lam = _number(lam_opt, f"{path}: lam (auto or a number in 1/{units})", 1e-300) / part.scale
     c = _contacts(part, entries, path, units)
+    up = _up(d.get("up"), path) if "up" in d else None
     m = {"path": os.path.abspath(part.source.get("path", "")) if part.source.get("path") else None,
          "units": units, "body": d.get("body"), "remesh": part.source.get("remesh") or "auto",
          "triangles": part.triangle_count, "sha256": part.source.get("sha256")}
@@ -190,7 +192,17 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
                    offsets=c.offsets, normal_errors_deg=tuple(c.errors), lam=float(lam),
                    lam_option="auto" if lam_opt == "auto" else "number",
                    reference_point=tuple(map(float, part.center_mass)), part=part, source=path,
-                   hole_of=tuple(c.holes) if any(h is not None for h in c.holes) else ())
+                   hole_of=tuple(c.holes) if any(h is not None for h in c.holes) else (), up=up)
+
+
+def _up(v, path: str) -> tuple[float, float, float]:
+    """A fixture file's ``up``: the base plate's normal, one of the part's six axis
+    directions (``fixverify build`` stands the fixture there)."""
+    a = _vec3(v, f"{path}: up")
+    if not (np.count_nonzero(a) == 1 and abs(float(np.abs(a).max()) - 1.0) < 1e-12):
+        raise PlanFileError(f"{path}: up = {v}; give one of the part's axis directions, like "
+                            "[0, 0, 1] or [-1, 0, 0]")
+    return tuple(float(x) + 0.0 for x in a)
 
 
 def _read_toml(path: str) -> dict:
@@ -472,6 +484,8 @@ def write_fixture(fixture: Fixture, path: str | os.PathLike) -> None:
     lines = [f'format = "{FORMAT}"', f"mesh = {json.dumps(rel)}", f'units = "{units}"']
     if fixture.mesh.get("body") is not None:
         lines.append(f"body = {int(fixture.mesh['body'])}")
+    if fixture.up is not None:  # a buildable plan's base plate
+        lines.append(f"up = [{', '.join(_num(x) for x in fixture.up)}]")
     lines.append('lam = "auto"' if fixture.lam_option == "auto" else f"lam = {_num(fixture.lam * scale)}")
     written: list = []
     for k, name in enumerate(fixture.names):

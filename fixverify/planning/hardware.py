@@ -897,7 +897,8 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     designer's, or a plan's through ``fixture_from_plan``): module doc. A fixture without
     roles (a plan's) gets the roles that let it load along the pose's up, where some do:
     the contacts that push against that direction become the clamps. A fixture with its
-    plate's up (a buildable plan's) is built in that pose only."""
+    plate's up (a buildable plan's, a designer's ``up``) is built in that pose only (its
+    roles, or those that let it load along that up)."""
     cat = catalogue or Catalogue.read()
     part = fixture.part
     if part.size < cat.support_width:
@@ -906,8 +907,14 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
             f"{part.source.get('path') or 'the part'}: the part is {part.size / part.scale:.3g} {unit} "
             f"across, smaller than the kit's supports ({cat.support_width / part.scale:.3g} {unit} "
             "wide): check the part's unit (--units), or give a kit of its size (--catalogue)")
-    if fixture.up is not None and any(fixture.roles):  # a 3-2-1 stands as it was laid out
-        return _build(fixture, cat, first_up=np.asarray(fixture.up, dtype=np.float64), only=True)
+    if fixture.up is not None:  # a 3-2-1 (a designer's up) stands as it was laid out
+        up = np.asarray(fixture.up, dtype=np.float64)
+        roles = fixture.roles if any(fixture.roles) else _roles_for_loading(fixture, up)
+        if roles is not None:
+            from dataclasses import replace
+
+            built = _build(replace(fixture, roles=tuple(roles)), cat, first_up=up, only=True)
+            return built if any(fixture.roles) else replace(built, roles=tuple(roles))
     if not any(fixture.roles):
         for k in (2, 0, 1):
             for sgn in (1.0, -1.0):

@@ -57,3 +57,22 @@ def test_the_command_line_asks_for_it():
     assert _plan_kwargs(a)["buildable_from"] == "base"
     a = build_parser().parse_args(["plan", "part.stl"])
     assert _plan_kwargs(a)["buildable_from"] is None
+
+
+@pytest.mark.slow
+def test_a_buildable_plan_written_as_a_fixture_file_keeps_its_plate_and_roles(block_plan, tmp_path):
+    from fixverify.errors import PlanFileError
+    from fixverify.planning.fixture import read_fixture, write_fixture
+
+    f = fixture_from_plan(block_plan, part_for_plan(block_plan))
+    path = tmp_path / "fixture.toml"
+    write_fixture(f, path)
+    back = read_fixture(path)
+    assert back.up == f.up and back.roles == f.roles
+    b = build_fixture(back)
+    assert b.ok
+    np.testing.assert_allclose(b.up, f.up)
+    path.write_text(path.read_text().replace(f"up = [{', '.join(repr(float(x) + 0.0) for x in f.up)}]",
+                                             "up = [0.6, 0.8, 0]"))
+    with pytest.raises(PlanFileError, match=r"up = \[0.6, 0.8, 0\]; give one of the part's axis"):
+        read_fixture(path)

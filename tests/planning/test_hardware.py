@@ -209,3 +209,20 @@ def test_a_part_smaller_than_the_kit_is_refused_in_a_line():
     f = fixverify.read_fixture(fixverify.bundled("bracket_fixture.toml"))
     with pytest.raises(OptionError, match=r"smaller than the kit's supports .*check the part's unit"):
         build_fixture(replace(f, part=tiny))
+
+
+def test_a_designers_up_without_roles_stands_there_and_gets_the_clamps_it_needs(tmp_path):
+    import re
+
+    src = fixverify.bundled("bracket_fixture.toml")
+    text = re.sub(r'role = "\w+"\n', "", open(src).read())
+    text = text.replace('units = "m"', 'units = "m"\nup = [0, 0, 1]')
+    path = tmp_path / "bracket.toml"
+    path.write_text(text.replace('mesh = "bracket.stl"', f'mesh = "{os.path.join(os.path.dirname(src), "bracket.stl")}"'))
+    f = fixverify.read_fixture(path)
+    assert f.up == (0.0, 0.0, 1.0) and not any(f.roles)
+    b = build_fixture(f)
+    assert b.ok and b.roles, b.interferences
+    np.testing.assert_allclose(b.up, [0, 0, 1])
+    u = np.asarray(b.loading)
+    assert {k for k, r in enumerate(b.roles) if r == "clamp"} >= {k for k in range(f.count) if f.normals[k] @ u < -1e-6}
