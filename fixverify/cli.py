@@ -252,9 +252,7 @@ def _layout_text(pins: dict, scale: float, unit: str) -> str:
     """The layout in words: a 3-2-1's pose, roles and whether it builds; the
     face-and-two-holes layout's pins, their holes and radii."""
     if pins.get("up") is not None and pins.get("roles"):
-        def axis(v) -> str:
-            k = max(range(3), key=lambda i: abs(v[i]))
-            return ("+" if v[k] > 0 else "-") + "xyz"[k]
+        from .planning.hardware import axis_name as axis
 
         roles = pins["roles"]
         clamps = ", ".join(f"c{k + 1}" for k, r in enumerate(roles) if r == "clamp")

@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     from fixverify import load_part, plan, verify
     from fixverify.planning.fixture import fixture_from_plan
-    from fixverify.planning.hardware import build_fixture
+    from fixverify.planning.hardware import axis_name, build_fixture
     from fixverify.report.build import _step, cad_available
     from fixverify.sim.verify import scene_objection
 
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
         if b.ok:
             r = verify(fixture, part=part, hardware=b, trials=4)
             verdict = r.verdict.name + ("" if r.verdict.name == "PASS" else f" {r.reason.name.lower()}")
-        load = "none" if b.loading is None else _axis(b.loading)
+        load = "none" if b.loading is None else axis_name(b.loading)
         layout = {"face and two holes": "holes", "3-2-1 from the base": "3-2-1"}.get(
             p.pins.get("layout"), "faces")
         print(f"{name:26s} {layout:6s} {p.quality:7.4f} {len(p.contacts):2d} {load:10s} "
@@ -96,14 +96,6 @@ def main(argv=None) -> int:
             + ", built (fixverify build) and verified with its hardware in the scene.")
         print(f"wrote {os.path.relpath(path, ROOT)}")
     return 0
-
-
-def _axis(v) -> str:
-    """A unit axis direction as +x, -z, ...; else its three components."""
-    k = max(range(3), key=lambda i: abs(v[i]))
-    if abs(abs(v[k]) - 1) < 1e-9:
-        return ("+" if v[k] > 0 else "-") + "xyz"[k]
-    return ",".join(f"{x:+.2f}" for x in v)
 
 
 if __name__ == "__main__":

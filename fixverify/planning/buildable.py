@@ -40,7 +40,8 @@ directly; a 3-2-1 gives up some Q for a fixture that can be made.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -80,6 +81,18 @@ class BaseLayout:
     built: bool
     build_said: str
     tried: tuple[dict, ...]
+
+
+class _Start(NamedTuple):
+    """A pose and corner's start (:func:`_starts`): its up, side and end directions, each
+    contact's pool, the contacts and their Q."""
+
+    up: np.ndarray
+    side: np.ndarray
+    end: np.ndarray
+    slots: list
+    contacts: list
+    quality: float
 
 
 def _corners():
@@ -143,26 +156,28 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     centroids, normals = frame[0], frame[1]
     pool = _pool(normals, allowed, seed)
     pool = pool[reach(pool)]
-    stands = {}
+    stands: dict = {}
 
-    def stands_on(up) -> np.ndarray:  # the pool's supports clear of the part on up's plate
+    def stands_on(up) -> np.ndarray:  # (p,) bool: the pool's supports clear on up's plate
         key = tuple(up)
         if key not in stands:
-            stands[key] = pool[reach(pool, up)]
+            stands[key] = reach(pool, up)
         return stands[key]
+
     for k in range(count, max(count, MOST_CONTACTS) + 1):
         starts = _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS, stands_on)
-        if any(s[-1] > 0 for s in starts):
+        if any(s.quality > 0 for s in starts):
             break  # (a box needs three clamps, one into each side of the corner)
     if not starts:
         return None
-    clamps = len(starts[0][-2]) - RESTS - SIDES - ENDS
-    starts.sort(key=lambda s: s[:2])
+    clamps = len(starts[0].contacts) - RESTS - SIDES - ENDS
+    # highest start Q first (compared after rounding to EQUAL_Q_RTOL), ties in corner order
+    starts.sort(key=lambda s: -round(s.quality / EQUAL_Q_RTOL) if s.quality > 0 else math.inf)
     roles = ("locator",) * (RESTS + SIDES + ENDS) + ("clamp",) * clamps
     tried, best = [], None
     for at in range(0, min(len(starts), MOST_LAYOUTS), BEST_STARTS):
         done = []
-        for *_, up, h1, h2, slots, cur, q in starts[at:at + BEST_STARTS]:
+        for up, h1, h2, slots, cur, q in starts[at:at + BEST_STARTS]:
             better, q2 = add_and_swap(wall, pool, centroids, radii, cur, 0, SWAP_PASSES, slots=slots)
             if better is not None and q2 > q:
                 cur, q = better, q2
@@ -181,8 +196,6 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
                 break
         if best.built:
             break
-    from dataclasses import replace
-
     return replace(best, tried=tuple(tried))
 
 
@@ -210,17 +223,17 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
     return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
 
 
-def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> list[tuple]:
-    """For every pose and corner with the faces for a 3-2-1 (:func:`_corners`): its start
-    and the clamps added (module doc), as (sort key, index, up, h1, h2, slots, contacts,
-    Q). A locator goes only where its support stands clear of the part on the pose's
-    plate (``stands_on(up)``: those of the pool)."""
+def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> list[_Start]:
+    """For every pose and corner with the faces for a 3-2-1 (:func:`_corners`), in their
+    order: its start and the clamps added (module doc). A locator goes only where its
+    support stands clear of the part on the pose's plate (``stands_on(up)``: a mask of the
+    pool)."""
     cos_rest = math.cos(math.radians(REST_DEG))
     n = normals[pool]
     starts = []
     for up, h1, h2 in _corners():
         along = [n @ up, n @ h1, n @ h2]
-        off = (along[0] >= -1e-9) & np.isin(pool, stands_on(up))  # off its way out, supported
+        off = (along[0] >= -1e-9) & stands_on(up)  # off its way out, supported
         rest, side, end = (pool[(a >= cos_rest) & off] for a in along)
         back = [pool[a < -1e-6] for a in along]  # against up, h1, h2
         against = pool[(along[0] < -1e-6) | (along[1] < -1e-6) | (along[2] < -1e-6)]
@@ -235,6 +248,5 @@ def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> li
         thin = slots[:RESTS + SIDES + ENDS] + [_thinned(x) for x in slots[RESTS + SIDES + ENDS:]]
         cur, q = add_and_swap(wall, pool, centroids, radii, six, clamps, 0, slots=thin)
         if cur is not None:  # (the swaps then draw each clamp from its whole pool)
-            starts.append((-round(q / EQUAL_Q_RTOL) if q > 0 else math.inf, len(starts), up, h1, h2,
-                           slots, cur, q))
+            starts.append(_Start(up, h1, h2, slots, cur, q))
     return starts

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,7 +53,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "build_fixture", "pins_clear",
+__all__ = ["CATALOGUE_FORMAT", "Build", "Catalogue", "Piece", "axis_name", "build_fixture", "pins_clear",
            "plate_frame", "supports_clear"]
 
 CATALOGUE_FORMAT = "fixverify.catalogue/1"
@@ -138,8 +138,6 @@ class Piece:
         return np.asarray(self.centre), np.asarray(self.axes), np.asarray(self.half)
 
     def moved(self, by) -> Piece:
-        from dataclasses import replace
-
         return replace(self, centre=tuple(float(x) for x in np.asarray(self.centre) + by))
 
     def contains(self, points: np.ndarray, grow: float = 0.0) -> np.ndarray:
@@ -244,8 +242,6 @@ class Build:
 
     def fixture_of(self, fixture):
         """``fixture`` with the roles the build chose for it (unchanged when none)."""
-        from dataclasses import replace
-
         return replace(fixture, roles=tuple(self.roles)) if self.roles else fixture
 
     def as_dict(self, scale: float = 1.0, unit: str = "m") -> dict:
@@ -315,6 +311,15 @@ def _pins(fixture) -> list[_Pin]:
     return out
 
 
+def axis_name(v) -> str:
+    """A unit axis direction as "+x", "-z", ...; any other direction as its three
+    components."""
+    k = max(range(3), key=lambda i: abs(v[i]))
+    if abs(abs(v[k]) - 1.0) < 1e-9:
+        return ("+" if v[k] > 0 else "-") + "xyz"[k]
+    return ",".join(f"{x:+.2f}" for x in v)
+
+
 def plate_frame(up: np.ndarray) -> np.ndarray:
     """(3, 3) columns: the plate's two in-plane axes (part axes) and ``up``."""
     i = int(np.argmax(np.abs(up)))
@@ -324,12 +329,13 @@ def plate_frame(up: np.ndarray) -> np.ndarray:
     return np.column_stack([u, v, up])
 
 
-def _plate_top(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue) -> float:
-    """Height (along ``up``) of the plate's top: the part's lowest point the kit's least
-    height above it, and room for a post of one step under every downward pin; on the
-    kit's step."""
+def _plate_top(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue,
+               low: float | None = None) -> float:
+    """Height (along ``up``) of the plate's top: the part's lowest point (``low``, when
+    the caller has it) the kit's least height above it, and room for a post of one step
+    under every downward pin; on the kit's step."""
     cos_post = math.cos(math.radians(POST_DEG))
-    low = float(np.min(part.vertices @ up))
+    low = float(np.min(part.vertices @ up)) if low is None else low
     down = [(p.start + p.axis * _length(p, cat)) @ up for p in pins if p.axis @ up < -cos_post]
     top = min([low - cat.min_height] + [h - cat.height_step for h in down])
     return math.floor(top / cat.height_step) * cat.height_step
@@ -495,22 +501,17 @@ def pins_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndar
     clearance from the part beyond its contact, as :func:`build_fixture` checks it: the
     planner's test for buildable plans. One signed-distance query for all of them."""
     cat = catalogue or Catalogue.read()
-    pins = [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
-            for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
+    pins = _contact_pins(tips, normals, radii)
     if not pins:
         return np.zeros(0, bool)
     gauge = _Clearance(part, pins, cat)
-    start = cat.clearance + 0.05 * np.array([p.radius for p in pins])
     chunks = []
-    for p, s0 in zip(pins, start):
+    for p in pins:
         piece = _cylinder(p.name, "pin", p.tip, p.tip + p.axis * _length(p, cat),
                           p.radius if p.radius > 0 else POINT_PIN_SHARE * cat.support_width)
         x = piece.samples(gauge.spacing)
-        chunks.append(x[(x - p.start) @ p.axis > s0])
-    d = gauge.signed(np.vstack(chunks))
-    ends = np.cumsum([len(c) for c in chunks])
-    return np.array([len(c) == 0 or float(np.min(d[e - len(c):e])) >= cat.clearance
-                     for c, e in zip(chunks, ends)], dtype=bool)
+        chunks.append(x[(x - p.start) @ p.axis > cat.clearance + 0.05 * p.radius])
+    return _least(gauge, chunks) >= cat.clearance
 
 
 def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndarray,
@@ -521,44 +522,52 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
     (held by an arm, whose way is chosen in the build) counts as clear. The planner's test
     of where a buildable plan's locators can stand, sampled at 3 times the build's
     spacing; the build checks the fixture exactly."""
+    from scipy.spatial import cKDTree
+
     cat = catalogue or Catalogue.read()
     up = np.asarray(up, dtype=np.float64)
     frame = plate_frame(up)
-    pins = [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
-            for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
+    pins = _contact_pins(tips, normals, radii)
     ok = np.ones(len(pins), bool)
     if not pins:
         return ok
-    top = _plate_top(part, [], up, cat)
+    low = float(np.min(part.vertices @ up))
     gauge = _Clearance(part, pins, cat)
-    spacing = 3 * gauge.spacing
     cos_post = math.cos(math.radians(POST_DEG))
-    chunks, owners, pieces = [], [], []
+    owners, pieces = [], []
     for i, pin in enumerate(pins):
         if pin.axis @ up > cos_post:
             continue
-        pin_top = top if pin.axis @ up >= -cos_post else min(
-            top, math.floor(((pin.start + pin.axis * _length(pin, cat)) @ up - cat.height_step)
-                            / cat.height_step) * cat.height_step)
-        for piece in _ways(part, pin, up, frame, pin_top, cat, arms=False)[0][1:]:
-            chunks.append(piece.samples(spacing))
+        top = _plate_top(part, [pin], up, cat, low)
+        for piece in _ways(part, pin, up, frame, top, cat, arms=False)[0][1:]:
             owners.append(i)
             pieces.append(piece)
-    if not chunks:
+    if not pieces:
         return ok
-    from scipy.spatial import cKDTree
-
-    d = gauge.signed(np.vstack(chunks))
-    ends = np.cumsum([len(c) for c in chunks])
+    least = _least(gauge, [p.samples(3 * gauge.spacing) for p in pieces])
     tree = cKDTree(gauge.points)
-    for i, piece, c, e in zip(owners, pieces, chunks, ends):
+    for i, piece, d in zip(owners, pieces, least):
         if not ok[i]:
             continue
         near = tree.query_ball_point(piece.centre, float(np.linalg.norm(piece.half)))
-        if float(np.min(d[e - len(c):e])) < cat.clearance or (
-                near and piece.contains(gauge.points[near]).any()):
+        if d < cat.clearance or (near and piece.contains(gauge.points[near]).any()):
             ok[i] = False
     return ok
+
+
+def _contact_pins(tips, normals, radii) -> list[_Pin]:
+    """The pins a planner asks about: one at each contact, along its outward normal."""
+    return [_Pin(str(i), np.asarray(t, float), -np.asarray(nv, float), float(r), False, np.asarray(t, float))
+            for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
+
+
+def _least(gauge: _Clearance, chunks: list[np.ndarray]) -> np.ndarray:
+    """(len(chunks),) the least signed distance to the part of each chunk of points (inf
+    for an empty one), from one query for them all."""
+    d = gauge.signed(np.vstack(chunks)) if any(len(c) for c in chunks) else np.zeros(0)
+    ends = np.cumsum([len(c) for c in chunks])
+    return np.array([float(np.min(d[e - len(c):e])) if len(c) else np.inf
+                     for c, e in zip(chunks, ends)])
 
 
 def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gauge: _Clearance):
@@ -645,8 +654,6 @@ def _crosses(way: list[Piece], placed: list[Piece], spacing: float, grow: float)
 def _thin_posts(pieces, frame, cat: Catalogue):
     """Posts no thicker than half the gap to the nearest other post's axis allows (at
     least their pin's radius): two rests beside a hole pin share the plate's room."""
-    from dataclasses import replace
-
     posts = [p for p in pieces if p.kind == "post"]
     pins = {p.carries: p for p in pieces if p.kind == "pin"}
     out = []
@@ -911,8 +918,6 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
         up = np.asarray(fixture.up, dtype=np.float64)
         roles = fixture.roles if any(fixture.roles) else _roles_for_loading(fixture, up)
         if roles is not None:
-            from dataclasses import replace
-
             built = _build(replace(fixture, roles=tuple(roles)), cat, first_up=up, only=True)
             return built if any(fixture.roles) else replace(built, roles=tuple(roles))
     if not any(fixture.roles):
@@ -922,8 +927,6 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
                 roles = _roles_for_loading(fixture, up)
                 if roles is None:
                     continue
-                from dataclasses import replace
-
                 built = _build(replace(fixture, roles=roles), cat, first_up=up)
                 if built.ok:
                     return replace(built, roles=roles)

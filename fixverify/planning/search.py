@@ -1359,7 +1359,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     if opts.objective.objective != "quality":
         warnings.warn(f"{where}: buildable_from='base' optimises Q of the 3-2-1; "
                       f"objective={opts.objective.objective!r} applies to other plans", stacklevel=3)
-    reach = _kit_pins_fit(problem, found, supports=True)
+    reach = _kit_pins_fit(problem, found)
 
     base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach)
@@ -1382,10 +1382,10 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
                       time.perf_counter() - t0)
 
 
-def _kit_pins_fit(problem: SearchProblem, found: _PinSearch, supports: bool = False):
+def _kit_pins_fit(problem: SearchProblem, found: _PinSearch):
     """``reach(triangles, up=None) -> bool array``: the default kit's pin keeps its
-    clearance from the part at each triangle (:func:`fixverify.planning.hardware.pins_clear`),
-    and with ``supports`` and a pose ``up``, its support from that pose's plate
+    clearance from the part at each triangle (:func:`fixverify.planning.hardware.pins_clear`);
+    with a pose ``up``, its support from that pose's plate does
     (:func:`fixverify.planning.hardware.supports_clear`)."""
     from .hardware import pins_clear, supports_clear
 
@@ -1394,7 +1394,7 @@ def _kit_pins_fit(problem: SearchProblem, found: _PinSearch, supports: bool = Fa
 
     def reach(tri, up=None):
         args = (part, problem.frame[0][tri] * scale, problem.frame[1][tri], found.radii[tri] * part.scale)
-        return pins_clear(*args) if up is None or not supports else supports_clear(*args, up)
+        return pins_clear(*args) if up is None else supports_clear(*args, up)
 
     return reach
 

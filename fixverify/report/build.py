@@ -51,7 +51,7 @@ def upright(fixture, build: Build):
     from dataclasses import replace
 
     from ..geometry.mesh import part_from_arrays
-    from ..planning.hardware import plate_frame
+    from ..planning.hardware import axis_name, plate_frame
 
     part = fixture.part
     if np.allclose(build.up, [0.0, 0.0, 1.0]) or fixture.hole_pins:
@@ -64,9 +64,7 @@ def upright(fixture, build: Build):
                     reference_point=tuple(map(float, turn @ np.asarray(fixture.reference_point))))
     pieces = tuple(replace(p, centre=tuple(map(float, turn @ np.asarray(p.centre))),
                            axes=tuple(map(tuple, turn @ np.asarray(p.axes)))) for p in build.pieces)
-    names = [("+" if v > 0 else "-") + "xyz"[int(np.argmax(np.abs(row)))]
-             for row in turn for v in [row[int(np.argmax(np.abs(row)))]]]
-    note = f"on its base plate: drawn x, y, z are the part's {', '.join(names)}"
+    note = f"on its base plate: drawn x, y, z are the part's {', '.join(map(axis_name, turn))}"
     return BuiltView(moved, replace(build, pieces=pieces), note), drawn
 
 
