@@ -1274,7 +1274,9 @@ def plan(
     for w in said:  # the face search's warnings stand when no hole layout replaces it
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if options.contacts.buildable_from == "base":
-        return _base_plan(problem, found, ratio, coacd, t0, layout_check)
+        based = _base_plan(problem, found, ratio, coacd, t0, layout_check)
+        if based is not None:
+            return based
     cur, goal = _apply_objective(problem, found.outcome.state.cur, found)
     if options.contacts.count > 7:
         cur = _add_contacts(cur, options.contacts.count - 7, problem.wall,
@@ -1328,11 +1330,12 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
 
 
 def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
-               check=None) -> Plan:
+               check=None) -> Plan | None:
     """The plan of the best 3-2-1 layout whose hardware builds from a base plate
     (:mod:`fixverify.planning.buildable`); its roles and the plate's up in ``pins``, the
-    layouts tried beside them. A part with no such layout, or none that builds, gets the
-    reason as a warning (the Q-only plan when no pose has the faces for a 3-2-1)."""
+    layouts tried beside them. A part with none that builds gets the reason as a warning;
+    one with no pose that has the faces for a 3-2-1 gets None (and the warning), and
+    plan() makes the plan Q likes as without the option."""
     from .buildable import plan_base_layout
     from .fixture import fixture_from_plan
     from .hardware import build_fixture
@@ -1363,13 +1366,11 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
 
     base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach)
-    if base is None:
+    if base is None:  # plan() goes on to the plan Q likes
         warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1 "
                       "(three rests, two side and one end locator along the part's axes); "
                       "the plan is the one Q likes. Design the fixture of your own", stacklevel=3)
-        cur = found.outcome.state.cur
-        return _make_plan(problem, found.outcome, cur, ratio, _pins_summary(problem, found, cur, coacd),
-                          {"objective": "quality"}, time.perf_counter() - t0)
+        return None
     if not base.built:
         warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "
                       "the plan is the best by Q: see fixverify build's report", stacklevel=3)

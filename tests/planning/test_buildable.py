@@ -76,3 +76,16 @@ def test_a_buildable_plan_written_as_a_fixture_file_keeps_its_plate_and_roles(bl
                                              "up = [0.6, 0.8, 0]"))
     with pytest.raises(PlanFileError, match=r"up = \[0.6, 0.8, 0\]; give one of the part's axis"):
         read_fixture(path)
+
+
+def test_a_part_with_no_faces_for_a_3_2_1_gets_the_plan_q_likes_and_says_so():
+    import os
+
+    from ..conftest import ROOT
+
+    shaft = fixverify.load_part(os.path.join(ROOT, "tests", "data", "corpus", "shaft.step"))
+    with pytest.warns(UserWarning, match=r"buildable_from='base' found no pose with faces for a 3-2-1"):
+        p = fixverify.plan(shaft, buildable_from="base")
+    q = fixverify.plan(shaft)
+    assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
+    assert "roles" not in p.pins and p.search.slid == q.search.slid
