@@ -29,7 +29,6 @@ no other shape), which says where CoACD's pieces depart from the surface.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -152,19 +151,38 @@ def _point_triangle_distance(p, a, b, c):
     return np.sqrt(q @ q)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, cos_tol):
     """(q,) bool: the patch within ``radius`` of each centre (on triangle ``start``, with
-    normal ``centre_normals``) is smooth (module doc)."""
+    normal ``centre_normals``) is smooth (module doc).
+
+    Each triangle's bounding sphere (its centroid, the farthest vertex from it) settles
+    most triangles at once: wholly within ``radius`` of the centre, or wholly beyond it.
+    Only those the sphere straddles pay the exact point-triangle distance; the bounds keep
+    a margin far above their rounding, so the answer is the exact test's."""
     n = neighbors.shape[0]
     q = centres.shape[0]
     ok = np.ones(q, np.bool_)
     mark = np.full(n, -1, np.int64)
     queue = np.empty(n, np.int64)
+    mid = np.empty((n, 3))
+    bound = np.empty(n)
+    for s in range(n):
+        for a in range(3):
+            mid[s, a] = (tri[s, 0, a] + tri[s, 1, a] + tri[s, 2, a]) / 3.0
+        far = 0.0
+        for v in range(3):
+            dx = tri[s, v, 0] - mid[s, 0]
+            dy = tri[s, v, 1] - mid[s, 1]
+            dz = tri[s, v, 2] - mid[s, 2]
+            far = max(far, dx * dx + dy * dy + dz * dz)
+        bound[s] = math.sqrt(far)
     for j in range(q):
         t = start[j]
         p = centres[j]
         nt = centre_normals[j]
+        # rounding of |p - mid| is ~1e-16 of the coordinates: the margin is far above it
+        slack = 1e-9 * radius + 1e-12 * (abs(p[0]) + abs(p[1]) + abs(p[2]))
         mark[t] = j
         queue[0] = t
         head, tail = 0, 1
@@ -177,7 +195,14 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
                 if mark[s] == j:
                     continue
                 mark[s] = j
-                if _point_triangle_distance(p, tri[s, 0], tri[s, 1], tri[s, 2]) > radius:
+                dx = p[0] - mid[s, 0]
+                dy = p[1] - mid[s, 1]
+                dz = p[2] - mid[s, 2]
+                dc = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if dc - bound[s] > radius + slack:
+                    continue
+                if dc + bound[s] > radius - slack and _point_triangle_distance(
+                        p, tri[s, 0], tri[s, 1], tri[s, 2]) > radius:
                     continue
                 if normals[s] @ nt < cos_tol:
                     good = False
@@ -214,7 +239,7 @@ class ApproachTest:
 
     def __init__(self, part: Part):
         self.part = part
-        self._tree = self._points = self._rays = None
+        self._points = self._grid = self._rays = None
 
     def clear(self, radius: float, centres, outward) -> np.ndarray:
         """(q,) bool: the pin's body is clear (:meth:`body_clear`) and a straight pin
@@ -245,24 +270,107 @@ class ApproachTest:
     def body_clear(self, radius: float, centres, outward) -> np.ndarray:
         """(q,) bool: the pin's body above each centre along ``outward`` holds no surface
         point (vertices, edge midpoints and barycentres)."""
-        if self._tree is None:
-            from scipy.spatial import cKDTree
-
+        if self._points is None:
             verts, _, _ = _frame(self.part)
             tri = verts[self.part.faces]
-            self._points = np.vstack([verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
-                                      0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
-            self._tree = cKDTree(self._points)
+            self._points = np.ascontiguousarray(np.vstack([
+                verts, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])]))
+            self._grid = _PointGrid(self._points)
         centres = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
         outward = np.ascontiguousarray(outward, dtype=np.float64).reshape(-1, 3)
-        half = 0.5 * (PIN_LENGTH + APPROACH_START) * radius
-        reach = math.hypot(radius, half)
-        near = self._tree.query_ball_point(centres + outward * (APPROACH_START * radius + half),
-                                           reach, return_sorted=False)
-        counts = np.fromiter(map(len, near), np.int64, len(near))
-        flat = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(counts.sum()))
-        return _cylinders_empty(self._points, flat, np.cumsum(counts), centres, outward,
-                                APPROACH_START * radius, PIN_LENGTH * radius, radius)
+        g = self._grid
+        return _cylinders_empty_grid(self._points, g.starts, g.items, g.lo, g.cell, g.dims,
+                                     centres, outward, APPROACH_START * radius,
+                                     PIN_LENGTH * radius, radius)
+
+
+#: A point grid has at most this many cells along its longest axis.
+POINT_GRID_MAX = 256
+
+
+class _PointGrid:
+    """Points sorted into a uniform grid of about one cell per two points (CSR: the
+    points of cell c are ``items[starts[c]:starts[c + 1]]``), for the pins' body test: a
+    cylinder reads only the cells its bounding box meets, and stops at the first point
+    inside it."""
+
+    def __init__(self, points: np.ndarray):
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        span = hi - lo
+        pad = 1e-9 * float(span.max()) + 1e-300
+        self.lo, span = lo - pad, span + 2 * pad
+        cell = float(np.cbrt(np.prod(span) * 2.0 / max(len(points), 1)))
+        cell = max(cell, float(span.max()) / POINT_GRID_MAX)
+        self.dims = np.maximum(1, np.ceil(span / cell).astype(np.int64))
+        self.cell = span / self.dims
+        self.starts, self.items = _point_cells(points, self.lo, self.cell, self.dims)
+
+
+@numba.njit(cache=True, nogil=True)
+def _point_cells(points, lo, cell, dims):
+    """(starts (cells + 1,), items): the points of each cell (CSR)."""
+    n = points.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    at = np.empty(n, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for p in range(n):
+        c = 0
+        for a in range(3):
+            c = c * dims[a] + min(max(int((points[p, a] - lo[a]) / cell[a]), 0), dims[a] - 1)
+        at[p] = c
+        counts[c + 1] += 1
+    starts = np.cumsum(counts)
+    fill = starts[:-1].copy()
+    items = np.empty(n, np.int64)
+    for p in range(n):
+        items[fill[at[p]]] = p
+        fill[at[p]] += 1
+    return starts, items
+
+
+@numba.njit(cache=True, nogil=True)
+def _cylinders_empty_grid(points, starts, items, lo, cell, dims, centres, outward, h_lo, h_hi,
+                          radius):
+    """:func:`_cylinders_empty` over the points of a :class:`_PointGrid`: each cylinder
+    reads the cells its bounding box meets (its axis's ends, widened by the radius across
+    each axis)."""
+    ok = np.ones(centres.shape[0], np.bool_)
+    box = np.empty(6, np.int64)
+    for j in range(centres.shape[0]):
+        ox, oy, oz = outward[j, 0], outward[j, 1], outward[j, 2]
+        for a in range(3):
+            e0 = centres[j, a] + h_lo * outward[j, a]
+            e1 = centres[j, a] + h_hi * outward[j, a]
+            wide = radius * math.sqrt(max(0.0, 1.0 - outward[j, a] * outward[j, a])) \
+                + 1e-9 * (radius + abs(h_hi))
+            box[a] = min(max(int(math.floor((min(e0, e1) - wide - lo[a]) / cell[a])), 0),
+                         dims[a] - 1)
+            box[3 + a] = min(max(int(math.floor((max(e0, e1) + wide - lo[a]) / cell[a])), 0),
+                             dims[a] - 1)
+        found = False
+        for i in range(box[0], box[3] + 1):
+            for k in range(box[1], box[4] + 1):
+                for m in range(box[2], box[5] + 1):
+                    c = (i * dims[1] + k) * dims[2] + m
+                    for e in range(starts[c], starts[c + 1]):
+                        p = items[e]
+                        dx = points[p, 0] - centres[j, 0]
+                        dy = points[p, 1] - centres[j, 1]
+                        dz = points[p, 2] - centres[j, 2]
+                        h = dx * ox + dy * oy + dz * oz
+                        ex, ey, ez = dx - h * ox, dy - h * oy, dz - h * oz
+                        if h_lo < h < h_hi and math.sqrt(ex * ex + ey * ey + ez * ez) < radius:
+                            found = True
+                            break
+                    if found:
+                        break
+                if found:
+                    break
+            if found:
+                break
+        ok[j] = not found
+    return ok
 
 
 @numba.njit(cache=True, nogil=True)

@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..geometry.wrench import _quality7, contact_wrenches
@@ -144,62 +145,80 @@ class _Face:
 
     def locate(self, x) -> int:
         """The face's triangle holding plane point ``x`` (lowest index on a shared edge), or -1."""
-        eps = 1e-9 * self.span
-        box = np.flatnonzero(np.all(self.lo <= x + eps, axis=1) & np.all(self.hi >= x - eps, axis=1))
-        tri = self.tri2d[box]
-        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-        v0, v1, v2 = b - a, c - a, x - a
-        d00 = np.einsum("ij,ij->i", v0, v0)
-        d01 = np.einsum("ij,ij->i", v0, v1)
-        d11 = np.einsum("ij,ij->i", v1, v1)
-        d20 = np.einsum("ij,ij->i", v2, v0)
-        d21 = np.einsum("ij,ij->i", v2, v1)
-        den = d00 * d11 - d01 * d01
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (d11 * d20 - d01 * d21) / den
-            t = (d00 * d21 - d01 * d20) / den
-        inside = box[(s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)]
-        return int(self.tris[inside].min()) if len(inside) else -1
+        return int(_locate(self.tri2d, self.lo, self.hi, self.tris, float(x[0]), float(x[1]),
+                           1e-9 * self.span))
 
     def edge_room(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(b,) distances from ``x`` to each segment of the face's edge, and (b, 2) the
         closest point of each."""
-        a, b = self.seg[:, 0], self.seg[:, 1]
-        ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", x - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab),
-                                                                  1e-300), 0.0, 1.0)
-        q = a + t[:, None] * ab
-        dist = np.linalg.norm(x - q, axis=1)
-        return dist, q
+        return _edge_room(self.seg, float(x[0]), float(x[1]))
+
+
+@numba.njit(cache=True, nogil=True)
+def _locate(tri2d, lo, hi, tris, x0, x1, eps):
+    """:meth:`_Face.locate`: of the triangles whose box holds (x0, x1) within eps, the
+    lowest index of those holding it within barycentric 1e-9; -1 for none."""
+    best = -1
+    for i in range(tri2d.shape[0]):
+        if not (lo[i, 0] <= x0 + eps and lo[i, 1] <= x1 + eps
+                and hi[i, 0] >= x0 - eps and hi[i, 1] >= x1 - eps):
+            continue
+        ax, ay = tri2d[i, 0, 0], tri2d[i, 0, 1]
+        v0x, v0y = tri2d[i, 1, 0] - ax, tri2d[i, 1, 1] - ay
+        v1x, v1y = tri2d[i, 2, 0] - ax, tri2d[i, 2, 1] - ay
+        v2x, v2y = x0 - ax, x1 - ay
+        d00 = v0x * v0x + v0y * v0y
+        d01 = v0x * v1x + v0y * v1y
+        d11 = v1x * v1x + v1y * v1y
+        d20 = v2x * v0x + v2y * v0y
+        d21 = v2x * v1x + v2y * v1y
+        den = d00 * d11 - d01 * d01
+        if den == 0.0:
+            continue  # a sliver of no area: its barycentric coordinates are NaN
+        s = (d11 * d20 - d01 * d21) / den
+        t = (d00 * d21 - d01 * d20) / den
+        if s >= -1e-9 and t >= -1e-9 and s + t <= 1 + 1e-9:
+            if best < 0 or tris[i] < best:
+                best = tris[i]
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _edge_room(seg, x0, x1):
+    """:meth:`_Face.edge_room`."""
+    b = seg.shape[0]
+    dist = np.empty(b)
+    q = np.empty((b, 2))
+    for i in range(b):
+        ax, ay = seg[i, 0, 0], seg[i, 0, 1]
+        abx, aby = seg[i, 1, 0] - ax, seg[i, 1, 1] - ay
+        t = ((x0 - ax) * abx + (x1 - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
+        t = min(max(t, 0.0), 1.0)
+        qx, qy = ax + t * abx, ay + t * aby
+        q[i, 0], q[i, 1] = qx, qy
+        dx, dy = x0 - qx, x1 - qy
+        dist[i] = math.sqrt(dx * dx + dy * dy)
+    return dist, q
 
 
 def flat_faces(part, verts, starts, normals, size) -> list[_Face | None]:
     """The flat face of each start triangle (module doc), or None where it has none."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    faces, nb = part.faces, part.neighbors
+    faces, nb = part.faces.astype(np.int64), part.neighbors.astype(np.int64)
     n = part.triangle_count
     out = []
     cos_tol = math.cos(FLAT_NORMAL_RAD)
+    plane_ok = np.ones(n, np.bool_)  # on a CAD part, only its planes' triangles
+    if part.face_ids is not None:
+        plane_ok = np.array([f.get("type") == "plane" for f in part.cad_faces])[part.face_ids]
     for t, nrm in zip(starts, normals):
         t = int(t)
         if part.face_ids is not None and part.surface_of(t)[1] != "plane":
             out.append(None)
             continue
         origin = verts[faces[t]].mean(axis=0)
-        off = np.abs((verts[faces] - origin) @ nrm).max(axis=1)
-        member = (part.normals @ nrm >= cos_tol) & (off <= FLAT_PLANE_RTOL * size)
-        if part.face_ids is not None:
-            planes = np.array([f.get("type") == "plane" for f in part.cad_faces])
-            member &= planes[part.face_ids]
-        idx = np.flatnonzero(member)
-        rows = np.repeat(idx, 3)
-        cols = nb[idx].ravel()
-        keep = member[cols]
-        g = coo_matrix((np.ones(int(keep.sum()), np.int8), (rows[keep], cols[keep])), shape=(n, n))
-        _, label = connected_components(g, directed=False)
-        tris = np.flatnonzero(member & (label == label[t]))
+        tris = _flat_component(verts, faces, part.normals, nb, plane_ok, t,
+                               np.ascontiguousarray(nrm, dtype=np.float64), origin, cos_tol,
+                               FLAT_PLANE_RTOL * size)
         face = _Face(verts, faces, tris, origin, nrm)
         inside = np.zeros(n, bool)
         inside[tris] = True
@@ -210,6 +229,49 @@ def flat_faces(part, verts, starts, normals, size) -> list[_Face | None]:
         face.set_edges(np.stack([(a - origin) @ face.basis, (b - origin) @ face.basis], axis=1))
         out.append(face)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _flat_component(verts, faces, normals, neighbors, plane_ok, t, nrm, origin, cos_tol, tol):
+    """The triangles of ``t``'s flat face, sorted: those connected to it across edges
+    through triangles on a plane (``plane_ok``) whose normal is within ``cos_tol`` of
+    ``nrm`` and whose vertices lie within ``tol`` of the plane through ``origin``; none when
+    ``t`` itself is not one."""
+    n = neighbors.shape[0]
+    seen = np.zeros(n, np.bool_)
+    queue = np.empty(n, np.int64)
+    tail = 0
+    seen[t] = True
+    if _on_plane(verts, faces, normals, plane_ok, t, nrm, origin, cos_tol, tol):
+        queue[0] = t
+        tail = 1
+    head = 0
+    while head < tail:
+        u = queue[head]
+        head += 1
+        for k in range(3):
+            s = neighbors[u, k]
+            if not seen[s]:
+                seen[s] = True
+                if _on_plane(verts, faces, normals, plane_ok, s, nrm, origin, cos_tol, tol):
+                    queue[tail] = s
+                    tail += 1
+    return np.sort(queue[:tail])
+
+
+@numba.njit(cache=True, nogil=True)
+def _on_plane(verts, faces, normals, plane_ok, s, nrm, origin, cos_tol, tol):
+    if not plane_ok[s]:
+        return False
+    if normals[s, 0] * nrm[0] + normals[s, 1] * nrm[1] + normals[s, 2] * nrm[2] < cos_tol:
+        return False
+    for v in range(3):
+        p = faces[s, v]
+        off = ((verts[p, 0] - origin[0]) * nrm[0] + (verts[p, 1] - origin[1]) * nrm[1]
+               + (verts[p, 2] - origin[2]) * nrm[2])
+        if abs(off) > tol:
+            return False
+    return True
 
 
 def slide(part, frame, starts, radii, allowed, approach, lam) -> Slid | None:
