@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -73,6 +74,34 @@ def small_cube_stl(tmp_path_factory):
     path = tmp_path_factory.mktemp("parts") / "cube12.stl"
     path.write_bytes(stl_bytes(v, f))
     return str(path)
+
+
+@functools.lru_cache(maxsize=None)
+def _fine_tessellation(name: str, tol_linear: float, tol_angular: float):
+    import io
+
+    import cascadio
+    import trimesh
+
+    with open(os.path.join(CORPUS, name + ".step"), "rb") as fh:
+        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=tol_linear,
+                                    tol_angular=tol_angular, use_parallel=False)
+    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
+    m.merge_vertices()
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def fine_tessellation(name: str, tol_linear: float, tol_angular: float):
+    """(vertices, faces) of the corpus STEP ``name`` as a CAD system writes a fine STL
+    (OpenCASCADE at the given chord and angle, vertices merged), copies. block_bores's at
+    1e-3 mm takes 13 s, so it is made once a process: the tests that share it are one xdist
+    group (FINE_GROUP)."""
+    v, f = _fine_tessellation(name, tol_linear, tol_angular)
+    return v.copy(), f.copy()
+
+
+#: The xdist group of the tests that share block_bores's fine tessellation.
+FINE_GROUP = "fine_block_bores"
 
 
 def write_stl(path, v, f):

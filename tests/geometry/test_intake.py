@@ -24,7 +24,7 @@ from fixverify.geometry.remesh import (
 )
 from fixverify.shapes import cube, stl_bytes
 
-from ..conftest import CORPUS, corpus_parts
+from ..conftest import CORPUS, FINE_GROUP, corpus_parts, fine_tessellation
 
 STL = [os.path.join(CORPUS, f) for f in corpus_parts(".stl")]
 STEP = [os.path.join(CORPUS, f) for f in corpus_parts(".step")]
@@ -220,22 +220,14 @@ def test_dense_export_is_decimated_with_its_flat_faces_flat():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,tolerance", [("bracket_boss", (2e-3, 0.01)),
-                                            ("block_bores", (1e-3, 0.004))])
+@pytest.mark.parametrize("name,tolerance", [
+    ("bracket_boss", (2e-3, 0.01)),
+    pytest.param("block_bores", (1e-3, 0.004), marks=pytest.mark.xdist_group(FINE_GROUP))])
 def test_fine_cad_exports_are_brought_into_bounds(name, tolerance):
     # a CAD system's fine STL export: cylinders and fillets in thousands of slivers. Before
     # qslim, bracket_boss's (20,144 triangles) came out at 55,774 and block_bores's
     # (113,032) at 153,860 in 31 s; a 171,672-triangle one was refused as not closed
-    import io
-
-    import cascadio
-
-    with open(os.path.join(CORPUS, name + ".step"), "rb") as fh:
-        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=tolerance[0],
-                                    tol_angular=tolerance[1], use_parallel=False)
-    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
-    m.merge_vertices()
-    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    v, f = fine_tessellation(name, *tolerance)
     assert len(f) > 20_000
     r = prepare_surface(v, f)
     assert _decimated_well(r, v, f, np.linalg.norm(np.ptp(v, axis=0))) <= 1e-4

@@ -17,7 +17,7 @@ from fixverify.shapes import cube
 from fixverify.sim.scene import assemble_scene
 from fixverify.sim.verify import Reason, Verdict, verify
 
-from ..conftest import SCENES
+from ..conftest import FINE_GROUP, SCENES
 
 
 @pytest.fixture(scope="module")
@@ -259,28 +259,19 @@ def test_ordinary_fixtures_keep_the_default_stiffness(cube_case):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group(FINE_GROUP)
 def test_a_fine_cad_stl_export_plans_and_verifies(tmp_path):
     # the corpus block as a CAD system writes a fine STL (OpenCASCADE at a 0.001 mm chord,
     # float32, mm): 113,032 triangles. Decimated for the planner, decimated further for
     # CoACD, decomposed without CoACD's voxel rebuild (which made every piece 1/200 of the
     # size too large and left no triangle contactable); plans and verifies PASS
-    import io
-
-    import cascadio
-    import trimesh
-
     from fixverify.shapes import stl_bytes
 
-    from ..conftest import ROOT
+    from ..conftest import fine_tessellation
 
-    step = os.path.join(ROOT, "tests", "data", "corpus", "block_bores.step")
-    with open(step, "rb") as fh:
-        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=1e-3,
-                                    tol_angular=0.004, use_parallel=False)
-    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
-    m.merge_vertices()
+    v, f = fine_tessellation("block_bores", 1e-3, 0.004)
     path = tmp_path / "block_fine.stl"
-    path.write_bytes(stl_bytes(np.asarray(m.vertices) * 1000.0, np.asarray(m.faces)))
+    path.write_bytes(stl_bytes(v * 1000.0, f))
     part = load_part(str(path), units="mm")
     assert any("decimated" in s for s in part.source["preprocess"])
     assert len(part.original_faces) <= 2_000 < part.triangle_count
