@@ -338,7 +338,6 @@ def _cylinders_empty_grid(points, starts, items, lo, cell, dims, centres, outwar
     ok = np.ones(centres.shape[0], np.bool_)
     box = np.empty(6, np.int64)
     for j in range(centres.shape[0]):
-        ox, oy, oz = outward[j, 0], outward[j, 1], outward[j, 2]
         for a in range(3):
             e0 = centres[j, a] + h_lo * outward[j, a]
             e1 = centres[j, a] + h_hi * outward[j, a]
@@ -354,13 +353,8 @@ def _cylinders_empty_grid(points, starts, items, lo, cell, dims, centres, outwar
                 for m in range(box[2], box[5] + 1):
                     c = (i * dims[1] + k) * dims[2] + m
                     for e in range(starts[c], starts[c + 1]):
-                        p = items[e]
-                        dx = points[p, 0] - centres[j, 0]
-                        dy = points[p, 1] - centres[j, 1]
-                        dz = points[p, 2] - centres[j, 2]
-                        h = dx * ox + dy * oy + dz * oz
-                        ex, ey, ez = dx - h * ox, dy - h * oy, dz - h * oz
-                        if h_lo < h < h_hi and math.sqrt(ex * ex + ey * ey + ez * ez) < radius:
+                        if _in_cylinder(points, items[e], centres, outward, j, h_lo, h_hi,
+                                        radius):
                             found = True
                             break
                     if found:
@@ -380,19 +374,25 @@ def _cylinders_empty(points, flat, ends, centres, outward, lo, hi, radius):
     ok = np.ones(centres.shape[0], np.bool_)
     start = 0
     for j in range(centres.shape[0]):
-        ox, oy, oz = outward[j, 0], outward[j, 1], outward[j, 2]
         for k in range(start, ends[j]):
-            p = flat[k]
-            dx = points[p, 0] - centres[j, 0]
-            dy = points[p, 1] - centres[j, 1]
-            dz = points[p, 2] - centres[j, 2]
-            h = dx * ox + dy * oy + dz * oz
-            ex, ey, ez = dx - h * ox, dy - h * oy, dz - h * oz
-            if lo < h < hi and math.sqrt(ex * ex + ey * ey + ez * ez) < radius:
+            if _in_cylinder(points, flat[k], centres, outward, j, lo, hi, radius):
                 ok[j] = False
                 break
         start = ends[j]
     return ok
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _in_cylinder(points, p, centres, outward, j, lo, hi, radius):
+    """Is point ``p`` in the open cylinder of centre ``j``: axial offset along
+    ``outward[j]`` in (lo, hi), radial distance below ``radius``?"""
+    ox, oy, oz = outward[j, 0], outward[j, 1], outward[j, 2]
+    dx = points[p, 0] - centres[j, 0]
+    dy = points[p, 1] - centres[j, 1]
+    dz = points[p, 2] - centres[j, 2]
+    h = dx * ox + dy * oy + dz * oz
+    ex, ey, ez = dx - h * ox, dy - h * oy, dz - h * oz
+    return lo < h < hi and math.sqrt(ex * ex + ey * ey + ez * ez) < radius
 
 
 def _piece_hulls(pieces, scale: float):

@@ -191,6 +191,73 @@ def test_scalar_point_triangle_distance_matches_the_vectorised_one():
     np.testing.assert_allclose(scalar, vec, rtol=1e-9, atol=1e-12)
 
 
+def test_body_test_on_its_grid_is_the_test_of_every_point():
+    # the body test reads only the grid cells a cylinder's box meets; on a part with bores
+    # and fillets, at pins from a tenth to twice the default, at 600 barycentres and at
+    # 300 random points off the surface, it says what testing every point of the part says
+    from fixverify.planning.pins import ApproachTest, _cylinders_empty, _frame, default_pin_radius
+
+    part = _load(os.path.join(CORPUS, "block_bores.stl"), units="mm")
+    verts, centroids, scale = _frame(part)
+    test = ApproachTest(part)
+    rng = np.random.default_rng(5)
+    off = centroids[rng.integers(0, part.triangle_count, 300)] + rng.normal(size=(300, 3)) * 2.0
+    direction = rng.normal(size=(300, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    at = rng.choice(part.triangle_count, 600, replace=False)
+    for factor in (0.1, 1.0, 2.0):
+        r = default_pin_radius(part) * factor / scale
+        for c, o in ((centroids[at], -part.normals[at]), (off, direction)):
+            c, o = np.ascontiguousarray(c), np.ascontiguousarray(o)
+            grid = test.body_clear(r, c, o)
+            pts = test._points
+            every = _cylinders_empty(pts, np.tile(np.arange(len(pts)), len(c)),
+                                     np.arange(1, len(c) + 1) * len(pts), c, o, 0.05 * r,
+                                     PIN_LENGTH * r, r)
+            np.testing.assert_array_equal(grid, every)
+            assert 0 < grid.sum() < len(grid)
+
+
+def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
+    # the disc test settles most triangles by their bounding spheres: on a cube's faces
+    # and edges at three radii, it says what the plain search says (grow the patch
+    # over the dual graph through triangles within r, exact distances; any normal beyond
+    # PIN_NORMAL_DEG in it fails the disc)
+    import math
+
+    from fixverify.planning.pins import PIN_NORMAL_DEG, _disc_ok, _point_triangle_distance
+    from fixverify.shapes import cube
+
+    part = part_from_arrays(*cube(12), remesh="never")
+    tri = np.ascontiguousarray(part.vertices[part.faces])
+    nrm, nb = part.normals, part.neighbors.astype(np.int64)
+    cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
+    edge = float(np.median(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1)))
+    said = []
+    for r in (0.1 * edge, edge, 3 * edge):
+        fast = _disc_ok(tri, np.ascontiguousarray(part.centroids), nrm,
+                        np.arange(part.triangle_count), nrm, nb, r, cos_tol)
+        plain = []
+        for t in range(part.triangle_count):
+            seen, queue, good = {t}, [t], True
+            while queue and good:
+                u = queue.pop()
+                for s in nb[u]:
+                    if s in seen:
+                        continue
+                    seen.add(int(s))
+                    if _point_triangle_distance(part.centroids[t], *tri[s]) > r:
+                        continue
+                    if nrm[s] @ nrm[t] < cos_tol:
+                        good = False
+                        break
+                    queue.append(int(s))
+            plain.append(good)
+        np.testing.assert_array_equal(fast, plain)
+        said.append(fast.mean())
+    assert said[0] == 1.0 > said[1] > said[2] > 0  # a disc inside its triangle always fits
+
+
 def test_collision_surface_kernel_matches_the_dense_formulation():
     # the numba kernel leaves a point at the first facet that puts it outside; the dense
     # (points x facets) formulation takes the largest plane distance of every point: same
