@@ -37,6 +37,10 @@ Parts (mm unless named):
                  re-exports are made by scripts/twins.py)
   flange_inch    a slip-on flange (inch): disc 4.75 x 0.5 in, hub 2 x 0.75 in, bore 1.25 in,
                  four 0.4375 in bolt holes on a 3.5 in circle (only holes locate it)
+  cam_spline     a plate cam 12 thick: its outline one closed B-spline through eight points
+                 (a 30 mm base circle rising to a 52 mm lobe), a 12 mm bore; the flat faces
+                 are bounded by the spline, the side is a B-spline surface (where
+                 tessellations crack: each face meshes the shared spline edge on its own)
 
 Written with build123d 0.13 (the third wave; the first two with the version named in the
 commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -74,6 +78,7 @@ def parts():
         Polygon,
         Polyline,
         Rectangle,
+        Spline,
         SlotCenterToCenter,
         Text,
         chamfer,
@@ -248,6 +253,15 @@ def parts():
             Hole(0.21875 * inch, 3 * inch)
     out["flange_inch"] = p.part
 
+    with BuildPart() as p:  # a plate cam: a closed B-spline outline, a bore
+        with BuildSketch():
+            with BuildLine():
+                Spline(*CAM, periodic=True)
+            make_face()
+        extrude(amount=12)
+        Hole(6, 30)
+    out["cam_spline"] = p.part
+
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)
     from build123d import Compound, Pos
@@ -259,6 +273,8 @@ def parts():
     return out
 
 
+#: The cam's outline (x, y) in mm: a base circle of radius 30 rising to a lobe at 52 mm.
+CAM = [(30, 0), (27, 24), (0, 32), (-30, 30), (-52, 0), (-30, -30), (0, -32), (27, -24)]
 #: The angle plate's section (x, z) in inches: a 4 in base and a 3 in upright, 0.75 thick.
 ANGLE = [(0, 0), (4, 0), (4, 0.75), (0.75, 0.75), (0.75, 3), (0, 3)]
 #: The hat section (x, z) in mm: flanges 20 wide, walls 30 high, 2 thick, a 40 mm top.
