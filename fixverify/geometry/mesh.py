@@ -875,14 +875,9 @@ class RayCaster:
         tri = np.ascontiguousarray(part.vertices[part.faces], dtype=np.float64)
         self.tri = tri
         self.eps = 1e-12 * part.size
-        lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
-        pad = 1e-9 * part.size + 1e-300
-        self.lo, span = lo - pad, (hi - lo) + 2 * pad
-        # about one cell per triangle, cubic cells, at most 128 along an axis
-        cell = float(np.cbrt(np.prod(span) / max(len(tri), 1)))
-        cell = max(cell, float(span.max()) / RAY_GRID_MAX)
-        self.dims = np.maximum(1, np.ceil(span / cell).astype(np.int64))
-        self.cell = span / self.dims
+        # about one cell per triangle, cubic cells, at most RAY_GRID_MAX along an axis
+        self.lo, self.cell, self.dims = uniform_grid(tri.reshape(-1, 3), 1e-9 * part.size,
+                                                     len(tri), 1.0, RAY_GRID_MAX)
         self.starts, self.items = _grid_cells(tri, self.lo, self.cell, self.dims)
 
     def first_hits(self, origins, directions) -> np.ndarray:
@@ -900,6 +895,19 @@ class RayCaster:
 
 #: A ray grid has at most this many cells along its longest axis.
 RAY_GRID_MAX = 128
+
+
+def uniform_grid(points: np.ndarray, pad: float, count: int, per_cell: float, most: int):
+    """(lo (3,), cell (3,), dims (3,) int64): a grid of near-cubic cells over the box of
+    ``points`` widened by ``pad``, about ``per_cell`` of ``count`` items a cell and at most
+    ``most`` cells along its longest axis; :func:`_grid_cells` sorts items into it."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = pad + 1e-300
+    lo, span = lo - pad, (hi - lo) + 2 * pad
+    cell = float(np.cbrt(np.prod(span) * per_cell / max(count, 1)))
+    cell = max(cell, float(span.max()) / most)
+    dims = np.maximum(1, np.ceil(span / cell).astype(np.int64))
+    return lo, span / dims, dims
 
 
 @numba.njit(cache=True, nogil=True)

@@ -293,40 +293,16 @@ class _PointGrid:
     """Points sorted into a uniform grid of about one cell per two points (CSR: the
     points of cell c are ``items[starts[c]:starts[c + 1]]``), for the pins' body test: a
     cylinder reads only the cells its bounding box meets, and stops at the first point
-    inside it."""
+    inside it. The ray caster's grid, each point a triangle of no size."""
 
     def __init__(self, points: np.ndarray):
-        lo, hi = points.min(axis=0), points.max(axis=0)
-        span = hi - lo
-        pad = 1e-9 * float(span.max()) + 1e-300
-        self.lo, span = lo - pad, span + 2 * pad
-        cell = float(np.cbrt(np.prod(span) * 2.0 / max(len(points), 1)))
-        cell = max(cell, float(span.max()) / POINT_GRID_MAX)
-        self.dims = np.maximum(1, np.ceil(span / cell).astype(np.int64))
-        self.cell = span / self.dims
-        self.starts, self.items = _point_cells(points, self.lo, self.cell, self.dims)
+        from ..geometry.mesh import _grid_cells, uniform_grid
 
-
-@numba.njit(cache=True, nogil=True)
-def _point_cells(points, lo, cell, dims):
-    """(starts (cells + 1,), items): the points of each cell (CSR)."""
-    n = points.shape[0]
-    ncell = dims[0] * dims[1] * dims[2]
-    at = np.empty(n, np.int64)
-    counts = np.zeros(ncell + 1, np.int64)
-    for p in range(n):
-        c = 0
-        for a in range(3):
-            c = c * dims[a] + min(max(int((points[p, a] - lo[a]) / cell[a]), 0), dims[a] - 1)
-        at[p] = c
-        counts[c + 1] += 1
-    starts = np.cumsum(counts)
-    fill = starts[:-1].copy()
-    items = np.empty(n, np.int64)
-    for p in range(n):
-        items[fill[at[p]]] = p
-        fill[at[p]] += 1
-    return starts, items
+        span = float(np.max(points.max(axis=0) - points.min(axis=0)))
+        self.lo, self.cell, self.dims = uniform_grid(points, 1e-9 * span, len(points), 2.0,
+                                                     POINT_GRID_MAX)
+        self.starts, self.items = _grid_cells(np.repeat(points[:, None], 3, axis=1), self.lo,
+                                              self.cell, self.dims)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -203,32 +203,39 @@ def _edge_room(seg, x0, x1):
 
 def flat_faces(part, verts, starts, normals, size) -> list[_Face | None]:
     """The flat face of each start triangle (module doc), or None where it has none."""
-    faces, nb = part.faces.astype(np.int64), part.neighbors.astype(np.int64)
-    n = part.triangle_count
-    out = []
-    cos_tol = math.cos(FLAT_NORMAL_RAD)
-    plane_ok = np.ones(n, np.bool_)  # on a CAD part, only its planes' triangles
-    if part.face_ids is not None:
-        plane_ok = np.array([f.get("type") == "plane" for f in part.cad_faces])[part.face_ids]
-    for t, nrm in zip(starts, normals):
-        t = int(t)
+    finder = _FlatFaces(part, verts, size)
+    return [finder.face(int(t), nrm) for t, nrm in zip(starts, normals)]
+
+
+class _FlatFaces:
+    """What finding a flat face needs of the part, made once for all its faces."""
+
+    def __init__(self, part, verts, size):
+        self.part, self.verts, self.tol = part, verts, FLAT_PLANE_RTOL * size
+        self.faces = part.faces.astype(np.int64)
+        self.nb = part.neighbors.astype(np.int64)
+        self.plane_ok = np.ones(part.triangle_count, np.bool_)  # on a CAD part, its planes
+        if part.face_ids is not None:
+            self.plane_ok = np.array([f.get("type") == "plane"
+                                      for f in part.cad_faces])[part.face_ids]
+
+    def face(self, t: int, nrm) -> _Face | None:
+        part, verts, faces, nb = self.part, self.verts, self.faces, self.nb
         if part.face_ids is not None and part.surface_of(t)[1] != "plane":
-            out.append(None)
-            continue
+            return None
         origin = verts[faces[t]].mean(axis=0)
-        tris = _flat_component(verts, faces, part.normals, nb, plane_ok, t,
-                               np.ascontiguousarray(nrm, dtype=np.float64), origin, cos_tol,
-                               FLAT_PLANE_RTOL * size)
+        tris = _flat_component(verts, faces, part.normals, nb, self.plane_ok, t,
+                               np.ascontiguousarray(nrm, dtype=np.float64), origin,
+                               math.cos(FLAT_NORMAL_RAD), self.tol)
         face = _Face(verts, faces, tris, origin, nrm)
-        inside = np.zeros(n, bool)
+        inside = np.zeros(part.triangle_count, bool)
         inside[tris] = True
         edge = ~inside[nb[tris]]  # (g, 3): edge k of the triangle borders another face
         ti, ki = np.nonzero(edge)
         a = verts[faces[tris[ti], ki]]
         b = verts[faces[tris[ti], (ki + 1) % 3]]
         face.set_edges(np.stack([(a - origin) @ face.basis, (b - origin) @ face.basis], axis=1))
-        out.append(face)
-    return out
+        return face
 
 
 @numba.njit(cache=True, nogil=True)
@@ -323,11 +330,11 @@ class FaceCache:
         # the part's diameter about its centre of mass: the same under any rigid motion (a
         # bounding box is not), so a moved part slides the same way
         self.size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
+        self._finder = _FlatFaces(part, self.verts, self.size)
 
     def of(self, t: int, normal) -> _Face | None:
         if t not in self.known:
-            self.known[t] = flat_faces(self.part, self.verts, [t], np.asarray([normal]),
-                                       self.size)[0]
+            self.known[t] = self._finder.face(t, np.asarray(normal))
         return self.known[t]
 
 
