@@ -41,6 +41,11 @@ Parts (mm unless named):
                  (a 30 mm base circle rising to a 52 mm lobe), a 12 mm bore; the flat faces
                  are bounded by the spline, the side is a B-spline surface (where
                  tessellations crack: each face meshes the shared spline edge on its own)
+  bearing_block_colour  a pillow block 100 x 40 x 50: base 15 thick with two 9 mm bolt holes,
+                 a boss of radius 25 on a horizontal 30 mm bore; its machined faces (base,
+                 ends, bore, bolt holes) blue and the cast ones grey, as Inventor and
+                 SolidWorks colour them: the STEP carries a colour per face, which splits
+                 the solid's tessellation by colour
 
 Written with build123d 0.13 (the third wave; the first two with the version named in the
 commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -262,6 +267,18 @@ def parts():
         Hole(6, 30)
     out["cam_spline"] = p.part
 
+    with BuildPart() as p:  # a pillow block: base, web, a boss on a bore along y
+        with Locations((0, 0, 7.5)):
+            Box(100, 40, 15)
+        with Locations((0, 0, 25)):
+            Box(60, 40, 20)
+        with Locations(Location((0, 0, 35), (90, 0, 0))):
+            Cylinder(25, 40)
+            Cylinder(15, 40, mode=Mode.SUBTRACT)
+        with Locations((-38, 0, 15), (38, 0, 15)):
+            Hole(4.5, 15)
+    out["bearing_block_colour"] = p.part
+
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)
     from build123d import Compound, Pos
@@ -288,6 +305,63 @@ SHEET_PATH = [(0, 0), (19 * _IN, 0), (19 * _IN, 2 * _IN), (19 * _IN - _T, 2 * _I
 #: The bend edges (x, z) and their radii: outer = inner + thickness.
 SHEET_BENDS = [((0, 0), 2 * _T), ((_T, _T), _T), ((19 * _IN, 0), 2 * _T),
                ((19 * _IN - _T, _T), _T)]
+
+
+#: Face colours of the *_colour parts (RGB): machined faces blue, cast faces grey.
+MACHINED, CAST = (0.25, 0.45, 0.85), (0.6, 0.6, 0.6)
+
+
+def _machined(face) -> bool:
+    """The bearing block's machined faces: the base's underside, the two end faces, the bore
+    and the bolt holes (every cylinder but the boss's outside, radius 25)."""
+    from build123d import GeomType
+
+    n = face.normal_at() if face.geom_type == GeomType.PLANE else None
+    if n is not None:
+        return abs(n.Y) > 0.99 or (n.Z < -0.99 and abs(face.center().Z) < 1e-6)
+    return face.geom_type == GeomType.CYLINDER and face.radius < 20
+
+
+def _export_coloured(shape, path: str, machined) -> None:
+    """Write ``shape`` as an AP214 STEP (mm) with a colour on every face, MACHINED where
+    ``machined(face)`` and CAST elsewhere, the way CAD systems export a coloured part.
+    build123d's export_step colours whole shapes only."""
+    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Message import Message, Message_Gravity
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_StepModelType
+    from OCP.TCollection import TCollection_ExtendedString, TCollection_HAsciiString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFApp import XCAFApp_Application
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    for printer in Message.DefaultMessenger_s().Printers():  # quiet, as export_step
+        printer.SetTraceLevel(Message_Gravity.Message_Fail)
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlOcaf"))
+    app = XCAFApp_Application.GetApplication_s()
+    app.NewDocument(TCollection_ExtendedString("MDTV-XCAF"), doc)
+    app.InitDocument(doc)
+    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, 0.001)
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colours = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    label = shapes.AddShape(shape.wrapped, False)
+    TDataStd_Name.Set_s(label, TCollection_ExtendedString(os.path.basename(path)[:-5]))
+    rgb = Quantity_TypeOfColor.Quantity_TOC_sRGB
+    for face in shape.faces():
+        sub = shapes.AddSubShape(label, face.wrapped)
+        c = MACHINED if machined(face) else CAST
+        colours.SetColor(sub, Quantity_Color(*c, rgb), XCAFDoc_ColorType.XCAFDoc_ColorSurf)
+    writer = STEPCAFControl_Writer()
+    writer.SetColorMode(True)
+    writer.SetNameMode(True)
+    writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs)
+    header = APIHeaderSection_MakeHeader(writer.Writer().Model())
+    header.SetTimeStamp(TCollection_HAsciiString(STAMP))
+    if writer.Write(path) != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise SystemExit(f"{path}: OpenCASCADE could not write it")
 
 
 def _to_inch(path: str) -> None:
@@ -321,8 +395,11 @@ def main(argv=None) -> int:
             continue
         inch = name.endswith("_inch")
         step = os.path.join(a.out, f"{name}.step")
-        export_step(scale(shape, 1 / 25.4) if inch else shape, step, unit=Unit.MM,
-                    timestamp=STAMP)
+        if name.endswith("_colour"):
+            _export_coloured(shape, step, _machined)
+        else:
+            export_step(scale(shape, 1 / 25.4) if inch else shape, step, unit=Unit.MM,
+                        timestamp=STAMP)
         if inch:
             _to_inch(step)
         if name != "two_blocks":

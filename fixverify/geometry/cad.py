@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import MeshError
 
 __all__ = ["CadMesh", "STEP_SUFFIXES", "exact_normals", "read_step", "revolution_axis",
-           "step_unit"]
+           "step_unit", "without_colours"]
 
 STEP_SUFFIXES = (".step", ".stp")
 #: Surface types a triangle can carry; "other" is a B-spline or any non-analytic face.
@@ -51,6 +51,7 @@ class CadMesh:
     cad_faces: tuple  # dicts: {"index", "type", and the surface's parameters}
     unit: tuple  # (name, metres per unit) of the file's own length unit
     bodies: tuple  # names of the GLB meshes (STEP solids or assembly components)
+    notes: tuple = ()  # what reading it took beyond the plain tessellation
 
 
 def step_unit(path: str, data: bytes | None = None) -> tuple[str, float]:
@@ -119,7 +120,25 @@ def read_step(path: str, tol_relative: float = TOL_RELATIVE,
               tol_angular: float = TOL_ANGULAR) -> CadMesh:
     """Tessellate a STEP file with its CAD faces (see module doc); MeshError on failure.
     ``tol_relative`` and ``tol_angular``: the tessellation's chord (relative to each edge)
-    and angle tolerances."""
+    and angle tolerances.
+
+    A solid whose faces carry different colours comes out of cascadio as one primitive per
+    colour, and only the first primitive names its CAD faces; such a file is tessellated
+    again with its colours taken out (:func:`without_colours`), and ``notes`` says so."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    doc, binary = _tessellate(path, data, tol_relative, tol_angular)
+    notes: tuple = ()
+    unlabelled = _unlabelled_primitives(doc)
+    if unlabelled:
+        doc, binary = _tessellate(path, without_colours(data), tol_relative, tol_angular)
+        notes = (f"read without its face colours: they split the solid into {unlabelled + 1} "
+                 "meshes, and only the first named its CAD faces",)
+    return _cad_mesh(path, data, doc, binary, notes)
+
+
+def _tessellate(path: str, data: bytes, tol_relative: float, tol_angular: float):
+    """cascadio's GLB of the STEP ``data`` as (json document, binary chunk)."""
     try:
         import cascadio
     except ImportError:  # pragma: no cover - a default dependency
@@ -127,60 +146,109 @@ def read_step(path: str, tol_relative: float = TOL_RELATIVE,
             f"{path}: reading STEP needs cascadio, which fixverify installs by default; "
             "reinstall fixverify (pip install fixverify), or export the part as STL"
         ) from None
-    with open(path, "rb") as fh:
-        data = fh.read()
     try:
         glb = cascadio.to_glb_bytes(data, cascadio.FileType.STEP, tol_linear=tol_relative,
                                     tol_angular=tol_angular, tol_relative=True,
                                     merge_primitives=True, use_parallel=False,
                                     include_brep=True)
-        doc, binary = _glb(glb)
+        return _glb(glb)
     except Exception:  # cascadio returns empty bytes or raises on files it cannot read
         raise MeshError(
             f"{path}: OpenCASCADE could not read it as STEP; export the part again "
             "(AP203/AP214/AP242) or as STL"
         ) from None
-    verts, faces, ids, cad, names = [], [], [], [], []
-    base = 0
-    nodes = doc.get("nodes", [])
-    for node in nodes:
-        if "mesh" not in node:
+
+
+def _triangle_primitives(doc):
+    """(node, primitive) for every triangle primitive of a mesh node, in file order."""
+    for node in doc.get("nodes", []):
+        if "mesh" in node:
+            for prim in doc["meshes"][node["mesh"]].get("primitives", []):
+                if prim.get("mode", 4) == 4:
+                    yield node, prim
+
+
+def _unlabelled_primitives(doc) -> int:
+    """How many triangle primitives carry no CAD faces (TM_brep_faces)."""
+    return sum("TM_brep_faces" not in prim.get("extensions", {})
+               for _, prim in _triangle_primitives(doc))
+
+
+#: The STEP entities that colour faces and solids: a styled item (and its overrides) ties a
+#: presentation style to a face or solid, and a presentation representation lists them.
+_COLOURING = re.compile(rb"#\d+\s*=\s*(?:(?:CONTEXT_DEPENDENT_)?OVER_RIDING_)?STYLED_ITEM\s*\(|"
+                        rb"#\d+\s*=\s*MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION"
+                        rb"\s*\(")
+
+
+def without_colours(data: bytes) -> bytes:
+    """The STEP file ``data`` with the entities that colour its faces taken out (the
+    styles they point to stay, unused); its geometry and topology are untouched."""
+    out, pos = [], 0
+    for m in _COLOURING.finditer(data):
+        if m.start() < pos:
             continue
-        mesh = doc["meshes"][node["mesh"]]
+        end, quoted = m.end(), False
+        while end < len(data):  # the entity's ';', outside its quoted strings
+            c = data[end]
+            if c == 0x27:  # '
+                quoted = not quoted
+            elif c == 0x3B and not quoted:  # ;
+                break
+            end += 1
+        out.append(data[pos:m.start()])
+        pos = end + 1
+    out.append(data[pos:])
+    return b"".join(out)
+
+
+def _cad_mesh(path: str, data: bytes, doc, binary, notes: tuple) -> CadMesh:
+    """The GLB's nodes as one CadMesh: vertices moved by their node, CAD faces numbered
+    across primitives."""
+    verts, faces, ids, cad, names = [], [], [], [], []
+    base = count_v = 0
+    last = None
+    for node, prim in _triangle_primitives(doc):
+        if last is not None and node is not last:
+            names.append(_body_name(last, doc, len(names)))
+        last = node
         mat = _node_matrix(node)
-        for prim in mesh.get("primitives", []):
-            if prim.get("mode", 4) != 4:
-                continue
-            pos = _accessor(doc, binary, prim["attributes"]["POSITION"]).astype(np.float64)
-            pos = pos @ mat[:3, :3].T + mat[:3, 3]
-            tri = _accessor(doc, binary, prim["indices"]).astype(np.int64).reshape(-1, 3)
-            ext = prim.get("extensions", {}).get("TM_brep_faces", {})
-            if "faceIndices" in ext:
-                fid = _accessor(doc, binary, ext["faceIndices"]).astype(np.int64)
-            else:
-                fid = np.zeros(len(tri), np.int64)
-            info = ext.get("faces", [])
-            count = int(fid.max()) + 1 if len(fid) else 0
-            for k in range(count):
-                d = dict(info[k]) if k < len(info) and isinstance(info[k], dict) else {}
-                d = _transform_face(d, mat)
-                d["index"] = len(cad)
-                d.setdefault("type", "other")
-                if d["type"] not in SURFACE_TYPES:
-                    d["type"] = "other"
-                d["body"] = len(names)
-                d.pop("face_index", None)
-                cad.append(d)
-            verts.append(pos)
-            faces.append(tri + sum(len(v) for v in verts[:-1]))
-            ids.append(fid + base)
-            base += count
-        names.append(str(node.get("name") or mesh.get("name") or f"body{len(names)}"))
+        pos = _accessor(doc, binary, prim["attributes"]["POSITION"]).astype(np.float64)
+        pos = pos @ mat[:3, :3].T + mat[:3, 3]
+        tri = _accessor(doc, binary, prim["indices"]).astype(np.int64).reshape(-1, 3)
+        ext = prim.get("extensions", {}).get("TM_brep_faces", {})
+        if "faceIndices" in ext:
+            fid = _accessor(doc, binary, ext["faceIndices"]).astype(np.int64)
+        else:
+            fid = np.zeros(len(tri), np.int64)
+        info = ext.get("faces", [])
+        count = int(fid.max()) + 1 if len(fid) else 0
+        for k in range(count):
+            d = dict(info[k]) if k < len(info) and isinstance(info[k], dict) else {}
+            d = _transform_face(d, mat)
+            d["index"] = len(cad)
+            d.setdefault("type", "other")
+            if d["type"] not in SURFACE_TYPES:
+                d["type"] = "other"
+            d["body"] = len(names)
+            d.pop("face_index", None)
+            cad.append(d)
+        verts.append(pos)
+        faces.append(tri + count_v)
+        ids.append(fid + base)
+        count_v += len(pos)
+        base += count
+    if last is not None:
+        names.append(_body_name(last, doc, len(names)))
     if not faces or sum(len(f) for f in faces) == 0:
         raise MeshError(f"{path}: the STEP file holds no solid to tessellate; export the part "
                         "as a solid body")
     return CadMesh(np.vstack(verts), np.vstack(faces), np.concatenate(ids), tuple(cad),
-                   step_unit(path, data), tuple(names))
+                   step_unit(path, data), tuple(names), notes)
+
+
+def _body_name(node, doc, k: int) -> str:
+    return str(node.get("name") or doc["meshes"][node["mesh"]].get("name") or f"body{k}")
 
 
 def _transform_face(d: dict, mat: np.ndarray) -> dict:

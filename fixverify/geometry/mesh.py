@@ -381,9 +381,11 @@ def _load_step(path: str, units, remesh: str, body) -> Part:
                         unit_name=name if units is None else units, remesh=remesh, name=path,
                         labels=mesh.face_ids, cad_faces=scale_faces(mesh.cad_faces, 1.0 / unit_m),
                         body=body)
+        steps = list(mesh.notes)
         if finer != 1.0:
-            steps = part.source["preprocess"] + [
-                f"tessellated {finer:g} times finer: the default tessellation stayed open"]
+            steps.append(f"tessellated {finer:g} times finer: the default tessellation stayed open")
+        if steps:
+            steps = part.source["preprocess"] + steps
             part = Part(**{**part.__dict__, "source": {**part.source, "preprocess": steps}})
         return part
 

@@ -347,3 +347,44 @@ def test_an_open_tessellation_is_made_again_finer(monkeypatch):
         real(path), faces=real(path).faces[1:], face_ids=real(path).face_ids[1:]))
     with pytest.raises(MeshError, match="not closed"):
         _load(os.path.join(CORPUS, "calib_cube.step"))
+
+
+def test_a_solid_split_by_its_face_colours_reads_every_cad_face():
+    # a STEP whose faces carry colours (machined blue, cast grey) comes out of cascadio as
+    # one primitive per colour, and only the first names its CAD faces: it is read again
+    # without its colours, and every B-rep face keeps its own surface
+    import re
+
+    from fixverify.geometry import cad
+
+    path = os.path.join(CORPUS, "bearing_block_colour.step")
+    data = open(path, "rb").read()
+    doc, _ = cad._tessellate(path, data, cad.TOL_RELATIVE, cad.TOL_ANGULAR)
+    assert cad._unlabelled_primitives(doc) == 1  # the premise: cascadio splits it
+
+    mesh = cad.read_step(path)
+    assert len(mesh.cad_faces) == len(re.findall(rb"ADVANCED_FACE", data)) == 15
+    assert {f["type"] for f in mesh.cad_faces} == {"plane", "cylinder"}
+    assert np.array_equal(np.unique(mesh.face_ids), np.arange(15))
+    assert mesh.notes and "face colours" in mesh.notes[0]
+    part = _load(path)
+    assert part.source["preprocess"][-1] == mesh.notes[0]
+    assert part.cad_faces is not None and len(part.cad_faces) == 15
+    exact = [s for s in part.source["preprocess"] if "exact normals on" in s]
+    assert exact == [f"15 CAD faces; exact normals on {part.triangle_count} of "
+                     f"{part.triangle_count} triangles (analytic faces)"]
+
+
+def test_taking_colours_out_leaves_every_other_entity_as_written():
+    from fixverify.geometry.cad import without_colours
+
+    step = (b"DATA;\n#1=ADVANCED_FACE('a;b',(#2),#3,.T.);\n"
+            b"#4 = STYLED_ITEM('it''s; red',(#5),#1);\n"
+            b"#6=OVER_RIDING_STYLED_ITEM('',(#5),#1,#4);\n#5=PRESENTATION_STYLE_ASSIGNMENT((#7));\n"
+            b"#8=MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION('',(#4,#6),#9);\n"
+            b"#10=CLOSED_SHELL('',(#1));\nENDSEC;\n")
+    assert without_colours(step) == (b"DATA;\n#1=ADVANCED_FACE('a;b',(#2),#3,.T.);\n\n\n"
+                                     b"#5=PRESENTATION_STYLE_ASSIGNMENT((#7));\n\n"
+                                     b"#10=CLOSED_SHELL('',(#1));\nENDSEC;\n")
+    plain = open(os.path.join(CORPUS, "block_bores.step"), "rb").read()
+    assert b"STYLED_ITEM" not in plain and without_colours(plain) == plain
