@@ -46,6 +46,9 @@ Parts (mm unless named):
                  ends, bore, bolt holes) blue and the cast ones grey, as Inventor and
                  SolidWorks colour them: the STEP carries a colour per face, which splits
                  the solid's tessellation by colour
+  sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
+                 (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
+                 hole through the lug
 
 Written with build123d 0.13 (the third wave; the first two with the version named in the
 commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -278,6 +281,15 @@ def parts():
         with Locations((-38, 0, 15), (38, 0, 15)):
             Hole(4.5, 15)
     out["bearing_block_colour"] = p.part
+
+    with BuildPart() as p:  # a capped tube: the bore is a closed void inside the solid
+        Box(200, 50, 30)
+        Box(195, 45, 25, mode=Mode.SUBTRACT)
+        with Locations((60, 25 + 15, 0)):
+            Box(40, 30, 8)
+        with Locations((60, 25 + 20, 0)):
+            Hole(5, 10)
+    out["sealed_tube"] = p.part
 
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)

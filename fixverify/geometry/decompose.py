@@ -161,8 +161,11 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
         v, f, scale = part.unit_original_vertices, part.original_faces, part.scale
     else:
         v, f, scale = part.vertices, part.faces, 1.0
+    from .mesh import mass_properties
+
     hull = ConvexHull(v)
-    if hull.volume * scale**3 <= part.volume * (1.0 + CONVEX_RTOL):
+    # the outer surface's volume (part.volume leaves out any closed inner void)
+    if hull.volume <= mass_properties(v, f)[0] * (1.0 + CONVEX_RTOL):
         used = np.unique(hull.simplices)
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))

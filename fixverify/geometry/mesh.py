@@ -40,6 +40,10 @@ UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 #: The fewest triangles a seven-contact search can use.
 MIN_TRIANGLES = 7
+#: Vertices of a shell at which another shell's winding number decides whether the one
+#: lies inside the other (their median: a few shared vertices of touching bodies sit on
+#: the other's surface, at one half, and cannot decide it).
+NEST_PROBES = 7
 
 
 @dataclass(frozen=True)
@@ -514,8 +518,9 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     steps: list[str] = []
     v, f, lab = _clean(v, f, lab, name, steps)
     v, f, lab = _close_cracks(v, f, lab, steps)
-    v, f, lab = _one_body(v, f, lab, body, name, scale, unit_name, steps)
+    v, f, lab, voids = _one_body(v, f, lab, body, name, scale, unit_name, steps)
     f = _outward(v, f, name, scale, unit_name, steps)
+    voids = _as_cavities(voids)
     r = prepare_surface(v, f, lab, remesh)
     steps.extend(r.steps)
     faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
@@ -526,7 +531,7 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
             "allow remeshing (remesh='auto')"
         )
     part = _build(np.ascontiguousarray(r.vertices, dtype=np.float64), faces_now, neighbors,
-                  r.labels, cad_faces, scale, unit_name, name, steps, remesh)
+                  r.labels, cad_faces, scale, unit_name, name, steps, remesh, voids)
     if r.collision is not None:  # over-fine input: CoACD decomposes a decimated surface
         v, f = r.collision
     return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
@@ -717,13 +722,33 @@ def _split_t_junctions(v, f, lab, tol):
 
 def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: list[str]):
     """A closed manifold surface of one body (``body`` of several, by volume), unused
-    vertices dropped, winding made consistent; (v, f, labels)."""
+    vertices dropped, winding made consistent; (v, f, labels, voids).
+
+    A shell that lies inside another (a cast cavity, a sealed tube's bore) is a *void* of
+    that body, not a body (:func:`_nesting`): no pin reaches it, so it leaves the surface
+    the planner sees, and ``voids`` ((v, 3), (k, 3)) keeps it for the mass properties."""
     neighbors = shell_graph(v, f, name)  # raises on holes and unpairable edges
     count, comp = _components(neighbors)
-    if count > 1 or body is not None:
-        f, lab, picked = _pick_body(v, f, lab, comp, count, body, name, scale, unit_name)
-        if count > 1:
-            steps.append(f"kept body {body} of {count} ({picked})")
+    void_of = _nesting(v, f, comp, count) if count > 1 else np.full(count, -1)
+    bodies = np.flatnonzero(void_of < 0)
+    if len(bodies) > 1 or body is not None:
+        keep, picked = _pick_body(v, f, comp, void_of, body, name, scale, unit_name)
+        f, comp = f[keep], comp[keep]
+        lab = None if lab is None else lab[keep]
+        if len(bodies) > 1:
+            steps.append(f"kept body {body} of {len(bodies)} ({picked})")
+    in_void = void_of[comp] >= 0
+    voids = None
+    if in_void.any():
+        used, fv = np.unique(f[in_void], return_inverse=True)
+        voids = (v[used], fv.reshape(-1, 3))
+        shells = len(np.unique(comp[in_void]))
+        ext = np.ptp(voids[0], axis=0) * scale / UNITS.get(unit_name, 1.0)
+        steps.append(f"{shells} closed inner void{'s' if shells > 1 else ''} "
+                     f"({' x '.join(f'{e:.4g}' for e in ext)} {unit_name}) left out of the "
+                     "surface: no pin reaches it; the mass and inertia leave it out")
+        f = f[~in_void]
+        lab = None if lab is None else lab[~in_void]
     used, f = np.unique(f, return_inverse=True)  # drop unreferenced vertices
     v, f = v[used], f.reshape(-1, 3)
     if not _winding_consistent(f):
@@ -733,7 +758,67 @@ def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: l
         trimesh.repair.fix_winding(mesh)
         f = np.asarray(mesh.faces, dtype=np.int64)
         steps.append("made triangle winding consistent")
-    return v, f, lab
+    return v, f, lab, voids
+
+
+def _nesting(v, f, comp, count: int) -> np.ndarray:
+    """(count,) int: for each shell (edge-connected component) the shell it is a void of,
+    -1 for a body's outer shell. A shell inside an odd number of others is a void of the
+    innermost of them; inside an even number (a loose part in a cavity), a body of its own.
+    Inside means: the other shell's winding number at its vertices (the median of up to
+    NEST_PROBES of them, so that a shared vertex of touching bodies cannot decide) is
+    above one half."""
+    tri = v[f]
+    lo = np.full((count, 3), np.inf)
+    hi = np.full((count, 3), -np.inf)
+    np.minimum.at(lo, comp, tri.min(axis=1))
+    np.maximum.at(hi, comp, tri.max(axis=1))
+    inside = np.zeros((count, count), bool)  # [j, i]: shell i inside shell j
+    for i in range(count):
+        boxed = np.flatnonzero(np.all(lo <= lo[i], axis=1) & np.all(hi >= hi[i], axis=1))
+        boxed = boxed[boxed != i]
+        if not len(boxed):
+            continue
+        mine = np.unique(f[comp == i])
+        probes = v[mine[np.linspace(0, len(mine) - 1, min(NEST_PROBES, len(mine))).astype(int)]]
+        for j in boxed:
+            inside[j, i] = np.median(np.abs(_winding_numbers(tri[comp == j], probes))) > 0.5
+    depth = inside.sum(axis=0)
+    void_of = np.full(count, -1)
+    for i in np.flatnonzero(depth % 2 == 1):
+        around = np.flatnonzero(inside[:, i])
+        void_of[i] = around[np.argmax(depth[around])]  # the innermost shell around it
+    return void_of
+
+
+def _winding_numbers(tri: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(m,) the winding number of the closed surface ``tri`` (t, 3, 3) at ``points`` (m, 3):
+    the triangles' solid angles (Van Oosterom and Strackee) over 4 pi; 1 inside, 0 outside
+    (-1 inside an inside-out surface)."""
+    out = np.empty(len(points))
+    for k, p in enumerate(points):
+        a, b, c = tri[:, 0] - p, tri[:, 1] - p, tri[:, 2] - p
+        la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+        num = np.einsum("ij,ij->i", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
+               + np.einsum("ij,ij->i", b, c) * la + np.einsum("ij,ij->i", c, a) * lb)
+        out[k] = 2.0 * np.arctan2(num, den).sum() / (4.0 * np.pi)
+    return out
+
+
+def _as_cavities(voids):
+    """Each void shell wound as a cavity (facing into it: negative signed volume), so that
+    the mass properties of the outer surface and the voids together leave the voids out."""
+    if voids is None:
+        return None
+    vv, fv = voids
+    count, comp = _components(dual_graph(fv, "void"))
+    fv = fv.copy()
+    for k in range(count):
+        sel = comp == k
+        if mass_properties(vv, fv[sel])[0] > 0:
+            fv[sel] = fv[sel][:, ::-1]
+    return vv, fv
 
 
 def _outward(v, f, name: str, scale: float, unit_name: str, steps: list[str]) -> np.ndarray:
@@ -758,17 +843,25 @@ def _outward(v, f, name: str, scale: float, unit_name: str, steps: list[str]) ->
     return f
 
 
-def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
-    """The faces (and labels) of body ``body``, bodies ordered by volume, largest first."""
-    vols = np.zeros(count)
+def _pick_body(v, f, comp, void_of, body, name, scale, unit_name):
+    """(mask of the faces of body ``body``, its description): a body is an outer shell
+    with its voids (``void_of``, :func:`_nesting`), bodies ordered by volume (the outer
+    shell's less its voids'), largest first; a MeshError listing them when ``body`` is
+    None."""
     tri = v[f]
+    vols = np.zeros(len(void_of))
     np.add.at(vols, comp, np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6)
-    order = np.argsort(-np.abs(vols), kind="stable")
+    net = np.abs(vols)
+    for k in np.flatnonzero(void_of >= 0):
+        net[void_of[k]] -= net[k]
+    bodies = np.flatnonzero(void_of < 0)
+    order = bodies[np.argsort(-net[bodies], kind="stable")]
 
     def describe(k):
         ext = np.ptp(v[np.unique(f[comp == order[k]])], axis=0) * scale / UNITS.get(unit_name, 1.0)
         return f"{k}: {' x '.join(f'{e:.4g}' for e in ext)} {unit_name}"
 
+    count = len(bodies)
     if body is None:
         listing = "; ".join(describe(k) for k in range(min(count, 8)))
         touch = bool(np.any(np.bincount(_edge_ids(f)[1].ravel()) > 2))
@@ -779,15 +872,20 @@ def _pick_body(v, f, lab, comp, count, body, name, scale, unit_name):
         )
     if not 0 <= body < count:
         raise OptionError(f"body={body}: {name} has bodies 0..{count - 1}")
-    sel = comp == order[body]
-    return f[sel], None if lab is None else lab[sel], describe(body)
+    owner = np.where(void_of[comp] >= 0, void_of[comp], comp)
+    return owner == order[body], describe(body)
 
 
-def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, remesh) -> Part:
-    """The Part: geometry from the input's numbers, then converted to metres."""
+def _build(v, f, neighbors, labels, cad_faces, scale, unit_name, name, steps, remesh,
+           voids=None) -> Part:
+    """The Part: geometry from the input's numbers, then converted to metres; ``voids``
+    (wound as cavities) count in its mass properties only."""
     from .cad import exact_normals, revolution_axis
 
-    volume, com, inertia = mass_properties(v, f)  # unit density, inertia about the COM
+    solid_v, solid_f = v, f
+    if voids is not None:
+        solid_v, solid_f = np.vstack([v, voids[0]]), np.vstack([f, voids[1] + len(v)])
+    volume, com, inertia = mass_properties(solid_v, solid_f)  # unit density, about the COM
     tri = v[f]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     dbl = np.linalg.norm(cross, axis=1)

@@ -388,3 +388,75 @@ def test_taking_colours_out_leaves_every_other_entity_as_written():
                                      b"#10=CLOSED_SHELL('',(#1));\nENDSEC;\n")
     plain = open(os.path.join(CORPUS, "block_bores.step"), "rb").read()
     assert b"STYLED_ITEM" not in plain and without_colours(plain) == plain
+
+
+def _box(lo, hi):
+    b = trimesh.creation.box(bounds=[lo, hi])
+    return np.asarray(b.vertices, float), np.asarray(b.faces, np.int64)
+
+
+def _shells(*boxes, flip=()):
+    vs, fs, n = [], [], 0
+    for k, (lo, hi) in enumerate(boxes):
+        v, f = _box(lo, hi)
+        vs.append(v)
+        fs.append((f[:, ::-1] if k in flip else f) + n)
+        n += len(v)
+    return np.vstack(vs), np.vstack(fs)
+
+
+def _box_inertia(lo, hi, about):
+    """Inertia (unit density) of the box [lo, hi] about the point ``about``."""
+    d = np.subtract(hi, lo)
+    m = float(np.prod(d))
+    c = 0.5 * (np.add(lo, hi)) - about
+    own = m / 12.0 * np.diag([d[1] ** 2 + d[2] ** 2, d[0] ** 2 + d[2] ** 2, d[0] ** 2 + d[1] ** 2])
+    return own + m * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+@pytest.mark.parametrize("flip", [(1,), (), (0, 1)], ids=["cavity", "void-wound-out", "inside-out"])
+def test_a_closed_inner_void_belongs_to_its_body(flip):
+    # a hollow part (a casting's core, a capped tube): the inner shell is a void of the body,
+    # not a second body; it leaves the surface (no pin reaches it) and the mass properties,
+    # however the export wound it
+    outer, inner = ([-30, -20, -15], [30, 20, 15]), ([-10, -10, -5], [20, 10, 5])
+    v, f = _shells(outer, inner, flip=flip)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the inside-out warning
+        part = part_from_arrays(v, f, units="mm", remesh="never")
+    assert any("1 closed inner void (30 x 20 x 10 mm)" in s for s in part.source["preprocess"])
+    on_outer = np.isclose(np.abs(part.unit_vertices), [30, 20, 15]).any(axis=1)
+    assert on_outer.all()  # every vertex left is on the outer box
+    volume = 60 * 40 * 30 - 30 * 20 * 10
+    com = np.array([-(5.0 * 30 * 20 * 10) / volume, 0, 0])
+    np.testing.assert_allclose(part.volume / 1e-9, volume, rtol=1e-12)
+    np.testing.assert_allclose(part.unit_center, com, atol=1e-12)
+    inertia = _box_inertia(*outer, com) - _box_inertia(*inner, com)
+    np.testing.assert_allclose(part.inertia / 1e-15, inertia, rtol=1e-10)
+    from fixverify.geometry.decompose import decompose_part
+
+    pieces, info = decompose_part(part, use_cache=False)  # its outside is convex: the hull
+    assert info["convex"] and len(pieces) == 1
+
+
+def test_a_loose_part_in_a_cavity_is_a_body_of_its_own():
+    # a shell inside a void (two shells around it) is a separate body: a loose part, which
+    # a fixture of the outer one does not hold
+    shells = ([-30, -20, -15], [30, 20, 15]), ([-20, -10, -10], [20, 10, 10]), ([-5, -5, -5], [5, 5, 5])
+    v, f = _shells(*shells, flip=(1,))
+    with pytest.raises(MeshError, match=r"2 separate bodies \(0: 60 x 40 x 30 mm; 1: 10 x 10 x 10 mm\)"):
+        part_from_arrays(v, f, units="mm", remesh="never")
+    part = part_from_arrays(v, f, units="mm", remesh="never", body=0)
+    np.testing.assert_allclose(part.volume / 1e-9, 60 * 40 * 30 - 40 * 20 * 20)
+    loose = part_from_arrays(v, f, units="mm", remesh="never", body=1)
+    np.testing.assert_allclose(loose.volume / 1e-9, 1000.0)
+
+
+@pytest.mark.parametrize("suffix", [".step", ".stl"])
+def test_a_capped_tube_loads_as_one_hollow_body(suffix):
+    # the corpus weldment: a 200 x 50 x 30 tube, wall 2.5, capped, with a lug and its hole
+    part = _load(os.path.join(CORPUS, "sealed_tube" + suffix), units="mm")
+    volume = 200 * 50 * 30 - 195 * 45 * 25 + 40 * 30 * 8 - np.pi * 5**2 * 8
+    np.testing.assert_allclose(part.volume / 1e-9, volume, rtol=2e-4)  # (the hole's facets)
+    assert part.unit_vertices.min(axis=0)[0] == pytest.approx(-100)
+    assert not np.any(np.all(np.abs(part.unit_centroids) < [97.5 - 1e-6, 22.5 - 1e-6, 12.5 - 1e-6], axis=1))
