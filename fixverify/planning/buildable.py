@@ -24,9 +24,15 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
 2. **A start** (:func:`_start`): three rests spread widest across ``up``, the two sides
    farthest apart across ``h1``, the end nearest the middle of its face; then the clamps
    added one at a time where they raise Q most (:func:`fixverify.planning.layout.add_and_swap`).
-3. **Swaps.** The BEST_STARTS layouts with the highest start Q are improved by 1-swap
+3. **Swaps.** The first BEST_STARTS layouts in the order of step 4 are improved by 1-swap
    passes (each contact for the best of its own pool, at most SWAP_PASSES).
-4. **Built.** In the order of their Q, each layout's fixture is built
+4. **Poses ranked.** A pose's *rest face* is the part's largest plane facing its plate
+   (:func:`_rest_area`). Poses are taken largest rest face first, as the 3-2-1 rule puts
+   the primary datum on the largest face: there the part sits steadiest and its rests
+   stand farthest apart, where Q alone stood a pillow block on its end and a hat section on
+   its 2 mm extrusion end, on towers 100 mm tall. Rest faces within REST_AREA_RTOL of the
+   largest of their tier tie, and the start Q orders them (and the corners of a pose).
+5. **Built.** In that order, each layout's fixture is built
    (:func:`fixverify.planning.hardware.build_fixture` with the default kit, standing on
    its pose's plate only, rests, sides and end as locators and the rest as clamps); the
    first that builds without interference and loads is the plan. None of them builds:
@@ -64,6 +70,14 @@ MOST_CONTACTS = 9
 PER_FACE_WAY = 40
 #: Candidates of each clamp in a start, at most (:func:`_thinned`).
 CLAMP_POOL = 60
+#: A rest face (:func:`_rest_area`): triangles whose inward normal is within PLANE_DEG of
+#: the plate's up, at heights within PLANE_RTOL of the part's size of each other (one
+#: plane: a flat face, or coplanar ones such as a hat section's two flanges).
+PLANE_DEG = 1.0
+PLANE_RTOL = 1e-3
+#: Poses whose rest faces are within this share of the largest of their tier tie; Q
+#: orders them (a cube's six faces; a share, as an STL's facets round a face's area).
+REST_AREA_RTOL = 0.01
 
 
 @dataclass(frozen=True)
@@ -131,7 +145,8 @@ def _start(slots, points: np.ndarray, radii: np.ndarray, up, h1) -> list[int] | 
 
 
 def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
-                     radii: np.ndarray, seed: int, count: int, build, reach) -> BaseLayout | None:
+                     radii: np.ndarray, seed: int, count: int, build, reach,
+                     areas: np.ndarray | None = None) -> BaseLayout | None:
     """The best 3-2-1 layout that builds (module doc), else the best by Q; None when no
     pose has the faces for one.
 
@@ -152,6 +167,9 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     reach : callable
         ``reach(triangles, up=None) -> (p,) bool``: the kit's pin fits there (the pool
         keeps those); with ``up``, its support stands clear on that pose's plate too.
+    areas : (f,) float, optional
+        The triangles' areas, for the poses' rest faces (module doc, step 4); without
+        them the poses are ordered by Q alone.
     """
     centroids, normals = frame[0], frame[1]
     pool = _pool(normals, allowed, seed)
@@ -171,8 +189,11 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     if not starts:
         return None
     clamps = len(starts[0].contacts) - RESTS - SIDES - ENDS
-    # highest start Q first (compared after rounding to EQUAL_Q_RTOL), ties in corner order
-    starts.sort(key=lambda s: -round(s.quality / EQUAL_Q_RTOL) if s.quality > 0 else math.inf)
+    tier = _pose_tiers(centroids, normals, areas, [s.up for s in starts])
+    # largest rest face first; then the highest start Q (compared after rounding to
+    # EQUAL_Q_RTOL), ties in corner order
+    starts.sort(key=lambda s: (tier[tuple(s.up)], -round(s.quality / EQUAL_Q_RTOL)
+                               if s.quality > 0 else math.inf))
     roles = ("locator",) * (RESTS + SIDES + ENDS) + ("clamp",) * clamps
     tried, best = [], None
     for at in range(0, min(len(starts), MOST_LAYOUTS), BEST_STARTS):
@@ -197,6 +218,36 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         if best.built:
             break
     return replace(best, tried=tuple(tried))
+
+
+def _rest_area(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up) -> float:
+    """The area of the part's largest plane facing the plate of ``up``: of the triangles
+    whose inward normal is within PLANE_DEG of ``up``, those at one height (runs of heights
+    no more than PLANE_RTOL of the part's size apart)."""
+    facing = np.flatnonzero(normals @ np.asarray(up, float) >= math.cos(math.radians(PLANE_DEG)))
+    if not len(facing):
+        return 0.0
+    height = centroids[facing] @ np.asarray(up, float)
+    order = np.argsort(height, kind="stable")
+    size = float(np.linalg.norm(np.ptp(centroids, axis=0)))
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(height[order]) > PLANE_RTOL * size) + 1])
+    return float(np.add.reduceat(areas[facing][order], starts).max())
+
+
+def _pose_tiers(centroids, normals, areas, ups) -> dict:
+    """{up: tier}: the poses ``ups`` ranked by their rest faces (:func:`_rest_area`),
+    largest first; a pose within REST_AREA_RTOL of its tier's largest joins that tier.
+    Every pose is tier 0 without ``areas``."""
+    keys = list(dict.fromkeys(tuple(u) for u in ups))
+    if areas is None:
+        return {k: 0 for k in keys}
+    rest = {k: _rest_area(centroids, normals, areas, k) for k in keys}
+    tiers, top, t = {}, None, -1
+    for k in sorted(keys, key=lambda k: -rest[k]):  # stable: ties keep the corner order
+        if top is None or rest[k] < (1.0 - REST_AREA_RTOL) * top:
+            top, t = rest[k], t + 1
+        tiers[k] = t
+    return tiers
 
 
 def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int) -> np.ndarray:

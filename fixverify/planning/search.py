@@ -1365,7 +1365,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     reach = _kit_pins_fit(problem, found)
 
     base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
-                            opts.search.seed, opts.contacts.count, build, reach)
+                            opts.search.seed, opts.contacts.count, build, reach, part.areas)
     if base is None:  # plan() goes on to the plan Q likes
         warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1 "
                       "(three rests, two side and one end locator along the part's axes); "

@@ -89,3 +89,46 @@ def test_a_part_with_no_faces_for_a_3_2_1_gets_the_plan_q_likes_and_says_so():
     q = fixverify.plan(shaft)
     assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
     assert "roles" not in p.pins and p.search.slid == q.search.slid
+
+
+def _frame_of(mesh):
+    """(centroids, inward normals, areas) of a trimesh."""
+    return (np.asarray(mesh.triangles_center), -np.asarray(mesh.face_normals),
+            np.asarray(mesh.area_faces))
+
+
+def test_a_pose_rest_face_is_the_largest_plane_facing_its_plate():
+    import trimesh
+
+    from fixverify.planning.buildable import _pose_tiers, _rest_area
+
+    c, n, a = _frame_of(trimesh.creation.box(bounds=[[0, 0, 0], [60, 40, 20]]))
+    assert _rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)  # on its underside
+    assert _rest_area(c, n, a, (1, 0, 0)) == pytest.approx(800)  # on its 40 x 20 end
+    ups = [s * np.eye(3)[k] for k in range(3) for s in (1, -1)]
+    tiers = _pose_tiers(c, n, a, ups)
+    assert tiers == {(0, 0, 1): 0, (0, 0, -1): 0, (0, 1, 0): 1, (0, -1, 0): 1, (1, 0, 0): 2,
+                     (-1, 0, 0): 2}
+    # a step (a 30 x 40 block 10 high beside one 20 high): the two undersides are one
+    # plane (as a hat section's flanges), the two tops two planes 10 apart
+    two = [_frame_of(trimesh.creation.box(bounds=b)) for b in
+           ([[0, 0, 0], [30, 40, 10]], [[30, 0, 0], [60, 40, 20]])]
+    c, n, a = (np.concatenate(x) for x in zip(*two))
+    assert _rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)
+    assert _rest_area(c, n, a, (0, 0, -1)) == pytest.approx(1200)
+    # a cube's six faces tie; without areas every pose ties
+    c, n, a = _frame_of(trimesh.creation.box(extents=[20, 20, 20]))
+    assert set(_pose_tiers(c, n, a, ups).values()) == {0}
+    assert set(_pose_tiers(c, n, None, ups).values()) == {0}
+
+
+@pytest.mark.slow
+def test_a_pillow_block_stands_on_its_base_not_its_end():
+    # Q alone stood it on its end face (up = +y) with towers round it; the 3-2-1 puts its
+    # rests on its largest face, the machined base
+    import os
+
+    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
+                                            "bearing_block_colour.step"))
+    p = fixverify.plan(part, buildable_from="base")
+    assert p.pins["up"] == [0.0, 0.0, 1.0] and p.pins["builds"]
