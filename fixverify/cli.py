@@ -121,8 +121,8 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--layout", choices=LAYOUTS, default="auto",
                    help="faces: pins on the faces only (the paper); holes: the face-and-two-holes "
                         "fixture, a round and a diamond pin in two of the part's holes and face "
-                        "contacts; auto (default): faces, and the holes when no face fixture holds "
-                        "the part")
+                        "contacts (one hole: a round pin in it and stops on the profile); auto "
+                        "(default): faces, and the holes when no face fixture holds the part")
     g.add_argument("--buildable-from", choices=BUILDABLE_FROM, default=None,
                    help="base: a fixture a base plate builds and the part loads into, the 3-2-1 "
                         "(three rests, two side and one end locator) and clamps retracting "
@@ -266,6 +266,10 @@ def _layout_text(pins: dict, scale: float, unit: str) -> str:
         e = ", ".join(f"{x / scale:.4g}" for x in h["entry"])
         parts.append(f"{h['name']} a {h['pin']} pin r {h['pin_radius'] / scale:.4g} {unit} in the "
                      f"D {2 * h['hole_radius'] / scale:.4g} {unit} hole at ({e})")
+    if len(pins.get("hole_pins") or []) == 1:  # one hole: rests, a clamp, stops
+        from .planning.layout import STOPS
+
+        parts.append(f"rests c1-c3, clamp c4, profile stops c5-c{4 + STOPS}")
     return f"{pins['layout']}: " + ", ".join(parts)
 
 

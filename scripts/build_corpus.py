@@ -75,8 +75,8 @@ def main(argv=None) -> int:
             r = verify(fixture, part=part, hardware=b, trials=4)
             verdict = r.verdict.name + ("" if r.verdict.name == "PASS" else f" {r.reason.name.lower()}")
         load = "none" if b.loading is None else axis_name(b.loading)
-        layout = {"face and two holes": "holes", "3-2-1 from the base": "3-2-1"}.get(
-            p.pins.get("layout"), "faces")
+        layout = {"face and two holes": "holes", "face, a hole and profile stops": "bore",
+                  "3-2-1 from the base": "3-2-1"}.get(p.pins.get("layout"), "faces")
         print(f"{name:26s} {layout:6s} {p.quality:7.4f} {len(p.contacts):2d} {load:10s} "
               f"{len(b.interferences):6d} {len(b.pieces):6d} {step:>9s} {verdict:12s} "
               f"{dt_plan:7.1f} {dt:7.1f}", flush=True)

@@ -1,5 +1,5 @@
-"""The face-and-two-holes layout: a round pin and a diamond pin in two of the part's holes,
-and face contacts where they raise Q most.
+"""The face-and-holes layouts: a round pin and a diamond pin in two of the part's holes (or
+a round pin in one and stops on the profile), and face contacts where they raise Q most.
 
 Most machined parts are located in real fixtures on a face and two holes: rests on the
 face, a round pin in one hole, a diamond pin in the other, a clamp. A part that is close
@@ -27,6 +27,13 @@ the symmetry. Here the planner builds that fixture:
    axis once the clamp retracts (``fixverify build``). Where no pair of holes has such
    faces, four face contacts go wherever Q likes.
 3. **The best pair** by Q (ties to the earlier pair) is the layout.
+4. **One hole and profile stops.** A part with no two holes that pair (a cam, a lever, a
+   gear blank: one bore) is held the way a toolmaker holds it: a round pin in the bore,
+   the three rests and the clamp of step 2, and STOPS face contacts on its profile
+   (inward normals within REST_DEG of square to the pin's axis) that stop its turn about
+   the pin and stand in no way along it, so the part still lifts off its rests and pin.
+   Each hole's ways in are tried, the larger hole first (HOLE_PAIRS of them); the stops
+   are added where they raise Q most, then swapped as in step 2.
 
 Q is the same wrench-space Q as any plan's (the ten contacts' positive hull), so a layout
 plan and a face plan compare directly.
@@ -55,8 +62,12 @@ HOLE_PAIRS = 4
 #: anywhere Q likes.
 RESTS, CLAMPS = 3, 1
 FACE_CONTACTS = RESTS + CLAMPS
-#: A rest's (a clamp's) inward normal within this angle of the pins' way in (out).
+#: A rest's (a clamp's) inward normal within this angle of the pins' way in (out); a
+#: profile stop's within it of square to that way.
 REST_DEG = 10.0
+#: Profile stops of the one-hole layout (step 4): two, so that the part's turn about its
+#: pin is stopped both ways.
+STOPS = 2
 #: Candidate triangles for the face contacts (drawn with the plan's seed).
 POOL = 250
 #: Passes of swaps over the face contacts, at most.
@@ -67,10 +78,11 @@ PARALLEL_DEG = 1.0
 
 @dataclass(frozen=True)
 class HoleLayout:
-    """A planned face-and-two-holes fixture: the two pins (round, diamond), the face
-    contacts' triangles, Q of the whole set, and the pairs tried with their Q."""
+    """A planned face-and-holes fixture: the pins (round, diamond; or the round pin alone,
+    module doc step 4), the face contacts' triangles, Q of the whole set, and the pairs
+    (or single holes) tried with their Q."""
 
-    pins: tuple[HolePin, HolePin]
+    pins: tuple[HolePin, ...]
     faces: np.ndarray  # (m,) int64 triangles
     quality: float
     tried: tuple[dict, ...]
@@ -211,7 +223,8 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
 def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
                      allowed: np.ndarray, radii: np.ndarray, seed: int,
                      reach=None) -> HoleLayout | None:
-    """The best face-and-two-holes layout (module doc), or None when no two holes pair.
+    """The best face-and-two-holes layout (module doc), else the best of one hole and
+    profile stops (step 4); None when neither holds the part.
 
     Parameters
     ----------
@@ -240,28 +253,42 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     normals = frame[1]
     cos_rest = math.cos(math.radians(REST_DEG))
     tried, best = [], None
+
+    def face_contacts(pins, way, stops: int):
+        """(face contacts or None, Q) beside ``pins`` entered along ``way``: the classic
+        rests and clamp (and ``stops`` profile stops), or (way None) wherever Q likes."""
+        pts = np.vstack([p.contacts()[0] for p in pins]) / scale
+        nrm = np.vstack([p.contacts()[1] for p in pins])
+        fixed = contact_wrenches(pts, nrm, lam, reference)
+        pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
+        if way is None:
+            return add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS, SWAP_PASSES, fixed)
+        along = normals[pool] @ np.asarray(way)
+        slots = [pool[along >= cos_rest]] * RESTS + [pool[along <= -cos_rest]] * CLAMPS
+        slots += [pool[np.abs(along) <= math.sin(math.radians(REST_DEG))]] * stops
+        start = _spread(slots[0], slots[RESTS], centroids, radii, way)
+        if start is None:
+            return None, 0
+        return add_and_swap(wall, pool, centroids, radii, start, stops, SWAP_PASSES, fixed, slots)
+
     for classic in (True, False):  # three rests and a clamp; else wherever Q likes
         for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
             pins = _pins(round_hole, diamond_hole)
-            pts = np.vstack([p.contacts()[0] for p in pins]) / scale
-            nrm = np.vstack([p.contacts()[1] for p in pins])
-            fixed = contact_wrenches(pts, nrm, lam, reference)
-            pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
-            if classic:  # rests push the part along the pins' way in, the clamp back
-                along = normals[pool] @ np.asarray(round_hole.direction)
-                slots = [pool[along >= cos_rest]] * RESTS + [pool[along <= -cos_rest]] * CLAMPS
-                start = _spread(slots[0], slots[-1], centroids, radii, round_hole.direction)
-                faces, q = (None, 0) if start is None else add_and_swap(
-                    wall, pool, centroids, radii, start, 0, SWAP_PASSES, fixed, slots)
-            else:
-                faces, q = add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS,
-                                        SWAP_PASSES, fixed)
+            faces, q = face_contacts(pins, round_hole.direction if classic else None, 0)
             tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
                           "classic": classic, "quality": None if faces is None else float(q)})
             if faces is not None and q > 0 and (best is None or q > best[2]):
                 best = (pins, np.array(faces, dtype=np.int64), float(q), classic)
         if best is not None:
             break
+    if best is None:  # one hole: its round pin and stops on the profile (module doc, step 4)
+        for hole in [e for h in holes for e in _ends(h)][:HOLE_PAIRS]:
+            pins = (hole_pin(hole, "round", "P1"),)
+            faces, q = face_contacts(pins, hole.direction, STOPS)
+            tried.append({"round": list(hole.entry), "diamond": None, "classic": True,
+                          "quality": None if faces is None else float(q)})
+            if faces is not None and q > 0 and (best is None or q > best[2]):
+                best = (pins, np.array(faces, dtype=np.int64), float(q), True)
     if best is None:
         return None
     return HoleLayout(best[0], best[1], best[2], tuple(tried), best[3])

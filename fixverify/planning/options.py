@@ -185,7 +185,8 @@ class ContactOptions:
     layout : {"auto", "faces", "holes"}
         "faces": pins on the faces only (the paper); "holes": the face-and-two-holes
         fixture, a round and a diamond pin in two of the part's holes and face contacts
-        (:mod:`fixverify.planning.layout`); "auto" (default): faces, and the holes when no
+        (a part with one hole: a round pin in it and stops on its profile;
+        :mod:`fixverify.planning.layout`); "auto" (default): faces, and the holes when no
         face fixture holds the part.
     buildable_from : {None, "base"}
         "base": a fixture a base plate builds, the 3-2-1 (three rests, two side locators,

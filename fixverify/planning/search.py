@@ -1304,20 +1304,18 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
         if facets_only:
             _warn_facets_only(problem)
         return None
-    from ..geometry.holes import find_holes
     from .layout import plan_hole_layout
 
     part = problem.part
-    user = found.contactable.allowed
-    holes = [h for h in find_holes(part) if user[list(h.triangles)].all()]  # the user's regions
+    holes = _user_holes(problem, found)
     result = plan_hole_layout(part, holes, problem.frame, problem.wall, found.contactable.mask,
                               found.radii, problem.options.search.seed, _kit_pins_fit(problem, found))
     if layout == "holes" and result is None:
         raise OptionError(
             f"{part.source.get('path')}: layout='holes' needs two holes with parallel axes "
-            f"that pins enter from one side ({len(holes)} holes found where contacts are "
-            "allowed: fixverify plan --holes lists them); plan on its faces (layout='faces') or "
-            "design a fixture of your own")
+            "that pins enter from one side, or one hole and faces for stops on its profile "
+            f"({len(holes)} holes found where contacts are allowed: fixverify plan --holes "
+            "lists them); plan on its faces (layout='faces') or design a fixture of your own")
     if result is None or (layout == "auto" and not result.quality > 0):
         if facets_only:
             _warn_facets_only(problem)
@@ -1327,6 +1325,38 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
                       f"objective={problem.options.objective.objective!r} applies to face plans",
                       stacklevel=4)
     return result
+
+
+def _user_holes(problem: SearchProblem, found: _PinSearch) -> list:
+    """The part's holes (:func:`fixverify.geometry.holes.find_holes`) whose whole wall the
+    user allows contacts on."""
+    from ..geometry.holes import find_holes
+
+    user = found.contactable.allowed
+    return [h for h in find_holes(problem.part) if user[list(h.triangles)].all()]
+
+
+def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
+                     check=None) -> Plan | None:
+    """For a part with no pose for a 3-2-1: the plan of its face-and-holes layout (two
+    holes, or one and profile stops: :mod:`fixverify.planning.layout`) when its hardware
+    builds and loads (and ``check`` does not object); else None."""
+    from .fixture import fixture_from_plan
+    from .hardware import build_fixture
+    from .layout import plan_hole_layout
+
+    part = problem.part
+    layout = plan_hole_layout(part, _user_holes(problem, found), problem.frame, problem.wall,
+                              found.contactable.mask, found.radii, problem.options.search.seed,
+                              _kit_pins_fit(problem, found))
+    if layout is None or not layout.quality > 0:
+        return None
+    p = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
+    f = fixture_from_plan(p, part)
+    b = build_fixture(f)
+    if not b.ok or (check is not None and check(b.fixture_of(f), b) is not None):
+        return None
+    return p
 
 
 def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
@@ -1366,10 +1396,17 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
 
     base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach, part.areas)
-    if base is None:  # plan() goes on to the plan Q likes
+    if base is None:  # a layout on its holes, else plan() goes on to the plan Q likes
+        held = _built_hole_plan(problem, found, ratio, coacd, t0, check)
+        if held is not None:
+            warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1; "
+                          f"the plan is the {held.pins['layout']} layout, which builds",
+                          stacklevel=3)
+            return held
         warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1 "
-                      "(three rests, two side and one end locator along the part's axes); "
-                      "the plan is the one Q likes. Design the fixture of your own", stacklevel=3)
+                      "(three rests, two side and one end locator along the part's axes), "
+                      "and no layout on its holes builds; the plan is the one Q likes. Design "
+                      "the fixture of your own", stacklevel=3)
         return None
     if not base.built:
         warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "
@@ -1460,7 +1497,7 @@ def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: fl
         for t, p, n, name in zip(walls, hole_pts, hole_nrm, (o.name for o in owner))
     )
     pins = _pins_summary(problem, found, found.outcome.state.cur, coacd)
-    pins["layout"] = "face and two holes"
+    pins["layout"] = "face and two holes" if len(layout.pins) == 2 else "face, a hole and profile stops"
     pins["hole_pins"] = [p.as_dict() for p in layout.pins]
     pins["hole_pairs_tried"] = list(layout.tried)
     pins["contact_radii"] = ([float(found.radii[t]) * part.scale for t in faces]

@@ -46,22 +46,29 @@ class BuiltView(FixtureView):
 def upright(fixture, build: Build):
     """(view, part) to draw: the built fixture turned so that its base plate lies at the
     bottom (the plate's frame, its up along +z: :func:`~fixverify.planning.hardware.plate_frame`),
-    so that a fixture standing on its side or upside down is drawn as it stands; as it is
-    when it stands on +z or holds pins in holes (drawn in the part's frame)."""
+    so that a fixture standing on its side or upside down is drawn as it stands (its pins
+    in holes turned with it); as it is when it stands on +z."""
     from dataclasses import replace
 
     from ..geometry.mesh import part_from_arrays
     from ..planning.hardware import axis_name, plate_frame
 
     part = fixture.part
-    if np.allclose(build.up, [0.0, 0.0, 1.0]) or fixture.hole_pins:
+    if np.allclose(build.up, [0.0, 0.0, 1.0]):
         return BuiltView(fixture, build), part
     turn = plate_frame(np.asarray(build.up, dtype=np.float64)).T  # rows: the plate's x, y, up
     unit = part.source.get("units") or "m"
     drawn = part_from_arrays(part.vertices @ turn.T / part.scale, part.faces, units=unit,
                              remesh="never", name=part.source.get("path") or "part")
+    def turned(v) -> tuple:
+        return tuple(float(x) + 0.0 for x in turn @ np.asarray(v, dtype=np.float64))
+
+    pins = {id(h): replace(h, hole=replace(h.hole, entry=turned(h.hole.entry),
+                                            direction=turned(h.hole.direction)),
+                           across=turned(h.across)) for h in fixture.hole_pins}
     moved = replace(fixture, part=drawn, points=fixture.points @ turn.T, normals=fixture.normals @ turn.T,
-                    reference_point=tuple(map(float, turn @ np.asarray(fixture.reference_point))))
+                    reference_point=turned(fixture.reference_point),
+                    hole_of=tuple(None if h is None else pins[id(h)] for h in fixture.hole_of))
     pieces = tuple(replace(p, centre=tuple(map(float, turn @ np.asarray(p.centre))),
                            axes=tuple(map(tuple, turn @ np.asarray(p.axes)))) for p in build.pieces)
     note = f"on its base plate: drawn x, y, z are the part's {', '.join(map(axis_name, turn))}"

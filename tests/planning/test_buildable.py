@@ -132,3 +132,20 @@ def test_a_pillow_block_stands_on_its_base_not_its_end():
                                             "bearing_block_colour.step"))
     p = fixverify.plan(part, buildable_from="base")
     assert p.pins["up"] == [0.0, 0.0, 1.0] and p.pins["builds"]
+
+
+@pytest.mark.slow
+def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
+    # its profile is one B-spline face, with no side within REST_DEG of an axis: no 3-2-1;
+    # the plan is its bore, rests, a clamp and profile stops, and that builds and loads
+    import os
+
+    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
+                                            "cam_spline.step"))
+    with pytest.warns(UserWarning, match="no pose with faces for a 3-2-1; the plan is the face, "
+                                         "a hole and profile stops layout, which builds"):
+        p = fixverify.plan(part, buildable_from="base")
+    assert p.pins["layout"] == "face, a hole and profile stops" and p.form_closure
+    b = build_fixture(fixture_from_plan(p, part))
+    axis = np.asarray(p.pins["hole_pins"][0]["direction"])
+    assert b.ok and abs(np.asarray(b.loading) @ axis) == pytest.approx(1.0)  # off along the bore

@@ -197,6 +197,25 @@ def test_a_fixture_standing_on_its_side_is_drawn_standing_on_its_plate():
     assert drawn.scale == f.part.scale
 
 
+def test_a_fixture_with_pins_in_holes_is_drawn_turned_with_its_pins():
+    from dataclasses import replace
+
+    from fixverify.planning.hardware import plate_frame
+    from fixverify.report.build import upright
+
+    f = fixverify.read_fixture(fixverify.bundled("plate_fixture.toml"))
+    assert f.hole_pins
+    side = replace(build_fixture(f), up=(0.0, -1.0, 0.0))
+    view, _ = upright(f, side)
+    turn = plate_frame(np.array([0.0, -1.0, 0.0])).T
+    assert len(view.hole_pins) == len(f.hole_pins)
+    for was, now in zip(f.hole_pins, view.hole_pins):
+        np.testing.assert_allclose(now.hole.direction, turn @ np.asarray(was.hole.direction), atol=1e-15)
+        np.testing.assert_allclose(now.hole.entry, turn @ np.asarray(was.hole.entry), atol=1e-15)
+        np.testing.assert_allclose(now.contacts()[0], was.contacts()[0] @ turn.T, atol=1e-15)
+    np.testing.assert_allclose(view.points, f.points @ turn.T, atol=1e-12)
+
+
 def test_a_part_smaller_than_the_kit_is_refused_in_a_line():
     from dataclasses import replace
 

@@ -65,7 +65,7 @@ def test_a_layout_plan_is_written_read_and_verified(tmp_path):
 
 
 def test_holes_asked_of_a_part_without_two_holes_is_an_option_error():
-    with pytest.raises(OptionError, match="layout='holes' needs two holes.*0 holes found"):
+    with pytest.raises(OptionError, match="layout='holes' needs two holes.*or one hole.*0 holes found"):
         _quiet_plan(fixverify.bundled("cube.stl"), layout="holes", kicks=0, max_visits=200)
     with pytest.raises(OptionError, match="layout='grid'"):
         plan(fixverify.bundled("cube.stl"), layout="grid")
@@ -80,3 +80,30 @@ def test_a_face_plan_on_a_rims_facets_is_flagged_and_auto_plans_the_holes():
     assert faces.form_closure and "layout" not in faces.pins
     auto = _quiet_plan(path, units="in", kicks=0, max_visits=300)
     assert auto.pins["layout"] == "face and two holes" and auto.quality > 0.1
+
+
+def test_a_part_with_one_bore_is_held_on_it_with_stops_on_its_profile():
+    # a plate cam: one bore, no two holes to pair. A toolmaker locates it on its bore, rests
+    # it on its face, clamps it down and stops its turn with pins on its profile; none of
+    # them stands in its way along the bore
+    import math
+
+    from fixverify.planning.layout import REST_DEG, STOPS
+
+    p = _quiet_plan(os.path.join(CORPUS, "cam_spline.step"), layout="holes", kicks=0,
+                    max_visits=300)
+    assert p.pins["layout"] == "face, a hole and profile stops" and p.form_closure
+    assert [h["pin"] for h in p.pins["hole_pins"]] == ["round"]
+    assert p.contact_names == [f"c{k}" for k in range(1, 5 + STOPS)] + [f"P1.{k}" for k in range(1, 5)]
+    axis = np.asarray(p.pins["hole_pins"][0]["direction"])
+    along = np.array([c.normal for c in p.contacts[:4 + STOPS]]) @ axis
+    cos, sin = math.cos(math.radians(REST_DEG)), math.sin(math.radians(REST_DEG))
+    assert np.all(along[:3] >= cos) and along[3] <= -cos  # rests and the clamp
+    assert np.all(np.abs(along[4:]) <= sin)  # the stops: square to the bore
+    # without the stops the part turns on its pin: they are what holds it
+    from fixverify.geometry.wrench import assess
+
+    part = fixverify.load_part(os.path.join(CORPUS, "cam_spline.step"))
+    pts, nrm = p.points / part.scale, p.normals
+    keep = np.r_[0:4, 4 + STOPS:len(pts)]
+    assert not assess(pts[keep], nrm[keep], p.lam, np.asarray(p.reference_point) / part.scale).form_closure
