@@ -46,6 +46,9 @@ Parts (mm unless named):
                  ends, bore, bolt holes) blue and the cast ones grey, as Inventor and
                  SolidWorks colour them: the STEP carries a colour per face, which splits
                  the solid's tessellation by colour
+  bracket_sheet  bracket_boss exported with a construction surface beside its solid (a
+                 100 x 60 mm bounded plane 10 mm above it, a surface model), as NX and CATIA
+                 export a part with its reference geometry (STEP only)
   sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
@@ -290,11 +293,14 @@ def parts():
         with Locations((60, 25 + 20, 0)):
             Hole(5, 10)
     out["sealed_tube"] = p.part
+    from build123d import Compound, Face, Pos
+
+    sheet = Pos(0, 0, 60) * Face.make_rect(100, 60)
+    solid = Pos(0, 0, 0) * out["bracket_boss"]  # a copy: a child of the compound is moved
+    out["bracket_sheet"] = Compound(label="bracket_sheet", children=[solid, sheet])
 
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)
-    from build123d import Compound, Pos
-
     plate = Box(4 * inch, 3 * inch, 1 * inch)
     cover = Pos(0, 0, 0.75 * inch) * Box(4 * inch, 3 * inch, 0.5 * inch)
     plate.label, cover.label = "base_plate", "cover"
@@ -414,7 +420,7 @@ def main(argv=None) -> int:
                         timestamp=STAMP)
         if inch:
             _to_inch(step)
-        if name != "two_blocks":
+        if name not in ("two_blocks", "bracket_sheet"):
             stl = os.path.join(a.out, f"{name}.stl")
             export_stl(scale(shape, 1 / 25.4) if inch else shape, stl,
                        tolerance=STL_TOLERANCE / (25.4 if inch else 1), angular_tolerance=STL_ANGLE)

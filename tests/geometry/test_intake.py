@@ -460,3 +460,15 @@ def test_a_capped_tube_loads_as_one_hollow_body(suffix):
     np.testing.assert_allclose(part.volume / 1e-9, volume, rtol=2e-4)  # (the hole's facets)
     assert part.unit_vertices.min(axis=0)[0] == pytest.approx(-100)
     assert not np.any(np.all(np.abs(part.unit_centroids) < [97.5 - 1e-6, 22.5 - 1e-6, 12.5 - 1e-6], axis=1))
+
+
+def test_a_construction_surface_beside_the_solid_is_left_out():
+    # NX and CATIA export a part with its reference geometry: a surface model (an open
+    # shell) beside the solid. The solid is the part: it loads as the solid alone does
+    part = _load(os.path.join(CORPUS, "bracket_sheet.step"))
+    alone = _load(os.path.join(CORPUS, "bracket_boss.step"))
+    assert any(s.startswith("left out 1 open surface body (100 x 60 x 0 mm)")
+               for s in part.source["preprocess"])
+    for key in ("vertices", "faces", "face_ids", "normals"):
+        np.testing.assert_array_equal(getattr(part, key), getattr(alone, key))
+    assert part.cad_faces == alone.cad_faces and part.volume == alone.volume
