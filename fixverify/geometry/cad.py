@@ -126,18 +126,30 @@ def read_step(path: str, tol_relative: float = TOL_RELATIVE,
     colour, and only the first primitive names its CAD faces; such a file is tessellated
     again with its colours taken out (:func:`without_colours`), and ``notes`` says so."""
     with open(path, "rb") as fh:
-        data = fh.read()
+        data, notes = _as_written(fh.read())
     doc, binary = _tessellate(path, data, tol_relative, tol_angular)
-    notes: tuple = ()
     unlabelled = _unlabelled_primitives(doc)
     if unlabelled:
         doc, binary = _tessellate(path, without_colours(data), tol_relative, tol_angular)
-        notes = (f"read without its face colours: they split the solid into {unlabelled + 1} "
-                 "meshes, and only the first named its CAD faces",)
+        notes += (f"read without its face colours: they split the solid into {unlabelled + 1} "
+                  "meshes, and only the first named its CAD faces",)
     mesh = _cad_mesh(path, data, doc, binary, notes)
     if len(mesh.bodies) > 1 and _SURFACE_MODEL.search(data):
         mesh = _without_open_bodies(mesh)
     return mesh
+
+
+def _as_written(data: bytes) -> tuple[bytes, tuple]:
+    """(the STEP file's bytes as ISO 10303-21 writes them, notes): a byte-order mark that
+    a Windows editor or PDM system put before ``ISO-10303-21;`` (OpenCASCADE then reads
+    nothing) taken off, a UTF-16 file written back as Latin-1 (STEP's own characters)."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        return data[3:], ("read past a UTF-8 byte-order mark before its header",)
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        text = data.decode("utf-16", errors="replace")
+        return text.encode("latin-1", errors="replace"), ("read as UTF-16 text, written back as "
+                                                          "Latin-1 for OpenCASCADE",)
+    return data, ()
 
 
 def _tessellate(path: str, data: bytes, tol_relative: float, tol_angular: float):

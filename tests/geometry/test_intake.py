@@ -472,3 +472,20 @@ def test_a_construction_surface_beside_the_solid_is_left_out():
     for key in ("vertices", "faces", "face_ids", "normals"):
         np.testing.assert_array_equal(getattr(part, key), getattr(alone, key))
     assert part.cad_faces == alone.cad_faces and part.volume == alone.volume
+
+
+@pytest.mark.parametrize("encode", ["bom", "utf-16"])
+def test_a_step_file_resaved_by_a_windows_tool_reads_as_written(tmp_path, encode):
+    # a UTF-8 byte-order mark before the header (OpenCASCADE then reads nothing) or the
+    # whole file in UTF-16, as an editor or a PDM system may save it
+    from fixverify.geometry import cad
+
+    path = os.path.join(CORPUS, "calib_cube.step")
+    data = open(path, "rb").read()
+    out = tmp_path / "resaved.step"
+    out.write_bytes(b"\xef\xbb\xbf" + data if encode == "bom" else data.decode("latin-1").encode("utf-16"))
+    mesh, plain = cad.read_step(str(out)), cad.read_step(path)
+    assert mesh.notes and ("byte-order mark" in mesh.notes[0] if encode == "bom" else "UTF-16" in mesh.notes[0])
+    for key in ("vertices", "faces", "face_ids"):
+        np.testing.assert_array_equal(getattr(mesh, key), getattr(plain, key))
+    assert mesh.cad_faces == plain.cad_faces and mesh.unit == plain.unit
