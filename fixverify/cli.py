@@ -133,7 +133,7 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "needs 8 or more")
     g.add_argument("--units", choices=list(UNITS), default=None,
                    help="length unit of the file's numbers (default: m for meshes, the file's "
-                        "own unit for STEP; given, it overrides the STEP's)")
+                        "own unit for STEP and 3MF; given, it overrides the file's)")
     g.add_argument("--body", type=int, default=None,
                    help="which body of a file that holds several (0 = largest)")
     g.add_argument("--remesh", choices=REMESH_CHOICES, default="auto",

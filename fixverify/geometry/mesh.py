@@ -249,18 +249,34 @@ def dual_graph_where_manifold(faces, eid, counts) -> np.ndarray:
 
 
 def _read_mesh(path: str):
-    """(vertices, faces) of a mesh file: binary STL directly, anything else through trimesh
-    (importing trimesh costs ~0.6 s, more than reading a 20,000-triangle STL)."""
+    """(vertices, faces, unit) of a mesh file: binary STL directly, anything else through
+    trimesh (importing trimesh costs ~0.6 s, more than reading a 20,000-triangle STL);
+    ``unit`` is the file's own length unit where its format declares one (3MF), else
+    None."""
     _check_file(path)
     if _check_binary_stl(path):  # raises on a truncated one
         rec = np.fromfile(path, dtype=_STL_RECORD, offset=84)
         if len(rec) == 0:
             raise MeshError(f"{path}: holds no triangles; export the part as a triangle mesh")
         v = rec["v"].reshape(-1, 3).astype(np.float64)
-        return v, np.arange(len(v), dtype=np.int64).reshape(-1, 3)
+        return v, np.arange(len(v), dtype=np.int64).reshape(-1, 3), None
     loaded = _read_trimesh(path)
+    unit = None
+    if path.lower().endswith(".3mf"):
+        declared = str(loaded.units or "millimeter").lower()  # 3MF's default unit
+        if declared not in _3MF_UNITS:
+            raise MeshError(f"{path}: its unit is {declared!r}; give the part's unit with "
+                            f"--units ({', '.join(UNITS)})")
+        unit = _3MF_UNITS[declared]
     return (np.asarray(loaded.vertices, dtype=np.float64),
-            np.asarray(loaded.faces, dtype=np.int64))
+            np.asarray(loaded.faces, dtype=np.int64), unit)
+
+
+#: 3MF's units (its model's ``unit`` attribute, millimetres when it has none) as ours;
+#: a micron or a foot needs ``--units``.
+_3MF_UNITS = {"millimeter": "mm", "centimeter": "cm", "meter": "m", "inch": "in",
+              # trimesh's names, where a model names none
+              "millimeters": "mm", "centimeters": "cm", "meters": "m", "inches": "in"}
 
 
 _STL_RECORD = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
@@ -324,11 +340,11 @@ def load_part(
     Parameters
     ----------
     path : str
-        A mesh (STL, OBJ, PLY, OFF, GLB... anything trimesh reads) or a STEP file (.step,
-        .stp; through cascadio, with its CAD faces).
+        A mesh (STL, OBJ, PLY, OFF, GLB, 3MF... anything trimesh reads) or a STEP file
+        (.step, .stp; through cascadio, with its CAD faces).
     units : {"m", "cm", "mm", "in"}, optional
         Length unit of the file's numbers. Default: metres for meshes, the file's own unit
-        for STEP (given, it overrides the STEP's).
+        for STEP and 3MF (given, it overrides the file's).
     remesh : {"auto", "always", "never"}
         "auto" brings the mesh to 5,000-40,000 triangles of near-equal area when it is not
         (:func:`fixverify.geometry.remesh.prepare_surface`).
@@ -357,8 +373,8 @@ def load_part(
         _check_file(path)
         part = _load_step(path, units, remesh, body)
     else:
-        v, f = _read_mesh(path)
-        unit_name = units or "m"
+        v, f, declared = _read_mesh(path)
+        unit_name = units or declared or "m"
         part = _prepare(v, f, scale=UNITS[unit_name], unit_name=unit_name, remesh=remesh,
                         name=path, body=body)
     source = dict(part.source)

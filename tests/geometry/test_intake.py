@@ -489,3 +489,45 @@ def test_a_step_file_resaved_by_a_windows_tool_reads_as_written(tmp_path, encode
     for key in ("vertices", "faces", "face_ids"):
         np.testing.assert_array_equal(getattr(mesh, key), getattr(plain, key))
     assert mesh.cad_faces == plain.cad_faces and mesh.unit == plain.unit
+
+
+def _write_3mf(path, vertices, faces, unit):
+    """A 3MF package (the core spec's three parts) of one mesh object in ``unit``."""
+    import zipfile
+
+    vs = "".join(f'<vertex x="{x!r}" y="{y!r}" z="{z!r}"/>' for x, y, z in vertices.tolist())
+    ts = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in faces.tolist())
+    unit_attr = f' unit="{unit}"' if unit else ""
+    model = ('<?xml version="1.0" encoding="UTF-8"?>'
+             f'<model{unit_attr} xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
+             f'<resources><object id="1" type="model"><mesh><vertices>{vs}</vertices>'
+             f'<triangles>{ts}</triangles></mesh></object></resources>'
+             '<build><item objectid="1"/></build></model>')
+    types = ('<?xml version="1.0" encoding="UTF-8"?><Types xmlns="http://schemas.openxmlformats.org/'
+             'package/2006/content-types"><Default Extension="rels" ContentType="application/'
+             'vnd.openxmlformats-package.relationships+xml"/><Default Extension="model" '
+             'ContentType="application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/></Types>')
+    rels = ('<?xml version="1.0" encoding="UTF-8"?><Relationships xmlns="http://schemas.'
+            'openxmlformats.org/package/2006/relationships"><Relationship Target="/3D/3dmodel.model"'
+            ' Id="rel0" Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/>'
+            '</Relationships>')
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("[Content_Types].xml", types)
+        z.writestr("_rels/.rels", rels)
+        z.writestr("3D/3dmodel.model", model)
+
+
+@pytest.mark.parametrize("unit, ours", [("millimeter", "mm"), ("inch", "in"), (None, "mm")])
+def test_a_3mf_file_is_read_in_the_unit_it_declares(tmp_path, unit, ours):
+    stl = trimesh.load(os.path.join(CORPUS, "block_inch.stl"), process=False)
+    v, f = np.asarray(stl.vertices), np.asarray(stl.faces)
+    path = tmp_path / "part.3mf"
+    _write_3mf(path, v, f, unit)
+    part = _load(str(path))
+    assert part.source["units"] == ours and part.scale == UNITS[ours]
+    same = part_from_arrays(v, f, units=ours)
+    np.testing.assert_array_equal(part.unit_vertices, same.unit_vertices)
+    assert _load(str(path), units="cm").scale == UNITS["cm"]  # --units overrides it
+    _write_3mf(path, v, f, "micron")
+    with pytest.raises(MeshError, match="its unit is 'micron'; give the part's unit with --units"):
+        _load(str(path))
