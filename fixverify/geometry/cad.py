@@ -52,6 +52,7 @@ class CadMesh:
     unit: tuple  # (name, metres per unit) of the file's own length unit
     bodies: tuple  # names of the GLB meshes (STEP solids or assembly components)
     notes: tuple = ()  # what reading it took beyond the plain tessellation
+    surfaces: bool = False  # the file declares a surface model (open shells) too
 
 
 def step_unit(path: str, data: bytes | None = None) -> tuple[str, float]:
@@ -133,10 +134,7 @@ def read_step(path: str, tol_relative: float = TOL_RELATIVE,
         doc, binary = _tessellate(path, without_colours(data), tol_relative, tol_angular)
         notes += (f"read without its face colours: they split the solid into {unlabelled + 1} "
                   "meshes, and only the first named its CAD faces",)
-    mesh = _cad_mesh(path, data, doc, binary, notes)
-    if len(mesh.bodies) > 1 and _SURFACE_MODEL.search(data):
-        mesh = _without_open_bodies(mesh)
-    return mesh
+    return _cad_mesh(path, data, doc, binary, notes)
 
 
 def _as_written(data: bytes) -> tuple[bytes, tuple]:
@@ -222,40 +220,6 @@ def without_colours(data: bytes) -> bytes:
 _SURFACE_MODEL = re.compile(rb"\b(?:OPEN_SHELL|SHELL_BASED_SURFACE_MODEL)\s*\(")
 
 
-def _without_open_bodies(mesh: CadMesh) -> CadMesh:
-    """``mesh`` without its bodies whose surface is open (sheets of a surface model: a
-    construction surface, a reference plane), when one that is closed remains; the notes
-    say what was left out. (A closed solid's faces share their edges once the vertices
-    that CAD writes once a face are merged, MERGE_RTOL of the size apart.)"""
-    from ..tolerances import MERGE_RTOL
-    from .mesh import merge_close
-    from .remesh import _edge_ids
-
-    body = np.array([d["body"] for d in mesh.cad_faces], np.int64)[mesh.face_ids]
-    tol = MERGE_RTOL * float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
-    opened = []
-    for b in range(len(mesh.bodies)):
-        _, f, _ = merge_close(mesh.vertices, mesh.faces[body == b], tol)
-        opened.append(bool(len(f)) and bool(np.any(np.bincount(_edge_ids(f)[1].ravel()) == 1)))
-    if not any(opened) or all(opened):
-        return mesh
-    keep = ~np.asarray(opened)[body]
-    used = np.unique(mesh.face_ids[keep])
-    renumber = np.full(len(mesh.cad_faces), -1, np.int64)
-    renumber[used] = np.arange(len(used))
-    kept = np.cumsum(~np.asarray(opened)) - 1  # each kept body's new index
-    faces = tuple({**mesh.cad_faces[k], "index": i, "body": int(kept[mesh.cad_faces[k]["body"]])}
-                  for i, k in enumerate(used))
-    sheets = sum(opened)
-    ext = np.ptp(mesh.vertices[np.unique(mesh.faces[~keep])], axis=0) / mesh.unit[1]
-    note = (f"left out {sheets} open surface bod{'ies' if sheets > 1 else 'y'} "
-            f"({' x '.join(f'{e:.4g}' for e in ext)} {mesh.unit[0]}): a surface model "
-            "beside the solid (a construction or reference surface), not a solid")
-    return CadMesh(mesh.vertices, mesh.faces[keep], renumber[mesh.face_ids[keep]], faces,
-                   mesh.unit, tuple(n for b, n in enumerate(mesh.bodies) if not opened[b]),
-                   mesh.notes + (note,))
-
-
 def _cad_mesh(path: str, data: bytes, doc, binary, notes: tuple) -> CadMesh:
     """The GLB's nodes as one CadMesh: vertices moved by their node, CAD faces numbered
     across primitives."""
@@ -298,7 +262,8 @@ def _cad_mesh(path: str, data: bytes, doc, binary, notes: tuple) -> CadMesh:
         raise MeshError(f"{path}: the STEP file holds no solid to tessellate; export the part "
                         "as a solid body")
     return CadMesh(np.vstack(verts), np.vstack(faces), np.concatenate(ids), tuple(cad),
-                   step_unit(path, data), tuple(names), notes)
+                   step_unit(path, data), tuple(names), notes,
+                   bool(_SURFACE_MODEL.search(data)))
 
 
 def _body_name(node, doc, k: int) -> str:

@@ -17,6 +17,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -31,6 +32,9 @@ from ..tolerances import (
     ZERO_AREA_RTOL,
 )
 from .remesh import REMESH_CHOICES, _edge_ids, prepare_surface
+
+if TYPE_CHECKING:
+    from .cad import CadMesh
 
 __all__ = ["UNITS", "Part", "RayCaster", "dual_graph", "load_part", "merge_close",
            "part_from_arrays"]
@@ -392,6 +396,8 @@ def _load_step(path: str, units, remesh: str, body) -> Part:
 
     def attempt(finer: float) -> Part:
         mesh = read_step(path, TOL_RELATIVE / finer, TOL_ANGULAR / finer)
+        if mesh.surfaces and len(mesh.bodies) > 1:
+            mesh = _without_open_bodies(mesh)
         name, unit_m = mesh.unit
         # cascadio gives metres: back to the file's own numbers, so that "the part's unit"
         # (pin radius, boxes, fixture files) is the unit the designer drew in; --units
@@ -419,6 +425,38 @@ def _load_step(path: str, units, remesh: str, body) -> Part:
         return attempt(RETESSELLATE)
     except MeshError:
         raise first from None
+
+
+def _without_open_bodies(mesh: CadMesh) -> CadMesh:
+    """``mesh`` without its bodies whose surface is open (sheets of a surface model: a
+    construction surface, a reference plane), when one that is closed remains; the notes
+    say what was left out. (A closed solid's faces share their edges once the vertices
+    that CAD writes once a face are merged, MERGE_RTOL of the size apart.)"""
+    from .cad import CadMesh
+
+    body = np.array([d["body"] for d in mesh.cad_faces], np.int64)[mesh.face_ids]
+    tol = MERGE_RTOL * float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    opened = []
+    for b in range(len(mesh.bodies)):
+        _, f, _ = merge_close(mesh.vertices, mesh.faces[body == b], tol)
+        opened.append(bool(len(f)) and bool(np.any(np.bincount(_edge_ids(f)[1].ravel()) == 1)))
+    if not any(opened) or all(opened):
+        return mesh
+    keep = ~np.asarray(opened)[body]
+    used = np.unique(mesh.face_ids[keep])
+    renumber = np.full(len(mesh.cad_faces), -1, np.int64)
+    renumber[used] = np.arange(len(used))
+    kept = np.cumsum(~np.asarray(opened)) - 1  # each kept body's new index
+    faces = tuple({**mesh.cad_faces[k], "index": i, "body": int(kept[mesh.cad_faces[k]["body"]])}
+                  for i, k in enumerate(used))
+    sheets = sum(opened)
+    ext = np.ptp(mesh.vertices[np.unique(mesh.faces[~keep])], axis=0) / mesh.unit[1]
+    note = (f"left out {sheets} open surface bod{'ies' if sheets > 1 else 'y'} "
+            f"({' x '.join(f'{e:.4g}' for e in ext)} {mesh.unit[0]}): a surface model "
+            "beside the solid (a construction or reference surface), not a solid")
+    return CadMesh(mesh.vertices, mesh.faces[keep], renumber[mesh.face_ids[keep]], faces,
+                   mesh.unit, tuple(n for b, n in enumerate(mesh.bodies) if not opened[b]),
+                   mesh.notes + (note,))
 
 
 def scale_faces(cad_faces, factor: float) -> tuple:
