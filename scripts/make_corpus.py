@@ -49,6 +49,10 @@ Parts (mm unless named):
   bracket_sheet  bracket_boss exported with a construction surface beside its solid (a
                  100 x 60 mm bounded plane 10 mm above it, a surface model), as NX and CATIA
                  export a part with its reference geometry (STEP only)
+  block_placed   block_bores exported as an assembly of one, placed through two levels of
+                 the product structure (a sub-assembly at (100, 0, 0) turned 90 deg about z,
+                 in a top assembly at (0, 50, 0)), as Creo and NX export a part from its
+                 assembly (STEP only)
   sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
@@ -298,6 +302,15 @@ def parts():
     sheet = Pos(0, 0, 60) * Face.make_rect(100, 60)
     solid = Pos(0, 0, 0) * out["bracket_boss"]  # a copy: a child of the compound is moved
     out["bracket_sheet"] = Compound(label="bracket_sheet", children=[solid, sheet])
+    from build123d import Location
+
+    block = Pos(0, 0, 0) * out["block_bores"]
+    block.label = "block_bores"
+    sub = Compound(label="fixture_side", children=[block])
+    sub.location = Location(PLACED_SUB[0], PLACED_SUB[1])
+    top = Compound(label="cell", children=[sub])
+    top.location = Location(PLACED_TOP)
+    out["block_placed"] = top
 
     # an assembly in inches whose bodies touch: a cover flush on a base plate, sharing its
     # top face's four edges (the export welds them: non-manifold edges, not two meshes)
@@ -308,6 +321,9 @@ def parts():
     return out
 
 
+#: block_placed's placements: the sub-assembly's (offset, Euler angles in degrees) and the
+#: top assembly's offset, in mm (tests/geometry/test_intake.py applies them).
+PLACED_SUB, PLACED_TOP = ((100, 0, 0), (0, 0, 90)), (0, 50, 0)
 #: The cam's outline (x, y) in mm: a base circle of radius 30 rising to a lobe at 52 mm.
 CAM = [(30, 0), (27, 24), (0, 32), (-30, 30), (-52, 0), (-30, -30), (0, -32), (27, -24)]
 #: The angle plate's section (x, z) in inches: a 4 in base and a 3 in upright, 0.75 thick.
@@ -420,7 +436,7 @@ def main(argv=None) -> int:
                         timestamp=STAMP)
         if inch:
             _to_inch(step)
-        if name not in ("two_blocks", "bracket_sheet"):
+        if name not in ("two_blocks", "bracket_sheet", "block_placed"):
             stl = os.path.join(a.out, f"{name}.stl")
             export_stl(scale(shape, 1 / 25.4) if inch else shape, stl,
                        tolerance=STL_TOLERANCE / (25.4 if inch else 1), angular_tolerance=STL_ANGLE)

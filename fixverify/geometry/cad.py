@@ -181,6 +181,23 @@ def _triangle_primitives(doc):
                     yield node, prim
 
 
+def _world_matrices(doc) -> dict:
+    """{id(node): its 4 x 4 placement in the file's frame}: its own transform after every
+    parent's (an assembly places a part through the nodes above it, and a part exported
+    as an assembly of one sits under its root's placement)."""
+    nodes = doc.get("nodes", [])
+    parent = {c: k for k, n in enumerate(nodes) for c in n.get("children", [])}
+    world: dict = {}
+
+    def of(k: int) -> np.ndarray:
+        if k not in world:
+            own = _node_matrix(nodes[k])
+            world[k] = own if k not in parent else of(parent[k]) @ own
+        return world[k]
+
+    return {id(n): of(k) for k, n in enumerate(nodes)}
+
+
 def _unlabelled_primitives(doc) -> int:
     """How many triangle primitives carry no CAD faces (TM_brep_faces)."""
     return sum("TM_brep_faces" not in prim.get("extensions", {})
@@ -226,11 +243,12 @@ def _cad_mesh(path: str, data: bytes, doc, binary, notes: tuple) -> CadMesh:
     verts, faces, ids, cad, names = [], [], [], [], []
     base = count_v = 0
     last = None
+    placed = _world_matrices(doc)
     for node, prim in _triangle_primitives(doc):
         if last is not None and node is not last:
             names.append(_body_name(last, doc, len(names)))
         last = node
-        mat = _node_matrix(node)
+        mat = placed[id(node)]
         pos = _accessor(doc, binary, prim["attributes"]["POSITION"]).astype(np.float64)
         pos = pos @ mat[:3, :3].T + mat[:3, 3]
         tri = _accessor(doc, binary, prim["indices"]).astype(np.int64).reshape(-1, 3)

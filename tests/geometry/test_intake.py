@@ -531,3 +531,30 @@ def test_a_3mf_file_is_read_in_the_unit_it_declares(tmp_path, unit, ours):
     _write_3mf(path, v, f, "micron")
     with pytest.raises(MeshError, match="its unit is 'micron'; give the part's unit with --units"):
         _load(str(path))
+
+
+def test_a_part_placed_through_its_assembly_reads_where_the_assembly_puts_it():
+    # Creo and NX export a part from its assembly: the solid under two levels of the product
+    # structure, each with a placement. The part is where the assembly puts it, not at its
+    # own origin, so that a designer's fixture file in the file's frame fits it
+    import importlib.util
+
+    from fixverify.geometry import cad
+
+    spec = importlib.util.spec_from_file_location(
+        "make_corpus", os.path.join(CORPUS, "..", "..", "..", "scripts", "make_corpus.py"))
+    corpus = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(corpus)
+    (offset, angles), top = corpus.PLACED_SUB, corpus.PLACED_TOP
+    assert angles == (0, 0, 90)
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    shift = (np.add(offset, top)) * 1e-3
+    placed = cad.read_step(os.path.join(CORPUS, "block_placed.step"))
+    alone = cad.read_step(os.path.join(CORPUS, "block_bores.step"))
+    np.testing.assert_allclose(placed.vertices, alone.vertices @ turn.T + shift, atol=1e-8)
+    assert [f["type"] for f in placed.cad_faces] == [f["type"] for f in alone.cad_faces]
+    planes = [(f, g) for f, g in zip(placed.cad_faces, alone.cad_faces) if f["type"] == "plane"]
+    for f, g in planes:  # the CAD faces are placed with it
+        np.testing.assert_allclose(f["normal"], turn @ np.asarray(g["normal"]), atol=1e-12)
+    part = _load(os.path.join(CORPUS, "block_placed.step"))
+    np.testing.assert_allclose(part.unit_vertices.min(axis=0), [75, 10, -15], atol=1e-6)
