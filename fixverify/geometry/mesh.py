@@ -432,7 +432,7 @@ def _without_open_bodies(mesh: CadMesh) -> CadMesh:
     construction surface, a reference plane), when one that is closed remains; the notes
     say what was left out. (A closed solid's faces share their edges once the vertices
     that CAD writes once a face are merged, MERGE_RTOL of the size apart.)"""
-    from .cad import CadMesh
+    from dataclasses import replace
 
     body = np.array([d["body"] for d in mesh.cad_faces], np.int64)[mesh.face_ids]
     tol = MERGE_RTOL * float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
@@ -450,13 +450,12 @@ def _without_open_bodies(mesh: CadMesh) -> CadMesh:
     faces = tuple({**mesh.cad_faces[k], "index": i, "body": int(kept[mesh.cad_faces[k]["body"]])}
                   for i, k in enumerate(used))
     sheets = sum(opened)
-    ext = np.ptp(mesh.vertices[np.unique(mesh.faces[~keep])], axis=0) / mesh.unit[1]
-    note = (f"left out {sheets} open surface bod{'ies' if sheets > 1 else 'y'} "
-            f"({' x '.join(f'{e:.4g}' for e in ext)} {mesh.unit[0]}): a surface model "
-            "beside the solid (a construction or reference surface), not a solid")
-    return CadMesh(mesh.vertices, mesh.faces[keep], renumber[mesh.face_ids[keep]], faces,
-                   mesh.unit, tuple(n for b, n in enumerate(mesh.bodies) if not opened[b]),
-                   mesh.notes + (note,))
+    ext = _extent(mesh.vertices[np.unique(mesh.faces[~keep])], 1.0 / mesh.unit[1], mesh.unit[0])
+    note = (f"left out {sheets} open surface bod{'ies' if sheets > 1 else 'y'} ({ext}): a "
+            "surface model beside the solid (a construction or reference surface), not a solid")
+    return replace(mesh, faces=mesh.faces[keep], face_ids=renumber[mesh.face_ids[keep]],
+                   cad_faces=faces, notes=mesh.notes + (note,),
+                   bodies=tuple(n for b, n in enumerate(mesh.bodies) if not opened[b]))
 
 
 def scale_faces(cad_faces, factor: float) -> tuple:
@@ -574,7 +573,6 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     v, f, lab = _close_cracks(v, f, lab, steps)
     v, f, lab, voids = _one_body(v, f, lab, body, name, scale, unit_name, steps)
     f = _outward(v, f, name, scale, unit_name, steps)
-    voids = _as_cavities(voids)
     r = prepare_surface(v, f, lab, remesh)
     steps.extend(r.steps)
     faces_now = np.ascontiguousarray(r.faces, dtype=np.int64)
@@ -791,18 +789,6 @@ def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: l
         lab = None if lab is None else lab[keep]
         if len(bodies) > 1:
             steps.append(f"kept body {body} of {len(bodies)} ({picked})")
-    in_void = void_of[comp] >= 0
-    voids = None
-    if in_void.any():
-        used, fv = np.unique(f[in_void], return_inverse=True)
-        voids = (v[used], fv.reshape(-1, 3))
-        shells = len(np.unique(comp[in_void]))
-        ext = np.ptp(voids[0], axis=0) * scale / UNITS.get(unit_name, 1.0)
-        steps.append(f"{shells} closed inner void{'s' if shells > 1 else ''} "
-                     f"({' x '.join(f'{e:.4g}' for e in ext)} {unit_name}) left out of the "
-                     "surface: no pin reaches it; the mass and inertia leave it out")
-        f = f[~in_void]
-        lab = None if lab is None else lab[~in_void]
     used, f = np.unique(f, return_inverse=True)  # drop unreferenced vertices
     v, f = v[used], f.reshape(-1, 3)
     if not _winding_consistent(f):
@@ -812,7 +798,23 @@ def _one_body(v, f, lab, body, name: str, scale: float, unit_name: str, steps: l
         trimesh.repair.fix_winding(mesh)
         f = np.asarray(mesh.faces, dtype=np.int64)
         steps.append("made triangle winding consistent")
-    return v, f, lab, voids
+    in_void = void_of[comp] >= 0
+    if not in_void.any():
+        return v, f, lab, None
+    voids = _as_cavities(v, f[in_void], comp[in_void])
+    shells = len(np.unique(comp[in_void]))
+    ext = _extent(voids[0], scale / UNITS.get(unit_name, 1.0), unit_name)
+    steps.append(f"{shells} closed inner void{'s' if shells > 1 else ''} ({ext}) left out of "
+                 "the surface: no pin reaches it; the mass and inertia leave it out")
+    lab = None if lab is None else lab[~in_void]
+    used, f = np.unique(f[~in_void], return_inverse=True)
+    return v[used], f.reshape(-1, 3), lab, voids
+
+
+def _extent(points: np.ndarray, factor: float, unit_name: str) -> str:
+    """"a x b x c unit": the bounding box of ``points``, its sides times ``factor`` (the
+    unit's per number of ``points``)."""
+    return f"{' x '.join(f'{e:.4g}' for e in np.ptp(points, axis=0) * factor)} {unit_name}"
 
 
 def _nesting(v, f, comp, count: int) -> np.ndarray:
@@ -828,6 +830,7 @@ def _nesting(v, f, comp, count: int) -> np.ndarray:
     np.minimum.at(lo, comp, tri.min(axis=1))
     np.maximum.at(hi, comp, tri.max(axis=1))
     inside = np.zeros((count, count), bool)  # [j, i]: shell i inside shell j
+    shells: dict = {}  # j: its triangles, for those some shell may lie in
     for i in range(count):
         boxed = np.flatnonzero(np.all(lo <= lo[i], axis=1) & np.all(hi >= hi[i], axis=1))
         boxed = boxed[boxed != i]
@@ -836,7 +839,9 @@ def _nesting(v, f, comp, count: int) -> np.ndarray:
         mine = np.unique(f[comp == i])
         probes = v[mine[np.linspace(0, len(mine) - 1, min(NEST_PROBES, len(mine))).astype(int)]]
         for j in boxed:
-            inside[j, i] = np.median(np.abs(_winding_numbers(tri[comp == j], probes))) > 0.5
+            if j not in shells:
+                shells[j] = tri[comp == j]
+            inside[j, i] = np.median(np.abs(_winding_numbers(shells[j], probes))) > 0.5
     depth = inside.sum(axis=0)
     void_of = np.full(count, -1)
     for i in np.flatnonzero(depth % 2 == 1):
@@ -860,19 +865,17 @@ def _winding_numbers(tri: np.ndarray, points: np.ndarray) -> np.ndarray:
     return out
 
 
-def _as_cavities(voids):
-    """Each void shell wound as a cavity (facing into it: negative signed volume), so that
-    the mass properties of the outer surface and the voids together leave the voids out."""
-    if voids is None:
-        return None
-    vv, fv = voids
-    count, comp = _components(dual_graph(fv, "void"))
-    fv = fv.copy()
-    for k in range(count):
-        sel = comp == k
-        if mass_properties(vv, fv[sel])[0] > 0:
-            fv[sel] = fv[sel][:, ::-1]
-    return vv, fv
+def _as_cavities(v, f, shell):
+    """(vertices, faces) of the void shells ``f`` (``shell``: each face's shell), each wound
+    as a cavity (facing into it: negative signed volume), so that the mass properties of
+    the outer surface and the voids together leave the voids out."""
+    f = f.copy()
+    for k in np.unique(shell):
+        sel = shell == k
+        if mass_properties(v, f[sel])[0] > 0:
+            f[sel] = f[sel][:, ::-1]
+    used, f = np.unique(f, return_inverse=True)
+    return v[used], f.reshape(-1, 3)
 
 
 def _outward(v, f, name: str, scale: float, unit_name: str, steps: list[str]) -> np.ndarray:
@@ -910,10 +913,10 @@ def _pick_body(v, f, comp, void_of, body, name, scale, unit_name):
         net[void_of[k]] -= net[k]
     bodies = np.flatnonzero(void_of < 0)
     order = bodies[np.argsort(-net[bodies], kind="stable")]
+    per_unit = scale / UNITS.get(unit_name, 1.0)
 
     def describe(k):
-        ext = np.ptp(v[np.unique(f[comp == order[k]])], axis=0) * scale / UNITS.get(unit_name, 1.0)
-        return f"{k}: {' x '.join(f'{e:.4g}' for e in ext)} {unit_name}"
+        return f"{k}: {_extent(v[np.unique(f[comp == order[k]])], per_unit, unit_name)}"
 
     count = len(bodies)
     if body is None:

@@ -1341,8 +1341,6 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     """For a part with no pose for a 3-2-1: the plan of its face-and-holes layout (two
     holes, or one and profile stops: :mod:`fixverify.planning.layout`) when its hardware
     builds and loads (and ``check`` does not object); else None."""
-    from .fixture import fixture_from_plan
-    from .hardware import build_fixture
     from .layout import plan_hole_layout
 
     part = problem.part
@@ -1352,11 +1350,19 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     if layout is None or not layout.quality > 0:
         return None
     p = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
+    return p if _builds(p, part, check)[0] else None
+
+
+def _builds(p: Plan, part, check=None) -> tuple[bool, str]:
+    """(whether the plan's fixture builds from the default kit and loads, and ``check``
+    does not object to it; what the build or the check said)."""
+    from .fixture import fixture_from_plan
+    from .hardware import build_fixture
+
     f = fixture_from_plan(p, part)
     b = build_fixture(f)
-    if not b.ok or (check is not None and check(b.fixture_of(f), b) is not None):
-        return None
-    return p
+    why = check(b.fixture_of(f), b) if b.ok and check is not None else None
+    return b.ok and why is None, why or _build_said(b)
 
 
 def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
@@ -1367,8 +1373,6 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     one with no pose that has the faces for a 3-2-1 gets None (and the warning), and
     plan() makes the plan Q likes as without the option."""
     from .buildable import plan_base_layout
-    from .fixture import fixture_from_plan
-    from .hardware import build_fixture
 
     part, opts = problem.part, problem.options
     where = part.source.get("path")
@@ -1382,12 +1386,8 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
         return pins
 
     def build(tri, roles, up):
-        p = _make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
-                       {"objective": "quality"}, 0.0)
-        f = fixture_from_plan(p, part)
-        b = build_fixture(f)
-        why = check(b.fixture_of(f), b) if b.ok and check is not None else None
-        return b.ok and why is None, why or _build_said(b)
+        return _builds(_make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
+                                  {"objective": "quality"}, 0.0), part, check)
 
     if opts.objective.objective != "quality":
         warnings.warn(f"{where}: buildable_from='base' optimises Q of the 3-2-1; "

@@ -60,6 +60,7 @@ def upright(fixture, build: Build):
     unit = part.source.get("units") or "m"
     drawn = part_from_arrays(part.vertices @ turn.T / part.scale, part.faces, units=unit,
                              remesh="never", name=part.source.get("path") or "part")
+
     def turned(v) -> tuple:
         return tuple(float(x) + 0.0 for x in turn @ np.asarray(v, dtype=np.float64))
 
@@ -69,7 +70,7 @@ def upright(fixture, build: Build):
     moved = replace(fixture, part=drawn, points=fixture.points @ turn.T, normals=fixture.normals @ turn.T,
                     reference_point=turned(fixture.reference_point),
                     hole_of=tuple(None if h is None else pins[id(h)] for h in fixture.hole_of))
-    pieces = tuple(replace(p, centre=tuple(map(float, turn @ np.asarray(p.centre))),
+    pieces = tuple(replace(p, centre=turned(p.centre),
                            axes=tuple(map(tuple, turn @ np.asarray(p.axes)))) for p in build.pieces)
     note = f"on its base plate: drawn x, y, z are the part's {', '.join(map(axis_name, turn))}"
     return BuiltView(moved, replace(build, pieces=pieces), note), drawn
