@@ -68,11 +68,23 @@ SIZE_WARN_MIN, SIZE_WARN_MAX = 1e-3, 10.0
 QUALITY_RTOL = 1e-6
 QUALITY_ATOL = 1e-9
 
-#: "The quality does not drop" (the paper's changes "improving or maintaining" Q): a swap
-#: that leaves the nearest facet in place keeps Q exactly, but the rank-one update and a
-#: fresh factorisation round differently in the last bits. Equal within this relative
-#: amount counts as maintained; it is ~1e4 ulp, far below any real change of Q.
+#: Q equal within this relative amount in the layouts' add-and-swap and the order of the
+#: buildable poses (a swap that leaves the nearest facet in place keeps Q exactly, but the
+#: rank-one update and a fresh factorisation round differently in the last bits); ~1e4
+#: ulp, far below any real change of Q. The search's own comparisons use TIE_Q_RTOL.
 EQUAL_Q_RTOL = 1e-12
+
+#: Two Q closer than this fraction tie, and the search takes the first of them (the lowest
+#: contact index, the earlier candidate, the first slide start): a gain must be larger to
+#: count. The same solid written again in another unit in float32 (an STL exporter's
+#: numbers) has its wrenches moved by ~2e-8 of their scale, and where its Q met an exact
+#: tie (a symmetric part) or a rounding-level "gain", the search took another path and
+#: ended up to 9 % away on the bundled bracket (scripts/twins.py). 1e-6 is fifty times
+#: that noise and far below any change of Q that matters (the CI gate's tolerance is 2e-3).
+TIE_Q_RTOL = 1e-6
+#: ... a fraction of the larger of |Q| and this fraction of the wrench scale (the search's
+#: ``big``), so that near Q = 0 rounding does not count as a gain either.
+TIE_Q_FLOOR = 1e-3
 
 #: A part whose area-weighted contact-wrench matrix (lam = 1/rho) has a smallest singular
 #: value below this fraction of its largest nearly admits a free motion: a body of

@@ -10,7 +10,9 @@ near-equal Q. Every file is planned with seeds 0..N-1 and the default options. O
 per file:
 - Q's range over the seeds, and before the slide;
 - the worst shortfall from the best Q found for the part over every file and seed. The
-  target is within 1 %.
+  target is within 1 %;
+- the largest spread of one seed's Q over a file and its re-exports (the same mesh but for
+  rounding): what a CI baseline made on one machine meets on another.
 """
 
 from __future__ import annotations
@@ -68,6 +70,7 @@ def main(argv=None) -> int:
         for name, files in PARTS:
             found = []
             for label, path, units, to in files:
+                source = path  # re-exports of one file are the same mesh
                 if to is not None:
                     path, units = reexport(path, units, to, tmp), to
                 t0 = time.perf_counter()
@@ -78,18 +81,23 @@ def main(argv=None) -> int:
                         p = fixverify.plan(path, units=units, seed=seed)
                     qs.append(p.quality)
                     before.append(p.search.quality_before_slide or p.quality)
-                found.append((label, qs, before, (time.perf_counter() - t0) / a.seeds))
+                found.append((label, qs, before, (time.perf_counter() - t0) / a.seeds, source))
                 print(f"{name:12s} {label:24s} Q {min(qs):.5f}..{max(qs):.5f}  before the slide "
                       f"{min(before):.5f}..{max(before):.5f}", flush=True)
-            best = max(max(q) for _, q, _, _ in found)
-            best_before = max(max(b) for _, _, b, _ in found)
-            for label, qs, before, sec in found:
+            best = max(max(q) for _, q, _, _, _ in found)
+            best_before = max(max(b) for _, _, b, _, _ in found)
+            for label, qs, before, sec, source in found:
+                twins = np.array([q for _, q, _, _, src in found if src == source])
+                same = 100 * float(np.max((twins.max(0) - twins.min(0)) / twins.max(0)))
                 rows.append([name, label, a.seeds, min(qs), max(qs),
                              round(100 * (1 - min(qs) / best), 2), min(before), max(before),
-                             round(100 * (1 - min(before) / best_before), 2), round(sec, 2)])
+                             round(100 * (1 - min(before) / best_before), 2),
+                             round(same, 4) if len(twins) > 1 else None, round(sec, 2)])
     worst = max(r[5] for r in rows)
     worst_before = max(r[8] for r in rows)
+    worst_same = max(r[9] for r in rows if r[9] is not None)
     print(f"worst shortfall from the part's best: {worst:.2f} % (before the slide {worst_before:.2f} %)")
+    print(f"worst spread of one seed over a file and its re-exports: {worst_same:.4f} %")
     if not a.no_record:
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
         from perf import write_record
@@ -97,10 +105,13 @@ def main(argv=None) -> int:
         path = write_record(
             "twins", f"python scripts/twins.py --seeds {a.seeds}",
             ["part", "file", "seeds", "Q min", "Q max", "short of best %", "before slide: min",
-             "max", "short of best %", "s a plan"], rows,
+             "max", "short of best %", "same seed, re-exports: spread %", "s a plan"], rows,
             notes="Every file of a part is the same solid; 'short of best' is the worst seed's "
                   "Q below the best Q of the part over every file and seed (target: 1 %). "
-                  f"Worst: {worst:.2f} % with the slide, {worst_before:.2f} % without.")
+                  f"Worst: {worst:.2f} % with the slide, {worst_before:.2f} % without. "
+                  "'Same seed, re-exports': the largest spread of one seed's Q over a file "
+                  "and its re-exports in other units (the same mesh but for float32 "
+                  f"rounding): {worst_same:.4f} %.")
         print(f"wrote {path}")
     return 0
 

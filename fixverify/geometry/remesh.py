@@ -12,7 +12,7 @@ triangles with max/median area <= AREA_RATIO_LIMIT:
    cost nothing in the metric, so they go first, and sharp edges are where the quadrics of
    two planes meet, so they stay. Measured exactly (:func:`hausdorff`), a 326,656-triangle
    CAD export of the machined block comes to 20,000 triangles within 4.3e-5 of its size
-   and a 318,002-triangle scan within 8.8e-5; fast-simplification, used before, left 1.7e-4
+   and a 318,042-triangle scan within 1.1e-4; fast-simplification, used before, left 1.7e-4
    on the scan and no closed surface at all on the CAD export. The few flaps a collapse
    folds over (7 to 17 in 20,000) are collapsed away (:func:`_unfold`);
 2. then every triangle larger than the target area A / n is split by conforming
@@ -90,6 +90,26 @@ def areas_of(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
 
 
+#: Two edges of a triangle whose lengths differ by less than this fraction of the part's
+#: size count as equal, and the first of them in the face's order is its longest. Bisection
+#: makes such ties itself (a right triangle's children have two edges of half its
+#: hypotenuse), and the rounding of the midpoints, not the shape, then chose: the bundled
+#: bracket re-exported in mm in float32 (vertices moved by ~1e-8 of the size) came out of
+#: the remesh with other triangles than the metre file, so it sampled and planned
+#: differently (scripts/twins.py). 1e-9 of the size is ~100 times float64's rounding of a
+#: part's coordinates and far below any real difference of two edges.
+EDGE_TIE_RTOL = 1e-6
+#: A triangle is split when its area exceeds the target by more than this fraction.
+AREA_TIE_RTOL = 1e-6
+
+
+def _longest_edge(v, edges, eid, tie: float) -> np.ndarray:
+    """(f,) which edge (0, 1, 2) of each face is its longest: the first of those within
+    ``tie`` of the longest (EDGE_TIE_RTOL), so that rounding does not choose."""
+    lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)[eid]
+    return np.argmax(lengths >= lengths.max(axis=1, keepdims=True) - tie, axis=1)
+
+
 def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds: int = 60):
     """Conforming longest-edge bisection until no triangle is larger than ``target_area``.
 
@@ -115,15 +135,13 @@ def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     lab = None if labels is None else np.asarray(labels)
+    tie = EDGE_TIE_RTOL * float(np.linalg.norm(np.ptp(v, axis=0))) if len(v) else 0.0
     for _ in range(max_rounds):
-        big = areas_of(v, f) > target_area * (1.0 + 1e-9)
+        big = areas_of(v, f) > target_area * (1.0 + AREA_TIE_RTOL)
         if not np.any(big):
             return v, f, lab
         edges, eid = _edge_ids(f)
-        lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
-        # longest edge per face (first of equals); the closure below makes the marking
-        # conforming whatever neighbours chose
-        longest_k = np.argmax(lengths[eid], axis=1)
+        longest_k = _longest_edge(v, edges, eid, tie)
         longest = eid[np.arange(len(f)), longest_k]
         marked = np.zeros(len(edges), bool)
         marked[longest[big]] = True

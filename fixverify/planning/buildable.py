@@ -52,7 +52,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..tolerances import EQUAL_Q_RTOL
-from .layout import POOL, REST_DEG, SWAP_PASSES, add_and_swap, widest_three
+from .layout import REST_DEG, SWAP_PASSES, add_and_swap, widest_three
 from .pins import spaced
 
 __all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
@@ -70,6 +70,9 @@ MOST_CONTACTS = 9
 PER_FACE_WAY = 40
 #: Candidates of each clamp in a start, at most (:func:`_thinned`).
 CLAMP_POOL = 60
+#: Contactable triangles drawn for the pool (with the plan's seed), besides PER_FACE_WAY
+#: for each way (the hole layout draws more, layout.POOL: its Q hangs on the rests' reach).
+POOL = 250
 #: A rest face (:func:`_rest_area`): triangles whose inward normal is within PLANE_DEG of
 #: the plate's up, at heights within PLANE_RTOL of the part's size of each other (one
 #: plane: a flat face, or coplanar ones such as a hat section's two flanges).

@@ -68,8 +68,11 @@ REST_DEG = 10.0
 #: Profile stops of the one-hole layout (step 4): two, so that the part's turn about its
 #: pin is stopped both ways.
 STOPS = 2
-#: Candidate triangles for the face contacts (drawn with the plan's seed).
-POOL = 250
+#: Candidate triangles for the face contacts (drawn with the plan's seed). At 250 the
+#: layout's Q hung on the draw: flange.step 0.125-0.171 over seeds 0-3 and plate_holes.step
+#: 0.139-0.161; at 500, 0.171-0.182 and 0.153-0.166, for about 2 s more a plan (at 1000,
+#: 0.169-0.180 and 0.154-0.167 for 4 s more).
+POOL = 500
 #: Passes of swaps over the face contacts, at most.
 SWAP_PASSES = 10
 #: Two hole axes are parallel within this angle (degrees): both pins stand on one base.

@@ -52,11 +52,12 @@ from ..geometry.wrench import (
     quality_of_wrenches,
 )
 from ..tolerances import (
-    EQUAL_Q_RTOL,
     FREE_MOTION_RTOL,
     SMOOTH_Q_SHARE,
     THIN_PLATE_Q,
     THIN_PLATE_RATIO,
+    TIE_Q_FLOOR,
+    TIE_Q_RTOL,
 )
 from .options import MODES, ContactOptions, PlanOptions
 from .pins import (
@@ -80,7 +81,7 @@ CHUNK = 512
 #: the search (a fraction of the Q a pass began with let a pass that starts from a kicked
 #: set at Q ~ 1e-18 take 1-ulp "gains" at Q = 0.08; then a re-export that rounds
 #: differently walked another way).
-REFINE_MIN_GAIN = 1e-12
+REFINE_MIN_GAIN = TIE_Q_RTOL
 REFINE_MAX_PASSES = 200
 #: A refinement pass that leaves the set without form closure and gains less than this
 #: fraction of the wrench scale (``big``: distances to the hull are at most it) ends the
@@ -269,11 +270,17 @@ _FC, _CHANGES, _LAST_GAIN, _VISIT = 0, 1, 2, 3
 @numba.njit(cache=True)
 def _refactor(w, ainv, gram, big):
     """Factor the current set; returns (status, objective) (objective = Q under form
-    closure; see ``_objective7_s`` otherwise)."""
+    closure; see ``_objective7_s`` otherwise). A set whose Q is within a tie of 0
+    (TIE_Q_RTOL of TIE_Q_FLOOR ``big``: the origin on a facet of its hull, inside or
+    outside by rounding) is not counted as form closure: its next swaps are then judged
+    the same way whichever side rounding put it."""
     status = _simplex_state(w, ainv)
     if status == 1:
         _gram_rows(ainv, gram)
-        return status, _interior_quality(ainv)
+        q = _interior_quality(ainv)
+        if q > TIE_Q_RTOL * TIE_Q_FLOOR * big:
+            return status, q
+        status = 0
     return status, _objective7_s(w, np.empty((7, 7)), np.empty((7, 7)), big)
 
 
@@ -293,6 +300,13 @@ def _sweep(surface, rule, state, cand, trace):
     unpacked here for :func:`_sweep_kernel`, which takes them flat.)
     """
     return _sweep_kernel(*surface, *rule, *state, cand, trace)
+
+
+@numba.njit(cache=True, nogil=True)
+def _beats(a: float, b: float, big: float) -> bool:
+    """Is ``a`` more than a tie above ``b`` (TIE_Q_RTOL of the larger of |b| and TIE_Q_FLOOR
+    ``big``)? -inf is beaten by any number."""
+    return a - b > TIE_Q_RTOL * max(abs(b), TIE_Q_FLOOR * big) if b > -np.inf else a > b
 
 
 @numba.njit(cache=True, nogil=True)
@@ -358,7 +372,7 @@ def _sweep_kernel(wall, wall_norm, allowed, points, radii, spaced, big, best_of_
                             out[i] = -np.inf
                 bi = 0
                 for i in range(1, 7):
-                    if out[i] > out[bi]:
+                    if _beats(out[i], out[bi], big):
                         bi = i
             else:
                 # eq. (1): the contact whose wrench direction is closest to the new one
@@ -369,7 +383,7 @@ def _sweep_kernel(wall, wall_norm, allowed, points, radii, spaced, big, best_of_
                     for r in range(6):
                         sc += w[i, r] * wj[r]
                     sc /= wn[i]
-                    if sc > bc:
+                    if _beats(sc, bc, big):
                         bc = sc
                         bi = i
                 if nclash == 1 and bi != clash:
@@ -384,8 +398,8 @@ def _sweep_kernel(wall, wall_norm, allowed, points, radii, spaced, big, best_of_
                         trial[bi, r] = wj[r]
                     out[bi] = _objective7_s(trial, s_inv, s_a, big)
             qn = out[bi]
-            if qn > qcur + min_gain * abs(qcur) or (
-                accept_equal and qn >= qcur - EQUAL_Q_RTOL * abs(qcur)
+            if qn > qcur + min_gain * max(abs(qcur), TIE_Q_FLOOR * big) or (
+                accept_equal and qn >= qcur - TIE_Q_RTOL * max(abs(qcur), TIE_Q_FLOOR * big)
             ):
                 cur[bi] = j
                 for r in range(6):
@@ -653,7 +667,7 @@ def _sweep_sequence(problem: SearchProblem, state: SearchState, take, surface, t
     budget, Ctrl-C between chunks); returns (visits, why it stopped)."""
     s, stop_opts = problem.options.search, problem.options.stopping
     total, target = problem.total, stop_opts.target
-    rule = (s.best_of_all, s.accept == "equal", 0.0, target,
+    rule = (s.best_of_all, s.accept == "equal", TIE_Q_RTOL, target,
             0 if stop_opts.patience is None else stop_opts.patience)
     stop = StopReason.ALL_VISITED if total == problem.part.triangle_count else (
         StopReason.WORK_CAP if problem.capped_by_work else StopReason.MAX_VISITS)
@@ -709,7 +723,10 @@ def _kick(problem: SearchProblem, state: SearchState, where, radii, rng) -> Sear
     """Two random contacts moved to random triangles of ``where`` (keeping form closure
     when the set has it), factored afresh."""
     cur, w = state.cur.copy(), state.w.copy()
-    closed = state.qstate[0] > 0  # from a form-closure set, kicks keep form closure
+    # from a form-closure set, kicks keep form closure: Q above a tie of 0, so that a set
+    # whose hull has the origin on a facet (Q = 0 but for rounding) is not closure
+    floor = TIE_Q_RTOL * TIE_Q_FLOOR * problem.big
+    closed = state.qstate[0] > floor
     for _k in range(2):
         i = int(rng.integers(7))
         for _attempt in range(50):
@@ -718,7 +735,7 @@ def _kick(problem: SearchProblem, state: SearchState, where, radii, rng) -> Sear
                 continue
             trial = w.copy()
             trial[i] = problem.wall[tri]
-            if not closed or _quality7(trial) > 0:
+            if not closed or _quality7(trial) > floor:
                 cur[i], w[i] = tri, problem.wall[tri]
                 break
     return SearchState.start(problem, cur)
@@ -745,7 +762,7 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
         out.kicks_made += 1
         _refine(trial, surface, where, target)
         out.remember(problem, trial)
-        if trial.qstate[0] > state.qstate[0] + REFINE_MIN_GAIN * abs(state.qstate[0]):
+        if _beats(float(trial.qstate[0]), float(state.qstate[0]), problem.big):
             state.adopt(trial)
             out.refine_changes += trial.changes
             out.kicks_kept += 1
@@ -1284,8 +1301,10 @@ def plan(
                             options.search.seed)
     else:
         _warn_thin_plate(part, _quality7(problem.wall[cur]))
-    pins = _pins_summary(problem, found, cur, coacd)
     slid = _slide(problem, found, cur, goal)
+    # mixed pins: each contact keeps the radius of the triangle its slide started from,
+    # which is another set than the search's when another start slid higher
+    pins = _pins_summary(problem, found, cur if slid is None else slid.start, coacd)
     return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
                       time.perf_counter() - t0, slid)
 

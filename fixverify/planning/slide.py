@@ -21,7 +21,7 @@ The slide finds the optimum of one assignment of contacts to faces. Another assi
 slide higher even when its barycentres gave a lower Q. So the planner slides three starts
 (``search.SLIDE_STARTS``): the search's set, and the best 1-swap optimum of each other
 assignment that the kicks met (``SearchOutcome.remember``). Each takes SLIDE_RACE steps,
-then the best of them slides on to its optimum: most of a slide's Q comes in its first
+then the best of them (the first within a tie) slides on to its optimum: most of a slide's Q comes in its first
 steps, most of its time in the last.
 
 What slides: a contact on a *flat face*, the connected triangles coplanar with its own
@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from ..geometry.wrench import _quality7, contact_wrenches
+from ..tolerances import TIE_Q_RTOL
 
 __all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "FaceCache", "Slid", "facet_distances", "flat_faces",
            "slide"]
@@ -54,8 +55,12 @@ FLAT_NORMAL_RAD = 1e-3
 #: contact moved in the plane stays on the surface to this, far below a locator's tolerance.
 FLAT_PLANE_RTOL = 1e-6
 #: A disc keeps this fraction of the part's size more than its radius from its face's
-#: edge: the pin test counts a triangle at exactly the radius as under the disc, and the
-#: optimum puts discs on their edges.
+#: edge, and two pins as much more than their radii apart: the pin tests count a triangle
+#: at exactly the radius as under the disc and two touching pins as clashing, and the
+#: optimum puts discs on their edges and against each other. A step that ended exactly
+#: touching passed or failed by rounding: the bundled bracket, re-exported in mm, failed
+#: every step at -1e-17 of its size apart and slid to 0.1248 where the metre file reached
+#: 0.1274.
 EDGE_MARGIN_RTOL = 1e-6
 #: ... and its pin's body this fraction of its radius clear of the edge: the slide drives
 #: discs onto the edges of their faces, and where a wall rises from that edge a pin
@@ -90,6 +95,9 @@ class Slid:
     quality: float
     steps: int  # accepted steps
     moved: int  # contacts on flat faces, free to slide (at the end)
+    #: (7,) int64: the start that slid, contact by contact (a pin keeps the radius of the
+    #: triangle it started on; the search's set is only the first start)
+    start: np.ndarray | None = None
 
 
 def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -311,13 +319,14 @@ def slide(part, frame, starts, radii, allowed, approach, lam) -> Slid | None:
             racing.append((state.q, len(racing), cur, state))
     if not racing:
         return None
-    _, _, cur, state = max(racing, key=lambda r: (r[0], -r[1]))
+    best = max(r[0] for r in racing)  # the first start within a tie of the best (TIE_Q_RTOL)
+    _, _, cur, state = next(r for r in racing if r[0] >= best - TIE_Q_RTOL * abs(best))
     state.run(state.q)
     pts, nrm, tri = state.final(cur)
     q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
     if not q > q_search:  # the snap to each point's own triangle must not undo the gain
         return None
-    return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable))
+    return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable), np.asarray(cur))
 
 
 class FaceCache:
@@ -444,7 +453,7 @@ class _SlideState:
                 if j in col_of:
                     row[2 * col_of[j]: 2 * col_of[j] + 2] = a @ self.faces[j].basis
                 rows.append(row[None])
-                rhs.append(np.array([(dist - self.r[i] - self.r[j]) / self.size]))
+                rhs.append(np.array([(dist - self.r[i] - self.r[j]) / self.size - EDGE_MARGIN_RTOL]))
         cost = np.zeros(m + 1)
         cost[-1] = -1.0
         bounds = [(-delta, delta)] * m + [(None, None)]
