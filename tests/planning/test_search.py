@@ -176,3 +176,33 @@ def test_irregular_mesh_plans_and_refined_beats_paper():
     paper = plan(part, mode="paper", lam=100.0, seed=0)
     ours = plan(part, mode="refined", lam=100.0, seed=0)
     assert paper.form_closure and ours.quality >= paper.quality
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,seeds", [("bracket.stl", (1, 4)), ("cube.stl", (1, 5))])
+def test_a_float32_re_export_in_another_unit_plans_as_its_original(tmp_path, name, seeds):
+    """A bundled part written again in mm in float32, as an STL exporter writes it (its
+    numbers ~2e-8 of the size from the metre file's): the remesh splits the same edges and
+    the search, kicks and slide make the same choices, so a CI baseline holds where numpy
+    rounds differently. Before ties were broken by order (TIE_Q_RTOL, EDGE_TIE_RTOL), the
+    bracket remeshed to other triangles and seed 4 planned 0.85 % apart, and the cube (the
+    same triangles) planned other contacts for seeds 1 and 5."""
+    import os
+
+    import trimesh
+
+    from fixverify.geometry.mesh import load_part
+
+    from ..conftest import SCENES
+
+    src = os.path.join(SCENES, name)
+    m = trimesh.load(src, process=False)
+    out = str(tmp_path / "mm.stl")
+    trimesh.Trimesh(np.asarray(m.vertices * 1000.0, np.float32).astype(np.float64),
+                    np.asarray(m.faces), process=False).export(out)
+    metre, mm = load_part(src, units="m"), load_part(out, units="mm")
+    assert np.array_equal(metre.faces, mm.faces)
+    for seed in seeds:
+        a, b = plan(metre, seed=seed), plan(mm, seed=seed)
+        assert [c.triangle for c in a.contacts] == [c.triangle for c in b.contacts]
+        np.testing.assert_allclose(a.quality, b.quality, rtol=1e-6)
