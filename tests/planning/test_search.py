@@ -100,9 +100,10 @@ def _rot(seed):
 
 
 def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
-    # The sweep and the 1-swap refinement make the same choices on a moved or scaled part.
-    # Kicks compare many near-equal Q values of symmetric sets on a cube, where rounding
-    # breaks exact ties differently, so they are off here (Q itself: test_wrench).
+    # The sweep and the 1-swap refinement make the same choices on a moved or scaled part,
+    # and so do the kicks (below): they compare many near-equal Q of a cube's symmetric
+    # sets, and rounding broke those exact ties differently (2.3 % and 1.4 % apart, with
+    # other contacts) until the search took the first of tied choices (TIE_Q_RTOL).
     # The slide then ends on the same optimum to within ~1e-6 of Q: its plane coordinates
     # and the LP solver's path differ with the motion, and Q is flat near its maximum.
     v, f = cube(10)
@@ -117,6 +118,11 @@ def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
         np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
         p = plan(part_from_arrays(vv, f, remesh="never"), **opts)
         np.testing.assert_allclose(p.quality, slid.quality, rtol=1e-5)
+    kicked = plan(part_from_arrays(v, f, remesh="never"), slide=False, seed=2, pin_radius=0)
+    for vv in (v @ rot.T + t, v * 0.02, (v * 40.0) @ rot.T):
+        p = plan(part_from_arrays(vv, f, remesh="never"), slide=False, seed=2, pin_radius=0)
+        assert [c.triangle for c in p.contacts] == [c.triangle for c in kicked.contacts]
+        np.testing.assert_allclose(p.quality, kicked.quality, rtol=1e-9)
 
 
 def test_bent_sausage_plans_form_closure():
