@@ -96,8 +96,8 @@ def areas_of(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 #: hypotenuse), and the rounding of the midpoints, not the shape, then chose: the bundled
 #: bracket re-exported in mm in float32 (vertices moved by ~1e-8 of the size) came out of
 #: the remesh with other triangles than the metre file, so it sampled and planned
-#: differently (scripts/twins.py). 1e-9 of the size is ~100 times float64's rounding of a
-#: part's coordinates and far below any real difference of two edges.
+#: differently (scripts/twins.py). 1e-6 of the size is ~50 times the float32 rounding of a
+#: part's coordinates (~2e-8 of its size) and far below any real difference of two edges.
 EDGE_TIE_RTOL = 1e-6
 #: A triangle is split when its area exceeds the target by more than this fraction.
 AREA_TIE_RTOL = 1e-6

@@ -278,7 +278,7 @@ def _refactor(w, ainv, gram, big):
     if status == 1:
         _gram_rows(ainv, gram)
         q = _interior_quality(ainv)
-        if q > TIE_Q_RTOL * TIE_Q_FLOOR * big:
+        if q > TIE_Q_RTOL * _tie_scale(0.0, big):
             return status, q
         status = 0
     return status, _objective7_s(w, np.empty((7, 7)), np.empty((7, 7)), big)
@@ -303,10 +303,16 @@ def _sweep(surface, rule, state, cand, trace):
 
 
 @numba.njit(cache=True, nogil=True)
+def _tie_scale(q: float, big: float) -> float:
+    """What a tie near ``q`` is a fraction of: the larger of |q| and TIE_Q_FLOOR ``big``
+    (a tie is TIE_Q_RTOL of it; a gain must pass ``min_gain`` of it)."""
+    return max(abs(q), TIE_Q_FLOOR * big)
+
+
+@numba.njit(cache=True, nogil=True)
 def _beats(a: float, b: float, big: float) -> bool:
-    """Is ``a`` more than a tie above ``b`` (TIE_Q_RTOL of the larger of |b| and TIE_Q_FLOOR
-    ``big``)? -inf is beaten by any number."""
-    return a - b > TIE_Q_RTOL * max(abs(b), TIE_Q_FLOOR * big) if b > -np.inf else a > b
+    """Is ``a`` more than a tie above ``b``? -inf is beaten by any number."""
+    return a - b > TIE_Q_RTOL * _tie_scale(b, big) if b > -np.inf else a > b
 
 
 @numba.njit(cache=True, nogil=True)
@@ -398,8 +404,8 @@ def _sweep_kernel(wall, wall_norm, allowed, points, radii, spaced, big, best_of_
                         trial[bi, r] = wj[r]
                     out[bi] = _objective7_s(trial, s_inv, s_a, big)
             qn = out[bi]
-            if qn > qcur + min_gain * max(abs(qcur), TIE_Q_FLOOR * big) or (
-                accept_equal and qn >= qcur - TIE_Q_RTOL * max(abs(qcur), TIE_Q_FLOOR * big)
+            if qn > qcur + min_gain * _tie_scale(qcur, big) or (
+                accept_equal and qn >= qcur - TIE_Q_RTOL * _tie_scale(qcur, big)
             ):
                 cur[bi] = j
                 for r in range(6):
@@ -725,7 +731,7 @@ def _kick(problem: SearchProblem, state: SearchState, where, radii, rng) -> Sear
     cur, w = state.cur.copy(), state.w.copy()
     # from a form-closure set, kicks keep form closure: Q above a tie of 0, so that a set
     # whose hull has the origin on a facet (Q = 0 but for rounding) is not closure
-    floor = TIE_Q_RTOL * TIE_Q_FLOOR * problem.big
+    floor = TIE_Q_RTOL * _tie_scale(0.0, problem.big)
     closed = state.qstate[0] > floor
     for _k in range(2):
         i = int(rng.integers(7))

@@ -97,7 +97,7 @@ class Slid:
     moved: int  # contacts on flat faces, free to slide (at the end)
     #: (7,) int64: the start that slid, contact by contact (a pin keeps the radius of the
     #: triangle it started on; the search's set is only the first start)
-    start: np.ndarray | None = None
+    start: np.ndarray
 
 
 def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
