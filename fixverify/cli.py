@@ -218,6 +218,12 @@ def _print_plan(plan, out) -> None:
             print("          " + "; ".join(
                 f"{_radius_text(t['radius'], scale, unit)}: "
                 f"{'kept, ' if t.get('kept') else ''}{t['why']}" for t in trials), file=out)
+        said = pins.get("scene_objection")
+        if said:
+            print(f"scene     {said['reason']} in the search's best (Q {said['quality']:.6g}): "
+                  + ("passed over for the next best that MuJoCo's model takes as planned"
+                     if said["passed_over"] else "no other plan avoids it (verification will be "
+                     "INCONCLUSIVE: lower --coacd-threshold, or forbid the region)"), file=out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
         bound = goal.get("max_displacement")
@@ -238,6 +244,11 @@ def _print_plan(plan, out) -> None:
     if s.slide_steps:
         print(f"          slide: {s.slid} contacts on flat faces, {s.slide_steps} steps, Q "
               f"{s.quality_before_slide:.6g} -> {plan.quality:.6g}", file=out)
+        if s.slide_held:
+            one = len(s.slide_held) == 1
+            print(f"          {', '.join(plan.contact_names[k] for k in s.slide_held)} held where "
+                  f"the search put {'it' if one else 'them'}: slid, {'its pin' if one else 'their pins'}"
+                  " touched MuJoCo's convex pieces of the part", file=out)
     cad = any(c.face is not None for c in plan.contacts)
     print("contacts  name  triangle  point (m)                          inward normal"
           + ("            CAD face" if cad else ""), file=out)
@@ -471,14 +482,17 @@ def cmd_run(a) -> int:
     from .geometry.mesh import load_part
     from .planning.files import plan_to_dict, write_plan
     from .planning.search import plan
-    from .sim.verify import verify
+    from .sim.verify import scene_objection, verify
 
     kw = _plan_kwargs(a)
     from .bundled import bundled
 
     part = load_part(a.mesh or bundled(), units=kw.pop("units"), remesh=kw.pop("remesh"),
                      body=kw.pop("body"))
-    result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a), **kw)
+    # planned clear of what the verifier's collision model objects to, so that run never
+    # withholds its verdict over a pin the planner could have placed elsewhere
+    result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a),
+                            layout_check=scene_objection, **kw)
     if a.plan_output:
         write_plan(result, a.plan_output)
     if a.fixture_out:

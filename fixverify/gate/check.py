@@ -171,8 +171,11 @@ def _check_one(bp: BaselinePart) -> CheckResult:
     from ..planning.search import plan
 
     t = time.perf_counter()
+    check = None
+    if bp.verify:  # planned as fixverify run plans: clear of the collision model's objections
+        from ..sim.verify import scene_objection as check
     try:
-        p = plan(bp.mesh, **bp.plan)
+        p = plan(bp.mesh, layout_check=check, **bp.plan)
     except FixverifyError as exc:
         return CheckResult(bp, None, None, False, f"cannot plan: {exc}", time.perf_counter() - t)
     verdict = r = None

@@ -86,6 +86,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "quality_before_slide": None
             if s.quality_before_slide is None
             else _r(s.quality_before_slide),
+            "slide_held": list(s.slide_held),
         },
         "pins": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.pins.items()},
         "objective": {k: (_r(v) if isinstance(v, float) else v) for k, v in plan.objective.items()},
@@ -226,6 +227,7 @@ def _stats_from_dict(s: dict, where: str) -> SearchStats:
         slide_steps=int(s.get("slide_steps", 0)),
         slid=int(s.get("slid", 0)),
         quality_before_slide=s.get("quality_before_slide"),
+        slide_held=tuple(int(k) for k in s.get("slide_held", ())),
     )
 
 

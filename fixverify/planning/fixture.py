@@ -67,7 +67,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["FORMAT", "Fixture", "fixture_from_plan", "plan_hole_pins", "read_fixture", "write_fixture"]
+__all__ = ["FORMAT", "Fixture", "Objection", "fixture_from_plan", "plan_hole_pins", "read_fixture", "write_fixture"]
 
 FORMAT = "fixverify.fixture/1"
 ROLES = ("locator", "clamp")
@@ -82,6 +82,19 @@ MIN_CONTACTS = 7
 #: A point within this fraction of the size of the surface is on it (rounding of the
 #: closest-point computation); it is kept exactly, so a file read and written is unchanged.
 SNAP_EXACT_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Objection:
+    """What a layout check (``plan(..., layout_check=...)``) says against a fixture: the
+    reason, one line, and the contacts (indices into the fixture's) it names; none when it
+    objects to the hardware, not to a pin (:func:`fixverify.sim.verify.scene_objection`)."""
+
+    reason: str
+    contacts: tuple[int, ...] = ()
+
+    def __str__(self) -> str:
+        return self.reason
 
 
 @dataclass(frozen=True)

@@ -169,6 +169,9 @@ class SearchStats:
     slide_steps: int = 0  # steps the slide took (0: the contacts are barycentres)
     slid: int = 0  # contacts on flat faces, free to slide
     quality_before_slide: float | None = None
+    #: contacts (indices) the slide held where they started: slid, the verifier's
+    #: collision model objected to their pins (plan(..., layout_check=...))
+    slide_held: tuple[int, ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -1249,11 +1252,17 @@ def plan(
         part's own (MuJoCo's tips collide with it, :mod:`fixverify.sim.patches`).
     progress : callable(done, total), optional
         Called after every chunk of visits.
-    layout_check : callable(fixture, build) -> str or None, optional
-        ``buildable_from``: a layout whose built fixture this objects to (the reason) is
-        passed over like one that does not build. ``fixverify build`` gives
-        :func:`fixverify.sim.verify.scene_objection`: no pin and no support touches
-        MuJoCo's model of the part at rest.
+    layout_check : callable(fixture, build) -> Objection or None, optional
+        What the verifier will say against a fixture before any push
+        (:class:`~fixverify.planning.fixture.Objection`: the reason and the contacts it
+        names). ``fixverify run``, ``build`` and the gate give
+        :func:`fixverify.sim.verify.scene_objection`: no pin touches MuJoCo's convex pieces
+        of the part away from its contact, no support touches the part at rest. The slide
+        holds a named contact where the search put it and slides the others; a plan the
+        slide cannot clear gives way to the best other optimum the search met; with none
+        it is kept, with the objection in ``pins["scene_objection"]`` and a warning.
+        ``buildable_from``: a layout it objects to is passed over like one that does not
+        build. Default: no check (the plan is made on the part's own surface alone).
     **flat
         Any option by its flat name, set on top of ``options``
         (:meth:`PlanOptions.from_flat`): ``mode`` ("refined" or "paper"), ``lam``,
@@ -1293,7 +1302,8 @@ def plan(
         found = _search_pins(problem, _user_mask(part, options.contacts))
     layout = _hole_layout(problem, found)
     if layout is not None:
-        return _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
+        made = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
+        return made if layout_check is None else _agreed(problem, found, made, None, layout_check)
     for w in said:  # the face search's warnings stand when no hole layout replaces it
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if options.contacts.buildable_from == "base":
@@ -1307,12 +1317,60 @@ def plan(
                             options.search.seed)
     else:
         _warn_thin_plate(part, _quality7(problem.wall[cur]))
-    slid = _slide(problem, found, cur, goal)
-    # mixed pins: each contact keeps the radius of the triangle its slide started from,
-    # which is another set than the search's when another start slid higher
-    pins = _pins_summary(problem, found, cur if slid is None else slid.start, coacd)
-    return _make_plan(problem, found.outcome, cur, ratio, pins, goal,
-                      time.perf_counter() - t0, slid)
+
+    def plan_of(tri, slid=None) -> Plan:
+        # mixed pins: each contact keeps the radius of the triangle its slide started
+        # from, which is another set than the search's when another start slid higher
+        pins = _pins_summary(problem, found, tri if slid is None else slid.start, coacd)
+        return _make_plan(problem, found.outcome, tri, ratio, pins, goal,
+                          time.perf_counter() - t0, slid)
+
+    objects = None if layout_check is None else _scene_objects(part, plan_of, layout_check)
+    made = plan_of(cur, _slide(problem, found, cur, goal, objects))
+    return made if layout_check is None else _agreed(problem, found, made, plan_of, layout_check)
+
+
+def _scene_objects(part: Part, plan_of, check):
+    """The slide's ``objects`` (:func:`fixverify.planning.slide.slide`): the contacts of a
+    slid set that ``check`` names, the set made a plan and its fixture."""
+    from .fixture import fixture_from_plan
+    from .slide import Slid
+
+    def objects(points, normals, triangles, start):
+        slid = Slid(points, normals, triangles, 0.0, 0.0, 0, 0, start)
+        why = check(fixture_from_plan(plan_of(start, slid), part), None)
+        return () if why is None else tuple(getattr(why, "contacts", ()))
+
+    return objects
+
+
+def _agreed(problem: SearchProblem, found: _PinSearch, made: Plan, plan_of, check) -> Plan:
+    """``made``, or when ``check`` objects to its fixture the best other 1-swap optimum of
+    the search (at its barycentres, made a plan by ``plan_of``; None: a layout's plan,
+    which has no others) that it does not object to, the objection kept in
+    ``pins["scene_objection"]``; with none, ``made`` with the objection and a warning (the
+    verifier will withhold its verdict: INCONCLUSIVE)."""
+    from .fixture import fixture_from_plan
+
+    part = problem.part
+    why = check(fixture_from_plan(made, part), None)
+    if why is None:
+        return made
+    said = {"reason": str(why), "quality": made.quality}
+    cur = np.sort([c.triangle for c in made.contacts])
+    if plan_of is not None and len(made.contacts) == 7 and made.objective.get("objective") == "quality":
+        for q, tri, _ in found.outcome.optima:
+            if np.array_equal(np.sort(tri), cur) or not q > 0:
+                continue
+            alt = plan_of(np.asarray(tri, dtype=np.int64))
+            if check(fixture_from_plan(alt, part), None) is None:
+                alt.pins["scene_objection"] = dict(said, passed_over=True)
+                return alt
+    made.pins["scene_objection"] = dict(said, passed_over=False)
+    warnings.warn(f"{part.source.get('path')}: {why}, and no other plan the search met avoids "
+                  "it: verification will be INCONCLUSIVE (give a lower --coacd-threshold, or "
+                  "forbid the region)", stacklevel=3)
+    return made
 
 
 def _hole_layout(problem: SearchProblem, found: _PinSearch):
@@ -1539,9 +1597,11 @@ def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: fl
                 objective={"objective": "quality"})
 
 
-def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dict):
+def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dict,
+           objects=None):
     """Refined mode's last step on a seven-contact form-closure set optimised for Q: the
-    contacts slid together on their flat faces (:mod:`fixverify.planning.slide`)."""
+    contacts slid together on their flat faces (:mod:`fixverify.planning.slide`), clear of
+    what ``objects`` names."""
     opts = problem.options
     if (not opts.search.slide or not opts.search.best_of_all or len(cur) != 7
             or goal.get("objective") != "quality" or problem.out_of_time()
@@ -1552,7 +1612,7 @@ def _slide(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, goal: dic
     starts = [cur] + [c for _, c, _ in found.outcome.optima
                       if not np.array_equal(np.sort(c), np.sort(cur))]
     return slide(problem.part, problem.frame, starts[:SLIDE_STARTS], found.radii,
-                 found.contactable.allowed, problem.approach(), problem.frame[2])
+                 found.contactable.allowed, problem.approach(), problem.frame[2], objects)
 
 
 #: A pin radius's form closure with Q at or above this fraction of the largest contact
@@ -1644,6 +1704,7 @@ def _search_stats(problem: SearchProblem, out: SearchOutcome, quality_final: flo
         slide_steps=0 if slid is None else slid.steps,
         slid=0 if slid is None else slid.moved,
         quality_before_slide=None if slid is None else float(slid.quality_before),
+        slide_held=() if slid is None else tuple(slid.held),
     )
     return stats, trace_visit, trace_quality
 

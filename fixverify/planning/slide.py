@@ -98,6 +98,8 @@ class Slid:
     #: (7,) int64: the start that slid, contact by contact (a pin keeps the radius of the
     #: triangle it started on; the search's set is only the first start)
     start: np.ndarray
+    #: contacts held where they started: slid, the verifier objected to their pins
+    held: tuple[int, ...] = ()
 
 
 def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -289,7 +291,7 @@ def _on_plane(verts, faces, normals, plane_ok, s, nrm, origin, cos_tol, tol):
     return True
 
 
-def slide(part, frame, starts, radii, allowed, approach, lam) -> Slid | None:
+def slide(part, frame, starts, radii, allowed, approach, lam, objects=None) -> Slid | None:
     """The best slide of the form-closure sets ``starts`` (each (7,) int64; the first is
     the search's own) (module doc).
 
@@ -297,36 +299,73 @@ def slide(part, frame, starts, radii, allowed, approach, lam) -> Slid | None:
     optimum (the first on a tie). ``frame``: (centroids, normals, lam, reference) in the
     input's own numbers; ``radii`` (f,) the pin radius each triangle takes there;
     ``allowed`` (f,) bool the triangles the user permits; ``approach``: the part's
-    :class:`~fixverify.planning.pins.ApproachTest`. None when nothing slides or the slide
-    does not raise Q above the first start's.
+    :class:`~fixverify.planning.pins.ApproachTest`. ``objects``, optional:
+    callable(points, normals, triangles, start) -> the contacts (indices 0-6) whose pins
+    the verifier's collision model objects to there (:func:`_clear_of_objections`); a
+    start whose slide cannot be made clear of them gives way to the next best. None when
+    nothing slides or the slide does not raise Q above the first start's.
     """
     centroids, normals, _, reference = frame
     faces = FaceCache(part)
     q_search = float(_quality7(contact_wrenches(centroids[starts[0]], normals[starts[0]], lam,
                                                 reference)))
+
+    def state_of(cur, frozen=()):
+        n = normals[cur].copy()
+        return _SlideState(part, [faces.of(int(t), n[k]) for k, t in enumerate(cur)], n,
+                           radii[cur].astype(np.float64), centroids[cur].copy(), allowed,
+                           approach, lam, reference, faces.size, frozen)
+
     racing = []
     for cur in starts:
         cur = np.asarray(cur, dtype=np.int64)
-        n = normals[cur].copy()
-        q0 = float(_quality7(contact_wrenches(centroids[cur], n, lam, reference)))
-        if not q0 > 0:
+        state = state_of(cur)
+        if not state.q > 0:
             continue
-        state = _SlideState(part, [faces.of(int(t), n[k]) for k, t in enumerate(cur)], n,
-                            radii[cur].astype(np.float64), centroids[cur].copy(), allowed,
-                            approach, lam, reference, faces.size)
         if state.movable:
-            state.run(q0, SLIDE_RACE)
+            state.run(state.q, SLIDE_RACE)
             racing.append((state.q, len(racing), cur, state))
     if not racing:
         return None
     best = max(r[0] for r in racing)  # the first start within a tie of the best (TIE_Q_RTOL)
-    _, _, cur, state = next(r for r in racing if r[0] >= best - TIE_Q_RTOL * abs(best))
-    state.run(state.q)
-    pts, nrm, tri = state.final(cur)
-    q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
-    if not q > q_search:  # the snap to each point's own triangle must not undo the gain
-        return None
-    return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable), np.asarray(cur))
+    first = next(r for r in racing if r[0] >= best - TIE_Q_RTOL * abs(best))
+    order = [first] + sorted((r for r in racing if r is not first), key=lambda r: (-r[0], r[1]))
+    for _, _, cur, state in order if objects is not None else order[:1]:
+        done = _clear_of_objections(state, cur, objects, state_of)
+        if done is None:
+            continue
+        state, held, (pts, nrm, tri) = done
+        q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
+        if not q > q_search:  # the snap to each point's own triangle must not undo the gain
+            return None
+        return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable), np.asarray(cur),
+                    held)
+    return None
+
+
+def _clear_of_objections(state, cur, objects, state_of):
+    """(state, held, (points, normals, triangles)) of ``state`` slid to its optimum, with every
+    contact that ``objects`` names there held where it started and the rest slid again,
+    until it names none (at most seven rounds); None when it names a contact that does not
+    move (a curved face's, or one already held): this start cannot be made clear. The
+    verifier's pin bodies collide with the part's convex pieces, and where a piece stands
+    proud of a wall the slide's own tests (on the part's surface) leave a pin that
+    touches it: tray.step's pocket-floor pin, slid to 1.1 r of the pocket's wall, touched
+    a piece 7 mm above its contact."""
+    state.run(state.q)  # a racing start has a contact that moves
+    held: set = set()
+    for _ in range(8):
+        found = state.final(cur)
+        bad = set() if objects is None else {int(k) for k in objects(*found, cur)}
+        if not bad:
+            return state, tuple(sorted(held)), found
+        if not bad <= set(state.movable):
+            return None
+        held |= bad
+        state = state_of(cur, tuple(sorted(held)))
+        if state.movable:
+            state.run(state.q)
+    return None
 
 
 class FaceCache:
@@ -359,14 +398,14 @@ class _SlideState:
     the triangle it started on, Q, the trust region."""
 
     def __init__(self, part, faces, normals, radii, p0, allowed, approach, lam, reference,
-                 size):
+                 size, held=()):
         self.part, self.faces = part, list(faces)
         self.n, self.r, self.allowed, self.approach = normals, radii, allowed, approach
         self.lam, self.reference, self.size = lam, reference, size
         self.p = p0.copy()
         self.x = {k: np.zeros(2) for k in range(7)}
         self.room = np.zeros(7)
-        self.movable = [k for k in range(7) if self._free(k)]
+        self.movable = [k for k in range(7) if k not in held and self._free(k)]
         self.q = float(_quality7(self.wrenches(self.p)))
         self.delta, self.steps, self.history = SLIDE_FIRST_STEP, 0, [self.q]
 

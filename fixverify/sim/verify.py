@@ -48,7 +48,7 @@ from ..errors import OptionError
 from ..geometry.decompose import CoacdOptions, decompose_part
 from ..geometry.mesh import Part
 from ..planning.files import part_for_plan, read_plan
-from ..planning.fixture import Fixture, fixture_from_plan, read_fixture
+from ..planning.fixture import Fixture, Objection, fixture_from_plan, read_fixture
 from ..planning.search import Plan
 from .checks import (
     CHECKS,
@@ -178,23 +178,23 @@ def as_fixture(target, part: Part | None = None) -> Fixture:
     raise OptionError(f"verify needs a Plan, a Fixture or a file path, got {type(target).__name__}")
 
 
-def scene_objection(fixture: Fixture, build) -> str | None:
-    """What MuJoCo's model says against a built fixture before any push, or None: a pin
-    whose body or tip touches the part's convex pieces away from its contact (where the
-    pieces bridge a pocket the trials would judge the approximation), or a support the
-    part touches at rest. The planner's ``layout_check`` for a buildable plan
-    (:func:`fixverify.planning.search.plan`); the decomposition is the one verification
-    uses (cached)."""
+def scene_objection(fixture: Fixture, build) -> Objection | None:
+    """What MuJoCo's model says against a built fixture (``build``: its hardware, or None
+    for the pins alone) before any push, or None: a pin whose body or tip touches the
+    part's convex pieces away from its contact (where the pieces bridge a pocket the trials
+    would judge the approximation), or a support the part touches at rest. The planner's
+    ``layout_check`` (:func:`fixverify.planning.search.plan`); the decomposition is the one
+    verification uses (cached)."""
     from .scene import fixture_scene
 
-    scene = fixture_scene(fixture, hardware=build)
+    scene = fixture_scene(fixture, hardware=build or ())
     if scene.stray:
-        names = sorted({fixture.names[k] for k, *_ in scene.stray})
-        return (f"in MuJoCo the pin of {', '.join(names)} touches the part's convex pieces away "
-                "from its contact")
+        ks = tuple(sorted({k for k, *_ in scene.stray}))
+        return Objection(f"in MuJoCo the pin of {', '.join(fixture.names[k] for k in ks)} touches "
+                         "the part's convex pieces away from its contact", ks)
     if scene.hardware_touching:
         names = sorted({n for n, *_ in scene.hardware_touching})
-        return f"in MuJoCo {', '.join(names)} touches the part at rest"
+        return Objection(f"in MuJoCo {', '.join(names)} touches the part at rest")
     return None
 
 

@@ -189,3 +189,73 @@ def test_remember_keeps_the_best_set_of_each_assignment():
     assert len(out.optima) == 1
     assert out.optima[0][0] == pytest.approx(max(p.quality, moved.q))
     assert SLIDE_STARTS >= 2
+
+
+def _digest(p):
+    from fixverify.planning.files import plan_to_dict
+
+    d = plan_to_dict(p)
+    d["search"].pop("seconds")
+    return d
+
+
+def test_a_layout_check_that_objects_to_nothing_leaves_the_plan_as_it_was(cube_part):
+    free = plan(cube_part, seed=1, kicks=3)
+    seen = []
+    checked = plan(cube_part, seed=1, kicks=3, layout_check=lambda f, b: seen.append(f) or None)
+    assert seen, "the check was asked"
+    assert _digest(checked) == _digest(free)
+
+
+def test_a_pin_the_check_names_is_held_where_it_started_and_the_others_slide_on(cube_part):
+    from fixverify.planning.fixture import Objection
+
+    free = plan(cube_part, seed=1, kicks=3)
+    start = free.search  # the slid plan's contact 2 is the one the check will not take slid
+    bary = cube_part.centroids[[c.triangle for c in plan(cube_part, seed=1, kicks=3,
+                                                         slide=False).contacts]]
+    assert start.slid == 7 and not np.allclose(free.points[2], bary[2])
+
+    def check(f, build):  # objects to contact 2 anywhere but at its barycentre
+        off = np.linalg.norm(f.points[2] - bary[2]) > 1e-9 * cube_part.size
+        return Objection("contact 2 moved", (2,)) if off else None
+
+    held = plan(cube_part, seed=1, kicks=3, layout_check=check)
+    assert held.search.slide_held == (2,)
+    np.testing.assert_allclose(held.points[2], bary[2], atol=1e-12 * cube_part.size)
+    assert held.search.slide_steps > 0 and held.search.slid == 6
+    assert free.quality >= held.quality > held.search.quality_before_slide
+    assert "scene_objection" not in held.pins
+
+
+def test_a_plan_nothing_clears_keeps_the_objection_and_warns(cube_part):
+    from fixverify.planning.fixture import Objection
+
+    def check(f, build):
+        return Objection("the pin of c1 touches a piece", (0,))
+
+    with pytest.warns(UserWarning, match="the pin of c1 touches a piece, and no other plan"):
+        p = plan(cube_part, seed=1, kicks=3, layout_check=check)
+    said = p.pins["scene_objection"]
+    assert said["passed_over"] is False and said["reason"] == "the pin of c1 touches a piece"
+    assert p.search.slide_steps == 0  # no slide clears c1: the search's set at its barycentres
+
+
+@pytest.mark.slow
+def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces():
+    # tray.step: the slide takes a pocket-floor pin to 1.1 r of the pocket's wall, and
+    # CoACD's piece of that wall bulges into the pocket: MuJoCo finds the pin's body
+    # touching it 7 mm above the contact, and verification is INCONCLUSIVE. Checked
+    # against the scene, the plan holds that pin back (seed 0) or takes another optimum
+    from fixverify.planning.fixture import fixture_from_plan
+    from fixverify.sim.verify import scene_objection
+
+    part = load_part(os.path.join(CORPUS, "tray.step"))
+    for seed in (0, 3):
+        free = plan(part, seed=seed)
+        assert scene_objection(fixture_from_plan(free, part), None) is not None
+        checked = plan(part, seed=seed, layout_check=scene_objection)
+        assert scene_objection(fixture_from_plan(checked, part), None) is None
+        assert checked.quality > 0.85 * free.quality
+        if seed == 0:
+            assert checked.search.slide_held == (2,)
