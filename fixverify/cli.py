@@ -482,7 +482,7 @@ def cmd_run(a) -> int:
     from .geometry.mesh import load_part
     from .planning.files import plan_to_dict, write_plan
     from .planning.search import plan
-    from .sim.verify import scene_objection, verify
+    from .sim.verify import scene_check, verify
 
     kw = _plan_kwargs(a)
     from .bundled import bundled
@@ -492,7 +492,7 @@ def cmd_run(a) -> int:
     # planned clear of what the verifier's collision model objects to, so that run never
     # withholds its verdict over a pin the planner could have placed elsewhere
     result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a),
-                            layout_check=scene_objection, **kw)
+                            layout_check=scene_check(use_cache=not a.no_cache), **kw)
     if a.plan_output:
         write_plan(result, a.plan_output)
     if a.fixture_out:

@@ -584,17 +584,20 @@ def build_scene(
 
 
 def fixture_scene(fixture, *, hardware=(), mass: float | None = None, density: float = 1000.0,
-                  force: float | None = None, coacd=None, use_cache: bool = True) -> Scene:
+                  force: float | None = None, coacd=None, use_cache: bool = True,
+                  pieces=None) -> Scene:
     """The rigid scene of a fixture (a designer's, or a plan's through
     ``fixture_from_plan``) with a built fixture's ``hardware`` standing in it (the
     :class:`~fixverify.planning.hardware.Build`'s pieces): what ``fixverify build`` writes
-    as DIR/scene.xml."""
+    as DIR/scene.xml. ``pieces``: the part's convex pieces when already made (else the
+    decomposition of ``coacd``, or of the fixture's own options)."""
     from ..geometry.decompose import CoacdOptions, decompose_part
 
     part = fixture.part
     if coacd is None and fixture.coacd:
         coacd = CoacdOptions.from_dict(fixture.coacd)
-    pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
+    if pieces is None:
+        pieces, _ = decompose_part(part, coacd, use_cache=use_cache)
     mass = density * part.volume if mass is None else mass
     return assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass,
                           force=GRAVITY * mass if force is None else force,

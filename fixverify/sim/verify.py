@@ -64,7 +64,7 @@ from .defaults import DEFAULT_DENSITY, DEFAULT_TRIALS
 from .reasons import INCONCLUSIVE_REASONS, REASON_ORDER, Reason, Verdict
 from .scene import GRAVITY, assemble_scene, quality_sim
 
-__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "as_fixture", "scene_objection", "verify"]
+__all__ = ["ModeResult", "Reason", "Report", "TrialResult", "Verdict", "as_fixture", "scene_check", "scene_objection", "verify"]
 
 
 @dataclass(frozen=True)
@@ -178,16 +178,16 @@ def as_fixture(target, part: Part | None = None) -> Fixture:
     raise OptionError(f"verify needs a Plan, a Fixture or a file path, got {type(target).__name__}")
 
 
-def scene_objection(fixture: Fixture, build) -> Objection | None:
+def scene_objection(fixture: Fixture, build, *, pieces=None) -> Objection | None:
     """What MuJoCo's model says against a built fixture (``build``: its hardware, or None
     for the pins alone) before any push, or None: a pin whose body or tip touches the
     part's convex pieces away from its contact (where the pieces bridge a pocket the trials
     would judge the approximation), or a support the part touches at rest. The planner's
     ``layout_check`` (:func:`fixverify.planning.search.plan`); the decomposition is the one
-    verification uses (cached)."""
+    verification uses (cached), or ``pieces`` when given."""
     from .scene import fixture_scene
 
-    scene = fixture_scene(fixture, hardware=build or ())
+    scene = fixture_scene(fixture, hardware=build or (), pieces=pieces)
     if scene.stray:
         ks = tuple(sorted({k for k, *_ in scene.stray}))
         return Objection(f"in MuJoCo the pin of {', '.join(fixture.names[k] for k in ks)} touches "
@@ -196,6 +196,22 @@ def scene_objection(fixture: Fixture, build) -> Objection | None:
         names = sorted({n for n, *_ in scene.hardware_touching})
         return Objection(f"in MuJoCo {', '.join(names)} touches the part at rest")
     return None
+
+
+def scene_check(use_cache: bool = True):
+    """:func:`scene_objection` with each part's decomposition made once, for a plan's
+    ``layout_check`` that must not write to or read from the cache (``use_cache=False``:
+    ``fixverify run --no-cache``); the fixture's own CoACD options."""
+    made: dict = {}
+
+    def check(fixture: Fixture, build) -> Objection | None:
+        key = (id(fixture.part), repr(fixture.coacd))
+        if key not in made:
+            opts = CoacdOptions.from_dict(fixture.coacd) if fixture.coacd else None
+            made[key] = (fixture.part, decompose_part(fixture.part, opts, use_cache=use_cache)[0])
+        return scene_objection(fixture, build, pieces=made[key][1])
+
+    return check
 
 
 def _check_options(trials, scale, density, mass) -> None:

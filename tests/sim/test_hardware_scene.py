@@ -61,4 +61,6 @@ def test_the_planners_scene_check_objects_to_what_mujocos_model_touches_at_rest(
     b = build_fixture(f)
     assert scene_objection(f, b) is None  # the built plate fixture: nothing touches at rest
     into = replace(b, pieces=b.pieces + (_block_under_r1(-0.5e-3),))
-    assert scene_objection(f, into) == "in MuJoCo block under R1 touches the part at rest"
+    said = scene_objection(f, into)
+    assert str(said) == "in MuJoCo block under R1 touches the part at rest"
+    assert said.contacts == ()  # the hardware's fault, no pin's: nothing for the slide to hold
