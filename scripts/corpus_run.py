@@ -7,8 +7,9 @@
 Writes docs/perf/corpus.json (or --json PATH; --no-json: none), which
 `python scripts/perf.py` shows in docs/performance.md.
 
-For each corpus file (not the assembly): the default plan (locator pins; on the faces, or
-on two holes when no face fixture holds the part), its Q, pin radius and the contactable
+For each corpus file (not the assembly): the plan `fixverify run` makes (locator pins; on
+the faces, or on two holes when no face fixture holds the part; clear of what MuJoCo's
+convex pieces object to), its Q, pin radius and the contactable
 share of the surface; the point-contact Q of the faces (pin radius 0) for comparison; the verdict of `verify`, the number of convex pieces, the fixture's
 amplification (how far the part moves per unit of contact give) and how much stiffer than
 the default the scenes were made to judge it; the cold (or warm) wall time of plan + verify.
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
         os.environ["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
     warnings.simplefilter("ignore")
     from fixverify import load_part, plan, verify
+    from fixverify.sim.verify import scene_objection
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
                    if "two_blocks" not in p and "assembly" not in p)
@@ -82,7 +84,7 @@ def main(argv=None) -> int:
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
         t = time.perf_counter()
         part = load_part(path, units=unit)
-        p = plan(part)
+        p = plan(part, layout_check=scene_objection)  # as fixverify run plans
         r = verify(p, part=part)
         dt = time.perf_counter() - t
         q0 = plan(part, pin_radius=0, layout="faces").quality  # the face search's, with points

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 import pytest
 
@@ -19,17 +17,26 @@ from fixverify.geometry.sampling import (
 from fixverify.shapes import cube, octahedron
 
 
+_GRAPHS: dict = {}
+
+
 def bfs(neighbors, s):
-    d = np.full(len(neighbors), -1)
-    d[s] = 0
-    q = deque([s])
-    while q:
-        t = q.popleft()
-        for u in neighbors[t]:
-            if d[u] < 0:
-                d[u] = d[t] + 1
-                q.append(u)
-    return d
+    """Hop distances from triangle ``s`` over the dual graph, -1 where unreachable:
+    scipy's breadth-first search (independent of the sampler's numba BFS), on a sparse
+    graph made once per neighbour table."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    held = _GRAPHS.get(id(neighbors))
+    if held is None or held[0] is not neighbors:
+        n = len(neighbors)
+        rows = np.repeat(np.arange(n), [len(x) for x in neighbors])
+        cols = np.concatenate([np.asarray(x, dtype=np.int64) for x in neighbors])
+        keep = cols >= 0
+        graph = csr_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(n, n))
+        held = _GRAPHS[id(neighbors)] = (neighbors, graph)
+    d = shortest_path(held[1], indices=int(s), unweighted=True, directed=True)
+    return np.where(np.isinf(d), -1, d).astype(np.int64)
 
 
 def reference_sequence(neighbors, seed, order="literal"):
