@@ -1326,20 +1326,23 @@ def plan(
                           time.perf_counter() - t0, slid)
 
     objects = None if layout_check is None else _scene_objects(part, plan_of, layout_check)
-    made = plan_of(cur, _slide(problem, found, cur, goal, objects))
+    slid = _slide(problem, found, cur, goal, objects)
+    made = plan_of(cur, slid)
+    if slid is not None and slid.objected is not None:  # the search's set, passed over
+        made.pins["scene_objection"] = {"reason": slid.objected, "passed_over": True,
+                                        "quality": float(slid.quality_before)}
     return made if layout_check is None else _agreed(problem, found, made, plan_of, layout_check)
 
 
 def _scene_objects(part: Part, plan_of, check):
-    """The slide's ``objects`` (:func:`fixverify.planning.slide.slide`): the contacts of a
-    slid set that ``check`` names, the set made a plan and its fixture."""
+    """The slide's ``objects`` (:func:`fixverify.planning.slide.slide`): what ``check``
+    says against a slid set, the set made a plan and its fixture."""
     from .fixture import fixture_from_plan
     from .slide import Slid
 
     def objects(points, normals, triangles, start):
         slid = Slid(points, normals, triangles, 0.0, 0.0, 0, 0, start)
-        why = check(fixture_from_plan(plan_of(start, slid), part), None)
-        return () if why is None else tuple(getattr(why, "contacts", ()))
+        return check(fixture_from_plan(plan_of(start, slid), part), None)
 
     return objects
 

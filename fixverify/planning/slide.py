@@ -100,6 +100,9 @@ class Slid:
     start: np.ndarray
     #: contacts held where they started: slid, the verifier objected to their pins
     held: tuple[int, ...] = ()
+    #: what the verifier said against the search's own set, unslid, when this slide,
+    #: though lower, was taken for it (None: it was not asked, or had nothing to say)
+    objected: str | None = None
 
 
 def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -300,10 +303,11 @@ def slide(part, frame, starts, radii, allowed, approach, lam, objects=None) -> S
     input's own numbers; ``radii`` (f,) the pin radius each triangle takes there;
     ``allowed`` (f,) bool the triangles the user permits; ``approach``: the part's
     :class:`~fixverify.planning.pins.ApproachTest`. ``objects``, optional:
-    callable(points, normals, triangles, start) -> the contacts (indices 0-6) whose pins
-    the verifier's collision model objects to there (:func:`_clear_of_objections`); a
-    start whose slide cannot be made clear of them gives way to the next best. None when
-    nothing slides or the slide does not raise Q above the first start's.
+    callable(points, normals, triangles, start) -> what the verifier's collision model
+    says against the set there (an :class:`~fixverify.planning.fixture.Objection`, whose
+    ``contacts`` it names), or None (:func:`_clear_of_objections`); a start whose slide
+    cannot be made clear gives way to the next best. None when nothing slides, or when
+    the slide does not raise Q above the first start's and that start, unslid, is clear.
     """
     centroids, normals, _, reference = frame
     faces = FaceCache(part)
@@ -330,6 +334,7 @@ def slide(part, frame, starts, radii, allowed, approach, lam, objects=None) -> S
     best = max(r[0] for r in racing)  # the first start within a tie of the best (TIE_Q_RTOL)
     first = next(r for r in racing if r[0] >= best - TIE_Q_RTOL * abs(best))
     order = [first] + sorted((r for r in racing if r is not first), key=lambda r: (-r[0], r[1]))
+    first_said = False  # what objects says of the search's own set, unslid (once asked)
     for _, _, cur, state in order if objects is not None else order[:1]:
         done = _clear_of_objections(state, cur, objects, state_of)
         if done is None:
@@ -337,9 +342,15 @@ def slide(part, frame, starts, radii, allowed, approach, lam, objects=None) -> S
         state, held, (pts, nrm, tri) = done
         q = float(_quality7(contact_wrenches(pts, nrm, lam, reference)))
         if not q > q_search:  # the snap to each point's own triangle must not undo the gain
-            return None
+            if objects is None:
+                return None
+            if first_said is False:  # a lower slide that is clear beats a set that is not
+                s0 = np.asarray(starts[0], dtype=np.int64)
+                first_said = objects(centroids[s0], normals[s0], s0, s0)
+            if first_said is None:
+                return None
         return Slid(pts, nrm, tri, q_search, q, state.steps, len(state.movable), np.asarray(cur),
-                    held)
+                    held, None if first_said is False else str(first_said))
     return None
 
 
@@ -356,7 +367,8 @@ def _clear_of_objections(state, cur, objects, state_of):
     held: set = set()
     for _ in range(8):
         found = state.final(cur)
-        bad = set() if objects is None else {int(k) for k in objects(*found, cur)}
+        why = None if objects is None else objects(*found, cur)
+        bad = set() if why is None else {int(k) for k in getattr(why, "contacts", ())}
         if not bad:
             return state, tuple(sorted(held)), found
         if not bad <= set(state.movable):

@@ -16,7 +16,6 @@ from fixverify.geometry.sampling import (
 )
 from fixverify.shapes import cube, octahedron
 
-
 _GRAPHS: dict = {}
 
 

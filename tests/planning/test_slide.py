@@ -246,7 +246,8 @@ def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces(
     # tray.step: the slide takes a pocket-floor pin to 1.1 r of the pocket's wall, and
     # CoACD's piece of that wall bulges into the pocket: MuJoCo finds the pin's body
     # touching it 7 mm above the contact, and verification is INCONCLUSIVE. Checked
-    # against the scene, the plan holds that pin back (seed 0) or takes another optimum
+    # against the scene, the plan holds that pin back (seed 0), or (seed 3, where the
+    # pin's own triangle touches) takes a start that slides clear
     from fixverify.planning.fixture import fixture_from_plan
     from fixverify.sim.verify import scene_objection
 
@@ -256,6 +257,6 @@ def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces(
         assert scene_objection(fixture_from_plan(free, part), None) is not None
         checked = plan(part, seed=seed, layout_check=scene_objection)
         assert scene_objection(fixture_from_plan(checked, part), None) is None
-        assert checked.quality > 0.85 * free.quality
+        assert checked.quality > 0.9 * free.quality
         if seed == 0:
             assert checked.search.slide_held == (2,)
