@@ -220,10 +220,14 @@ def _print_plan(plan, out) -> None:
                 f"{'kept, ' if t.get('kept') else ''}{t['why']}" for t in trials), file=out)
         said = pins.get("scene_objection")
         if said:
-            print(f"scene     {said['reason']} in the search's best (Q {said['quality']:.6g}): "
-                  + ("passed over for the next best that MuJoCo's model takes as planned"
-                     if said["passed_over"] else "no other plan avoids it (verification will be "
-                     "INCONCLUSIVE: lower --coacd-threshold, or forbid the region)"), file=out)
+            if said["passed_over"]:
+                print(f"scene     the search's best set (Q {said['quality']:.6g}) passed over for "
+                      f"the next best MuJoCo's model takes as planned; of it (its names): "
+                      f"{said['reason']}", file=out)
+            else:
+                print(f"scene     {said['reason']}, and no other plan avoids it: verification "
+                      "will be INCONCLUSIVE (lower --coacd-threshold, or forbid the region)",
+                      file=out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
         bound = goal.get("max_displacement")

@@ -239,6 +239,14 @@ def test_a_plan_nothing_clears_keeps_the_objection_and_warns(cube_part):
     said = p.pins["scene_objection"]
     assert said["passed_over"] is False and said["reason"] == "the pin of c1 touches a piece"
     assert p.search.slide_steps == 0  # no slide clears c1: the search's set at its barycentres
+    import io
+
+    from fixverify.cli import _print_plan
+
+    out = io.StringIO()
+    _print_plan(p, out)
+    assert ("scene     the pin of c1 touches a piece, and no other plan avoids it: verification "
+            "will be INCONCLUSIVE") in out.getvalue()
 
 
 @pytest.mark.slow
