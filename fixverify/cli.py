@@ -404,7 +404,11 @@ def cmd_plan(a) -> int:
         from .geometry.mesh import load_part
 
         mesh = load_part(a.mesh, units=kw.pop("units"), remesh=kw.pop("remesh"), body=kw.pop("body"))
-    result = _with_progress(a, "planning", "visit", plan, mesh, coacd=_coacd(a), **kw)
+    check = None
+    if a.scene_check:
+        from .sim.verify import scene_objection as check
+    result = _with_progress(a, "planning", "visit", plan, mesh, coacd=_coacd(a),
+                            layout_check=check, **kw)
     if a.output:
         write_plan(result, a.output)
     if a.fixture_out:
@@ -783,7 +787,11 @@ def plan_args(p) -> None:
                    help="also list the part's holes: through or blind, diameter, depth, axis "
                         "(from the CAD faces of a STEP file, fitted on a mesh)")
     _add_plan_options(p)
-    _coacd_args(p.add_argument_group("collision model (pins must land where it reproduces the surface)"))
+    g = p.add_argument_group("collision model (pins must land where it reproduces the surface)")
+    _coacd_args(g)
+    g.add_argument("--scene-check", action="store_true",
+                   help="plan clear of what MuJoCo's convex pieces of the part object to, as "
+                        "fixverify run plans (makes the decomposition verify uses; cached)")
 
 
 def verify_args(p) -> None:

@@ -29,6 +29,21 @@ def test_plan_writes_file_and_json(small_cube_stl, tmp_path, capsys):
     assert json.loads(out.read_text())["contacts"] == printed["contacts"]
 
 
+@pytest.mark.slow
+def test_plan_scene_check_plans_as_run_does(tmp_path, capsys):
+    # tray.step, seed 0: slid, c3's pin touches CoACD's piece of the pocket's wall; with
+    # --scene-check the plan holds c3 where the search put it, as fixverify run plans
+    from .conftest import CORPUS
+
+    tray = os.path.join(CORPUS, "tray.step")
+    out = tmp_path / "p.json"
+    assert main(["plan", tray, "-q", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["search"]["slide_held"] == []
+    assert main(["plan", tray, "-q", "--scene-check", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["search"]["slide_held"] == [2]
+    assert "c3 held where the search put it" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda d: (d / "missing.stl").as_posix(), "no such file"),
     (lambda d: write_stl(d / "open.stl", *(lambda v, f: (v, f[1:]))(*cube(6))), "not closed"),
