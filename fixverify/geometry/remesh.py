@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..errors import MeshError
@@ -110,6 +111,27 @@ def _longest_edge(v, edges, eid, tie: float) -> np.ndarray:
     return np.argmax(lengths >= lengths.max(axis=1, keepdims=True) - tie, axis=1)
 
 
+@numba.njit(cache=True, nogil=True)
+def _close_marking(marked, longest, faces_by_edge, first):
+    """Rivara's closure of ``marked`` (e,) bool in place: every face that has a marked edge
+    gets its longest edge (``longest`` (f,)) marked, until none is left to mark. The faces
+    on edge k are ``faces_by_edge[first[k]:first[k + 1]]``. A worklist of the edges newly
+    marked: each face is looked at once per marked edge of it, where a pass over every
+    face a round took 19,731 passes on a fine CAD export (113,032 triangles, 10 s)."""
+    stack = np.flatnonzero(marked).astype(np.int64)
+    top = len(stack)
+    stack = np.concatenate((stack, np.empty(len(marked), np.int64)))
+    while top > 0:
+        top -= 1
+        k = stack[top]
+        for i in range(first[k], first[k + 1]):
+            e = longest[faces_by_edge[i]]
+            if not marked[e]:
+                marked[e] = True
+                stack[top] = e
+                top += 1
+
+
 def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds: int = 60):
     """Conforming longest-edge bisection until no triangle is larger than ``target_area``.
 
@@ -145,12 +167,10 @@ def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds:
         longest = eid[np.arange(len(f)), longest_k]
         marked = np.zeros(len(edges), bool)
         marked[longest[big]] = True
-        while True:
-            has = marked[eid].any(axis=1)
-            need = has & ~marked[longest]
-            if not np.any(need):
-                break
-            marked[longest[need]] = True
+        flat = eid.ravel()
+        order = np.argsort(flat, kind="stable")
+        first = np.searchsorted(flat[order], np.arange(len(edges) + 1))
+        _close_marking(marked, longest, (order // 3).astype(np.int64), first)
         mid_index = np.full(len(edges), -1, dtype=np.int64)
         m_ids = np.nonzero(marked)[0]
         mid_index[m_ids] = len(v) + np.arange(len(m_ids))
