@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     print(f"{'file':20s} {'in':>6s} {'out':>6s} {'max/med':>7s} {'load s':>6s}  units  same plan in m/cm/mm/in")
     for path in files:
         name = os.path.basename(path)
-        if name.startswith("two_blocks"):
+        if name.startswith(("two_blocks", "assembly")):  # refused, by design: not one part
             continue
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
         t = time.perf_counter()
