@@ -25,7 +25,7 @@ class Reason(enum.Enum):
     OK = "every trial held and every control moved"
     NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
     QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
-    NOT_SIMULABLE = "a pin's body touches the convex pieces MuJoCo collides with where the part's own surface leaves it room (a piece bridges a pocket or rises beside the contact): the trials would judge the approximation, not the fixture (lower --coacd-threshold, or move the contact)"
+    NOT_SIMULABLE = "a pin's body touches the convex pieces MuJoCo collides with where the part's own surface leaves it room (a piece bridges a pocket or rises beside the contact): the trials would judge the approximation, not the fixture (move the contact: fixverify run and plan --scene-check place a plan's clear of it; or lower --coacd-threshold)"
     NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a wall beside it, or its axis off the normal): see the buildable check"
     NOT_LOCATED = "the six locators leave a motion free: they do not determine the part's pose"
     PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
