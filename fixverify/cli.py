@@ -179,6 +179,19 @@ def _plan_kwargs(a) -> dict:
                 buildable_from=a.buildable_from)
 
 
+def _print_scene_objection(said: dict | None, out) -> None:
+    """The plan's ``scene`` line: what MuJoCo's model said against it (plan's layout_check)."""
+    if not said:
+        return
+    if said["passed_over"]:
+        print(f"scene     the search's best set (Q {said['quality']:.6g}) passed over for the "
+              f"next best MuJoCo's model takes as planned; of it (its names): {said['reason']}",
+              file=out)
+    else:
+        print(f"scene     {said['reason']}, and no other plan avoids it: verification will be "
+              "INCONCLUSIVE (lower --coacd-threshold, or forbid the region)", file=out)
+
+
 def _print_plan(plan, out) -> None:
     s = plan.search
     print(f"part      {plan.mesh.get('path')}  ({plan.mesh.get('triangles')} triangles)", file=out)
@@ -218,16 +231,7 @@ def _print_plan(plan, out) -> None:
             print("          " + "; ".join(
                 f"{_radius_text(t['radius'], scale, unit)}: "
                 f"{'kept, ' if t.get('kept') else ''}{t['why']}" for t in trials), file=out)
-        said = pins.get("scene_objection")
-        if said:
-            if said["passed_over"]:
-                print(f"scene     the search's best set (Q {said['quality']:.6g}) passed over for "
-                      f"the next best MuJoCo's model takes as planned; of it (its names): "
-                      f"{said['reason']}", file=out)
-            else:
-                print(f"scene     {said['reason']}, and no other plan avoids it: verification "
-                      "will be INCONCLUSIVE (lower --coacd-threshold, or forbid the region)",
-                      file=out)
+        _print_scene_objection(pins.get("scene_objection"), out)
     goal = plan.objective
     if goal.get("objective", "quality") != "quality":
         bound = goal.get("max_displacement")
