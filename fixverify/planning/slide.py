@@ -314,11 +314,11 @@ def slide(part, frame, starts, radii, allowed, approach, lam, objects=None) -> S
     q_search = float(_quality7(contact_wrenches(centroids[starts[0]], normals[starts[0]], lam,
                                                 reference)))
 
-    def state_of(cur, frozen=()):
+    def state_of(cur, held=()):
         n = normals[cur].copy()
         return _SlideState(part, [faces.of(int(t), n[k]) for k, t in enumerate(cur)], n,
                            radii[cur].astype(np.float64), centroids[cur].copy(), allowed,
-                           approach, lam, reference, faces.size, frozen)
+                           approach, lam, reference, faces.size, held)
 
     racing = []
     for cur in starts:
