@@ -43,6 +43,26 @@ def _progress(enabled: bool, desc: str, unit: str = "visit"):
     return update, bar.close
 
 
+def _decomposing(a):
+    """What ``fixverify run`` and ``plan --scene-check`` say on stderr when CoACD is about
+    to run (None under --quiet): the plan waits for it, up to a minute on a part with
+    many holes."""
+    if a.quiet:
+        return None
+
+    def say():
+        msg = ("collision convex decomposition of the part for MuJoCo (CoACD; kept in the "
+               "cache for the next run) ...")
+        try:
+            from tqdm import tqdm
+
+            tqdm.write(msg, file=sys.stderr)
+        except ImportError:
+            print(msg, file=sys.stderr)
+
+    return say
+
+
 def _with_progress(a, desc: str, unit: str, fn, *args, **kwargs):
     """``fn(*args, progress=..., **kwargs)`` behind a progress bar (unless --quiet)."""
     update, close = _progress(not a.quiet, desc, unit)
@@ -410,7 +430,9 @@ def cmd_plan(a) -> int:
         mesh = load_part(a.mesh, units=kw.pop("units"), remesh=kw.pop("remesh"), body=kw.pop("body"))
     check = None
     if a.scene_check:
-        from .sim.verify import scene_objection as check
+        from .sim.verify import scene_check
+
+        check = scene_check(announce=_decomposing(a))
     result = _with_progress(a, "planning", "visit", plan, mesh, coacd=_coacd(a),
                             layout_check=check, **kw)
     if a.output:
@@ -504,7 +526,8 @@ def cmd_run(a) -> int:
     # planned clear of what the verifier's collision model objects to, so that run never
     # withholds its verdict over a pin the planner could have placed elsewhere
     result = _with_progress(a, "planning", "visit", plan, part, coacd=_coacd(a),
-                            layout_check=scene_check(use_cache=not a.no_cache), **kw)
+                            layout_check=scene_check(use_cache=not a.no_cache,
+                                                     announce=_decomposing(a)), **kw)
     if a.plan_output:
         write_plan(result, a.plan_output)
     if a.fixture_out:

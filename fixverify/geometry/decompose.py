@@ -92,7 +92,8 @@ def _store(path: str, pieces) -> None:
     write_atomic(path, buf.getvalue())
 
 
-def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: bool = True):
+def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: bool = True,
+              announce=None):
     """Convex pieces of a closed mesh.
 
     Parameters
@@ -101,6 +102,9 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
     faces : (f, 3) int
     options : CoacdOptions
     use_cache : bool
+    announce : callable(), optional
+        Called once just before CoACD runs (not when the cache has the pieces): a
+        command line says what it waits for.
 
     Returns
     -------
@@ -120,6 +124,8 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
             return pieces, {"pieces": len(pieces), "cached": True, "key": key}
     import coacd
 
+    if announce is not None:
+        announce()
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
         coacd.Mesh(v, f),
@@ -147,12 +153,14 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
     return pieces, {"pieces": len(pieces), "cached": False, "key": key}
 
 
-def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = True):
+def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = True,
+                   announce=None):
     """Convex pieces of a Part: of its surface before remeshing (same shape, far fewer
     triangles: CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), and
     no CoACD at all for a convex part (volume within CONVEX_RTOL of its hull's): the hull.
 
     Returns (pieces, info) as :func:`decompose`; ``info["convex"]`` says which.
+    ``announce`` as :func:`decompose`.
     """
     from scipy.spatial import ConvexHull
 
@@ -172,6 +180,6 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
         pieces = [(np.asarray(v[used], dtype=np.float64), remap[hull.simplices])]
         info = {"pieces": 1, "cached": False, "key": None, "convex": True}
     else:
-        pieces, info = decompose(v, f, options, use_cache=use_cache)
+        pieces, info = decompose(v, f, options, use_cache=use_cache, announce=announce)
         info["convex"] = False
     return [(pv * scale, pf) for pv, pf in pieces], info

@@ -198,17 +198,19 @@ def scene_objection(fixture: Fixture, build, *, pieces=None) -> Objection | None
     return None
 
 
-def scene_check(use_cache: bool = True):
+def scene_check(use_cache: bool = True, announce=None):
     """:func:`scene_objection` with each part's decomposition made once, for a plan's
     ``layout_check`` that must not write to or read from the cache (``use_cache=False``:
-    ``fixverify run --no-cache``); the fixture's own CoACD options."""
+    ``fixverify run --no-cache``); the fixture's own CoACD options. ``announce()`` is
+    called just before CoACD runs (:func:`~fixverify.geometry.decompose.decompose`)."""
     made: dict = {}
 
     def check(fixture: Fixture, build) -> Objection | None:
         key = (id(fixture.part), repr(fixture.coacd))
         if key not in made:
             opts = CoacdOptions.from_dict(fixture.coacd) if fixture.coacd else None
-            made[key] = (fixture.part, decompose_part(fixture.part, opts, use_cache=use_cache)[0])
+            made[key] = (fixture.part, decompose_part(fixture.part, opts, use_cache=use_cache,
+                                                      announce=announce)[0])
         return scene_objection(fixture, build, pieces=made[key][1])
 
     return check

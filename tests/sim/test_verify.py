@@ -328,3 +328,29 @@ def test_a_pin_that_does_not_fit_still_fails_when_the_model_departs_elsewhere(
     monkeypatch.setattr(checks, "pin_faults", two_faults)
     r = verify(p, part=part, trials=2)
     assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_BUILDABLE
+
+
+def test_coacd_is_announced_when_it_runs_and_not_when_the_cache_has_the_pieces(tmp_path,
+                                                                             monkeypatch):
+    # fixverify run says on stderr that it waits for CoACD (up to a minute cold); a
+    # cached decomposition, or a convex part's hull, says nothing
+    from fixverify.geometry.decompose import decompose_part
+
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    heard = []
+    # an L-shaped prism, 20 triangles: CoACD cuts it in a second
+    ring = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    v = np.vstack([np.c_[ring, np.zeros(6)], np.c_[ring, np.ones(6)]])
+    caps = [[0, 2, 1], [0, 3, 2], [0, 5, 3], [3, 5, 4]]
+    f = [c for c in caps] + [[a + 6, c + 6, b + 6] for a, b, c in caps]
+    for i in range(6):
+        j = (i + 1) % 6
+        f += [[i, j, j + 6], [i, j + 6, i + 6]]
+    part = part_from_arrays(v, np.array(f), remesh="never")
+    first, info = decompose_part(part, announce=lambda: heard.append(1))
+    assert heard == [1] and not info["cached"]
+    again, info = decompose_part(part, announce=lambda: heard.append(2))
+    assert heard == [1] and info["cached"] and len(again) == len(first)
+    cube_part = load_part(f"{SCENES}/cube.stl")
+    _, info = decompose_part(cube_part, announce=lambda: heard.append(3))
+    assert heard == [1] and info["convex"]
