@@ -44,9 +44,9 @@ def _progress(enabled: bool, desc: str, unit: str = "visit"):
 
 
 def _decomposing(a):
-    """What ``fixverify run`` and ``plan --scene-check`` say on stderr when CoACD is about
-    to run (None under --quiet): the plan waits for it, up to a minute on a part with
-    many holes."""
+    """What ``fixverify run``, ``verify`` and ``plan --scene-check`` say on stderr when
+    CoACD is about to run (None under --quiet): they wait for it, up to a minute on a part
+    with many holes."""
     if a.quiet:
         return None
 
@@ -376,7 +376,8 @@ def _verify_kwargs(a) -> dict:
                 seed=a.verify_seed, scale=a.scale, gravity=a.gravity,
                 coacd=_coacd(a),
                 use_cache=not a.no_cache, locator_tolerance=a.locator_tolerance,
-                prove_accuracy=a.prove_accuracy, simulate_always=a.simulate_always)
+                prove_accuracy=a.prove_accuracy, simulate_always=a.simulate_always,
+                announce=_decomposing(a))
 
 
 def print_report(r, out=sys.stdout) -> None:

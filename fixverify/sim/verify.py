@@ -227,7 +227,7 @@ def _check_options(trials, scale, density, mass) -> None:
 
 def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gravity, coacd,
              use_cache, locator_tolerance, prove_accuracy, progress,
-             simulate_always: bool = False, hardware=()) -> Context:
+             simulate_always: bool = False, hardware=(), announce=None) -> Context:
     part = fixture.part
     ratio = fixture.mesh.get("free_motion_ratio")
     if not isinstance(ratio, (int, float)):  # fixture files, and plans from before the ratio
@@ -237,7 +237,7 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
     if coacd is None and fixture.coacd:  # a plan verifies on the pieces it was planned on
         coacd = CoacdOptions.from_dict(fixture.coacd)
     if fixture.wrench_quality.quality > 0 or simulate_always:
-        pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache)
+        pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache, announce=announce)
     else:  # no trial runs on a set that is not form closure: its tips need only their
         # patches, and the escape control needs nothing else
         pieces, dinfo = [], {"pieces": 0, "cached": False, "key": None, "convex": False,
@@ -279,6 +279,7 @@ def verify(
     simulate_always: bool = False,
     progress: Callable[[int, int], None] | None = None,
     hardware=None,
+    announce: Callable[[], None] | None = None,
 ) -> Report:
     """Verify a plan or a designer's fixture in MuJoCo physics (module doc).
 
@@ -317,6 +318,9 @@ def verify(
         A built fixture (:func:`fixverify.planning.hardware.build_fixture`): its plate and
         supports stand in every scene, colliding with the part; a trial that must hold
         fails when the part touches one (reason ``hardware_contact``).
+    announce : callable(), optional
+        Called just before CoACD runs (not when the cache has the pieces): the command
+        line says what it waits for.
 
     Returns
     -------
@@ -340,7 +344,7 @@ def verify(
                    scale=scale, gravity=gravity, coacd=coacd, use_cache=use_cache,
                    locator_tolerance=locator_tolerance, prove_accuracy=prove_accuracy,
                    progress=progress, simulate_always=simulate_always,
-                   hardware=tuple(getattr(hardware, "pieces", hardware) or ()))
+                   hardware=tuple(getattr(hardware, "pieces", hardware) or ()), announce=announce)
     ctx.simulate_always = bool(simulate_always)
     seconds = {"setup": time.perf_counter() - t0}
     results = []
