@@ -330,6 +330,34 @@ def test_a_pin_that_does_not_fit_still_fails_when_the_model_departs_elsewhere(
     assert r.verdict is Verdict.FAIL and r.reason is Reason.NOT_BUILDABLE
 
 
+def _l_prism():
+    """An L-shaped prism, 20 triangles: CoACD cuts it in about a second."""
+    ring = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    v = np.vstack([np.c_[ring, np.zeros(6)], np.c_[ring, np.ones(6)]])
+    caps = [[0, 2, 1], [0, 3, 2], [0, 5, 3], [3, 5, 4]]
+    f = [c for c in caps] + [[a + 6, c + 6, b + 6] for a, b, c in caps]
+    for i in range(6):
+        j = (i + 1) % 6
+        f += [[i, j, j + 6], [i, j + 6, i + 6]]
+    return v, np.array(f)
+
+
+def test_the_scene_check_of_run_no_cache_decomposes_once_and_writes_nothing(tmp_path,
+                                                                          monkeypatch):
+    from fixverify.planning.fixture import fixture_from_plan
+    from fixverify.sim.verify import scene_check
+
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    part = part_from_arrays(*_l_prism())  # remeshed: a plan needs its triangles
+    p = plan(part, kicks=1, max_visits=500)
+    heard = []
+    check = scene_check(use_cache=False, announce=lambda: heard.append(1))
+    said = [check(fixture_from_plan(p, part), None) for _ in range(3)]
+    assert heard == [1]  # one decomposition for the three checks
+    assert all(s is None or s.contacts for s in said)
+    assert not any(files for _, _, files in os.walk(tmp_path))  # --no-cache: no entry
+
+
 def test_coacd_is_announced_when_it_runs_and_not_when_the_cache_has_the_pieces(tmp_path,
                                                                              monkeypatch):
     # fixverify run says on stderr that it waits for CoACD (up to a minute cold); a
@@ -338,15 +366,7 @@ def test_coacd_is_announced_when_it_runs_and_not_when_the_cache_has_the_pieces(t
 
     monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
     heard = []
-    # an L-shaped prism, 20 triangles: CoACD cuts it in a second
-    ring = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
-    v = np.vstack([np.c_[ring, np.zeros(6)], np.c_[ring, np.ones(6)]])
-    caps = [[0, 2, 1], [0, 3, 2], [0, 5, 3], [3, 5, 4]]
-    f = [c for c in caps] + [[a + 6, c + 6, b + 6] for a, b, c in caps]
-    for i in range(6):
-        j = (i + 1) % 6
-        f += [[i, j, j + 6], [i, j + 6, i + 6]]
-    part = part_from_arrays(v, np.array(f), remesh="never")
+    part = part_from_arrays(*_l_prism(), remesh="never")
     first, info = decompose_part(part, announce=lambda: heard.append(1))
     assert heard == [1] and not info["cached"]
     again, info = decompose_part(part, announce=lambda: heard.append(2))
