@@ -482,7 +482,8 @@ def _tip_clear_piece(centres, r, eq, tri, tol, clear):
 
 def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
                 unit_radius: float | None = None,
-                approach: ApproachTest | None = None) -> Contactable:
+                approach: ApproachTest | None = None,
+                disc_known: tuple | None = None) -> Contactable:
     """The triangles a pin of ``radius`` (metres) can touch (module doc).
 
     Parameters
@@ -496,6 +497,11 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     unit_radius : float, optional
         The radius in the input's own numbers, when the caller has it exactly (the planner:
         then the answer is the same in every unit, bit for bit).
+    disc_known : ((f,) bool, (f,) bool), optional
+        Triangles whose disc test is known to pass (a larger pin's disc fits there) and to
+        fail (a smaller one's does not): the disc test is monotone in the radius (a smaller
+        disc's patch is part of a larger one's, its bounds' margins shrink with it), so
+        only the others are tested, and the answer is the full test's.
     """
     n = part.triangle_count
     allow = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
@@ -507,8 +513,12 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     r = float(radius) / scale if unit_radius is None else float(unit_radius)
     tri = np.ascontiguousarray(verts[part.faces])
     nrm = np.ascontiguousarray(part.normals)
-    disc = _disc_ok(tri, np.ascontiguousarray(centroids), nrm, np.arange(n), nrm,
-                    part.neighbors.astype(np.int64), r, math.cos(math.radians(PIN_NORMAL_DEG)))
+    passes, fails = (np.zeros(n, bool), np.zeros(n, bool)) if disc_known is None else disc_known
+    todo = np.flatnonzero(~passes & ~fails)
+    disc = passes.copy()
+    disc[todo] = _disc_ok(tri, np.ascontiguousarray(centroids[todo]), np.ascontiguousarray(nrm[todo]),
+                          todo.astype(np.int64), nrm, part.neighbors.astype(np.int64), r,
+                          math.cos(math.radians(PIN_NORMAL_DEG)))
     approach = _approach_ok(part, r, disc & allow, approach)
     mask = disc & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())

@@ -1169,8 +1169,22 @@ class _Surfaces:
             part = self.problem.part
             self._geometric[r_unit] = contactable(part, r_unit * part.scale, self.user,
                                                   unit_radius=r_unit,
-                                                  approach=self.problem.approach())
+                                                  approach=self.problem.approach(),
+                                                  disc_known=self._disc_known(r_unit))
         return self._geometric[r_unit]
+
+    def _disc_known(self, r_unit: float):
+        """(passes, fails) of the disc test at ``r_unit`` from the radii already tested:
+        a disc fits where the next larger one fitted, and not where the next smaller one
+        did not (:func:`~fixverify.planning.pins.contactable`); None before any."""
+        if not self._geometric or not r_unit > 0:
+            return None
+        n = self.problem.part.triangle_count
+        larger = [r for r in self._geometric if r > r_unit]
+        smaller = [r for r in self._geometric if 0 < r < r_unit]
+        passes = self._geometric[min(larger)].disc if larger else np.zeros(n, bool)
+        fails = ~self._geometric[max(smaller)].disc if smaller else np.zeros(n, bool)
+        return passes, fails
 
 
 def _apply_objective(problem: SearchProblem, cur: np.ndarray,

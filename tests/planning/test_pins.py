@@ -368,3 +368,17 @@ def test_no_plan_fails_its_own_buildable_tests(name):
     faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii,
                         hole_of=plan_hole_pins(p, part))
     assert faults == [None] * len(p.contacts), faults
+
+
+def test_the_disc_test_reused_across_radii_is_the_full_test():
+    # the planner tries radii in turn (the fallback halves, mixed pins ask several): a disc
+    # fits where a larger one fitted and not where a smaller one did not, so only the
+    # others are tested; the answer must be the full test's, triangle for triangle
+    part = _load(os.path.join(CORPUS, "sheet_bracket_inch.step"))
+    r = 0.015 * part.size
+    full = {k: contactable(part, r / k) for k in (1, 2, 4)}
+    assert full[1].disc.sum() < full[2].disc.sum() < full[4].disc.sum()  # not all alike
+    mid = contactable(part, r / 2, disc_known=(full[1].disc, ~full[4].disc))
+    np.testing.assert_array_equal(mid.disc, full[2].disc)
+    np.testing.assert_array_equal(mid.mask, full[2].mask)
+    assert not np.any(full[1].disc & ~full[2].disc) and not np.any(full[2].disc & ~full[4].disc)
