@@ -51,14 +51,10 @@ def _decomposing(a):
         return None
 
     def say():
-        msg = ("collision convex decomposition of the part for MuJoCo (CoACD; kept in the "
-               "cache for the next run) ...")
-        try:
-            from tqdm import tqdm
+        from tqdm import tqdm  # above a progress bar, when one is drawn
 
-            tqdm.write(msg, file=sys.stderr)
-        except ImportError:
-            print(msg, file=sys.stderr)
+        tqdm.write("collision convex decomposition of the part for MuJoCo (CoACD; kept in "
+                   "the cache for the next run) ...", file=sys.stderr)
 
     return say
 
@@ -616,11 +612,12 @@ def _build_target(a):
     from .geometry.mesh import load_part
     from .planning.fixture import fixture_from_plan
     from .planning.search import plan
-    from .sim.verify import scene_objection
+    from .sim.verify import scene_check
 
     part = load_part(a.target, units=a.units)
     planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base",
-                             layout_check=None if a.no_verify else scene_objection)
+                             layout_check=None if a.no_verify else scene_check(
+                                 announce=_decomposing(a)))
     laid = _layout_text(planned.pins, part.scale, part.source.get("units") or "m") \
         if planned.pins.get("layout") else "the contacts Q likes (no 3-2-1 fits the part)"
     print(f"plan      Q = {planned.quality:.6g}, {len(planned.contacts)} contacts: {laid}")

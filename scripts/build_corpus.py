@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     from fixverify.planning.fixture import fixture_from_plan
     from fixverify.planning.hardware import axis_name, build_fixture
     from fixverify.report.build import _step, cad_available
-    from fixverify.sim.verify import scene_objection
+    from fixverify.sim.verify import scene_check
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
                    if "two_blocks" not in p and "assembly" not in p)
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
         part = load_part(path, units=unit)
         t = time.perf_counter()
         p = plan(part, buildable_from=a.buildable_from,  # as fixverify build PART plans it
-                 layout_check=scene_objection if a.buildable_from else None)
+                 layout_check=scene_check() if a.buildable_from else None)
         dt_plan = time.perf_counter() - t
         fixture = fixture_from_plan(p, part)
         t = time.perf_counter()

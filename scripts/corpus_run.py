@@ -70,7 +70,7 @@ def main(argv=None) -> int:
         os.environ["FIXVERIFY_CACHE"] = tempfile.mkdtemp(prefix="fixverify-cold-")
     warnings.simplefilter("ignore")
     from fixverify import load_part, plan, verify
-    from fixverify.sim.verify import scene_objection
+    from fixverify.sim.verify import scene_check
 
     files = sorted(p for p in glob.glob(os.path.join(ROOT, "tests", "data", "corpus", "*"))
                    if "two_blocks" not in p and "assembly" not in p)
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
         unit = None if path.endswith(".step") else ("in" if "_inch" in name else "mm")
         t = time.perf_counter()
         part = load_part(path, units=unit)
-        p = plan(part, layout_check=scene_objection)  # as fixverify run plans
+        p = plan(part, layout_check=scene_check())  # as fixverify run plans
         r = verify(p, part=part)
         dt = time.perf_counter() - t
         q0 = plan(part, pin_radius=0, layout="faces").quality  # the face search's, with points

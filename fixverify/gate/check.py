@@ -173,7 +173,9 @@ def _check_one(bp: BaselinePart) -> CheckResult:
     t = time.perf_counter()
     check = None
     if bp.verify:  # planned as fixverify run plans: clear of the collision model's objections
-        from ..sim.verify import scene_objection as check
+        from ..sim.verify import scene_check
+
+        check = scene_check()
     try:
         p = plan(bp.mesh, layout_check=check, **bp.plan)
     except FixverifyError as exc:

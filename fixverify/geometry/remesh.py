@@ -167,10 +167,7 @@ def bisect_to_area(vertices, faces, target_area: float, labels=None, max_rounds:
         longest = eid[np.arange(len(f)), longest_k]
         marked = np.zeros(len(edges), bool)
         marked[longest[big]] = True
-        flat = eid.ravel()
-        order = np.argsort(flat, kind="stable")
-        first = np.searchsorted(flat[order], np.arange(len(edges) + 1))
-        _close_marking(marked, longest, (order // 3).astype(np.int64), first)
+        _close_marking(marked, longest, *_faces_by_edge(eid, len(edges)))
         mid_index = np.full(len(edges), -1, dtype=np.int64)
         m_ids = np.nonzero(marked)[0]
         mid_index[m_ids] = len(v) + np.arange(len(m_ids))
@@ -231,11 +228,18 @@ def _face_normals(v, f):
     return c / np.where(n > 0, n, 1.0)
 
 
+def _faces_by_edge(eid: np.ndarray, edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """(faces, first): the faces on edge k are ``faces[first[k]:first[k + 1]]``, in face
+    order, for the per-face edge ids ``eid`` (f, 3) of ``_edge_ids``."""
+    flat = eid.ravel()
+    order = np.argsort(flat, kind="stable")
+    return (order // 3).astype(np.int64), np.searchsorted(flat[order], np.arange(edges + 1))
+
+
 def _edge_faces(f) -> np.ndarray:
     """(e, 2) the two faces of each edge of a closed manifold, in ``_edge_ids`` order."""
-    _, eid = _edge_ids(f)
-    order = np.argsort(eid.ravel(), kind="stable")
-    return order.reshape(-1, 2) // 3
+    edges, eid = _edge_ids(f)
+    return _faces_by_edge(eid, len(edges))[0].reshape(-1, 2)
 
 
 def inverted_faces(v, f) -> np.ndarray:

@@ -1339,13 +1339,38 @@ def plan(
         return _make_plan(problem, found.outcome, tri, ratio, pins, goal,
                           time.perf_counter() - t0, slid)
 
+    if layout_check is not None:  # the slide's last set is asked again by _agreed
+        layout_check = _asked_once(layout_check)
     objects = None if layout_check is None else _scene_objects(part, plan_of, layout_check)
     slid = _slide(problem, found, cur, goal, objects)
     made = plan_of(cur, slid)
     if slid is not None and slid.objected is not None:  # the search's set, passed over
-        made.pins["scene_objection"] = {"reason": slid.objected, "passed_over": True,
-                                        "quality": float(slid.quality_before)}
+        made.pins["scene_objection"] = _objection_record(slid.objected, slid.quality_before, True)
     return made if layout_check is None else _agreed(problem, found, made, plan_of, layout_check)
+
+
+def _asked_once(check):
+    """``check`` answering a fixture without hardware it was already asked of (the same
+    points, normals and radii) from what it said then: each answer compiles a MuJoCo
+    scene."""
+    said: dict = {}
+
+    def asked(fixture, build):
+        if build is not None:
+            return check(fixture, build)
+        key = (np.asarray(fixture.points).tobytes(), np.asarray(fixture.normals).tobytes(),
+               np.asarray(fixture.pin_radii).tobytes())
+        if key not in said:
+            said[key] = check(fixture, build)
+        return said[key]
+
+    return asked
+
+
+def _objection_record(reason, quality: float, passed_over: bool) -> dict:
+    """``pins["scene_objection"]``: what the layout check said (``reason``), of a set of
+    Q ``quality``, and whether another set was planned instead."""
+    return {"reason": str(reason), "quality": float(quality), "passed_over": passed_over}
 
 
 def _scene_objects(part: Part, plan_of, check):
@@ -1373,7 +1398,6 @@ def _agreed(problem: SearchProblem, found: _PinSearch, made: Plan, plan_of, chec
     why = check(fixture_from_plan(made, part), None)
     if why is None:
         return made
-    said = {"reason": str(why), "quality": made.quality}
     cur = np.sort([c.triangle for c in made.contacts])
     if plan_of is not None and len(made.contacts) == 7 and made.objective.get("objective") == "quality":
         for q, tri, _ in found.outcome.optima:
@@ -1381,9 +1405,9 @@ def _agreed(problem: SearchProblem, found: _PinSearch, made: Plan, plan_of, chec
                 continue
             alt = plan_of(np.asarray(tri, dtype=np.int64))
             if check(fixture_from_plan(alt, part), None) is None:
-                alt.pins["scene_objection"] = dict(said, passed_over=True)
+                alt.pins["scene_objection"] = _objection_record(why, made.quality, True)
                 return alt
-    made.pins["scene_objection"] = dict(said, passed_over=False)
+    made.pins["scene_objection"] = _objection_record(why, made.quality, False)
     warnings.warn(f"{part.source.get('path')}: {why}, and no other plan the search met avoids "
                   "it: verification will be INCONCLUSIVE (give a lower --coacd-threshold, or "
                   "forbid the region)", stacklevel=3)
