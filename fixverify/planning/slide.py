@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..geometry.lp import linprog
 from ..geometry.wrench import _quality7, contact_wrenches
 from ..tolerances import TIE_Q_RTOL
 
@@ -467,8 +468,6 @@ class _SlideState:
 
     def _lp(self, q, delta):
         """The step (2 k,) maximising the linearised Q in the trust region, and its t."""
-        from scipy.optimize import linprog
-
         w = self.wrenches(self.p)
         d, _, _ = facet_distances(w)
         bases = {k: self.faces[k].basis for k in self.movable}
@@ -509,9 +508,7 @@ class _SlideState:
         cost[-1] = -1.0
         bounds = [(-delta, delta)] * m + [(None, None)]
         res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.maximum(np.concatenate(rhs), 0.0),
-                      bounds=bounds, method="highs",
-                      options={"primal_feasibility_tolerance": 1e-10,
-                               "dual_feasibility_tolerance": 1e-10})
+                      bounds=bounds, feasibility_tol=1e-10)
         if res.status != 0:
             return None, q
         return res.x[:m], float(res.x[-1])

@@ -6,10 +6,10 @@ import itertools
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from fixverify.geometry import wrench as wr
+from fixverify.geometry.lp import linprog
 from fixverify.geometry.wrench import (
     assess,
     contact_wrenches,
@@ -53,7 +53,7 @@ def origin_in_hull_lp(w: np.ndarray) -> bool:
     """Independent membership test: is 0 a convex combination of the rows of w?"""
     k = len(w)
     res = linprog(np.zeros(k), A_eq=np.vstack([w.T, np.ones(k)]), b_eq=np.r_[np.zeros(6), 1.0],
-                  bounds=[(0, None)] * k, method="highs")
+                  bounds=[(0, None)] * k)
     return res.status == 0
 
 
@@ -90,12 +90,11 @@ def test_quality_agrees_with_independent_formulations():
         if full_dim and origin_in_hull_lp(w) and q > 0:
             hull = ConvexHull(w)
             q_ref = float(np.min(-hull.equations[:, -1]))
-            np.testing.assert_allclose(q, q_ref, rtol=1e-9, atol=1e-12, err_msg=str(w))
+            assert abs(q - q_ref) <= 1e-12 + 1e-9 * abs(q_ref), w
             n_pos += 1
         else:
             d_ref = reference_distance(w)
-            np.testing.assert_allclose(-q, d_ref, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(w).max()),
-                                       err_msg=str(w))
+            assert abs(-q - d_ref) <= 1e-9 * max(1.0, np.abs(w).max()) + 1e-9 * abs(d_ref), w
             assert q <= 0.0
             n_neg += q < 0
             n_zero += q == 0 or abs(q) < 1e-9
@@ -249,8 +248,7 @@ def test_capped_quality_against_lp_and_random_directions():
         target = -a.weakest_capped
 
         def feasible(s, w=w, target=target):
-            res = linprog(np.zeros(7), A_eq=w.T, b_eq=s * target, bounds=[(0, 1)] * 7,
-                          method="highs")
+            res = linprog(np.zeros(7), A_eq=w.T, b_eq=s * target, bounds=[(0, 1)] * 7)
             return res.status == 0
 
         assert feasible(a.quality_capped * (1 - 1e-6))

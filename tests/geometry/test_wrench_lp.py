@@ -1,6 +1,7 @@
 """Q, Q_capped and the escape wrench for 7 to 20 contacts, against linear programs.
 
-The references are independent of qhull and of the compiled kernels:
+The references are independent of qhull and of the compiled kernels (HiGHS solves the
+LPs, through fixverify.geometry.lp: linprog without its 2 ms a call):
 
 * ray shooting, an LP: ``t(d) = max t`` with ``t d`` in the polytope (``conv(W)`` for Q,
   the zonotope ``{sum f_i w_i, 0 <= f <= 1}`` for Q_capped). The inscribed radius is
@@ -18,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog
 
+from fixverify.geometry.lp import linprog
 from fixverify.geometry.wrench import (
     _capped,
     contact_wrenches,
@@ -44,8 +45,8 @@ def _ray(w, d, capped=False):
     c = np.zeros(n + 1)
     c[n] = -1.0
     bounds = [(0.0, 1.0 if capped else None)] * n + [(None, None)]
-    r = linprog(c, A_eq=a, b_eq=b, bounds=bounds, method="highs")
-    assert r.status == 0, r.message
+    r = linprog(c, A_eq=a, b_eq=b, bounds=bounds)
+    assert r.status == 0, r.status
     return -r.fun
 
 
@@ -60,7 +61,7 @@ def _nearest_on_ray(w, u):
     b[6] = 1.0
     c = np.zeros(n + 1)
     c[n] = 1.0
-    r = linprog(c, A_eq=a, b_eq=b, bounds=[(0.0, None)] * (n + 1), method="highs")
+    r = linprog(c, A_eq=a, b_eq=b, bounds=[(0.0, None)] * (n + 1))
     return r.fun if r.status == 0 else None
 
 
@@ -78,8 +79,7 @@ def _in_hull(w) -> bool:
     a = np.vstack([w.T, np.ones((1, n))])
     b = np.zeros(7)
     b[6] = 1.0
-    return linprog(np.zeros(n), A_eq=a, b_eq=b, bounds=[(0.0, None)] * n,
-                   method="highs").status == 0
+    return linprog(np.zeros(n), A_eq=a, b_eq=b, bounds=[(0.0, None)] * n).status == 0
 
 
 def _box_contacts(rng, n):
