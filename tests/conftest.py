@@ -76,8 +76,18 @@ def small_cube_stl(tmp_path_factory):
     return str(path)
 
 
-@functools.lru_cache(maxsize=None)
-def _fine_tessellation(name: str, tol_linear: float, tol_angular: float):
+#: Fine tessellations made once (scripts/make_fine_exports.py): OpenCASCADE takes 13 s for
+#: block_bores's at 1e-3 mm, which the tests would otherwise pay on every run
+FINE = os.path.join(ROOT, "tests", "data", "fine")
+
+
+def fine_file(name: str, tol_linear: float, tol_angular: float) -> str:
+    return os.path.join(FINE, f"{name}_{tol_linear:g}_{tol_angular:g}.npz")
+
+
+def tessellate_finely(name: str, tol_linear: float, tol_angular: float):
+    """(vertices, faces) of the corpus STEP ``name`` tessellated by OpenCASCADE at the given
+    chord and angle, as a CAD system writes a fine STL (vertices merged)."""
     import io
 
     import cascadio
@@ -91,11 +101,19 @@ def _fine_tessellation(name: str, tol_linear: float, tol_angular: float):
     return np.asarray(m.vertices), np.asarray(m.faces)
 
 
+@functools.lru_cache(maxsize=None)
+def _fine_tessellation(name: str, tol_linear: float, tol_angular: float):
+    path = fine_file(name, tol_linear, tol_angular)
+    if os.path.exists(path):  # float32 in the GLB, so float32 on disk is exact
+        with np.load(path) as z:
+            return z["vertices"].astype(np.float64), z["faces"].astype(np.int64)
+    return tessellate_finely(name, tol_linear, tol_angular)
+
+
 def fine_tessellation(name: str, tol_linear: float, tol_angular: float):
     """(vertices, faces) of the corpus STEP ``name`` as a CAD system writes a fine STL
-    (OpenCASCADE at the given chord and angle, vertices merged), copies. block_bores's at
-    1e-3 mm takes 13 s, so it is made once a process: the tests that share it are one xdist
-    group (FINE_GROUP)."""
+    (:func:`tessellate_finely`, from tests/data/fine where it was made once), copies. Made
+    once a process: the tests that share block_bores's are one xdist group (FINE_GROUP)."""
     v, f = _fine_tessellation(name, tol_linear, tol_angular)
     return v.copy(), f.copy()
 

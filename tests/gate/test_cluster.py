@@ -65,18 +65,9 @@ def cluster(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_gate_on_scheduler_and_two_workers_equals_serial(cluster, shipped_gate_serial):
-    serial = shipped_gate_serial
-    sfile, client = cluster
-    parts = read_baseline(BASELINE)
-    got = run_on_cluster(parts, sfile, client=client)
-    assert _same(got, serial) and all(r.ok for r in got)
-    info = cache_sharing(client)
-    assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
-
-
-@pytest.mark.slow
 def test_killed_worker_loses_no_part(cluster, shipped_gate_serial):
+    """The gate on a scheduler and two workers, one killed mid-task: the results are the
+    serial run's, every one (and the CLI's table and JUnit file below are too)."""
     serial = shipped_gate_serial
     sfile, client = cluster
     parts = read_baseline(BASELINE)
@@ -101,8 +92,10 @@ def test_killed_worker_loses_no_part(cluster, shipped_gate_serial):
     os.kill(victim, signal.SIGKILL)
     t.join(timeout=300)
     assert len(retried) == 1  # the part on the killed worker ran again
-    assert _same(out["results"], serial)
+    assert _same(out["results"], serial) and all(r.ok for r in out["results"])
     client.wait_for_workers(2, timeout=60)  # the nanny restarted it
+    info = cache_sharing(client)
+    assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
 
 
 def _strip_times(text: str) -> str:
