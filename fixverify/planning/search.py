@@ -92,9 +92,11 @@ STALL_GAIN = 1e-3
 #: and none gained; from a form-closure set every kick is made (they are how Q climbs).
 OPEN_KICK_PATIENCE = 3
 #: The slide starts from the search's set and from the best sets of other assignments of
-#: contacts to planes met by the kicks, this many in all: on the bundled bracket the best
-#: of three reached the best of every start in 6 runs of 6 (seeds 0-5).
-SLIDE_STARTS = 3
+#: contacts to planes met by the kicks, this many in all. With three, seeds 0-9 of
+#: angle_plate_inch.step ended up to 2.40 % below the best and the cube's 0.17 %; with five,
+#: 0.35 % and 0.00 % (scripts/twins.py), and the default cube plan still takes 0.44 of the
+#: plain sampler's time (scripts/bench.py). Eight did no better than five.
+SLIDE_STARTS = 5
 
 #: Default bound on the sampling work, in BFS node visits (visits x triangles): one BFS a
 #: visit costs ~4 ns a triangle while the mesh's arrays fit in cache, so 2.5e9 is ~15 s.

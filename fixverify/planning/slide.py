@@ -6,7 +6,7 @@ more facets tie: raising one lowers another unless several contacts move at once
 optimum reached depends on the path. On the bundled cube, seeds 0-9 end between 0.1357
 and 0.1416, and the same cube exported in mm ends at 0.1302 for seed 3 where the metre file
 gives 0.1385: a rounding difference took another path. After the slide those twenty plans
-end between 0.1450 and 0.1452 (``scripts/twins.py``).
+all end at 0.14524 (``scripts/twins.py``).
 
 The method is sequential linear programming on the contacts' positions in their face
 planes. Each step maximises t subject to the linearised facet distances being at least t,
@@ -18,7 +18,7 @@ Otherwise Delta shrinks. The step ends below SLIDE_MIN_STEP of the part's size. 
 step is deterministic, so the same input gives the same plan.
 
 The slide finds the optimum of one assignment of contacts to faces. Another assignment can
-slide higher even when its barycentres gave a lower Q. So the planner slides three starts
+slide higher even when its barycentres gave a lower Q. So the planner slides five starts
 (``search.SLIDE_STARTS``): the search's set, and the best 1-swap optimum of each other
 assignment that the kicks met (``SearchOutcome.remember``). Each takes SLIDE_RACE steps,
 then the best of them (the first within a tie) slides on to its optimum: most of a slide's Q comes in its first
