@@ -4,7 +4,7 @@
     python scripts/corpus_run.py --warm     # with the user's decomposition cache
     python scripts/corpus_run.py --fine     # also fine CAD STL exports of three parts
 
-Writes docs/perf/corpus.json (or --json PATH; --no-json: none), which
+Writes docs/perf/corpus.json (--no-json: none), which
 `python scripts/perf.py` shows in docs/performance.md.
 
 For each corpus file (not the assembly): the plan `fixverify run` makes (locator pins; on
