@@ -129,7 +129,7 @@ def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path,
                                                          shipped_gate_serial):
     import fixverify.gate.check as check
 
-    parts = read_baseline(BASELINE)[:2]
+    parts = read_baseline(BASELINE)[::2]  # cube, then bracket (which checks fastest)
     real = check._check_one
 
     def flaky(bp):
@@ -145,6 +145,6 @@ def test_a_raising_part_is_its_error_and_the_gate_goes_on(monkeypatch, tmp_path,
     check.write_junit(str(out), results)
     text = out.read_text()
     assert 'errors="1"' in text and 'failures="0"' in text and "<error " in text
-    assert _same(results[1:], shipped_gate_serial[1:2])  # the next part as in a clean run
+    assert _same(results[1:], shipped_gate_serial[2:3])  # the next part as in a clean run
     monkeypatch.undo()
     assert check.check_part is check_part and check._check_one is real
