@@ -447,23 +447,35 @@ class _Clearance:
         self.pins = {p.name: p for p in pins}
         self.spacing = SAMPLE_SPACING * part.size
         self._seen: dict = {}  # id -> (piece, its measure): the piece kept, so its id stays its
+        self._winding = None  # igl's winding-number hierarchy of the part, built at first use
 
     def signed(self, s: np.ndarray) -> np.ndarray:
         """(n,) signed distance of points ``s`` to the part's surface, negative inside:
         the distance from the AABB tree built once; the side from the closest triangle's
         normal, and from the winding number wherever that says inside or the point is
         within twice the clearance of the surface (beside an edge the closest triangle's
-        side can be wrong; the winding number is exact, and costs ~40 ms a call)."""
-        import igl
-
+        side can be wrong; the winding number is exact, and its hierarchy is built once)."""
         d2, tri, closest = self.tree.squared_distance(self.v, self.f, np.ascontiguousarray(s))
         d = np.sqrt(np.asarray(d2))
         outward = -self.part.normals[np.asarray(tri, dtype=np.int64)]
         inside = np.einsum("ij,ij->i", s - np.asarray(closest), outward) < 0
         check = inside | (d < 2 * self.cat.clearance)
         if check.any():
-            inside[check] = igl.fast_winding_number(self.v, self.f, np.ascontiguousarray(s[check])) > 0.5
+            inside[check] = self._winding_numbers(np.ascontiguousarray(s[check])) > 0.5
         return np.where(inside, -d, d)
+
+    def _winding_numbers(self, q: np.ndarray) -> np.ndarray:
+        """igl's fast winding numbers at ``q``, from its hierarchy of the part built once:
+        the same numbers as ``igl.fast_winding_number``, which builds it again at every
+        call (23 ms of a 25 ms call on bearing_block_colour.step's 22,312 triangles)."""
+        import igl
+
+        if not hasattr(igl, "FastWindingNumberBVH"):  # a libigl without the cached hierarchy
+            return igl.fast_winding_number(self.v, self.f, q)
+        if self._winding is None:
+            self._winding = igl.FastWindingNumberBVH()
+            self._winding.init(self.v, self.f)
+        return self._winding.winding_number(q)
 
     def of(self, piece: Piece) -> tuple[float, int]:
         """(least signed distance of its samples to the part, part points inside it);
