@@ -18,6 +18,7 @@ The kernels here are compiled with numba: the planner evaluates hundreds of thou
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numba
@@ -563,10 +564,118 @@ def _capped(w: np.ndarray):
     return float(both[i]), -dirs[i]
 
 
+#: Up to this many wrenches, Q of a hull that holds the origin comes from its facets found
+#: by enumeration (:func:`_facet_quality`, C(k, 6) hyperplanes: 84 for nine) rather than
+#: from qhull, whose setup costs ~0.1 ms a set: the hole and base layouts ask it of some
+#: 20,000 sets of eight and nine wrenches a plan.
+ENUMERATED_HULL_MAX = 10
+
+
+@numba.njit(cache=True, nogil=True)
+def _hyperplane(d, n) -> bool:
+    """The unit normal ``n`` (6,) of the hyperplane spanned by the five edges ``d`` (5, 6)
+    (overwritten): Gaussian elimination with complete pivoting, the free unknown set to 1.
+    False when a pivot falls below ``1e-9`` of the largest entry (the edges span no
+    hyperplane)."""
+    perm = np.arange(6)
+    big = 0.0
+    for i in range(5):
+        for j in range(6):
+            big = max(big, abs(d[i, j]))
+    for c in range(5):
+        pr, pc, piv = c, c, 0.0
+        for r in range(c, 5):
+            for j in range(c, 6):
+                if abs(d[r, j]) > piv:
+                    pr, pc, piv = r, j, abs(d[r, j])
+        if not piv > AFFINE_RTOL * big:
+            return False
+        for j in range(6):
+            d[c, j], d[pr, j] = d[pr, j], d[c, j]
+        for r in range(5):
+            d[r, c], d[r, pc] = d[r, pc], d[r, c]
+        perm[c], perm[pc] = perm[pc], perm[c]
+        for r in range(c + 1, 5):
+            f = d[r, c] / d[c, c]
+            for j in range(c, 6):
+                d[r, j] -= f * d[c, j]
+    x = np.empty(6)
+    x[5] = 1.0
+    for i in range(4, -1, -1):
+        acc = d[i, 5]
+        for j in range(i + 1, 5):
+            acc += d[i, j] * x[j]
+        x[i] = -acc / d[i, i]
+    norm = 0.0
+    for j in range(6):
+        norm += x[j] * x[j]
+    norm = math.sqrt(norm)
+    for j in range(6):
+        n[perm[j]] = x[j] / norm
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _facet_quality(w, side_tol):
+    """Q of the hull of ``w`` (k, 6), k > 7, that holds the origin: the least distance from
+    it to a facet, each facet found as the hyperplane through six of the wrenches that has
+    every wrench on one side (within ``side_tol``); six that span no hyperplane
+    (:func:`_hyperplane`) are passed over. Returns -1.0 when fewer than seven facets were
+    found (too thin a hull to trust this: the caller asks qhull)."""
+    k = w.shape[0]
+    idx = np.arange(6)
+    d = np.empty((5, 6))
+    n = np.empty(6)
+    best = np.inf
+    facets = 0
+    while True:
+        for i in range(5):
+            for j in range(6):
+                d[i, j] = w[idx[i + 1], j] - w[idx[0], j]
+        if _hyperplane(d, n):
+            off = 0.0
+            for j in range(6):
+                off += n[j] * w[idx[0], j]
+            above = False
+            below = False
+            for r in range(k):
+                h = -off
+                for j in range(6):
+                    h += n[j] * w[r, j]
+                if h > side_tol:
+                    above = True
+                elif h < -side_tol:
+                    below = True
+                if above and below:
+                    break
+            if not (above and below):
+                facets += 1
+                dist = -off if above else off  # the origin's distance inside this facet
+                if dist < best:
+                    best = dist
+        i = 5  # the next 6-subset in lexicographic order
+        while i >= 0 and idx[i] == k - 6 + i:
+            i -= 1
+        if i < 0:
+            break
+        idx[i] += 1
+        for j in range(i + 1, 6):
+            idx[j] = idx[j - 1] + 1
+    if facets < 7:
+        return -1.0
+    return max(0.0, best)
+
+
 def _positive_hull_quality(w: np.ndarray) -> float:
-    """Q for more than seven wrenches whose hull contains the origin (qhull facets)."""
+    """Q for more than seven wrenches whose hull contains the origin: from the enumerated
+    facets up to ENUMERATED_HULL_MAX wrenches, else (or when that finds too few) qhull's."""
     from scipy.spatial import ConvexHull, QhullError
 
+    if w.shape[0] <= ENUMERATED_HULL_MAX:
+        scale = float(np.max(np.linalg.norm(w, axis=1)))
+        q = _facet_quality(np.ascontiguousarray(w, dtype=np.float64), QUALITY_ZERO_RTOL * scale)
+        if q >= 0.0:
+            return float(q)
     try:
         hull = ConvexHull(w)
     except QhullError:

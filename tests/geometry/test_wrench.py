@@ -336,3 +336,34 @@ def test_free_motion_names_the_rotation_the_translation_or_nothing():
     closed_n = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 1, 0]]
     assert wr.quality(closed_p, closed_n, 1.0, [0.5, 0.5, 0.5]) > 0
     assert free_motion(closed_p, closed_n, 1.0, [0.5, 0.5, 0.5]) is None
+
+
+def test_enumerated_facets_give_qhulls_q_for_eight_to_ten_wrenches():
+    """Up to ENUMERATED_HULL_MAX wrenches Q comes from the facets found by enumeration
+    (wrench._facet_quality), not qhull: the same Q on random sets, on sets with a repeated
+    wrench and on sets with four wrenches on one facet's hyperplane (a facet of more than
+    six vertices)."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(11)
+    kinds = {0: 0, 1: 0, 2: 0}
+    for trial in range(1500):
+        k = int(rng.integers(8, wr.ENUMERATED_HULL_MAX + 1))
+        kind = trial % 3
+        w = rng.normal(size=(k, 6)) * rng.uniform(0.01, 100)
+        if kind == 1:
+            w[-1] = w[0]
+        if kind == 2:
+            u = rng.normal(size=6)
+            u /= np.linalg.norm(u)
+            w[:4] += np.outer(np.abs(w).max() - w[:4] @ u, u)
+        w -= w.mean(axis=0) * rng.uniform(0.8, 1.0)  # the origin inside, or near a facet
+        ref = max(0.0, float(np.min(-ConvexHull(w).equations[:, -1])))
+        if ref <= 0.0:
+            continue
+        scale = float(np.max(np.linalg.norm(w, axis=1)))
+        q = wr._facet_quality(np.ascontiguousarray(w), 1e-12 * scale)
+        assert q >= 0.0 and abs(q - ref) <= 1e-12 * scale, (kind, q, ref)
+        assert abs(quality_of_wrenches(w) - ref) <= 1e-12 * scale
+        kinds[kind] += 1
+    assert min(kinds.values()) > 300
