@@ -2,7 +2,8 @@
 
     python scripts/make_fine_exports.py
 
-block_bores at a 1e-3 mm chord (113,032 triangles) takes 13 s to tessellate, which every
+block_bores at a 1e-3 mm chord (113,032 triangles) takes 13 s to tessellate and bracket_boss
+at 2e-3 mm 3 s, which every
 test run would otherwise pay. The GLB OpenCASCADE writes holds float32 positions, so the
 float32 vertices stored here are its numbers exactly.
 """
@@ -21,7 +22,7 @@ sys.path.insert(0, ROOT)
 from tests.conftest import FINE, fine_file, tessellate_finely  # noqa: E402
 
 #: (corpus STEP, chord, angle) of each fine export the tests use
-EXPORTS = [("block_bores", 1e-3, 0.004)]
+EXPORTS = [("block_bores", 1e-3, 0.004), ("bracket_boss", 2e-3, 0.01)]
 
 
 def main() -> None:
