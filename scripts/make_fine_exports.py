@@ -3,8 +3,8 @@
     python scripts/make_fine_exports.py
 
 block_bores at a 1e-3 mm chord (113,032 triangles) takes 13 s to tessellate and bracket_boss
-at 2e-3 mm 3 s, which every test run would otherwise pay. The GLB OpenCASCADE writes holds float32 positions, so the
-float32 vertices stored here are its numbers exactly.
+at 2e-3 mm 3 s, which every test run would otherwise pay. The GLB OpenCASCADE writes holds
+float32 positions, so the float32 vertices stored here are its numbers exactly.
 """
 
 from __future__ import annotations
