@@ -18,7 +18,7 @@ import numpy as np
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
-from tests.conftest import FINE, fine_file, tessellate_finely  # noqa: E402
+from tests.fine import FINE, fine_file, tessellate_finely  # noqa: E402
 
 #: (corpus STEP, chord, angle) of each fine export the tests use
 EXPORTS = [("block_bores", 1e-3, 0.004), ("bracket_boss", 2e-3, 0.01)]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import os
 
 import numpy as np
@@ -11,10 +10,9 @@ import pytest
 from fixverify.geometry.mesh import part_from_arrays
 from fixverify.shapes import cube, sausage, stl_bytes
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from .fine import CORPUS, ROOT, fine_arrays
+
 SCENES = os.path.join(ROOT, "fixverify", "scenes")
-#: Real CAD exports (scripts/make_corpus.py)
-CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
 #: The corpus files that hold several bodies: refused with the list of them (test_intake)
 CORPUS_ASSEMBLIES = ("two_blocks.step", "assembly_stack_inch.step", "assembly_stack_inch.stl")
 
@@ -76,45 +74,11 @@ def small_cube_stl(tmp_path_factory):
     return str(path)
 
 
-#: Fine tessellations made once (scripts/make_fine_exports.py): OpenCASCADE takes 13 s for
-#: block_bores's at 1e-3 mm, which the tests would otherwise pay on every run
-FINE = os.path.join(ROOT, "tests", "data", "fine")
-
-
-def fine_file(name: str, tol_linear: float, tol_angular: float) -> str:
-    return os.path.join(FINE, f"{name}_{tol_linear:g}_{tol_angular:g}.npz")
-
-
-def tessellate_finely(name: str, tol_linear: float, tol_angular: float):
-    """(vertices, faces) of the corpus STEP ``name`` tessellated by OpenCASCADE at the given
-    chord and angle, as a CAD system writes a fine STL (vertices merged)."""
-    import io
-
-    import cascadio
-    import trimesh
-
-    with open(os.path.join(CORPUS, name + ".step"), "rb") as fh:
-        glb = cascadio.to_glb_bytes(fh.read(), cascadio.FileType.STEP, tol_linear=tol_linear,
-                                    tol_angular=tol_angular, use_parallel=False)
-    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh")
-    m.merge_vertices()
-    return np.asarray(m.vertices), np.asarray(m.faces)
-
-
-@functools.lru_cache(maxsize=None)
-def _fine_tessellation(name: str, tol_linear: float, tol_angular: float):
-    path = fine_file(name, tol_linear, tol_angular)
-    if os.path.exists(path):  # float32 in the GLB, so float32 on disk is exact
-        with np.load(path) as z:
-            return z["vertices"].astype(np.float64), z["faces"].astype(np.int64)
-    return tessellate_finely(name, tol_linear, tol_angular)
-
-
 def fine_tessellation(name: str, tol_linear: float, tol_angular: float):
     """(vertices, faces) of the corpus STEP ``name`` as a CAD system writes a fine STL
     (:func:`tessellate_finely`, from tests/data/fine where it was made once), copies. Made
     once a process: the tests that share block_bores's are one xdist group (FINE_GROUP)."""
-    v, f = _fine_tessellation(name, tol_linear, tol_angular)
+    v, f = fine_arrays(name, tol_linear, tol_angular)
     return v.copy(), f.copy()
 
 

@@ -575,7 +575,7 @@ ENUMERATED_HULL_MAX = 10
 def _hyperplane(d, n) -> bool:
     """The unit normal ``n`` (6,) of the hyperplane spanned by the five edges ``d`` (5, 6)
     (overwritten): Gaussian elimination with complete pivoting, the free unknown set to 1.
-    False when a pivot falls below ``1e-9`` of the largest entry (the edges span no
+    False when a pivot falls below AFFINE_RTOL of the largest entry (the edges span no
     hyperplane)."""
     perm = np.arange(6)
     big = 0.0
@@ -666,13 +666,13 @@ def _facet_quality(w, side_tol):
     return max(0.0, best)
 
 
-def _positive_hull_quality(w: np.ndarray) -> float:
-    """Q for more than seven wrenches whose hull contains the origin: from the enumerated
-    facets up to ENUMERATED_HULL_MAX wrenches, else (or when that finds too few) qhull's."""
+def _positive_hull_quality(w: np.ndarray, scale: float) -> float:
+    """Q for more than seven wrenches whose hull contains the origin (``scale``: the
+    largest wrench norm): from the enumerated facets up to ENUMERATED_HULL_MAX wrenches,
+    else (or when that finds too few) qhull's."""
     from scipy.spatial import ConvexHull, QhullError
 
     if w.shape[0] <= ENUMERATED_HULL_MAX:
-        scale = float(np.max(np.linalg.norm(w, axis=1)))
         q = _facet_quality(np.ascontiguousarray(w, dtype=np.float64), QUALITY_ZERO_RTOL * scale)
         if q >= 0.0:
             return float(q)
@@ -715,7 +715,7 @@ def _signed_quality(w: np.ndarray, scale: float) -> float:
     if d > AFFINE_RTOL * scale:
         return -d
     if w.shape[0] > 7 and _rank6(w):
-        return _positive_hull_quality(w)
+        return _positive_hull_quality(w, scale)
     return -d if d > 0.0 else 0.0
 
 

@@ -470,8 +470,6 @@ class _Clearance:
         call (23 ms of a 25 ms call on bearing_block_colour.step's 22,312 triangles)."""
         import igl
 
-        if not hasattr(igl, "FastWindingNumberBVH"):  # a libigl without the cached hierarchy
-            return igl.fast_winding_number(self.v, self.f, q)
         if self._winding is None:
             self._winding = igl.FastWindingNumberBVH()
             self._winding.init(self.v, self.f)
