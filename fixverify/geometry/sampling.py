@@ -53,7 +53,13 @@ def _below(state, n):
 
 @numba.njit(cache=True, nogil=True)
 def _bfs(neighbors, source, dist, queue):
-    """Hop distances from ``source`` into ``dist`` (all entries must be -1 on entry)."""
+    """Hop distances from ``source`` into ``dist`` (all entries must be -1 on entry);
+    ``queue`` holds at least one more entry than there are triangles.
+
+    Branch-free: every neighbour is written at the queue's tail, and the tail moves on
+    only for a new one (whether a neighbour is new is a coin flip to the branch
+    predictor: a branch cost a quarter of the BFS's time on a 23,000-triangle part).
+    """
     dist[source] = 0
     queue[0] = source
     head = 0
@@ -64,10 +70,11 @@ def _bfs(neighbors, source, dist, queue):
         d1 = dist[t] + 1
         for k in range(3):
             s = neighbors[t, k]
-            if dist[s] < 0:
-                dist[s] = d1
-                queue[tail] = s
-                tail += 1
+            ds = dist[s]
+            new = ds < 0
+            dist[s] = d1 if new else ds
+            queue[tail] = s
+            tail += np.int64(new)
     return tail
 
 
@@ -226,7 +233,7 @@ class SurfaceSampler:
         self._nb = nb
         self.order = order
         n = nb.shape[0]
-        self._queue = np.empty(n, np.int32)
+        self._queue = np.empty(n + 1, np.int32)  # _bfs writes one past the last
         self._rng = np.array([np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64)
         self._current = -1
         self.produced = 0
