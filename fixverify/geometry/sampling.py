@@ -87,8 +87,7 @@ _VISITED = np.int64(1) << np.int64(62)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, out, count,
-             u_first):
+def _advance(neighbors, v_sum, u_min, dist, queue, key, rng, current, out, count, u_first):
     """Append ``count`` samples to ``out``; ``current`` is the newest sample so far.
 
     All arrays are the sampler's state, updated in place; ``dist`` is all -1 between
@@ -96,23 +95,25 @@ def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, o
     then one branch-free linear pass that folds the distances into V and U, resets
     ``dist`` and builds the key of every triangle ((U, V) when ``u_first``, else (V, U);
     visited ones pushed far below any other), then the largest key; ties are resolved
-    uniformly at random by counting them and drawing one.
+    uniformly at random by counting them and drawing one. The visited triangles are those
+    of U = 0 (only a sample is at no distance from a sample): no flag to read.
     """
     n = neighbors.shape[0]
     for step in range(count):
         _bfs(neighbors, current, dist, queue)
         best = np.int64(-(np.int64(1) << np.int64(62)))
         for i in range(n):
-            d = np.int64(dist[i])
+            d = dist[i]
             dist[i] = -1
             v = v_sum[i] + d
             v_sum[i] = v
-            u = min(u_min[i], d)
-            u_min[i] = u
+            u32 = min(u_min[i], d)
+            u_min[i] = u32
+            u = np.int64(u32)
             if u_first:
-                k = ((u << _V_BITS) | v) - visited[i] * _VISITED
+                k = ((u << _V_BITS) | v) - np.int64(u32 == 0) * _VISITED
             else:
-                k = ((v << _U_BITS) | u) - visited[i] * _VISITED
+                k = ((v << _U_BITS) | u) - np.int64(u32 == 0) * _VISITED
             key[i] = k
             best = max(best, k)
         if best < 0:
@@ -128,7 +129,6 @@ def _advance(neighbors, v_sum, u_min, visited, dist, queue, key, rng, current, o
                     chosen = i
                     break
                 pick -= 1
-        visited[chosen] = 1
         out[step] = chosen
         current = chosen
     return current
@@ -244,8 +244,7 @@ class SurfaceSampler:
             self._start = np.zeros(n + 2, np.int32)
         else:
             self._v = np.zeros(n, np.int64)
-            self._u = np.full(n, _U_INF, np.int64)
-            self._visited = np.zeros(n, np.int64)
+            self._u = np.full(n, _U_INF, np.int32)
             self._key = np.empty(n, np.int64)
             self._dist = np.full(n, -1, np.int32)
 
@@ -268,15 +267,13 @@ class SurfaceSampler:
             if self.order == "fps":
                 _fps_init(self._nb, first, self._u, self._order, self._pos, self._start,
                           self._queue)
-            else:
-                self._visited[first] = 1
         if k > start:
             if self.order == "fps":
                 _fps_advance(self._nb, self._u, self._order, self._pos, self._start,
                              self._queue, self._rng, out[start:], k - start)
             else:
                 self._current = _advance(
-                    self._nb, self._v, self._u, self._visited, self._dist, self._queue,
+                    self._nb, self._v, self._u, self._dist, self._queue,
                     self._key, self._rng, self._current, out[start:], k - start,
                     self.order == "farthest",
                 )

@@ -80,7 +80,7 @@ def test_octahedron_worked_by_hand():
     np.testing.assert_array_equal(s._v, d)  # V and U so far: distances from the first
     third = s.take(1)[0]  # chosen with V = d(a) + d(abar), U = min of the two
     np.testing.assert_array_equal(s._v, d + bfs(nb, second))
-    rest = ~s._visited.astype(bool)
+    rest = s._u != 0  # every triangle but the samples BFS'd from (U = 0: first, second)
     rest[third] = True
     assert set(s._v[rest].tolist()) == {3}
     assert set(s._u[rest].tolist()) == {1}
