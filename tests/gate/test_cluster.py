@@ -39,13 +39,15 @@ def cluster(tmp_path_factory):
     sfile = str(folder / "scheduler.json")
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    # each in its own process group, so that a nanny and the worker it spawned go together
+    quiet = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                 start_new_session=True)
     procs = [subprocess.Popen(dask + ["--scheduler-file", sfile, "--port", "0", "--no-dashboard"],
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+                              **quiet)]
     for _ in range(2):
         procs.append(subprocess.Popen(
             [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", sfile,
-             "--nthreads", "1", "--no-dashboard"], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+             "--nthreads", "1", "--no-dashboard"], **quiet))
     try:
         deadline = time.time() + 60
         while not os.path.exists(sfile) and time.time() < deadline:
@@ -55,13 +57,14 @@ def cluster(tmp_path_factory):
         yield sfile, client
         client.close()
     finally:
-        for p in procs[::-1]:
-            p.terminate()
+        # killed, not asked to close: a worker that has run the gate took 8 s to stop
+        # after a SIGTERM, and nothing of theirs outlives the tests
         for p in procs:
             try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait()
 
 
 @pytest.mark.slow
