@@ -3,6 +3,7 @@ bounded remeshing that keeps the shape, unit-free results, STEP faces and units.
 
 from __future__ import annotations
 
+import functools
 import os
 import warnings
 
@@ -148,14 +149,20 @@ def test_float32_jittered_duplicates_load_like_the_clean_export(tmp_path):
     assert MIN_TRIANGLES <= _load(str(path), units="mm").triangle_count <= MAX_TRIANGLES
 
 
+#: the two tests of the dense block run on one worker, which bisects it once (3.6 s)
+DENSE_GROUP = pytest.mark.xdist_group("dense_block")
+
+
+@functools.cache
 def _dense_block():
     """The machined block's CAD export bisected to ~318k triangles: an over-fine export
-    with exactly flat faces."""
+    with exactly flat faces (the arrays are shared: do not write to them)."""
     from fixverify.geometry.remesh import bisect_to_area
 
     m = trimesh.load(os.path.join(CORPUS, "block_bores.stl"), force="mesh")
     v, f, _ = bisect_to_area(m.vertices, m.faces, m.area / 200_000)
     assert len(f) > 300_000
+    v.flags.writeable = f.flags.writeable = False
     return m, v, f
 
 
@@ -177,6 +184,7 @@ def _decimated_well(r, v, f, size):
 
 
 @pytest.mark.slow
+@DENSE_GROUP
 def test_dense_scan_like_mesh_is_decimated_into_bounds_and_onto_the_scan():
     # a 300k-triangle scan of the machined block: vertices of the dense export moved along
     # their normals by seeded noise of 2e-5 of the size (at most 9.5e-5 of it)
@@ -194,6 +202,7 @@ def test_dense_scan_like_mesh_is_decimated_into_bounds_and_onto_the_scan():
 
 
 @pytest.mark.slow
+@DENSE_GROUP
 def test_dense_export_is_decimated_with_its_flat_faces_flat():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
