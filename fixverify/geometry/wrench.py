@@ -43,6 +43,7 @@ __all__ = [
     "free_motion",
     "quality",
     "quality_capped",
+    "qualities_of_sets",
     "quality_of_wrenches",
 ]
 
@@ -701,22 +702,63 @@ def quality_of_wrenches(wrenches) -> float:
     w = _as_array(wrenches, (6,), "wrenches")
     if w.shape[0] == 0:
         raise ValueError("wrenches must contain at least one wrench, got shape (0, 6)")
-    w = np.ascontiguousarray(w)
-    scale = float(np.max(np.linalg.norm(w, axis=1)))
-    q = _signed_quality(w, scale)
-    return 0.0 if abs(q) <= QUALITY_ZERO_RTOL * scale else q
+    return float(qualities_of_sets(w[None])[0])
 
 
-def _signed_quality(w: np.ndarray, scale: float) -> float:
-    if w.shape[0] == 7:
-        return float(_quality7(w))
+@numba.njit(cache=True, nogil=True)
+def _min_norm_batch(sets, out):
+    """Distance from the origin to the hull of each set: ``sets`` (m, k, 6) -> ``out``."""
     x = np.empty(6)
-    d = float(_min_norm_point(w, x))
-    if d > AFFINE_RTOL * scale:
-        return -d
-    if w.shape[0] > 7 and _rank6(w):
-        return _positive_hull_quality(w, scale)
-    return -d if d > 0.0 else 0.0
+    for i in range(sets.shape[0]):
+        out[i] = _min_norm_point(sets[i], x)
+
+
+def qualities_of_sets(sets) -> np.ndarray:
+    """:func:`quality_of_wrenches` of each of many sets of as many wrenches, in one call.
+
+    The same numbers as one call a set, without its per-call cost (a layout asks Q of
+    some 20,000 sets of eight or nine wrenches a plan).
+
+    Parameters
+    ----------
+    sets : (m, k, 6) float
+        m sets of k >= 1 wrenches.
+
+    Returns
+    -------
+    (m,) float
+        Q of each set.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fixverify.geometry.wrench import qualities_of_sets, quality_of_wrenches
+    >>> rng = np.random.default_rng(0)
+    >>> sets = rng.normal(size=(5, 8, 6))
+    >>> bool(np.all(qualities_of_sets(sets) == [quality_of_wrenches(w) for w in sets]))
+    True
+    """
+    w = np.asarray(sets, dtype=np.float64)
+    if w.ndim != 3 or w.shape[2] != 6 or w.shape[1] == 0:
+        raise ValueError(f"sets must have shape (m, k, 6) with k >= 1, got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("sets contain NaN or infinite values")
+    w = np.ascontiguousarray(w)
+    m, k = w.shape[:2]
+    scale = np.max(np.linalg.norm(w, axis=2), axis=1)
+    q = np.empty(m)
+    if k == 7:
+        _quality7_batch(w, q)
+    else:
+        d = np.empty(m)
+        _min_norm_batch(w, d)
+        q = np.where(d > 0.0, -d, 0.0)
+        on = np.nonzero(d <= AFFINE_RTOL * scale)[0]  # the origin on or in the hull
+        if k > 7 and len(on):
+            s = np.linalg.svd(w[on], compute_uv=False)
+            for i in on[s[:, 5] >= ZONOTOPE_RANK_RTOL * s[:, 0]]:
+                q[i] = _positive_hull_quality(w[i], float(scale[i]))
+    return np.where(np.abs(q) <= QUALITY_ZERO_RTOL * scale, 0.0, q)
 
 
 def escape_wrench(wrenches) -> np.ndarray | None:

@@ -431,40 +431,26 @@ def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue
     return [tower, arm, hanger]
 
 
-class _Clearance:
-    """How near a set of pieces comes to the part (module doc): the part's points and
-    exact signed distance, built once per part."""
+class _Surface:
+    """The part as the clearance tests query it: its points (vertices and barycentres),
+    igl's AABB tree and winding-number hierarchy of its triangles, a k-d tree of its
+    points. Built once per part (:func:`_surface_of`): a buildable plan asks about the
+    same part from some ten layouts and poses, and the AABB tree alone took 0.22 s of a
+    call on cam_spline.step."""
 
-    def __init__(self, part: Part, pins: list[_Pin], cat: Catalogue):
+    def __init__(self, part: Part):
         import igl
 
-        self.part, self.cat = part, cat
         self.points = _part_points(part)
         self.v = np.ascontiguousarray(part.vertices)
         self.f = np.ascontiguousarray(part.faces, dtype=np.int64)
         self.tree = igl.AABB()
         self.tree.init(self.v, self.f)
-        self.pins = {p.name: p for p in pins}
-        self.spacing = SAMPLE_SPACING * part.size
-        self._seen: dict = {}  # id -> (piece, its measure): the piece kept, so its id stays its
-        self._winding = None  # igl's winding-number hierarchy of the part, built at first use
+        self.box = (self.v.min(axis=0), self.v.max(axis=0))
+        self._winding = None  # built at first use
+        self._kdtree = None
 
-    def signed(self, s: np.ndarray) -> np.ndarray:
-        """(n,) signed distance of points ``s`` to the part's surface, negative inside:
-        the distance from the AABB tree built once; the side from the closest triangle's
-        normal, and from the winding number wherever that says inside or the point is
-        within twice the clearance of the surface (beside an edge the closest triangle's
-        side can be wrong; the winding number is exact, and its hierarchy is built once)."""
-        d2, tri, closest = self.tree.squared_distance(self.v, self.f, np.ascontiguousarray(s))
-        d = np.sqrt(np.asarray(d2))
-        outward = -self.part.normals[np.asarray(tri, dtype=np.int64)]
-        inside = np.einsum("ij,ij->i", s - np.asarray(closest), outward) < 0
-        check = inside | (d < 2 * self.cat.clearance)
-        if check.any():
-            inside[check] = self._winding_numbers(np.ascontiguousarray(s[check])) > 0.5
-        return np.where(inside, -d, d)
-
-    def _winding_numbers(self, q: np.ndarray) -> np.ndarray:
+    def winding_numbers(self, q: np.ndarray) -> np.ndarray:
         """igl's fast winding numbers at ``q``, from its hierarchy of the part built once:
         the same numbers as ``igl.fast_winding_number``, which builds it again at every
         call (23 ms of a 25 ms call on bearing_block_colour.step's 22,312 triangles)."""
@@ -474,6 +460,60 @@ class _Clearance:
             self._winding = igl.FastWindingNumberBVH()
             self._winding.init(self.v, self.f)
         return self._winding.winding_number(q)
+
+    @property
+    def kdtree(self):
+        from scipy.spatial import cKDTree
+
+        if self._kdtree is None:
+            self._kdtree = cKDTree(self.points)
+        return self._kdtree
+
+
+#: the parts whose :class:`_Surface` was built last, by identity (parts are immutable),
+#: each with its part so that the id stays its own
+_SURFACES: dict = {}
+_SURFACES_KEPT = 2
+
+
+def _surface_of(part: Part) -> _Surface:
+    kept = _SURFACES.get(id(part))
+    if kept is not None and kept[0] is part:
+        return kept[1]
+    surface = _Surface(part)
+    while len(_SURFACES) >= _SURFACES_KEPT:
+        _SURFACES.pop(next(iter(_SURFACES)))
+    _SURFACES[id(part)] = (part, surface)
+    return surface
+
+
+class _Clearance:
+    """How near a set of pieces comes to the part (module doc): the part's points and
+    exact signed distance (its :class:`_Surface`, built once per part)."""
+
+    def __init__(self, part: Part, pins: list[_Pin], cat: Catalogue):
+        self.part, self.cat = part, cat
+        self.surface = _surface_of(part)
+        self.points = self.surface.points
+        self.pins = {p.name: p for p in pins}
+        self.spacing = SAMPLE_SPACING * part.size
+        self._seen: dict = {}  # id -> (piece, its measure): the piece kept, so its id stays its
+
+    def signed(self, s: np.ndarray) -> np.ndarray:
+        """(n,) signed distance of points ``s`` to the part's surface, negative inside:
+        the distance from the AABB tree; the side from the closest triangle's normal, and
+        from the winding number wherever that says inside or the point is within twice
+        the clearance of the surface (beside an edge the closest triangle's side can be
+        wrong; the winding number is exact)."""
+        surface = self.surface
+        d2, tri, closest = surface.tree.squared_distance(surface.v, surface.f, np.ascontiguousarray(s))
+        d = np.sqrt(np.asarray(d2))
+        outward = -self.part.normals[np.asarray(tri, dtype=np.int64)]
+        inside = np.einsum("ij,ij->i", s - np.asarray(closest), outward) < 0
+        check = inside | (d < 2 * self.cat.clearance)
+        if check.any():
+            inside[check] = surface.winding_numbers(np.ascontiguousarray(s[check])) > 0.5
+        return np.where(inside, -d, d)
 
     def of(self, piece: Piece) -> tuple[float, int]:
         """(least signed distance of its samples to the part, part points inside it);
@@ -521,7 +561,7 @@ def pins_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndar
                           p.radius if p.radius > 0 else POINT_PIN_SHARE * cat.support_width)
         x = piece.samples(gauge.spacing)
         chunks.append(x[(x - p.start) @ p.axis > cat.clearance + 0.05 * p.radius])
-    return _least(gauge, chunks) >= cat.clearance
+    return _keeps_clearance(gauge, chunks)
 
 
 def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.ndarray,
@@ -532,8 +572,6 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
     (held by an arm, whose way is chosen in the build) counts as clear. The planner's test
     of where a buildable plan's locators can stand, sampled at 3 times the build's
     spacing; the build checks the fixture exactly."""
-    from scipy.spatial import cKDTree
-
     cat = catalogue or Catalogue.read()
     up = np.asarray(up, dtype=np.float64)
     frame = plate_frame(up)
@@ -554,13 +592,13 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
             pieces.append(piece)
     if not pieces:
         return ok
-    least = _least(gauge, [p.samples(3 * gauge.spacing) for p in pieces])
-    tree = cKDTree(gauge.points)
-    for i, piece, d in zip(owners, pieces, least):
+    keeps = _keeps_clearance(gauge, [p.samples(3 * gauge.spacing) for p in pieces])
+    tree = gauge.surface.kdtree
+    for i, piece, keep in zip(owners, pieces, keeps):
         if not ok[i]:
             continue
         near = tree.query_ball_point(piece.centre, float(np.linalg.norm(piece.half)))
-        if d < cat.clearance or (near and piece.contains(gauge.points[near]).any()):
+        if not keep or (near and piece.contains(gauge.points[near]).any()):
             ok[i] = False
     return ok
 
@@ -571,13 +609,22 @@ def _contact_pins(tips, normals, radii) -> list[_Pin]:
             for i, (t, nv, r) in enumerate(zip(tips, normals, radii))]
 
 
-def _least(gauge: _Clearance, chunks: list[np.ndarray]) -> np.ndarray:
-    """(len(chunks),) the least signed distance to the part of each chunk of points (inf
-    for an empty one), from one query for them all."""
-    d = gauge.signed(np.vstack(chunks)) if any(len(c) for c in chunks) else np.zeros(0)
+def _keeps_clearance(gauge: _Clearance, chunks: list[np.ndarray]) -> np.ndarray:
+    """(len(chunks),) bool: every point of the chunk is at least the kit's clearance from
+    the part (outside it), from one signed-distance query for them all. Points farther
+    than the clearance from the part's bounding box are left out of the query: they are
+    farther than that from the part too (the posts under a part: 1.7 million points, 3.3 s
+    of the queries, in a buildable plan of cam_spline.step)."""
+    clearance = gauge.cat.clearance
+    lo, hi = gauge.surface.box
+    x = np.vstack(chunks) if chunks else np.zeros((0, 3))
+    near = np.all((x > lo - clearance) & (x < hi + clearance), axis=1)
+    d = np.full(len(x), np.inf)
+    if near.any():
+        d[near] = gauge.signed(x[near])
     ends = np.cumsum([len(c) for c in chunks])
-    return np.array([float(np.min(d[e - len(c):e])) if len(c) else np.inf
-                     for c, e in zip(chunks, ends)])
+    return np.array([not (len(c) and float(np.min(d[e - len(c):e])) < clearance)
+                     for c, e in zip(chunks, ends)], dtype=bool)
 
 
 def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gauge: _Clearance):

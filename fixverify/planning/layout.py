@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.holes import Hole, HolePin, default_across, hole_pin
-from ..geometry.wrench import contact_wrenches, quality_of_wrenches
+from ..geometry.wrench import contact_wrenches, qualities_of_sets, quality_of_wrenches
 from ..tolerances import EQUAL_Q_RTOL
 from .pins import spaced
 
@@ -196,7 +196,9 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
         return slots[i]
 
     def best(base, cand):
-        q = np.array([quality_of_wrenches(np.vstack([fixed, wall[base + [int(t)]]])) for t in cand])
+        head = np.vstack([fixed, wall[base]])
+        q = qualities_of_sets(np.concatenate(
+            [np.broadcast_to(head, (len(cand),) + head.shape), wall[cand][:, None, :]], axis=1))
         scale = max(1e-300, float(np.max(np.abs(q))))
         k = int(np.argmax(np.round(q / (scale * EQUAL_Q_RTOL))))
         return int(cand[k]), float(q[k])
