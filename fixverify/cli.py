@@ -376,8 +376,10 @@ def _verify_kwargs(a) -> dict:
                 announce=_decomposing(a))
 
 
-def print_report(r, out=sys.stdout) -> None:
-    """The report as a table: one line per check, then the notes and the verdict."""
+def print_report(r, out=None) -> None:
+    """The report as a table: one line per check, then the notes and the verdict; to
+    ``out``, by default the ``sys.stdout`` of the time of the call (a redirected one too)."""
+    out = sys.stdout if out is None else out
     for c in r.checks:
         mark = {"pass": "", "fail": "  << FAIL", "skip": ""}[c.status]
         print(f"{c.name:10s}{c.line}{mark}", file=out)

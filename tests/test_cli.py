@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,8 +18,22 @@ from .conftest import write_stl
 
 
 def run_cli(*args):
+    """The command in a fresh process, as a shell runs it."""
     return subprocess.run([sys.executable, "-m", "fixverify.cli", *args], capture_output=True,
                           text=True, timeout=300)
+
+
+def cli(capsys, *args):
+    """The command's ``main`` in this process (argparse's exits caught): the exit code,
+    stdout and stderr a shell gets, without a new interpreter's 1-2 s of imports. The
+    bad-mesh and build tests run the real process."""
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return SimpleNamespace(returncode=code, stdout=out, stderr=err)
 
 
 def test_plan_writes_file_and_json(small_cube_stl, tmp_path, capsys):
@@ -62,22 +77,22 @@ def test_bad_mesh_exit_2_one_line_no_output(tmp_path, make, message):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".fixverify-")]
 
 
-def test_usage_error_exit_2_one_line(small_cube_stl):
-    r = run_cli("plan", small_cube_stl, "--mode", "nonsense")
+def test_usage_error_exit_2_one_line(small_cube_stl, capsys):
+    r = cli(capsys, "plan", small_cube_stl, "--mode", "nonsense")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    r = run_cli("plan", small_cube_stl, "--lam", "-3")
+    r = cli(capsys, "plan", small_cube_stl, "--lam", "-3")
     assert r.returncode == 2 and "lam" in r.stderr
 
 
-def test_output_folder_missing_exit_2(small_cube_stl, tmp_path):
-    r = run_cli("plan", small_cube_stl, "-o", str(tmp_path / "no" / "such" / "p.json"))
+def test_output_folder_missing_exit_2(small_cube_stl, tmp_path, capsys):
+    r = cli(capsys, "plan", small_cube_stl, "-o", str(tmp_path / "no" / "such" / "p.json"))
     assert r.returncode == 2 and "does not exist" in r.stderr
 
 
-def test_verify_bad_plan_exit_2(tmp_path):
+def test_verify_bad_plan_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "fixverify.plan/1", "mesh": {}')
-    r = run_cli("verify", str(bad))
+    r = cli(capsys, "verify", str(bad))
     assert r.returncode == 2 and "not valid JSON" in r.stderr and "Traceback" not in r.stderr
 
 
@@ -97,10 +112,10 @@ BLOCK_FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__f
                              "fixverify", "scenes", "block_fixture.toml")
 
 
-def test_verify_fixture_exit_codes_and_json(tmp_path):
+def test_verify_fixture_exit_codes_and_json(tmp_path, capsys):
     out = tmp_path / "r.json"
-    r = run_cli("verify", "--fixture", BLOCK_FIXTURE, "--trials", "2", "-q", "--locator-tolerance",
-                "0.05", "-o", str(out))
+    r = cli(capsys, "verify", "--fixture", BLOCK_FIXTURE, "--trials", "2", "-q", "--locator-tolerance",
+            "0.05", "-o", str(out))
     assert r.returncode == 0, r.stdout + r.stderr
     for name in ("closure", "buildable", "rigid", "controls", "accuracy"):
         assert any(line.startswith(name) for line in r.stdout.splitlines()), name
@@ -108,40 +123,40 @@ def test_verify_fixture_exit_codes_and_json(tmp_path):
     assert doc["verdict"] == "PASS" and doc["accuracy"]["locators"][0] == "A1"
     assert doc["accuracy"]["worst_displacement"] == pytest.approx(
         0.05 * doc["accuracy"]["worst_displacement_per_unit"])
-    r = run_cli("verify", "--fixture", BLOCK_FIXTURE.replace(".toml", "_misplaced.toml"),
-                "--trials", "1", "-q")
+    r = cli(capsys, "verify", "--fixture", BLOCK_FIXTURE.replace(".toml", "_misplaced.toml"),
+            "--trials", "1", "-q")
     assert r.returncode == 1 and "'B2'" in r.stdout
 
 
-def test_verify_fixture_bad_input_exit_2(tmp_path):
+def test_verify_fixture_bad_input_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(open(BLOCK_FIXTURE).read().replace("point = [38.0, 0.0, 8.0]",
                                                       "point = [38.0, -9.0, 8.0]"))
-    r = run_cli("verify", "--fixture", str(bad), "-q")  # its mesh, block.stl, is not beside it
+    r = cli(capsys, "verify", "--fixture", str(bad), "-q")  # its mesh, block.stl, is not beside it
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     scenes = os.path.dirname(BLOCK_FIXTURE)
-    r = run_cli("verify", "--fixture", str(bad), os.path.join(scenes, "block.stl"), "-q")
+    r = cli(capsys, "verify", "--fixture", str(bad), os.path.join(scenes, "block.stl"), "-q")
     assert r.returncode == 2 and "locator 'B1' is 9 mm from the part's surface" in r.stderr
     assert "Traceback" not in r.stderr
-    r = run_cli("verify", "-q")
+    r = cli(capsys, "verify", "-q")
     assert r.returncode == 2 and "--fixture" in r.stderr
 
 
-def test_plan_fixture_out_then_verify_it(small_cube_stl, tmp_path):
+def test_plan_fixture_out_then_verify_it(small_cube_stl, tmp_path, capsys):
     fx = tmp_path / "fx.toml"
     assert main(["plan", small_cube_stl, "-q", "--max-visits", "2000", "--fixture-out", str(fx)]) == 0
     text = fx.read_text()
     assert text.startswith('format = "fixverify.fixture/1"') and text.count("[[locator]]") == 7
     assert text.count('role = "clamp"') == 1
-    r = run_cli("verify", "--fixture", str(fx), "--trials", "2", "-q", "--json")
+    r = cli(capsys, "verify", "--fixture", str(fx), "--trials", "2", "-q", "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["verdict"] == "PASS"
 
 
-def test_plan_objective_options(small_cube_stl):
-    r = run_cli("plan", small_cube_stl, "--objective", "bounded", "-q")
+def test_plan_objective_options(small_cube_stl, capsys):
+    r = cli(capsys, "plan", small_cube_stl, "--objective", "bounded", "-q")
     assert r.returncode == 2 and "max_displacement" in r.stderr
-    r = run_cli("plan", small_cube_stl, "--objective", "bounded", "--max-displacement", "-1", "-q")
+    r = cli(capsys, "plan", small_cube_stl, "--objective", "bounded", "--max-displacement", "-1", "-q")
     assert r.returncode == 2 and "positive" in r.stderr
 
 
@@ -150,11 +165,11 @@ def test_plan_contacts_option(small_cube_stl, tmp_path, capsys):
     assert main(["plan", small_cube_stl, "--contacts", "9", "-o", str(out), "--json", "-q",
                  "--max-visits", "300", "--kicks", "0"]) == 0
     assert len(json.loads(out.read_text())["contacts"]) == 9
-    r = run_cli("plan", small_cube_stl, "--contacts", "5", "-q")
+    r = cli(capsys, "plan", small_cube_stl, "--contacts", "5", "-q")
     assert r.returncode == 2 and "contacts=5" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_build_writes_the_toolmakers_files_and_says_how_the_part_loads(tmp_path):
+def test_build_writes_the_toolmakers_files_and_says_how_the_part_loads(tmp_path, capsys):
     out = tmp_path / "built"
     r = run_cli("build", BLOCK_FIXTURE, "-o", str(out), "--no-verify", "-q")
     assert r.returncode == 0, r.stdout + r.stderr
@@ -168,7 +183,7 @@ def test_build_writes_the_toolmakers_files_and_says_how_the_part_loads(tmp_path)
     assert doc["unit"] == "mm" and doc["interferences"] == [] and doc["loading_direction"] == [0.0, 0.0, 1.0]
     bad = tmp_path / "kit.toml"
     bad.write_text('format = "fixverify.catalogue/1"\n[plate]\nthickness = 0\n')
-    r = run_cli("build", BLOCK_FIXTURE, "-o", str(tmp_path / "x"), "--catalogue", str(bad), "-q")
+    r = cli(capsys, "build", BLOCK_FIXTURE, "-o", str(tmp_path / "x"), "--catalogue", str(bad), "-q")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "[plate] thickness = 0; give a positive number of mm" in r.stderr
     assert not (tmp_path / "x").exists()  # nothing half-written
