@@ -118,3 +118,21 @@ def first_hit_every_triangle(part, origin, direction, det_tol: float) -> float:
     t = inv * np.einsum("ij,ij->i", e2, q)
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > det_tol)
     return float(t[hit].min()) if hit.any() else float("inf")
+
+
+def cli(capsys, *args):
+    """``fixverify ARGS`` through its ``main`` in this process (argparse's exits caught):
+    the exit code, stdout and stderr a shell gets, without a new interpreter's 1-2 s of
+    imports. tests/test_cli.py's bad-mesh and build tests, and test_robustness, run the
+    real process."""
+    from types import SimpleNamespace
+
+    from fixverify.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return SimpleNamespace(returncode=code, stdout=out, stderr=err)

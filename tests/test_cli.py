@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,26 +13,13 @@ import pytest
 from fixverify.cli import main
 from fixverify.shapes import cube
 
-from .conftest import write_stl
+from .conftest import cli, write_stl
 
 
 def run_cli(*args):
     """The command in a fresh process, as a shell runs it."""
     return subprocess.run([sys.executable, "-m", "fixverify.cli", *args], capture_output=True,
                           text=True, timeout=300)
-
-
-def cli(capsys, *args):
-    """The command's ``main`` in this process (argparse's exits caught): the exit code,
-    stdout and stderr a shell gets, without a new interpreter's 1-2 s of imports. The
-    bad-mesh and build tests run the real process."""
-    capsys.readouterr()
-    try:
-        code = main(list(args))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return SimpleNamespace(returncode=code, stdout=out, stderr=err)
 
 
 def test_plan_writes_file_and_json(small_cube_stl, tmp_path, capsys):
