@@ -57,8 +57,10 @@ def _bfs(neighbors, source, dist, queue):
     ``queue`` holds at least one more entry than there are triangles.
 
     Branch-free: every neighbour is written at the queue's tail, and the tail moves on
-    only for a new one (whether a neighbour is new is a coin flip to the branch
-    predictor: a branch cost a quarter of the BFS's time on a 23,000-triangle part).
+    only for a new one. Whether a neighbour is new is a coin flip to the branch predictor
+    on most meshes: this took 0.6-0.7 of :func:`_bfs_branching`'s time in paper-mode plans
+    of four corpus parts, but 1.4 of it on the bundled cube, whose regular numbering the
+    predictor learns (:func:`_pick_bfs` times both).
     """
     dist[source] = 0
     queue[0] = source
@@ -78,6 +80,53 @@ def _bfs(neighbors, source, dist, queue):
     return tail
 
 
+@numba.njit(cache=True, nogil=True)
+def _bfs_branching(neighbors, source, dist, queue):
+    """:func:`_bfs` with a branch on whether a neighbour is new: the same distances."""
+    dist[source] = 0
+    queue[0] = source
+    head = 0
+    tail = 1
+    while head < tail:
+        t = queue[head]
+        head += 1
+        d1 = dist[t] + 1
+        for k in range(3):
+            s = neighbors[t, k]
+            if dist[s] < 0:
+                dist[s] = d1
+                queue[tail] = s
+                tail += 1
+    return tail
+
+
+#: meshes smaller than this use :func:`_bfs` without timing the two
+_PICK_BFS_MIN = 4096
+
+
+def _pick_bfs(neighbors, queue) -> bool:
+    """Whether :func:`_bfs` (True) or :func:`_bfs_branching` is the faster on this mesh:
+    each timed on searches from five sources spread over the numbering (one source
+    searched again would teach the predictor its branches), the least of two rounds.
+    Only the speed depends on the choice: both give the same distances, so a plan does
+    not."""
+    import time
+
+    n = neighbors.shape[0]
+    if n < _PICK_BFS_MIN:
+        return True
+    dist = np.full(n, -1, np.int32)
+    best = [np.inf, np.inf]
+    for r in range(2):
+        for k, kernel in enumerate((_bfs, _bfs_branching)):
+            t = time.perf_counter()
+            for i in range(5):
+                kernel(neighbors, (n * (2 * i + r)) // 10, dist, queue)
+                dist[:] = -1
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best[0] <= best[1]
+
+
 #: (V, U) are packed into one int64 key: V < 2**41 and U < 2**21 hold for any mesh this
 #: tool accepts (U <= hop diameter, V <= samples x diameter). ``literal`` puts V above U,
 #: ``farthest`` U above V.
@@ -87,7 +136,8 @@ _VISITED = np.int64(1) << np.int64(62)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _advance(neighbors, v_sum, u_min, dist, queue, key, rng, current, out, count, u_first):
+def _advance(neighbors, v_sum, u_min, dist, queue, key, rng, current, out, count, u_first,
+             branch_free):
     """Append ``count`` samples to ``out``; ``current`` is the newest sample so far.
 
     All arrays are the sampler's state, updated in place; ``dist`` is all -1 between
@@ -96,11 +146,15 @@ def _advance(neighbors, v_sum, u_min, dist, queue, key, rng, current, out, count
     ``dist`` and builds the key of every triangle ((U, V) when ``u_first``, else (V, U);
     visited ones pushed far below any other), then the largest key; ties are resolved
     uniformly at random by counting them and drawing one. The visited triangles are those
-    of U = 0 (only a sample is at no distance from a sample): no flag to read.
+    of U = 0 (only a sample is at no distance from a sample): no flag to read. The BFS is
+    :func:`_bfs` when ``branch_free``, else :func:`_bfs_branching`.
     """
     n = neighbors.shape[0]
     for step in range(count):
-        _bfs(neighbors, current, dist, queue)
+        if branch_free:
+            _bfs(neighbors, current, dist, queue)
+        else:
+            _bfs_branching(neighbors, current, dist, queue)
         best = np.int64(-(np.int64(1) << np.int64(62)))
         for i in range(n):
             d = dist[i]
@@ -247,6 +301,7 @@ class SurfaceSampler:
             self._u = np.full(n, _U_INF, np.int32)
             self._key = np.empty(n, np.int64)
             self._dist = np.full(n, -1, np.int32)
+            self._branch_free = None  # which BFS: timed at the first step (_pick_bfs)
 
     @property
     def size(self) -> int:
@@ -272,10 +327,12 @@ class SurfaceSampler:
                 _fps_advance(self._nb, self._u, self._order, self._pos, self._start,
                              self._queue, self._rng, out[start:], k - start)
             else:
+                if self._branch_free is None:
+                    self._branch_free = _pick_bfs(self._nb, self._queue)
                 self._current = _advance(
                     self._nb, self._v, self._u, self._dist, self._queue,
                     self._key, self._rng, self._current, out[start:], k - start,
-                    self.order == "farthest",
+                    self.order == "farthest", self._branch_free,
                 )
         self.produced += k
         return out

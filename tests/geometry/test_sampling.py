@@ -186,3 +186,26 @@ def test_random_baseline_is_a_seeded_permutation(small_cube):
     r = random_sequence(small_cube, seed=3)
     assert sorted(r.tolist()) == list(range(small_cube.triangle_count))
     np.testing.assert_array_equal(r, random_sequence(small_cube, seed=3))
+
+
+@pytest.mark.parametrize("order", ["farthest", "literal"])
+def test_either_bfs_gives_the_same_sequence(order):
+    # the sampler times a branch-free BFS against a branching one and keeps the faster
+    # (_pick_bfs): the distances, and so the sequence, must not depend on which it keeps
+    from fixverify.geometry.sampling import _bfs, _bfs_branching
+
+    part = part_from_arrays(*cube(10))  # remeshed: 21,168 triangles, above _PICK_BFS_MIN
+    nb = np.ascontiguousarray(part.neighbors, dtype=np.int32)
+    queue = np.empty(len(nb) + 1, np.int32)
+    for s in (0, len(nb) // 3, len(nb) - 1):
+        a, b = np.full(len(nb), -1, np.int32), np.full(len(nb), -1, np.int32)
+        assert _bfs(nb, s, a, queue) == _bfs_branching(nb, s, b, queue) == len(nb)
+        np.testing.assert_array_equal(a, bfs(nb, s))
+        np.testing.assert_array_equal(b, a)
+    seqs = []
+    for branch_free in (True, False):
+        s = SurfaceSampler(nb, seed=5, order=order)
+        s._branch_free = branch_free
+        seqs.append(np.concatenate([s.take(1), s.take(150), s.take(149)]))
+    np.testing.assert_array_equal(seqs[0], seqs[1])
+    assert len(np.unique(seqs[0])) == 300
