@@ -179,9 +179,9 @@ def test_quality_capped_matches_lp(n):
     done = 0
     while done < 40:
         w = _box_contacts(rng, n)
-        qc, weakest = _capped(w)
         if quality_of_wrenches(w) <= 0:
-            continue
+            continue  # before _capped, which costs C(n, 5) SVDs
+        qc, weakest = _capped(w)
         scale = np.max(np.linalg.norm(w, axis=1))
         # weakest is the perturbation resisted least: the facet is on the other side
         assert abs(_ray(w, -weakest, capped=True) - qc) <= TOL * scale
