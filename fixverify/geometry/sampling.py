@@ -52,15 +52,16 @@ def _below(state, n):
 
 
 @numba.njit(cache=True, nogil=True)
-def _bfs(neighbors, source, dist, queue):
+def _bfs(neighbors, source, dist, queue, branch_free):
     """Hop distances from ``source`` into ``dist`` (all entries must be -1 on entry);
     ``queue`` holds at least one more entry than there are triangles.
 
-    Branch-free: every neighbour is written at the queue's tail, and the tail moves on
-    only for a new one. Whether a neighbour is new is a coin flip to the branch predictor
-    on most meshes: this took 0.6-0.7 of :func:`_bfs_branching`'s time in paper-mode plans
-    of four corpus parts, but 1.4 of it on the bundled cube, whose regular numbering the
-    predictor learns (:func:`_pick_bfs` times both).
+    ``branch_free``: every neighbour is written at the queue's tail, and the tail moves on
+    only for a new one; else a branch on whether it is new. The distances are the same.
+    Whether a neighbour is new is a coin flip to the branch predictor on most meshes: the
+    branch-free search took 0.6-0.7 of the other's time in paper-mode plans of four corpus
+    parts, but 1.4 of it on the bundled cube, whose regular numbering the predictor learns
+    (:func:`_pick_bfs` times both; the flag is loop-invariant, so each is its own loop).
     """
     dist[source] = 0
     queue[0] = source
@@ -73,39 +74,24 @@ def _bfs(neighbors, source, dist, queue):
         for k in range(3):
             s = neighbors[t, k]
             ds = dist[s]
-            new = ds < 0
-            dist[s] = d1 if new else ds
-            queue[tail] = s
-            tail += np.int64(new)
-    return tail
-
-
-@numba.njit(cache=True, nogil=True)
-def _bfs_branching(neighbors, source, dist, queue):
-    """:func:`_bfs` with a branch on whether a neighbour is new: the same distances."""
-    dist[source] = 0
-    queue[0] = source
-    head = 0
-    tail = 1
-    while head < tail:
-        t = queue[head]
-        head += 1
-        d1 = dist[t] + 1
-        for k in range(3):
-            s = neighbors[t, k]
-            if dist[s] < 0:
+            if branch_free:
+                new = ds < 0
+                dist[s] = d1 if new else ds
+                queue[tail] = s
+                tail += np.int64(new)
+            elif ds < 0:
                 dist[s] = d1
                 queue[tail] = s
                 tail += 1
     return tail
 
 
-#: meshes smaller than this use :func:`_bfs` without timing the two
+#: meshes smaller than this search branch-free without timing the two loops
 _PICK_BFS_MIN = 4096
 
 
 def _pick_bfs(neighbors, queue) -> bool:
-    """Whether :func:`_bfs` (True) or :func:`_bfs_branching` is the faster on this mesh:
+    """Whether :func:`_bfs` is the faster branch-free (True) or branching on this mesh:
     each timed on searches from five sources spread over the numbering (one source
     searched again would teach the predictor its branches), the least of two rounds.
     Only the speed depends on the choice: both give the same distances, so a plan does
@@ -118,10 +104,10 @@ def _pick_bfs(neighbors, queue) -> bool:
     dist = np.full(n, -1, np.int32)
     best = [np.inf, np.inf]
     for r in range(2):
-        for k, kernel in enumerate((_bfs, _bfs_branching)):
+        for k, branch_free in enumerate((True, False)):
             t = time.perf_counter()
             for i in range(5):
-                kernel(neighbors, (n * (2 * i + r)) // 10, dist, queue)
+                _bfs(neighbors, (n * (2 * i + r)) // 10, dist, queue, branch_free)
                 dist[:] = -1
             best[k] = min(best[k], time.perf_counter() - t)
     return best[0] <= best[1]
@@ -146,15 +132,12 @@ def _advance(neighbors, v_sum, u_min, dist, queue, key, rng, current, out, count
     ``dist`` and builds the key of every triangle ((U, V) when ``u_first``, else (V, U);
     visited ones pushed far below any other), then the largest key; ties are resolved
     uniformly at random by counting them and drawing one. The visited triangles are those
-    of U = 0 (only a sample is at no distance from a sample): no flag to read. The BFS is
-    :func:`_bfs` when ``branch_free``, else :func:`_bfs_branching`.
+    of U = 0 (only a sample is at no distance from a sample): no flag to read.
+    ``branch_free`` chooses :func:`_bfs`'s loop.
     """
     n = neighbors.shape[0]
     for step in range(count):
-        if branch_free:
-            _bfs(neighbors, current, dist, queue)
-        else:
-            _bfs_branching(neighbors, current, dist, queue)
+        _bfs(neighbors, current, dist, queue, branch_free)
         best = np.int64(-(np.int64(1) << np.int64(62)))
         for i in range(n):
             d = dist[i]
@@ -196,7 +179,7 @@ def _fps_init(neighbors, first, u, order, pos, start, queue):
     n = neighbors.shape[0]
     for i in range(n):
         u[i] = -1
-    _bfs(neighbors, first, u, queue)
+    _bfs(neighbors, first, u, queue, True)
     for k in range(start.shape[0]):
         start[k] = 0
     for i in range(n):

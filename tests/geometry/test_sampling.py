@@ -192,14 +192,14 @@ def test_random_baseline_is_a_seeded_permutation(small_cube):
 def test_either_bfs_gives_the_same_sequence(order):
     # the sampler times a branch-free BFS against a branching one and keeps the faster
     # (_pick_bfs): the distances, and so the sequence, must not depend on which it keeps
-    from fixverify.geometry.sampling import _bfs, _bfs_branching
+    from fixverify.geometry.sampling import _bfs
 
     part = part_from_arrays(*cube(10))  # remeshed: 21,168 triangles, above _PICK_BFS_MIN
     nb = np.ascontiguousarray(part.neighbors, dtype=np.int32)
     queue = np.empty(len(nb) + 1, np.int32)
     for s in (0, len(nb) // 3, len(nb) - 1):
         a, b = np.full(len(nb), -1, np.int32), np.full(len(nb), -1, np.int32)
-        assert _bfs(nb, s, a, queue) == _bfs_branching(nb, s, b, queue) == len(nb)
+        assert _bfs(nb, s, a, queue, True) == _bfs(nb, s, b, queue, False) == len(nb)
         np.testing.assert_array_equal(a, bfs(nb, s))
         np.testing.assert_array_equal(b, a)
     seqs = []
