@@ -15,6 +15,9 @@ from fixverify.planning.files import part_for_plan
 from fixverify.planning.fixture import fixture_from_plan
 from fixverify.planning.hardware import build_fixture
 
+#: one worker runs this module, so that its module fixture (the block's buildable plan) is made once
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 @pytest.fixture(scope="module")
 def block_plan():

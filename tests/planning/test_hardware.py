@@ -15,6 +15,9 @@ from fixverify.planning.hardware import Catalogue, _box, _cylinder, build_fixtur
 
 from ..conftest import ROOT
 
+#: one worker runs this module, so that its module fixture (the plate's build) is made once
+pytestmark = pytest.mark.xdist_group(__name__)
+
 FIXTURES = os.path.join(ROOT, "tests", "data", "fixtures")
 
 

@@ -15,6 +15,9 @@ from fixverify.planning.pins import contactable
 
 from ..conftest import SCENES
 
+#: one worker runs this module, so that its module fixture (the bracket's four plans) is made once
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 @pytest.fixture(scope="module")
 def bracket():

@@ -22,7 +22,9 @@ from ..conftest import ROOT
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
 import browser as chromium  # noqa: E402
 
-pytestmark = pytest.mark.skipif(chromium.missing() is not None, reason=str(chromium.missing()))
+#: one worker runs this module, so that its module fixture (Chromium and the page) is made once
+pytestmark = [pytest.mark.skipif(chromium.missing() is not None, reason=str(chromium.missing())),
+              pytest.mark.xdist_group(__name__)]
 
 
 @pytest.fixture(scope="module")

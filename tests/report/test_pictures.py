@@ -19,6 +19,9 @@ from fixverify.sim.verify import verify
 
 from ..conftest import ROOT, SCENES
 
+#: one worker runs this module, so that its module fixture (the bracket's plan) is made once
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 @pytest.fixture(scope="module")
 def bracket_plan():

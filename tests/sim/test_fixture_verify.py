@@ -17,6 +17,9 @@ from fixverify.sim.verify import Reason, Verdict, _context, as_fixture, verify
 
 from ..conftest import SCENES
 
+#: one worker runs this module, so that its module fixture (the block fixture's report) is made once
+pytestmark = pytest.mark.xdist_group(__name__)
+
 BLOCK = os.path.join(SCENES, "block_fixture.toml")
 TWO_TOP_CLAMPS = """
 [[locator]]
