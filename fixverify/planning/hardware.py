@@ -487,6 +487,11 @@ def _surface_of(part: Part) -> _Surface:
     return surface
 
 
+#: points of a piece first asked their distance by :meth:`_Clearance.least` (its nearest to
+#: the part's box), the bound for the rest
+_LEAST_FIRST = 64
+
+
 class _Clearance:
     """How near a set of pieces comes to the part (module doc): the part's points and
     exact signed distance (its :class:`_Surface`, built once per part)."""
@@ -533,8 +538,23 @@ class _Clearance:
             start = self.cat.clearance + 0.05 * pin.radius
             s = s[(s - pin.start) @ pin.axis > start]
             keep = (self.points - pin.start) @ pin.axis > start
-        d = float(np.min(self.signed(s))) if len(s) else np.inf
+        d = self.least(s) if len(s) else np.inf
         return d, int(piece.contains(self.points[keep]).sum())
+
+    def least(self, s: np.ndarray) -> float:
+        """The least signed distance of points ``s`` (n >= 1) to the part, exactly, without
+        asking it of every point: a point's distance to the part's bounding box is a lower
+        bound of its distance to the part, so once some points give a least distance m,
+        only those nearer the box than m (all inside the box, when m <= 0) can give less.
+        A post's or a tower's samples lie mostly far below or beside the part."""
+        lo, hi = self.surface.box
+        gap = np.linalg.norm(np.maximum(np.maximum(lo - s, s - hi), 0.0), axis=1)
+        first = np.argsort(gap, kind="stable")[:_LEAST_FIRST]
+        m = float(np.min(self.signed(s[first])))
+        rest = np.ones(len(s), bool)
+        rest[first] = False
+        rest &= gap <= max(m, 0.0)
+        return min(m, float(np.min(self.signed(s[rest])))) if rest.any() else m
 
     def clear(self, pieces) -> bool:
         for p in pieces:

@@ -248,3 +248,24 @@ def test_a_designers_up_without_roles_stands_there_and_gets_the_clamps_it_needs(
     np.testing.assert_allclose(b.up, [0, 0, 1])
     u = np.asarray(b.loading)
     assert {k for k, r in enumerate(b.roles) if r == "clamp"} >= {k for k in range(f.count) if f.normals[k] @ u < -1e-6}
+
+
+def test_the_least_distance_of_a_piece_is_every_points_least():
+    # _Clearance.least skips the points whose distance to the part's box exceeds the least
+    # found so far: it must still give the least over all of them, inside the part too
+    from fixverify.planning.hardware import _Clearance
+
+    part = fixverify.load_part(fixverify.bundled("bracket.stl"))
+    gauge = _Clearance(part, [], Catalogue.read())
+    lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
+    rng = np.random.default_rng(0)
+    span = hi - lo
+    for centre, spread in ((lo - 0.3 * span, 0.2), (hi + 0.1 * span, 0.5),
+                           ((lo + hi) / 2, 0.6), (lo + 0.05 * span, 0.05)):
+        s = centre + rng.normal(size=(2000, 3)) * spread * span
+        assert gauge.least(s) == float(np.min(gauge.signed(s)))
+    # under the surface (normals point inward), deeper down the list: the deepest is not
+    # among the first points asked, all at the box's distance 0
+    depth = np.linspace(1e-5, 1e-3, 500)[:, None] * part.size
+    s = np.vstack([part.centroids[:500] + depth * part.normals[:500], hi + 2 * span])
+    assert gauge.least(s) == float(np.min(gauge.signed(s))) < 0
