@@ -129,6 +129,26 @@ def test_degenerate_sets_never_raise_and_are_not_positive():
         assert not a.form_closure and a.quality_capped == 0.0 and a.escape is not None, name
 
 
+def test_qualities_of_sets_are_one_call_a_sets_numbers():
+    # a batch of form-closure, open, on-hull and rank-deficient sets for each size: the
+    # numbers of quality_of_wrenches, set by set, to the bit
+    rng = np.random.default_rng(11)
+    for k in (1, 6, 7, 8, 9, 12):
+        sets = rng.normal(size=(40, k, 6))
+        sets[:10, :, 0] = np.abs(sets[:10, :, 0]) + 0.1  # origin outside the hull
+        sets[10:15, :, 5] = 0.0  # rank 5: no interior
+        sets[15:20] = np.concatenate([sets[15:20, :1], -sets[15:20, :1]] * k, axis=1)[:, :k]
+        got = wr.qualities_of_sets(sets)
+        assert got.shape == (40,)
+        np.testing.assert_array_equal(got, [wr.quality_of_wrenches(w) for w in sets])
+        if k >= 8:
+            assert np.any(got > 0) and np.all(got[:20] <= 0)
+    with pytest.raises(ValueError, match=r"\(m, k, 6\)"):
+        wr.qualities_of_sets(np.zeros((3, 7, 5)))
+    with pytest.raises(ValueError, match="NaN"):
+        wr.qualities_of_sets(np.full((1, 7, 6), np.nan))
+
+
 def _cube_layout():
     """A hand-made form-closure layout on the unit cube (c at the centre).
 
