@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -471,19 +472,22 @@ class _Surface:
 
 
 #: the parts whose :class:`_Surface` was built last, by identity (parts are immutable),
-#: each with its part so that the id stays its own
+#: each with its part so that the id stays its own; a lock, for plans made in threads
 _SURFACES: dict = {}
 _SURFACES_KEPT = 2
+_SURFACES_LOCK = threading.Lock()
 
 
 def _surface_of(part: Part) -> _Surface:
-    kept = _SURFACES.get(id(part))
+    with _SURFACES_LOCK:
+        kept = _SURFACES.get(id(part))
     if kept is not None and kept[0] is part:
         return kept[1]
-    surface = _Surface(part)
-    while len(_SURFACES) >= _SURFACES_KEPT:
-        _SURFACES.pop(next(iter(_SURFACES)))
-    _SURFACES[id(part)] = (part, surface)
+    surface = _Surface(part)  # outside the lock: another part's plan need not wait
+    with _SURFACES_LOCK:
+        while len(_SURFACES) >= _SURFACES_KEPT:
+            _SURFACES.pop(next(iter(_SURFACES)))
+        _SURFACES[id(part)] = (part, surface)
     return surface
 
 
