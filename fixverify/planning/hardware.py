@@ -462,6 +462,12 @@ class _Surface:
             self._winding.init(self.v, self.f)
         return self._winding.winding_number(q)
 
+    def box_gap(self, s: np.ndarray) -> np.ndarray:
+        """(n,) distance of points ``s`` to the part's bounding box (0 inside it): a lower
+        bound of their distance to the part."""
+        lo, hi = self.box
+        return np.linalg.norm(np.maximum(np.maximum(lo - s, s - hi), 0.0), axis=1)
+
     @property
     def kdtree(self):
         from scipy.spatial import cKDTree
@@ -551,8 +557,7 @@ class _Clearance:
         bound of its distance to the part, so once some points give a least distance m,
         only those nearer the box than m (all inside the box, when m <= 0) can give less.
         A post's or a tower's samples lie mostly far below or beside the part."""
-        lo, hi = self.surface.box
-        gap = np.linalg.norm(np.maximum(np.maximum(lo - s, s - hi), 0.0), axis=1)
+        gap = self.surface.box_gap(s)
         first = np.argsort(gap, kind="stable")[:_LEAST_FIRST]
         m = float(np.min(self.signed(s[first])))
         rest = np.ones(len(s), bool)
@@ -640,9 +645,8 @@ def _keeps_clearance(gauge: _Clearance, chunks: list[np.ndarray]) -> np.ndarray:
     farther than that from the part too (the posts under a part: 1.7 million points, 3.3 s
     of the queries, in a buildable plan of cam_spline.step)."""
     clearance = gauge.cat.clearance
-    lo, hi = gauge.surface.box
     x = np.vstack(chunks) if chunks else np.zeros((0, 3))
-    near = np.all((x > lo - clearance) & (x < hi + clearance), axis=1)
+    near = gauge.surface.box_gap(x) < clearance
     d = np.full(len(x), np.inf)
     if near.any():
         d[near] = gauge.signed(x[near])
