@@ -344,16 +344,18 @@ def _add_verify_options(p, seed_flags=("--verify-seed",)) -> None:
 
 
 def _coacd(a):
-    """CoacdOptions from --coacd-threshold / --coacd-seed, or None when neither is given (a
-    plan then verifies on the decomposition it was planned on; otherwise the defaults)."""
-    if a.coacd_threshold is None and a.coacd_seed is None:
+    """CoacdOptions from --coacd-threshold / --coacd-seed / --no-prisms, or None when none is
+    given (a plan then verifies on the decomposition it was planned on; otherwise the
+    defaults)."""
+    if a.coacd_threshold is None and a.coacd_seed is None and not a.no_prisms:
         return None
     from .geometry.decompose import CoacdOptions
 
     default = CoacdOptions()
     return CoacdOptions(
         threshold=default.threshold if a.coacd_threshold is None else a.coacd_threshold,
-        seed=default.seed if a.coacd_seed is None else a.coacd_seed).check()
+        seed=default.seed if a.coacd_seed is None else a.coacd_seed,
+        prisms=not a.no_prisms).check()
 
 
 def _coacd_args(g) -> None:
@@ -365,6 +367,9 @@ def _coacd_args(g) -> None:
                         f"{default.threshold:g}; lower follows the mesh closer)")
     g.add_argument("--coacd-seed", type=int, default=None,
                    help=f"CoACD seed (default: the plan's, else {default.seed})")
+    g.add_argument("--no-prisms", action="store_true",
+                   help="decompose a prismatic part (plate, flange, key: every face across "
+                        "or along one axis) with CoACD too, not into its exact prisms")
 
 
 def _verify_kwargs(a) -> dict:

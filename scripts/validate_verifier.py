@@ -162,7 +162,8 @@ def run_part(job) -> list[dict]:
     """Draw and verify one part's fixtures (a worker process). A verification that runs
     past the timeout is a row of its own (verdict TIMEOUT): the verifier has no time
     budget, and some low-Q fixtures take minutes (tiny Q: stiffened contacts, small steps)."""
-    path, units, kind, count, seed, trials, limit = job
+    path, units, kind, count, seed, trials, limit, *rest = job
+    coacd = rest[0] if rest else None  # CoacdOptions: the default decomposition when None
     warnings.simplefilter("ignore")
     from fixverify import load_part
 
@@ -177,7 +178,7 @@ def run_part(job) -> list[dict]:
                "threshold_slip": None, "failed": "", "placement": ""}
         try:
             r = _verify_within(limit, _fixture(part, pts, nrm, tri), part=part, trials=trials,
-                               seed=i, simulate_always=True)
+                               seed=i, simulate_always=True, coacd=coacd)
         except _Late:
             rows.append({**row, "seconds": time.perf_counter() - t0})
             continue

@@ -38,9 +38,11 @@ def test_plan_scene_check_plans_as_run_does(tmp_path, capsys):
 
     tray = os.path.join(CORPUS, "tray.step")
     out = tmp_path / "p.json"
-    assert main(["plan", tray, "-q", "-o", str(out)]) == 0
+    # on CoACD's pieces (--no-prisms: the tray is prismatic, and its exact pieces leave
+    # every pin clear)
+    assert main(["plan", tray, "-q", "--no-prisms", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["search"]["slide_held"] == []
-    assert main(["plan", tray, "-q", "--scene-check", "-o", str(out)]) == 0
+    assert main(["plan", tray, "-q", "--no-prisms", "--scene-check", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["search"]["slide_held"] == [2]
     assert "c3 held where the search put it" in capsys.readouterr().out
 

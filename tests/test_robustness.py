@@ -71,7 +71,7 @@ def test_seeded_decomposition_is_what_coacd_makes_today(tmp_path, monkeypatch):
     seeded = os.path.join(SEEDS, key[:2], key + ".npz")
     assert os.path.exists(seeded), "stale seeds: run python scripts/seed_test_cache.py"
     monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
-    fresh, info = decompose_part(part)
+    fresh, info = decompose_part(part, CoacdOptions(prisms=False))  # prismatic: exact by default
     assert not info["cached"] and info["key"] == key
     old = _load(seeded)
     assert len(old) == len(fresh)

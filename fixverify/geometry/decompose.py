@@ -20,6 +20,7 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import OptionError
 from ..tolerances import CONVEX_RTOL
+from .prisms import prism_pieces
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part"]
 
@@ -40,6 +41,10 @@ class CoacdOptions:
     mcts_max_depth: int = 2
     max_ch_vertex: int = 256
     seed: int = 0
+    #: a prismatic part (:mod:`fixverify.geometry.prisms`) takes its exact pieces, not
+    #: CoACD's; False decomposes it with CoACD too (to compare, or where the prisms are
+    #: too many). Not part of the cache key: CoACD's pieces do not depend on it.
+    prisms: bool = True
 
     @classmethod
     def from_dict(cls, d: dict) -> CoacdOptions:
@@ -67,7 +72,8 @@ def _key(vertices: np.ndarray, faces: np.ndarray, opts: CoacdOptions) -> str:
     h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     version = getattr(coacd, "__version__", "unknown")
-    h.update(json.dumps({"opts": asdict(opts), "coacd": version, "preprocess": "off"},
+    coacd_opts = {k: val for k, val in asdict(opts).items() if k != "prisms"}
+    h.update(json.dumps({"opts": coacd_opts, "coacd": version, "preprocess": "off"},
                         sort_keys=True).encode())
     return h.hexdigest()
 
@@ -155,12 +161,18 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
 
 def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = True,
                    announce=None):
-    """Convex pieces of a Part: of its surface before remeshing (same shape, far fewer
-    triangles: CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), and
-    no CoACD at all for a convex part (volume within CONVEX_RTOL of its hull's): the hull.
+    """Convex pieces of a Part, by the first of three ways that applies:
 
-    Returns (pieces, info) as :func:`decompose`; ``info["convex"]`` says which.
-    ``announce`` as :func:`decompose`.
+    * a convex part (volume within CONVEX_RTOL of its hull's): the hull;
+    * a prismatic part (every face across or along one axis: plates, flanges, keys,
+      pocketed housings; :mod:`fixverify.geometry.prisms`), unless ``options.prisms`` is
+      False: its exact pieces, slabs of convex prisms, in milliseconds;
+    * any other: CoACD, of the surface before remeshing (same shape, far fewer triangles:
+      CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), cached.
+
+    Returns (pieces, info) as :func:`decompose`; ``info["method"]`` says which ("hull",
+    "prisms" or "coacd"), ``info["convex"]`` whether the part is convex. ``announce`` as
+    :func:`decompose` (only CoACD calls it).
     """
     from scipy.spatial import ConvexHull
 
@@ -178,8 +190,23 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
         pieces = [(np.asarray(v[used], dtype=np.float64), remap[hull.simplices])]
-        info = {"pieces": 1, "cached": False, "key": None, "convex": True}
+        info = {"pieces": 1, "cached": False, "key": None, "convex": True, "method": "hull"}
+    elif (options or CoacdOptions()).prisms and (prisms := _prisms_of(part, scale)) is not None:
+        pieces = prisms
+        info = {"pieces": len(prisms), "cached": False, "key": None, "convex": False,
+                "method": "prisms"}
     else:
         pieces, info = decompose(v, f, options, use_cache=use_cache, announce=announce)
         info["convex"] = False
+        info["method"] = "coacd"
     return [(pv * scale, pf) for pv, pf in pieces], info
+
+
+def _prisms_of(part, scale: float):
+    """Exact pieces of a prismatic part (:mod:`fixverify.geometry.prisms`), of the surface
+    the planner samples (where an over-fine input was decimated, CoACD's surface is
+    coarser still), in the numbers ``decompose_part`` scales by ``scale``."""
+    v = part.vertices if part.unit_vertices is None else part.unit_vertices
+    if part.unit_vertices is None and scale != 1.0:
+        v = v / scale
+    return prism_pieces(v, part.faces)

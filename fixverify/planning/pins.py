@@ -420,19 +420,25 @@ def on_collision_surface(part: Part, pieces, points=None, normals=None) -> np.nd
 @numba.njit(cache=True, nogil=True)
 def _mark_piece(p, outward, eq, tol, cos_tol, on, buried):
     """One convex piece (facet planes ``eq``): ``on`` where a point's signed distance
-    (the largest over the facets) is within ``tol`` and that facet faces along
-    ``outward``; ``buried`` where it is below ``-tol``. A point is left as soon as one
+    (the largest over the facets) is within ``tol`` and a facet within ``tol`` of it faces
+    along ``outward``; ``buried`` where it is below ``-tol``. A point is left as soon as one
     facet puts it more than ``tol`` outside (the largest can only be larger), which is
     most points for most pieces: no (points x facets) matrix is ever formed."""
     for i in range(p.shape[0]):
-        best, jb = _largest_plane(p[i, 0], p[i, 1], p[i, 2], eq, tol)
+        best, _ = _largest_plane(p[i, 0], p[i, 1], p[i, 2], eq, tol)
         if best > tol:
             continue
         if best < -tol:
             buried[i] = True
-        elif (eq[jb, 0] * outward[i, 0] + eq[jb, 1] * outward[i, 1]
-              + eq[jb, 2] * outward[i, 2]) >= cos_tol:
-            on[i] = True
+            continue
+        # on the boundary: on a facet through the point that faces along the surface (at
+        # an edge of the piece, a wall's point on a slab's rim, the largest is a tie)
+        for k in range(eq.shape[0]):
+            s = p[i, 0] * eq[k, 0] + p[i, 1] * eq[k, 1] + p[i, 2] * eq[k, 2] + eq[k, 3]
+            if s >= -tol and (eq[k, 0] * outward[i, 0] + eq[k, 1] * outward[i, 1]
+                              + eq[k, 2] * outward[i, 2]) >= cos_tol:
+                on[i] = True
+                break
 
 
 def tip_clear(part: Part, pieces, points, outward, radii) -> np.ndarray:

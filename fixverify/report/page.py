@@ -244,8 +244,10 @@ def _html_tables(plan, rd: dict, names: list[str], roles: list[str]) -> dict:
         f"<td>{html.escape(SETTING_UNITS.get(k, (k, ''))[1])}</td></tr>"
         for k, v in rd["settings"].items() if k != "coacd")
     coacd = rd["settings"].get("coacd") or {}
-    settings += (f"<tr><td>convex pieces (CoACD)</td><td>{_cell(coacd.get('pieces'))}"
-                 f"{' (the convex hull)' if coacd.get('convex') else ''}</td><td></td></tr>")
+    how = {"hull": " (the convex hull)", "prisms": " (exact prisms)", "coacd": " (CoACD)"}.get(
+        coacd.get("method"), " (the convex hull)" if coacd.get("convex") else "")
+    settings += (f"<tr><td>convex pieces</td><td>{_cell(coacd.get('pieces'))}{how}</td>"
+                 "<td></td></tr>")
     return {"contacts": contacts, "checks": checks, "modes": modes, "controls": ctrl,
             "settings": settings}
 

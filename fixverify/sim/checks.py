@@ -486,6 +486,16 @@ def buildable(ctx: Context) -> CheckResult:
                        data=data)
 
 
+def _pieces_said(ctx: Context) -> str:
+    """What the part collides as: "12 convex pieces (CoACD)", "487 exact prisms", "its hull"."""
+    method = ctx.coacd_info.get("method")
+    if method == "prisms":
+        return f"{len(ctx.pieces)} exact prisms"
+    if method == "hull":
+        return "its convex hull"
+    return f"{len(ctx.pieces)} convex pieces" + (" (CoACD)" if method == "coacd" else "")
+
+
 def placement(ctx: Context) -> CheckResult:
     """The fixtures touch the collision surface, and MuJoCo's contacts are form closure."""
     sc = ctx.scene
@@ -499,8 +509,9 @@ def placement(ctx: Context) -> CheckResult:
     q = ctx.quality
     if q_sim is not None and q > 0 and abs(q_sim - q) > QUALITY_SIM_RTOL * q:
         notes.append(f"Q from MuJoCo's contacts is {q_sim:.4g} against {q:.4g} planned: the convex "
-                     f"pieces tilt the contact normals by up to {sc.normal_deviation_deg:.2g} deg; "
-                     "a lower --coacd-threshold follows the mesh more closely")
+                     f"pieces tilt the contact normals by up to {sc.normal_deviation_deg:.2g} deg"
+                     + ("; a lower --coacd-threshold follows the mesh more closely"
+                        if ctx.coacd_info.get("method") == "coacd" else ""))
     if ctx.gravity and qc_sim is not None and GRAVITY * ctx.mass / ctx.force > qc_sim:
         w = GRAVITY * ctx.mass / ctx.force
         holds = _capped_holds(ctx, w)
@@ -511,7 +522,7 @@ def placement(ctx: Context) -> CheckResult:
                else "they cannot hold even the weight: expect capped slips") + "; raise --force")
     line = (f"Q_sim {'-' if q_sim is None else format(q_sim, '.4g')}  Q_capped_sim "
             f"{'-' if qc_sim is None else format(qc_sim, '.4g')}  gap {gap:.2g} m (bound {bound:.2g})"
-            f"  normal deviation {sc.normal_deviation_deg:.2g} deg  ({len(ctx.pieces)} convex pieces)")
+            f"  normal deviation {sc.normal_deviation_deg:.2g} deg  ({_pieces_said(ctx)})")
     reasons = []
     if gap > bound:
         reasons.append(Reason.PLACEMENT)

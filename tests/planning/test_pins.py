@@ -260,8 +260,10 @@ def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
 
 def test_collision_surface_kernel_matches_the_dense_formulation():
     # the numba kernel leaves a point at the first facet that puts it outside; the dense
-    # (points x facets) formulation takes the largest plane distance of every point: same
-    # answer on points spread around the boundary (on it, just inside, just outside, deep)
+    # (points x facets) formulation takes the largest plane distance of every point, and a
+    # point within tol of the boundary is on the surface where any facet within tol of it
+    # faces along: same answer on points spread around the boundary (on it, just inside,
+    # just outside, deep)
     from scipy.spatial import ConvexHull
 
     from fixverify.planning.pins import _mark_piece
@@ -286,7 +288,7 @@ def test_collision_surface_kernel_matches_the_dense_formulation():
     sd = p @ eq[:, :3].T + eq[:, 3]
     j = np.argmax(sd, axis=1)
     dist = sd[np.arange(3000), j]
-    facing = np.einsum("ij,ij->i", eq[j, :3], outward) >= cos_tol
+    facing = np.any((sd >= -tol) & (outward @ eq[:, :3].T >= cos_tol), axis=1)
     np.testing.assert_array_equal(on, (np.abs(dist) <= tol) & facing)
     np.testing.assert_array_equal(buried, dist < -tol)
     assert 100 < on.sum() < 2900 and buried.sum() > 100  # every branch is taken

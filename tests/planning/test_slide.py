@@ -256,14 +256,17 @@ def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces(
     # touching it 7 mm above the contact, and verification is INCONCLUSIVE. Checked
     # against the scene, the plan holds that pin back (seed 0), or (seed 3, where the
     # pin's own triangle touches) takes a start that slides clear
+    from fixverify.geometry.decompose import CoacdOptions
     from fixverify.planning.fixture import fixture_from_plan
     from fixverify.sim.verify import scene_objection
 
     part = load_part(os.path.join(CORPUS, "tray.step"))
+    coacd = CoacdOptions(prisms=False)  # the tray is prismatic: on its exact pieces no pin
+    assert scene_objection(fixture_from_plan(plan(part), part), None) is None  # touches one
     for seed in (0, 3):
-        free = plan(part, seed=seed)
+        free = plan(part, seed=seed, coacd=coacd)
         assert scene_objection(fixture_from_plan(free, part), None) is not None
-        checked = plan(part, seed=seed, layout_check=scene_objection)
+        checked = plan(part, seed=seed, coacd=coacd, layout_check=scene_objection)
         assert scene_objection(fixture_from_plan(checked, part), None) is None
         assert checked.quality > 0.9 * free.quality
         if seed == 0:

@@ -125,15 +125,19 @@ def test_plan_records_its_decomposition_and_verify_uses_it(tmp_path):
     from fixverify.planning.files import read_plan, write_plan
 
     part = load_part(os.path.join(SCENES, "bracket.stl"))
-    opts = CoacdOptions(threshold=0.1)
+    opts = CoacdOptions(threshold=0.1, prisms=False)  # CoACD's pieces of a prismatic part
     p = plan(part, coacd=opts, max_visits=3000, kicks=0)
-    assert p.pins["coacd"]["threshold"] == 0.1
+    assert p.pins["coacd"]["threshold"] == 0.1 and p.pins["coacd"]["prisms"] is False
     write_plan(p, tmp_path / "p.json")
     again = read_plan(tmp_path / "p.json")
     assert again.pins["coacd"] == p.pins["coacd"]
     r = verify(again, part=part, trials=1)
+    assert r.settings["coacd"]["method"] == "coacd"
     assert r.settings["coacd"]["key"] == decompose_part(part, opts)[1]["key"]
-    assert r.settings["coacd"]["key"] != decompose_part(part)[1]["key"]
+    assert r.settings["coacd"]["key"] != decompose_part(
+        part, CoacdOptions(prisms=False))[1]["key"]
+    # without options, the exact prisms, and no CoACD key
+    assert verify(p, part=part, coacd=CoacdOptions(), trials=1).settings["coacd"]["method"] == "prisms"
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from fixverify.geometry.decompose import decompose_part
+from fixverify.geometry.decompose import CoacdOptions, decompose_part
 from fixverify.geometry.mesh import load_part
 from fixverify.planning.pins import COLLISION_TOL, on_collision_surface
 from fixverify.sim.patches import PATCH_SIZE, contact_patches, nearest_triangles
@@ -20,8 +20,10 @@ from ..conftest import SCENES
 
 @pytest.fixture(scope="module")
 def bracket():
+    # CoACD's pieces, which depart from the bracket's inner wall (by default this prismatic
+    # part takes exact pieces, which do not)
     part = load_part(os.path.join(SCENES, "bracket.stl"))
-    return part, decompose_part(part)[0]
+    return part, decompose_part(part, CoacdOptions(prisms=False))[0]
 
 
 def _wall_points(part, yz_mm):

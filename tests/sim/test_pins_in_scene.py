@@ -54,8 +54,8 @@ def test_a_pin_beside_a_wall_touches_it_in_mujoco(bracket):
                         force=9.81, pin_radii=[0.004])
     assert {(k, what) for k, what, _, _ in sc.stray} >= {(0, "body")}
     wall_x = part.vertices.min(axis=0)[0] + 0.012
-    for _, _, pos, _ in sc.stray:  # on the wall, not on the leg's top
-        assert abs(pos[0] - wall_x) < 1e-3
+    for _, _, pos, _ in sc.stray:  # in the wall, within the 2 mm the pin reaches into it
+        assert wall_x - 2e-3 - 1e-6 <= pos[0] <= wall_x + 1e-6
     # a point contact (no pin) there touches only its point
     sc0 = assemble_scene(part, pieces, p[None], np.array([[0.0, 0.0, -1.0]]), mass=1.0,
                          force=9.81, pin_radii=[0.0])

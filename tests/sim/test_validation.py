@@ -43,15 +43,18 @@ def test_the_studys_lp_labels_as_fixverifys_q_does(small_cube):
 def test_on_a_non_convex_part_a_closure_passes_where_the_pieces_depart():
     # the bracket's two CoACD pieces do not follow its inner faces; its contacts' tips meet
     # the part's own surface (patches), so the closures PASS there as on the cube (on the
-    # pieces, 1 of the study's 4 did; the rest were INCONCLUSIVE)
+    # pieces, 1 of the study's 4 did; the rest were INCONCLUSIVE). The bracket is prismatic
+    # and takes exact pieces by default; this is CoACD's (prisms=False), which depart
     from fixverify import load_part
-    from fixverify.geometry.decompose import decompose_part
+    from fixverify.geometry.decompose import CoacdOptions, decompose_part
     from fixverify.planning.pins import on_collision_surface
 
-    rows = validate.run_part(("fixverify/scenes/bracket.stl", None, "non-convex", 8, 2000, 3, 600.0))
+    coacd = CoacdOptions(prisms=False)
+    rows = validate.run_part(("fixverify/scenes/bracket.stl", None, "non-convex", 8, 2000, 3, 600.0,
+                              coacd))
     part = load_part(os.path.join(ROOT, "fixverify/scenes/bracket.stl"))
     draws = validate.draw_fixtures(part, 8, 2000)
-    pieces, _ = decompose_part(part)
+    pieces, _ = decompose_part(part, coacd)
     departs = 0
     for r, (pts, nrm, *_) in zip(rows, draws):
         assert not (r["verdict"] == "PASS" and not r["lp_closure"])

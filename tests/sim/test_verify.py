@@ -348,8 +348,11 @@ def test_the_scene_check_of_run_no_cache_decomposes_once_and_writes_nothing(tmp_
     from fixverify.sim.verify import scene_check
 
     monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    from fixverify.geometry.decompose import CoacdOptions
+
     part = part_from_arrays(*_l_prism())  # remeshed: a plan needs its triangles
-    p = plan(part, kicks=1, max_visits=500)
+    # CoACD's pieces (the L is prismatic: its exact pieces take no CoACD and no cache)
+    p = plan(part, kicks=1, max_visits=500, coacd=CoacdOptions(prisms=False))
     heard = []
     check = scene_check(use_cache=False, announce=lambda: heard.append(1))
     said = [check(fixture_from_plan(p, part), None) for _ in range(3)]
@@ -361,15 +364,18 @@ def test_the_scene_check_of_run_no_cache_decomposes_once_and_writes_nothing(tmp_
 def test_coacd_is_announced_when_it_runs_and_not_when_the_cache_has_the_pieces(tmp_path,
                                                                              monkeypatch):
     # fixverify run says on stderr that it waits for CoACD (up to a minute cold); a
-    # cached decomposition, or a convex part's hull, says nothing
-    from fixverify.geometry.decompose import decompose_part
+    # cached decomposition, a convex part's hull or a prismatic part's prisms say nothing
+    from fixverify.geometry.decompose import CoacdOptions, decompose_part
 
     monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
     heard = []
     part = part_from_arrays(*_l_prism(), remesh="never")
-    first, info = decompose_part(part, announce=lambda: heard.append(1))
+    coacd = CoacdOptions(prisms=False)
+    first, info = decompose_part(part, coacd, announce=lambda: heard.append(1))
     assert heard == [1] and not info["cached"]
-    again, info = decompose_part(part, announce=lambda: heard.append(2))
+    _, info = decompose_part(part, announce=lambda: heard.append(4))
+    assert heard == [1] and info["method"] == "prisms"
+    again, info = decompose_part(part, coacd, announce=lambda: heard.append(2))
     assert heard == [1] and info["cached"] and len(again) == len(first)
     cube_part = load_part(f"{SCENES}/cube.stl")
     _, info = decompose_part(cube_part, announce=lambda: heard.append(3))

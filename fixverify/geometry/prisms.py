@@ -1,0 +1,358 @@
+"""Exact convex pieces of a prismatic part, without CoACD.
+
+A part is *prismatic* along an axis ``a`` when every triangle of its surface is a cap
+(normal along ``a``: its three corners at one height ``v . a``) or a wall (normal across
+``a``: its projection along ``a`` is a segment). Plates, flanges, brackets cut from plate,
+keys, blocks with bores and housings with pockets are: most of what a CAD system makes by
+extruding sketches.
+
+Such a part is, exactly, a stack of *slabs*, one between each two neighbouring heights of
+its vertices, and each slab is its cross-section at the slab's mid-height (a polygon with
+holes, made of the walls that cross that plane) extruded over the slab. A polygon with
+holes splits into convex polygons: earcut's triangulation (``mapbox_earcut``), then
+Hertel and Mehlhorn's merge, which removes a diagonal whenever both its ends stay convex
+(at most four times the fewest convex pieces). Each convex polygon extruded over its slab
+is a convex piece, and the pieces tile the part: no overlap, no gap, no approximation.
+
+CoACD, by contrast, searches: 47 pieces of the corpus flange took it 47 to 57 s and
+reproduce 0.77 of its surface. This takes milliseconds and reproduces all of it, so the
+verification's pins touch the part's own walls, not an approximation of them.
+
+:func:`prism_pieces` returns ``None`` for a part that is not prismatic, or when its own
+check fails (the pieces' volume against the mesh's, within PRISM_VOLUME_RTOL): the caller
+then decomposes with CoACD.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["PRISM_LEVEL_RTOL", "PRISM_VOLUME_RTOL", "prism_axis", "prism_pieces"]
+
+#: Heights within this fraction of the part's size are one level, and a triangle whose
+#: normal is within this of the axis (or across it) is a cap (a wall). Rounding of a float32
+#: STL moves a corner by ~6e-8 of its coordinate; a millimetre on a metre-long part is
+#: 1e-3 and a drafted face (0.5 deg) 9e-3, far above it.
+PRISM_LEVEL_RTOL = 1e-6
+#: The pieces' volume must equal the mesh's within this fraction, or CoACD decomposes.
+PRISM_VOLUME_RTOL = 1e-6
+#: Candidate axes tried: the normal directions of this many of the largest shares of the
+#: surface's area (distinct up to sign), and the cross product of the first two.
+_AXIS_CANDIDATES = 8
+
+
+def prism_axis(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """The unit axis along which the surface is prismatic (module doc), or None.
+
+    The candidates: the directions of the surface's normals that hold the most area (a
+    cap's normal is the axis) and the cross products of the two largest (two walls' normals
+    span the plane across it: a long bar whose caps are small)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = v[np.asarray(faces, dtype=np.int64)]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    if size <= 0.0 or not np.any(double_area > 0.0):
+        return None
+    tol = PRISM_LEVEL_RTOL * size
+    for axis in _candidates(cross, double_area):
+        if _prismatic(tri, axis, tol):
+            return axis
+    return None
+
+
+def _candidates(cross: np.ndarray, double_area: np.ndarray) -> list[np.ndarray]:
+    """Distinct unit directions (up to sign) to try as the axis, most likely first."""
+    keep = double_area > 0.0
+    n = cross[keep] / double_area[keep, None]
+    # one sign for a direction and its opposite: the first component not ~0 positive
+    lead = np.argmax(np.abs(n) > 1e-9, axis=1)
+    n = n * np.where(n[np.arange(len(n)), lead] < 0, -1.0, 1.0)[:, None]
+    keys, inverse = np.unique(np.round(n, 6), axis=0, return_inverse=True)
+    area = np.bincount(inverse.reshape(-1), weights=double_area[keep], minlength=len(keys))
+    order = np.argsort(-area, kind="stable")[:_AXIS_CANDIDATES]
+    # each group's own mean direction (rounding only named it)
+    dirs = [n[inverse.reshape(-1) == g].mean(axis=0) for g in order]
+    if len(dirs) >= 2:
+        dirs.append(np.cross(dirs[0], dirs[1]))
+    out: list[np.ndarray] = []
+    for d in dirs:
+        norm = float(np.linalg.norm(d))
+        if norm <= 1e-12:
+            continue
+        d = d / norm
+        if all(abs(float(d @ o)) < 1.0 - 1e-9 for o in out):
+            out.append(d)
+    return out
+
+
+def _prismatic(tri: np.ndarray, axis: np.ndarray, tol: float) -> bool:
+    """Every triangle a cap (its corners' heights within ``tol``) or a wall (its corners'
+    offsets across the axis on one line within ``tol``)."""
+    h = tri @ axis
+    cap = (h.max(axis=1) - h.min(axis=1)) <= tol
+    walls = tri[~cap]
+    flat = walls - h[~cap][:, :, None] * axis  # the corners projected along the axis
+    e1 = flat[:, 1] - flat[:, 0]
+    e2 = flat[:, 2] - flat[:, 0]
+    # twice the projected area over the longest projected edge: the projection's width
+    longest = np.maximum(np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)),
+                         np.linalg.norm(flat[:, 2] - flat[:, 1], axis=1))
+    width = np.linalg.norm(np.cross(e1, e2), axis=1) / np.maximum(longest, 1e-300)
+    return bool(np.all(width <= tol))
+
+
+def _levels(heights: np.ndarray, tol: float) -> np.ndarray:
+    """The distinct heights, those closer than ``tol`` to the previous one merged."""
+    s = np.sort(heights)
+    start = np.concatenate([[True], np.diff(s) > tol])
+    groups = np.cumsum(start) - 1
+    return np.array([s[groups == g].mean() for g in range(int(groups[-1]) + 1)])
+
+
+def _cut(h: np.ndarray, z0: float, z1: float) -> float:
+    """A height of the slab (z0, z1) that no corner has: the middle of the widest gap
+    between the corners' heights inside it."""
+    inner = np.unique(h[(h > z0) & (h < z1)])
+    stops = np.concatenate([[z0], inner, [z1]])
+    k = int(np.argmax(np.diff(stops)))
+    return 0.5 * (stops[k] + stops[k + 1])
+
+
+def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.ndarray,
+           tol: float):
+    """The cross-section at height ``z`` (no vertex on it) as closed loops of 2-D points,
+    counter-clockwise around the material (outer boundaries positive, holes negative).
+
+    A wall triangle crossing the plane crosses it on two of its edges; going round the
+    triangle, the segment runs from the edge that goes down to the edge that goes up, which
+    leaves the material on its left. Each crossing edge is in two triangles, once going
+    down and once going up, so the segments chain into loops by edge."""
+    above = h[faces] > z
+    crossing = above.any(axis=1) & ~above.all(axis=1)
+    tri = faces[crossing]
+    up = above[crossing]
+    start_of, end_of = {}, {}
+    for (a, b, c), (ua, ub, uc) in zip(tri.tolist(), up.tolist()):
+        edges = ((a, b, ua, ub), (b, c, ub, uc), (c, a, uc, ua))
+        down = next((i, j) for i, j, ui, uj in edges if ui and not uj)
+        rise = next((i, j) for i, j, ui, uj in edges if uj and not ui)
+        start = (min(down), max(down))
+        end = (min(rise), max(rise))
+        if start in start_of:  # a non-manifold crossing: no loops to trust
+            return None
+        start_of[start] = end
+        end_of[end] = start
+    if set(start_of) != set(end_of):
+        return None
+
+    def point(edge):
+        i, j = edge
+        t = (z - h[i]) / (h[j] - h[i])
+        p = v[i] + t * (v[j] - v[i])
+        return basis @ p
+
+    loops, seen = [], set()
+    for first in sorted(start_of):
+        if first in seen:
+            continue
+        edge, loop = first, []
+        while edge not in seen:
+            seen.add(edge)
+            i, j = edge
+            # a corner of the section is a vertical edge (two walls of different planes meet
+            # in a vertical line); a slanted edge crosses inside one wall's straight run
+            if np.linalg.norm(basis @ (v[j] - v[i])) <= tol:
+                loop.append(point(edge))
+            edge = start_of[edge]
+        if len(loop) >= 3:
+            loop = _without_straight(np.array(loop), tol)
+            if len(loop) >= 3:
+                loops.append(loop)
+    return loops
+
+
+def _without_straight(loop: np.ndarray, tol: float) -> np.ndarray:
+    """The loop without corners within ``tol`` of the line through their neighbours (a wall
+    split in strips, rounding), nor within ``tol`` of the previous corner."""
+    keep = np.ones(len(loop), dtype=bool)
+    while True:
+        idx = np.flatnonzero(keep)
+        if len(idx) <= 3:
+            return loop[idx]
+        p = loop[idx]
+        a, c = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
+        chord = np.linalg.norm(c - a, axis=1)
+        off = np.abs(_cross2(p - a, c - a)) / np.maximum(chord, 1e-300)
+        straight = ((off <= tol) & (np.einsum("ij,ij->i", p - a, c - p) >= 0)) | (
+            np.linalg.norm(p - a, axis=1) <= tol)
+        if not straight.any():
+            return p
+        # those whose neighbours stay (each judged against corners that remain)
+        straight &= ~np.roll(straight, 1)
+        if not straight.any():  # every corner straight: a degenerate loop
+            return p[:0]
+        keep[idx[straight]] = False
+
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _signed_area(loop: np.ndarray) -> float:
+    x, y = loop[:, 0], loop[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _inside(point: np.ndarray, loop: np.ndarray) -> bool:
+    x, y = loop[:, 0], loop[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    crosses = (y > point[1]) != (yn > point[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = x + (point[1] - y) * (xn - x) / (yn - y)
+    return bool(np.count_nonzero(crosses & (xi > point[0])) % 2)
+
+
+def _regions(loops):
+    """Each outer loop with the holes it holds directly: [(outer, [holes])]."""
+    outers = [lp for lp in loops if _signed_area(lp) > 0]
+    holes = [lp for lp in loops if _signed_area(lp) < 0]
+    regions = [(o, []) for o in outers]
+    for hole in holes:
+        probe = hole[0]
+        owners = [k for k, o in enumerate(outers) if _inside(probe, o)]
+        if not owners:
+            return None
+        smallest = min(owners, key=lambda k: _signed_area(outers[k]))
+        regions[smallest][1].append(hole)
+    return regions
+
+
+def _convex_polygons(outer: np.ndarray, holes: list, tol: float) -> list[np.ndarray]:
+    """Convex polygons (counter-clockwise (k, 2)) that tile ``outer`` minus ``holes``."""
+    import mapbox_earcut
+
+    rings = [outer] + list(holes)
+    pts = np.concatenate(rings).astype(np.float64)
+    ends = np.cumsum([len(r) for r in rings]).astype(np.uint32)
+    tris = mapbox_earcut.triangulate_float64(pts, ends).reshape(-1, 3).astype(np.int64)
+    # counter-clockwise, and none of rounding's zero-area slivers
+    ccw = []
+    for t in tris:
+        a, b, c = pts[t]
+        s = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        if s < 0:
+            t = t[[0, 2, 1]]
+        ccw.append(list(t))
+    return [pts[p] for p in _merge(pts, ccw, tol)]
+
+
+def _merge(pts: np.ndarray, polys: list[list[int]], tol: float) -> list[list[int]]:
+    """Hertel-Mehlhorn: remove each diagonal (longest first) whose two ends stay convex."""
+    owner: dict[tuple[int, int], int] = {}
+    for k, poly in enumerate(polys):
+        for i in range(len(poly)):
+            owner[(poly[i], poly[(i + 1) % len(poly)])] = k
+    diagonals = sorted({(min(a, b), max(a, b)) for (a, b) in owner if (b, a) in owner},
+                       key=lambda e: (-float(np.sum((pts[e[0]] - pts[e[1]]) ** 2)), e))
+    alive = [True] * len(polys)
+    for a, b in diagonals:
+        p, q = owner.get((a, b)), owner.get((b, a))
+        if p is None or q is None or p == q or not (alive[p] and alive[q]):
+            continue
+        P, Q = polys[p], polys[q]
+        i = P.index(a)  # P runs a -> b, Q runs b -> a
+        j = Q.index(b)
+        merged = P[i + 1:] + P[:i + 1]  # starts at b, ends at a
+        merged = merged + (Q[j + 1:] + Q[:j + 1])[1:-1]  # a ... b without its ends
+        if not (_convex_at(pts, merged, merged.index(a), tol)
+                and _convex_at(pts, merged, merged.index(b), tol)):
+            continue
+        polys.append(merged)
+        alive[p] = alive[q] = False
+        alive.append(True)
+        k = len(polys) - 1
+        for t in range(len(merged)):
+            owner[(merged[t], merged[(t + 1) % len(merged)])] = k
+        owner.pop((a, b), None)
+        owner.pop((b, a), None)
+    return [poly for poly, live in zip(polys, alive) if live]
+
+
+def _convex_at(pts: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
+    """The corner i of ``poly`` turns left, or lies within ``tol`` of its neighbours' line."""
+    a, b, c = pts[poly[i - 1]], pts[poly[i]], pts[poly[(i + 1) % len(poly)]]
+    turn = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    return bool(turn >= -tol * float(np.linalg.norm(c - a)))
+
+
+def _prism(poly: np.ndarray, z0: float, z1: float, basis: np.ndarray,
+           axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The convex polygon ``poly`` (k, 2) extruded from height z0 to z1: (2k, 3), faces."""
+    k = len(poly)
+    flat = poly @ basis
+    v = np.concatenate([flat + z0 * axis, flat + z1 * axis])
+    i = np.arange(k)
+    j = (i + 1) % k
+    fan = np.arange(1, k - 1)
+    faces = np.concatenate([
+        np.stack([np.zeros_like(fan), fan + 1, fan], axis=1),          # bottom, facing -axis
+        np.stack([np.full_like(fan, k), fan + k, fan + 1 + k], axis=1),  # top, facing +axis
+        np.stack([i, j, j + k], axis=1),
+        np.stack([i, j + k, i + k], axis=1),
+    ])
+    return v, faces.astype(np.int64)
+
+
+def prism_pieces(vertices, faces):
+    """Exact convex pieces of a prismatic surface (module doc), or None.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float
+    faces : (f, 3) int
+        A closed, consistently wound (outward) surface.
+
+    Returns
+    -------
+    list of ((n, 3) float, (m, 3) int) or None
+    """
+    from .mesh import mass_properties
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    axis = prism_axis(v, f)
+    if axis is None:
+        return None
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    e1 = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
+    e1 /= np.linalg.norm(e1)
+    basis = np.stack([e1, np.cross(axis, e1)])
+    tol = PRISM_LEVEL_RTOL * size
+    h = v @ axis
+    tri_h = h[f]
+    cap = (tri_h.max(axis=1) - tri_h.min(axis=1)) <= tol
+    # the caps' heights are the levels; a wall may have corners between them (a bisected
+    # wall's midpoints), which only the slab's cut must miss
+    levels = _levels(tri_h[cap].reshape(-1), tol)
+    near = np.clip(np.searchsorted((levels[1:] + levels[:-1]) / 2.0, h), 0, len(levels) - 1)
+    h = np.where(np.abs(h - levels[near]) <= tol, levels[near], h)
+    pieces, volume = [], 0.0
+    for z0, z1 in zip(levels[:-1], levels[1:]):
+        loops = _loops(v, f, h, _cut(h, z0, z1), basis, tol)
+        if loops is None:
+            return None
+        regions = _regions(loops)
+        if regions is None:
+            return None
+        for outer, holes in regions:
+            for poly in _convex_polygons(outer, holes, PRISM_LEVEL_RTOL * size):
+                area = _signed_area(poly)
+                if area <= 0.0:
+                    continue
+                volume += area * (z1 - z0)
+                pieces.append(_prism(poly, z0, z1, basis, axis))
+    mesh_volume = mass_properties(v, f)[0]
+    if not pieces or abs(volume - mesh_volume) > PRISM_VOLUME_RTOL * abs(mesh_volume):
+        return None
+    return pieces

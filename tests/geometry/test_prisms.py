@@ -1,0 +1,195 @@
+"""Exact convex pieces of prismatic parts (fixverify.geometry.prisms)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
+
+from fixverify.geometry import prisms
+from fixverify.geometry.mesh import load_part, mass_properties, part_from_arrays
+from fixverify.geometry.prisms import prism_axis, prism_pieces
+from fixverify.planning.pins import on_collision_surface
+
+from ..conftest import ROOT, SCENES
+
+CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
+#: prismatic parts of the corpus, as CAD systems export them: holes, bosses, pockets, a
+#: closed inner void, inch and mm, STEP and STL
+PRISMATIC = ("flange.stl", "housing.step", "sealed_tube.stl", "thin_key_inch.step",
+             "engraved.stl", "tray.stl", "ring_bracket.stl")
+
+
+def _surface(name: str):
+    """The part and the surface its pieces are made of: the planner's, in the file's
+    numbers."""
+    part = load_part(os.path.join(CORPUS, name))
+    v = part.vertices if part.unit_vertices is None else part.unit_vertices
+    return part, v, part.faces
+
+
+def _inside_counts(pieces, points: np.ndarray, tol: float) -> np.ndarray:
+    """How many pieces hold each point more than ``tol`` inside."""
+    counts = np.zeros(len(points), dtype=np.int64)
+    for pv, _ in pieces:
+        eq = ConvexHull(pv).equations
+        counts += np.all(points @ eq[:, :3].T + eq[:, 3] < -tol, axis=1)
+    return counts
+
+
+def _in_part(v, f, points):
+    import igl
+
+    return np.abs(igl.winding_number(np.ascontiguousarray(v, dtype=np.float64),
+                                     np.ascontiguousarray(f, dtype=np.int64), points)) > 0.5
+
+
+@pytest.mark.parametrize("name", PRISMATIC)
+def test_pieces_are_convex_and_tile_the_part(name):
+    _, v, f = _surface(name)
+    pieces = prism_pieces(v, f)
+    assert pieces is not None, f"{name} is prismatic"
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    total = 0.0
+    for pv, pf in pieces:
+        own = mass_properties(pv, pf)[0]
+        assert own > 0  # wound outward
+        # convex: the piece is its own hull
+        assert abs(ConvexHull(pv).volume - own) <= 1e-9 * abs(own) + 1e-15 * size**3
+        total += own
+    assert total == pytest.approx(mass_properties(v, f)[0], rel=1e-9)
+    # every point of the part in exactly one piece, every point outside in none (points
+    # within 1e-4 of the size of a piece's boundary are not judged)
+    rng = np.random.default_rng(7)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    pts = rng.uniform(lo, hi, size=(3000, 3))
+    counts = _inside_counts(pieces, pts, 1e-4 * size)
+    loose = _inside_counts(pieces, pts, -1e-4 * size)  # within 1e-4 L of a piece
+    inside = _in_part(v, f, pts)
+    assert np.all(counts <= 1), "two pieces overlap"
+    assert np.all(loose[inside] >= 1), "a point of the part is in no piece"
+    assert np.all(counts[~inside] == 0), "a piece holds a point outside the part"
+
+
+@pytest.mark.parametrize("name", ("flange.stl", "housing.stl", "sealed_tube.stl"))
+def test_the_pieces_reproduce_every_triangle_of_the_surface(name):
+    # where CoACD's pieces reproduce 0.5-0.8 of a part's surface, a pin can sit anywhere
+    # (STL: a STEP part's normals are its CAD faces', up to the tessellation's 2.5 deg off
+    # the facets, on either collision model)
+    from fixverify.geometry.decompose import decompose_part
+
+    part = load_part(os.path.join(CORPUS, name))
+    pieces, info = decompose_part(part, use_cache=False)
+    assert info["method"] == "prisms"
+    on = on_collision_surface(part, pieces)
+    assert on.all(), f"{np.count_nonzero(~on)} of {len(on)} triangles off the pieces"
+
+
+def test_any_axis_and_any_frame():
+    """The axis is found wherever the part lies: turned and moved, the same pieces."""
+    _, v, f = _surface("flange.stl")
+    base = prism_pieces(v, f)
+    rot = Rotation.from_euler("xyz", [0.3, -1.1, 2.0])
+    turned = rot.apply(v) + [0.4, -2.0, 7.0]
+    axis = prism_axis(turned, f)
+    assert axis is not None
+    assert abs(abs(axis @ rot.apply([0.0, 0.0, 1.0])) - 1.0) < 1e-9
+    pieces = prism_pieces(turned, f)  # the triangulation of a section depends on its frame
+    assert pieces is not None and abs(len(pieces) - len(base)) <= 0.1 * len(base)
+    assert sum(mass_properties(pv, pf)[0] for pv, pf in pieces) == pytest.approx(
+        mass_properties(v, f)[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ("cam_spline.stl", "angle_plate_inch.stl", "shaft.stl"))
+def test_parts_that_are_not_prismatic_are_left_to_coacd(name):
+    # a spline profile tessellated with slanted walls, fillets, a turned shaft
+    _, v, f = _surface(name)
+    assert prism_pieces(v, f) is None
+
+
+def test_a_wall_off_the_axis_is_not_prismatic():
+    """One corner moved across the axis by 1e-4 of the size tilts its walls: no exact
+    pieces of a surface they would not reproduce."""
+    _, v, f = _surface("tray.stl")
+    assert prism_pieces(v, f) is not None
+    moved = v.copy()
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    axis = prism_axis(v, f)
+    across = np.cross(axis, [0.3, 0.5, 0.7])
+    moved[0] += 1e-4 * size * across / np.linalg.norm(across)
+    assert prism_pieces(moved, f) is None
+
+
+def test_pieces_that_miss_the_volume_are_refused(monkeypatch):
+    # the pieces' own check: a lost polygon leaves volume out, and CoACD is asked instead
+    _, v, f = _surface("housing.step")
+    real = prisms._convex_polygons
+
+    def lose_one(outer, holes, tol):
+        return real(outer, holes, tol)[1:]
+
+    monkeypatch.setattr(prisms, "_convex_polygons", lose_one)
+    assert prism_pieces(v, f) is None
+
+
+def test_decompose_part_takes_prisms_without_coacd(tmp_path, monkeypatch):
+    from fixverify.geometry import decompose
+
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    heard = []
+    part = load_part(os.path.join(SCENES, "bracket.stl"))
+    pieces, info = decompose.decompose_part(part, announce=lambda: heard.append(1))
+    assert info["method"] == "prisms" and not heard and info["pieces"] == len(pieces)
+    assert not os.listdir(tmp_path)  # nothing cached: they take milliseconds
+    _, info = decompose.decompose_part(part, decompose.CoacdOptions(prisms=False),
+                                       announce=lambda: heard.append(2))
+    assert info["method"] == "coacd" and heard == [2]
+
+
+def _voxel_surface(filled: np.ndarray):
+    """The closed outward surface of a set of unit voxels (no two touching only along an
+    edge): a square for each face between a filled and an empty cell."""
+    corners, faces = {}, []
+
+    def vid(p):
+        return corners.setdefault(tuple(p), len(corners))
+
+    padded = np.pad(filled, 1)
+    for c in np.argwhere(filled):
+        for axis in range(3):
+            for sign in (-1, 1):
+                n = np.zeros(3, dtype=int)
+                n[axis] = sign
+                if padded[tuple(c + 1 + n)]:
+                    continue
+                u, w = np.eye(3, dtype=int)[[(axis + 1) % 3, (axis + 2) % 3]]
+                base = c + (n > 0).astype(int) * n
+                quad = [vid(base), vid(base + u), vid(base + u + w), vid(base + w)]
+                if sign < 0:
+                    quad = quad[::-1]
+                faces += [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]]
+    v = np.array(sorted(corners, key=corners.get), dtype=float)
+    return v, np.array(faces)
+
+
+def test_a_stepped_part_with_an_arch_is_tiled():
+    """Built by hand: a plate, two pillars and a bridge (an arch, open along one axis and
+    stepped along the others), whichever axis the pieces are cut along."""
+    grid = np.zeros((4, 4, 4), dtype=bool)
+    grid[:, :, 0] = True
+    grid[[0, 3], 1:3, 1:3] = True
+    grid[:, 1:3, 3] = True
+    v, f = _voxel_surface(grid)
+    part = part_from_arrays(v, f, remesh="never")  # the intake finds it closed and outward
+    pieces = prism_pieces(part.vertices, part.faces)
+    assert pieces is not None
+    assert sum(mass_properties(pv, pf)[0] for pv, pf in pieces) == pytest.approx(
+        float(grid.sum()), rel=1e-12)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0.0, 4.0, size=(4000, 3))
+    pts = pts[np.all(np.abs(pts - np.round(pts)) > 1e-3, axis=1)]  # off the cells' faces
+    counts = _inside_counts(pieces, pts, 0.0)
+    assert np.array_equal(counts, grid[tuple(np.floor(pts).astype(int).T)].astype(int))
