@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import os
+import threading
 import zipfile
 from dataclasses import asdict, dataclass
 
@@ -20,7 +21,7 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import OptionError
 from ..tolerances import CONVEX_RTOL
-from .prisms import prism_pieces
+from .prisms import PRISM_MAX_PIECES, prism_pieces
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part"]
 
@@ -202,11 +203,28 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
     return [(pv * scale, pf) for pv, pf in pieces], info
 
 
+#: The last parts' prisms (or None): [(part, scale, pieces)], by identity.
+_PRISMS: list = []
+_PRISMS_LOCK = threading.Lock()
+
+
 def _prisms_of(part, scale: float):
     """Exact pieces of a prismatic part (:mod:`fixverify.geometry.prisms`), of the surface
     the planner samples (where an over-fine input was decimated, CoACD's surface is
-    coarser still), in the numbers ``decompose_part`` scales by ``scale``."""
+    coarser still), in the numbers ``decompose_part`` scales by ``scale``; None when the
+    part is not prismatic or would take more than PRISM_MAX_PIECES. Kept for the last two
+    parts (``fixverify run`` asks for them to check its plan and then to verify it)."""
+    with _PRISMS_LOCK:
+        for held, s, pieces in _PRISMS:
+            if held is part and s == scale:
+                return pieces
     v = part.vertices if part.unit_vertices is None else part.unit_vertices
     if part.unit_vertices is None and scale != 1.0:
         v = v / scale
-    return prism_pieces(v, part.faces)
+    pieces = prism_pieces(v, part.faces)
+    if pieces is not None and len(pieces) > PRISM_MAX_PIECES:
+        pieces = None
+    with _PRISMS_LOCK:
+        _PRISMS.insert(0, (part, scale, pieces))
+        del _PRISMS[2:]
+    return pieces

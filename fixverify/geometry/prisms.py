@@ -19,23 +19,42 @@ reproduce 0.77 of its surface. This takes milliseconds and reproduces all of it,
 verification's pins touch the part's own walls, not an approximation of them.
 
 :func:`prism_pieces` returns ``None`` for a part that is not prismatic, or when its own
-check fails (the pieces' volume against the mesh's, within PRISM_VOLUME_RTOL): the caller
-then decomposes with CoACD.
+checks fail: each slab's convex polygons must hold its section's area (to rounding), and
+the pieces' volume must be the surface's within what the surface's own departure from a
+prism (its walls' widths across the axis, its caps' spread along it) can move it. The
+caller then decomposes with CoACD.
+
+Each section is the surface's own: every wall triangle crossing the slab's cut gives a
+segment, so a wall tessellated in staggered strips (a fine STL's fillet) is followed as
+closely as one cut in upright quads. Corners on a straight run (within PRISM_STRAIGHT_RTOL
+of the line through their neighbours) are dropped.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PRISM_LEVEL_RTOL", "PRISM_VOLUME_RTOL", "prism_axis", "prism_pieces"]
+__all__ = ["PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES", "PRISM_STRAIGHT_RTOL",
+           "prism_axis", "prism_pieces"]
 
-#: Heights within this fraction of the part's size are one level, and a triangle whose
-#: normal is within this of the axis (or across it) is a cap (a wall). Rounding of a float32
-#: STL moves a corner by ~6e-8 of its coordinate; a millimetre on a metre-long part is
-#: 1e-3 and a drafted face (0.5 deg) 9e-3, far above it.
-PRISM_LEVEL_RTOL = 1e-6
-#: The pieces' volume must equal the mesh's within this fraction, or CoACD decomposes.
-PRISM_VOLUME_RTOL = 1e-6
+#: A triangle is a cap when its corners' heights spread by at most this fraction of the
+#: part's size, a wall when its projection across the axis is at most this wide, and
+#: heights this close are one level. Rounding of a float32 STL moves a corner by ~6e-8 of
+#: its coordinate; a fine CAD export's walls stand up to 1.2e-6 off (bracket_boss at a
+#: 2 um chord); a millimetre step on a metre-long part is 1e-3 and a 0.5 deg draft over a
+#: tenth of the part 9e-4. At 1e-5 the pieces depart from the surface by at most a fifth of
+#: COLLISION_TOL (5e-5: where a surface point counts as on the collision model).
+PRISM_LEVEL_RTOL = 1e-5
+#: A section's corner within this fraction of the size of the line through its neighbours
+#: is dropped, and a merge of two convex polygons may leave a corner this far reflex.
+PRISM_STRAIGHT_RTOL = 1e-7
+#: The slabs' convex polygons must hold their sections' area to this fraction.
+PRISM_AREA_RTOL = 1e-9
+#: More prisms than this and CoACD decomposes instead: MuJoCo compiles and collides every
+#: piece in each of a verification's dozen scenes. A fine STL export of bracket_boss
+#: (2 um chord: its holes' 110-gons) cut into 2,731 prisms and verified in 9.5 s, against
+#: 1.3 s on CoACD's 17 pieces; the corpus flange's 487 in 2.6 s, plate_holes' 705 in 7 s.
+PRISM_MAX_PIECES = 1000
 #: Candidate axes tried: the normal directions of this many of the largest shares of the
 #: surface's area (distinct up to sign), and the cross product of the first two.
 _AXIS_CANDIDATES = 8
@@ -56,7 +75,7 @@ def prism_axis(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
         return None
     tol = PRISM_LEVEL_RTOL * size
     for axis in _candidates(cross, double_area):
-        if _prismatic(tri, axis, tol):
+        if _departure(tri, axis, tol) is not None:
             return axis
     return None
 
@@ -86,9 +105,10 @@ def _candidates(cross: np.ndarray, double_area: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _prismatic(tri: np.ndarray, axis: np.ndarray, tol: float) -> bool:
-    """Every triangle a cap (its corners' heights within ``tol``) or a wall (its corners'
-    offsets across the axis on one line within ``tol``)."""
+def _departure(tri: np.ndarray, axis: np.ndarray, tol: float) -> float | None:
+    """How far the surface departs from a prism along ``axis`` (the largest cap's spread
+    in height, or wall's width across the axis), or None when a triangle is neither a cap
+    nor a wall within ``tol``."""
     h = tri @ axis
     cap = (h.max(axis=1) - h.min(axis=1)) <= tol
     walls = tri[~cap]
@@ -99,7 +119,10 @@ def _prismatic(tri: np.ndarray, axis: np.ndarray, tol: float) -> bool:
     longest = np.maximum(np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)),
                          np.linalg.norm(flat[:, 2] - flat[:, 1], axis=1))
     width = np.linalg.norm(np.cross(e1, e2), axis=1) / np.maximum(longest, 1e-300)
-    return bool(np.all(width <= tol))
+    if len(width) and float(width.max()) > tol:
+        return None
+    spread = float((h.max(axis=1) - h.min(axis=1))[cap].max(initial=0.0))
+    return max(spread, float(width.max(initial=0.0)))
 
 
 def _levels(heights: np.ndarray, tol: float) -> np.ndarray:
@@ -159,16 +182,11 @@ def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.
         edge, loop = first, []
         while edge not in seen:
             seen.add(edge)
-            i, j = edge
-            # a corner of the section is a vertical edge (two walls of different planes meet
-            # in a vertical line); a slanted edge crosses inside one wall's straight run
-            if np.linalg.norm(basis @ (v[j] - v[i])) <= tol:
-                loop.append(point(edge))
+            loop.append(point(edge))
             edge = start_of[edge]
+        loop = _without_straight(np.array(loop), tol)
         if len(loop) >= 3:
-            loop = _without_straight(np.array(loop), tol)
-            if len(loop) >= 3:
-                loops.append(loop)
+            loops.append(loop)
     return loops
 
 
@@ -188,11 +206,16 @@ def _without_straight(loop: np.ndarray, tol: float) -> np.ndarray:
             np.linalg.norm(p - a, axis=1) <= tol)
         if not straight.any():
             return p
-        # those whose neighbours stay (each judged against corners that remain)
-        straight &= ~np.roll(straight, 1)
-        if not straight.any():  # every corner straight: a degenerate loop
+        if straight.all():  # every corner straight: a degenerate loop
             return p[:0]
-        keep[idx[straight]] = False
+        # every other corner of each straight run, so that each dropped one was judged
+        # against neighbours that stay: a run of k goes in log2(k) passes
+        n = len(p)
+        start = int(np.argmin(straight))  # a corner that stays
+        run = np.roll(straight, -start)
+        last_kept = np.maximum.accumulate(np.where(run, 0, np.arange(n)))
+        drop = run & ((np.arange(n) - last_kept) % 2 == 1)
+        keep[idx[np.roll(drop, start)]] = False
 
 
 def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -316,8 +339,10 @@ def prism_pieces(vertices, faces):
     Returns
     -------
     list of ((n, 3) float, (m, 3) int) or None
+        Convex prisms, in the frame of ``vertices``.
     """
     from .mesh import mass_properties
+    from .remesh import areas_of
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -325,10 +350,11 @@ def prism_pieces(vertices, faces):
     if axis is None:
         return None
     size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    tol, straight = PRISM_LEVEL_RTOL * size, PRISM_STRAIGHT_RTOL * size
+    departure = _departure(v[f], axis, tol)
     e1 = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
     e1 /= np.linalg.norm(e1)
     basis = np.stack([e1, np.cross(axis, e1)])
-    tol = PRISM_LEVEL_RTOL * size
     h = v @ axis
     tri_h = h[f]
     cap = (tri_h.max(axis=1) - tri_h.min(axis=1)) <= tol
@@ -339,20 +365,31 @@ def prism_pieces(vertices, faces):
     h = np.where(np.abs(h - levels[near]) <= tol, levels[near], h)
     pieces, volume = [], 0.0
     for z0, z1 in zip(levels[:-1], levels[1:]):
-        loops = _loops(v, f, h, _cut(h, z0, z1), basis, tol)
-        if loops is None:
+        slab = _slab(v, f, h, _cut(h, z0, z1), basis, straight)
+        if slab is None:
             return None
-        regions = _regions(loops)
-        if regions is None:
-            return None
-        for outer, holes in regions:
-            for poly in _convex_polygons(outer, holes, PRISM_LEVEL_RTOL * size):
-                area = _signed_area(poly)
-                if area <= 0.0:
-                    continue
-                volume += area * (z1 - z0)
-                pieces.append(_prism(poly, z0, z1, basis, axis))
+        for poly in slab:
+            volume += _signed_area(poly) * (z1 - z0)
+            pieces.append(_prism(poly, z0, z1, basis, axis))
+    # the surface stands within `departure` of the prisms' walls and caps, and within two
+    # straight-run tolerances where corners were dropped: so much volume, and no more
     mesh_volume = mass_properties(v, f)[0]
-    if not pieces or abs(volume - mesh_volume) > PRISM_VOLUME_RTOL * abs(mesh_volume):
+    allowed = (departure + 2.0 * straight) * float(areas_of(v, f).sum()) + 1e-9 * abs(mesh_volume)
+    if not pieces or abs(volume - mesh_volume) > allowed:
         return None
     return pieces
+
+
+def _slab(v, f, h, z: float, basis, straight: float):
+    """The convex polygons (counter-clockwise (k, 2)) that tile the section at height
+    ``z``, or None when the section or its tiling fails its check."""
+    loops = _loops(v, f, h, z, basis, straight)
+    regions = None if loops is None else _regions(loops)
+    if regions is None:
+        return None
+    polys = [q for outer, holes in regions for q in _convex_polygons(outer, holes, straight)]
+    polys = [q for q in polys if _signed_area(q) > 0.0]
+    area = sum(_signed_area(lp) for lp in loops)
+    if abs(sum(_signed_area(q) for q in polys) - area) > PRISM_AREA_RTOL * abs(area):
+        return None
+    return polys

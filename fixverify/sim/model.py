@@ -46,15 +46,16 @@ def new_spec(*, offwidth: int = 1280, offheight: int = 960) -> mujoco.MjSpec:
 
 def add_meshes(spec: mujoco.MjSpec, body, meshes, prefix: str, *,
                rgba=(0.7, 0.72, 0.75, 1.0), contype: int = 0, conaffinity: int = 0,
-               group: int = 0) -> list:
+               group: int = 0, prepared: bool = False) -> list:
     """A mesh geom on ``body`` for each (vertices (n, 3) float, faces (m, 3) int) of
-    ``meshes`` (already in the body's frame): mesh ``{prefix}{i}``, geom
-    ``part_{prefix}{i}``. Returns the geoms."""
+    ``meshes`` (already in the body's frame; ``prepared``: already as
+    :func:`float32_mesh` makes them): mesh ``{prefix}{i}``, geom ``part_{prefix}{i}``.
+    Returns the geoms."""
     geoms = []
     for i, (v, f) in enumerate(meshes):
         mesh = spec.add_mesh()
         mesh.name = f"{prefix}{i}"
-        verts, faces = float32_mesh(v, f)
+        verts, faces = (v, f) if prepared else float32_mesh(v, f)
         mesh.uservert = verts.reshape(-1)
         mesh.userface = faces.reshape(-1)
         g = body.add_geom()

@@ -29,6 +29,7 @@ contact time constant 4 timesteps, so a 20 mm part and a 2 m part behave alike.
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 
 import mujoco
@@ -40,7 +41,7 @@ from ..geometry.holes import distinct_pins
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
 from ..planning.pins import PIN_LENGTH
-from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, new_spec
+from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, float32_mesh, new_spec
 from .patches import contact_patches
 
 __all__ = [
@@ -205,6 +206,29 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
     return out
 
 
+#: The last parts' pieces as MuJoCo takes them: [(pieces, centre of mass, meshes)].
+_PIECE_MESHES: list = []
+_PIECE_MESHES_LOCK = threading.Lock()
+
+
+def _piece_meshes(part: Part, pieces) -> list:
+    """The convex pieces in the part body's frame as MuJoCo takes them
+    (:func:`~fixverify.sim.model.float32_mesh`), made once for the dozen scenes of one
+    verification: with the 2,731 prisms of a fine export, 5.6 s of a 13.9 s verification
+    went to making them again for each scene. Kept for the last two piece lists, by
+    identity (the entry holds the list, so its id is not reused)."""
+    centre = np.asarray(part.center_mass, dtype=np.float64)
+    with _PIECE_MESHES_LOCK:
+        for held, c, meshes in _PIECE_MESHES:
+            if held is pieces and np.array_equal(c, centre):
+                return meshes
+    meshes = [float32_mesh(pv - centre, pf) for pv, pf in pieces]
+    with _PIECE_MESHES_LOCK:
+        _PIECE_MESHES.insert(0, (pieces, centre, meshes))
+        del _PIECE_MESHES[2:]
+    return meshes
+
+
 def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,
           gravity: bool, inertia: np.ndarray, patches, clamps=(),
           clamp_mass: float | None = None, pin_radii=None, hole_pins=(),
@@ -229,8 +253,8 @@ def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: b
     body.mass = s.mass
     body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
                         inertia[0, 2], inertia[1, 2]]
-    add_meshes(spec, body, [(pv - part.center_mass, pf) for pv, pf in pieces], "piece",
-               contype=1, conaffinity=0)
+    add_meshes(spec, body, _piece_meshes(part, pieces), "piece", contype=1, conaffinity=0,
+               prepared=True)
     add_meshes(spec, body, [(pt.vertices - part.center_mass, pt.faces) for pt in patches],
                "patch", rgba=PATCH_RGBA, group=PATCH_GROUP)
     radii = _radii(settings, len(centres), pin_radii)

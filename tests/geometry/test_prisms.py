@@ -193,3 +193,37 @@ def test_a_stepped_part_with_an_arch_is_tiled():
     pts = pts[np.all(np.abs(pts - np.round(pts)) > 1e-3, axis=1)]  # off the cells' faces
     counts = _inside_counts(pieces, pts, 0.0)
     assert np.array_equal(counts, grid[tuple(np.floor(pts).astype(int).T)].astype(int))
+
+
+def test_too_many_prisms_are_left_to_coacd(tmp_path, monkeypatch):
+    # MuJoCo pays for every piece in every scene: past PRISM_MAX_PIECES, CoACD's fewer
+    from fixverify.geometry import decompose
+
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    monkeypatch.setattr(decompose, "PRISM_MAX_PIECES", 1)
+    part = load_part(os.path.join(SCENES, "bracket.stl"))  # two prisms
+    _, info = decompose.decompose_part(part)
+    assert info["method"] == "coacd"
+
+
+def test_a_fine_export_with_staggered_fillet_strips_is_tiled():
+    """A fine CAD export (bracket_boss at a 2 um chord, float32 as an STL stores it)
+    tessellates its round walls in strips whose corners above and below do not line up:
+    no wall edge stands upright there, and a section made only of upright edges cut the
+    round off. The section is the walls' own, so the pieces still tile the surface."""
+    from ..conftest import fine_tessellation
+
+    v, f = fine_tessellation("bracket_boss", 2e-3, 0.01)
+    v = v.astype(np.float32).astype(np.float64)
+    part = part_from_arrays(v, f, units="mm", remesh="never")
+    pieces = prism_pieces(part.vertices, part.faces)
+    assert pieces is not None and len(pieces) > 1000  # more than decompose_part takes
+    total = sum(mass_properties(pv, pf)[0] for pv, pf in pieces)
+    assert total == pytest.approx(mass_properties(part.vertices, part.faces)[0], rel=1e-6)
+    size = part.size
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(part.vertices.min(axis=0), part.vertices.max(axis=0), size=(1500, 3))
+    inside = _in_part(part.vertices, part.faces, pts)
+    assert np.all(_inside_counts(pieces, pts, 1e-4 * size) <= 1)
+    assert np.all(_inside_counts(pieces, pts, -1e-4 * size)[inside] >= 1)
+    assert np.all(_inside_counts(pieces, pts, 1e-4 * size)[~inside] == 0)
