@@ -258,7 +258,9 @@ def _convex_polygons(outer: np.ndarray, holes: list, tol: float) -> list[np.ndar
     rings = [outer] + list(holes)
     pts = np.concatenate(rings).astype(np.float64)
     ends = np.cumsum([len(r) for r in rings]).astype(np.uint32)
-    tris = mapbox_earcut.triangulate_float64(pts, ends).reshape(-1, 3).astype(np.int64)
+    tris = _delaunay_inside(pts, rings)
+    if tris is None:
+        tris = mapbox_earcut.triangulate_float64(pts, ends).reshape(-1, 3).astype(np.int64)
     # counter-clockwise, and none of rounding's zero-area slivers
     ccw = []
     for t in tris:
@@ -268,6 +270,42 @@ def _convex_polygons(outer: np.ndarray, holes: list, tol: float) -> list[np.ndar
             t = t[[0, 2, 1]]
         ccw.append(list(t))
     return [pts[p] for p in _merge(pts, ccw, tol)]
+
+
+def _delaunay_inside(pts: np.ndarray, rings: list) -> np.ndarray | None:
+    """The Delaunay triangles of the rings' corners that lie inside the region, when every
+    ring edge is a Delaunay edge (the region's own triangulation, of fat triangles that
+    merge into fat pieces: earcut's fans of slivers merge into slivers); else None."""
+    from scipy.spatial import Delaunay, QhullError
+
+    try:
+        tri = Delaunay(pts).simplices.astype(np.int64)
+    except QhullError:
+        return None
+    offsets = np.concatenate([[0], np.cumsum([len(r) for r in rings])])
+    edges = set()
+    for a, b in zip(offsets[:-1], offsets[1:]):
+        idx = np.arange(a, b)
+        edges.update(zip(idx.tolist(), np.roll(idx, -1).tolist()))
+    have = {(int(t[i]), int(t[(i + 1) % 3])) for t in tri for i in range(3)}
+    if any((i, j) not in have and (j, i) not in have for i, j in edges):
+        return None
+    centroids = pts[tri].mean(axis=1)
+    inside = np.zeros(len(tri), dtype=bool)
+    for ring in rings:  # even-odd over the outer ring and its holes
+        inside ^= _inside_many(centroids, ring)
+    return tri[inside]
+
+
+def _inside_many(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """(m,) bool: each point inside the closed ``loop`` (even-odd rule)."""
+    x, y = loop[:, 0], loop[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    py = points[:, 1][:, None]
+    crosses = (y[None] > py) != (yn[None] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = x[None] + (py - y[None]) * (xn - x)[None] / (yn - y)[None]
+    return (np.count_nonzero(crosses & (xi > points[:, 0][:, None]), axis=1) % 2).astype(bool)
 
 
 def _merge(pts: np.ndarray, polys: list[list[int]], tol: float) -> list[list[int]]:
