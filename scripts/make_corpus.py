@@ -53,6 +53,9 @@ Parts (mm unless named):
                  the product structure (a sub-assembly at (100, 0, 0) turned 90 deg about z,
                  in a top assembly at (0, 50, 0)), as Creo and NX export a part from its
                  assembly (STEP only)
+  link_tilted    a link plate 120 x 40 x 10, round ends, two counterbored holes (8 / 14 x 4),
+                 a slot with two side windows, a 3 mm rounded groove, modelled on a work
+                 plane tilted by (25, 40, 10) deg: prismatic along a skew axis
   sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
@@ -83,6 +86,7 @@ def parts():
         BuildPart,
         BuildSketch,
         Circle,
+        CounterBoreHole,
         Cylinder,
         Hole,
         Location,
@@ -93,6 +97,7 @@ def parts():
         Polygon,
         Polyline,
         Rectangle,
+        RectangleRounded,
         SlotCenterToCenter,
         Spline,
         Text,
@@ -297,7 +302,31 @@ def parts():
         with Locations((60, 25 + 20, 0)):
             Hole(5, 10)
     out["sealed_tube"] = p.part
-    from build123d import Compound, Face, Pos
+    # a link plate modelled on a tilted work plane (as a part drawn in its assembly position
+    # exports): a 120 x 40 x 10 stadium, two counterbored holes, a slot with two side
+    # windows, and a 3 mm deep rounded groove around them (prismatic along a skew axis)
+    from build123d import Pos
+
+    tilted = Plane.XY.rotated(LINK_TILT)
+    with BuildPart() as p:
+        with BuildSketch(tilted):
+            SlotCenterToCenter(80, 40)
+        extrude(amount=10)
+        top = tilted.offset(10)
+        with Locations(*[top.location * Pos(x, 0, 0) for x in (-40, 40)]):
+            CounterBoreHole(4, 7, 4, 10)
+        with BuildSketch(top):
+            SlotCenterToCenter(30, 8)
+            with Locations((0, 12), (0, -12)):
+                Rectangle(20, 4)
+        extrude(amount=-10, mode=Mode.SUBTRACT)
+        with BuildSketch(top):
+            RectangleRounded(60, 30, 5)
+            RectangleRounded(56, 26, 3, mode=Mode.SUBTRACT)
+        extrude(amount=-3, mode=Mode.SUBTRACT)
+    out["link_tilted"] = p.part
+
+    from build123d import Compound, Face
 
     sheet = Pos(0, 0, 60) * Face.make_rect(100, 60)
     solid = Pos(0, 0, 0) * out["bracket_boss"]  # a copy: a child of the compound is moved
@@ -324,6 +353,8 @@ def parts():
 #: block_placed's placements: the sub-assembly's (offset, Euler angles in degrees) and the
 #: top assembly's offset, in mm (tests/geometry/test_intake.py applies them).
 PLACED_SUB, PLACED_TOP = ((100, 0, 0), (0, 0, 90)), (0, 50, 0)
+#: The link plate's work plane: XY turned by these Euler angles (degrees).
+LINK_TILT = (25, 40, 10)
 #: The cam's outline (x, y) in mm: a base circle of radius 30 rising to a lobe at 52 mm.
 CAM = [(30, 0), (27, 24), (0, 32), (-30, 30), (-52, 0), (-30, -30), (0, -32), (27, -24)]
 #: The angle plate's section (x, z) in inches: a 4 in base and a 3 in upright, 0.75 thick.

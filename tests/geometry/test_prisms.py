@@ -18,9 +18,9 @@ from ..conftest import ROOT, SCENES
 
 CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
 #: prismatic parts of the corpus, as CAD systems export them: holes, bosses, pockets, a
-#: closed inner void, inch and mm, STEP and STL
+#: closed inner void, counterbores, inch and mm, STEP and STL, along a skew axis
 PRISMATIC = ("flange.stl", "housing.step", "sealed_tube.stl", "thin_key_inch.step",
-             "engraved.stl", "tray.stl", "ring_bracket.stl")
+             "engraved.stl", "tray.stl", "ring_bracket.stl", "link_tilted.stl")
 
 
 def _surface(name: str):
@@ -57,10 +57,14 @@ def test_pieces_are_convex_and_tile_the_part(name):
     for pv, pf in pieces:
         own = mass_properties(pv, pf)[0]
         assert own > 0  # wound outward
-        # convex: the piece is its own hull
-        assert abs(ConvexHull(pv).volume - own) <= 1e-9 * abs(own) + 1e-15 * size**3
+        # convex: the piece is its own hull, within the merge's slack (a corner may be
+        # PRISM_STRAIGHT_RTOL L reflex: so much times the piece's area)
+        hull = ConvexHull(pv)
+        slack = prisms.PRISM_STRAIGHT_RTOL * size * hull.area
+        assert abs(hull.volume - own) <= 1e-9 * abs(own) + slack
         total += own
-    assert total == pytest.approx(mass_properties(v, f)[0], rel=1e-9)
+    # to rounding: a float32 STL on a skew axis stands ~1e-7 L off its prisms
+    assert total == pytest.approx(mass_properties(v, f)[0], rel=1e-7)
     # every point of the part in exactly one piece, every point outside in none (points
     # within 1e-4 of the size of a piece's boundary are not judged)
     rng = np.random.default_rng(7)
@@ -86,6 +90,19 @@ def test_the_pieces_reproduce_every_triangle_of_the_surface(name):
     assert info["method"] == "prisms"
     on = on_collision_surface(part, pieces)
     assert on.all(), f"{np.count_nonzero(~on)} of {len(on)} triangles off the pieces"
+
+
+def test_a_part_drawn_on_a_tilted_plane_is_prismatic_along_its_normal():
+    # link_tilted was modelled on XY turned by make_corpus.LINK_TILT: no coordinate axis
+    _, v, f = _surface("link_tilted.step")
+    axis = prism_axis(v, f)
+    assert axis is not None and np.max(np.abs(axis)) < 0.95
+    # the work plane's normal: its counterbores' caps and its faces all across or along it
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    c = np.abs(n @ axis)
+    assert np.all((c > 1 - 1e-6) | (c < 1e-4))
 
 
 def test_any_axis_and_any_frame():
