@@ -136,8 +136,11 @@ def test_plan_records_its_decomposition_and_verify_uses_it(tmp_path):
     assert r.settings["coacd"]["key"] == decompose_part(part, opts)[1]["key"]
     assert r.settings["coacd"]["key"] != decompose_part(
         part, CoacdOptions(prisms=False))[1]["key"]
+    assert "convex pieces (CoACD))" in r.check("placement").line
     # without options, the exact prisms, and no CoACD key
-    assert verify(p, part=part, coacd=CoacdOptions(), trials=1).settings["coacd"]["method"] == "prisms"
+    exact = verify(p, part=part, coacd=CoacdOptions(), trials=1)
+    assert exact.settings["coacd"]["method"] == "prisms" and exact.settings["coacd"]["key"] is None
+    assert exact.check("placement").line.endswith("(2 exact prisms)")
 
 
 @pytest.mark.slow
