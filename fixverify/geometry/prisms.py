@@ -227,15 +227,6 @@ def _signed_area(loop: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _inside(point: np.ndarray, loop: np.ndarray) -> bool:
-    x, y = loop[:, 0], loop[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    crosses = (y > point[1]) != (yn > point[1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = x + (point[1] - y) * (xn - x) / (yn - y)
-    return bool(np.count_nonzero(crosses & (xi > point[0])) % 2)
-
-
 def _regions(loops):
     """Each outer loop with the holes it holds directly: [(outer, [holes])]."""
     outers = [lp for lp in loops if _signed_area(lp) > 0]
@@ -243,7 +234,7 @@ def _regions(loops):
     regions = [(o, []) for o in outers]
     for hole in holes:
         probe = hole[0]
-        owners = [k for k, o in enumerate(outers) if _inside(probe, o)]
+        owners = [k for k, o in enumerate(outers) if _inside_many(probe[None], o)[0]]
         if not owners:
             return None
         smallest = min(owners, key=lambda k: _signed_area(outers[k]))
