@@ -4,7 +4,9 @@ Conventions:
 
 * the part body's frame is at its centre of mass, axes of the mesh; an explicit inertial
   from the mesh (the pieces overlap, so geom-derived mass would be wrong);
-* one mesh geom per CoACD piece, frictionless contacts (``condim="1"``);
+* one mesh geom per convex piece (the hull of a convex part, the exact prisms of a
+  prismatic one, CoACD's pieces of any other: ``decompose_part``), frictionless contacts
+  (``condim="1"``);
 * a fixture is its locator pin: a ball-nosed pin of the plan's pin radius r (a sphere of
   radius r whose lowest point is the contact, and the pin's body, a cylinder of radius r
   from the sphere's centre to PIN_LENGTH r above the surface, along the outward normal);
@@ -577,7 +579,8 @@ def build_scene(
     use_cache: bool = True,
 ) -> Scene:
     """The MuJoCo scene of a plan: its part (loaded from the plan when not given),
-    decomposed with CoACD (cached), and seven fixtures placed on the collision surface.
+    in convex pieces (``decompose_part``: hull, prisms or CoACD, cached), and seven fixtures
+    placed on the collision surface.
 
     Parameters
     ----------
