@@ -14,7 +14,7 @@ from fixverify.geometry.mesh import load_part, mass_properties, part_from_arrays
 from fixverify.geometry.prisms import prism_axis, prism_pieces
 from fixverify.planning.pins import on_collision_surface
 
-from ..conftest import ROOT, SCENES
+from ..conftest import ROOT, SCENES, corpus_parts
 
 CORPUS = os.path.join(ROOT, "tests", "data", "corpus")
 #: prismatic parts of the corpus, as CAD systems export them: holes, bosses, pockets, a
@@ -78,17 +78,28 @@ def test_pieces_are_convex_and_tile_the_part(name):
     assert np.all(counts[~inside] == 0), "a piece holds a point outside the part"
 
 
-@pytest.mark.parametrize("name", ("flange.stl", "housing.stl", "sealed_tube.stl"))
+#: the corpus's STL files that are prismatic (every other one is not: fillets, chamfers,
+#: countersinks, a spline side, bends, a turned shaft, holes across two axes)
+PRISMATIC_STL = {"block_inch.stl", "bracket_boss.stl", "flange.stl", "flange_inch.stl",
+                 "hat_bracket.stl", "housing.stl", "link_tilted.stl", "plate_holes.stl",
+                 "ring_bracket.stl", "sealed_tube.stl", "thin_key_inch.stl", "tray.stl",
+                 "engraved.stl"}
+
+
+@pytest.mark.parametrize("name", corpus_parts(".stl"))
 def test_the_pieces_reproduce_every_triangle_of_the_surface(name):
     # where CoACD's pieces reproduce 0.5-0.8 of a part's surface, a pin can sit anywhere
     # (STL: a STEP part's normals are its CAD faces', up to the tessellation's 2.5 deg off
     # the facets, on either collision model)
-    from fixverify.geometry.decompose import decompose_part
+    from fixverify.geometry.decompose import _prisms_of
 
-    part = load_part(os.path.join(CORPUS, name))
-    pieces, info = decompose_part(part, use_cache=False)
-    assert info["method"] == "prisms"
-    on = on_collision_surface(part, pieces)
+    part = load_part(os.path.join(CORPUS, name), units="in" if "_inch" in name else "mm")
+    scale = 1.0 if part.unit_vertices is None else part.scale
+    pieces = _prisms_of(part, scale)
+    assert (pieces is not None) == (name in PRISMATIC_STL)
+    if pieces is None:
+        return
+    on = on_collision_surface(part, [(pv * scale, pf) for pv, pf in pieces])
     assert on.all(), f"{np.count_nonzero(~on)} of {len(on)} triangles off the pieces"
 
 
