@@ -10,7 +10,7 @@ Writes docs/perf/corpus.json (--no-json: none), which
 For each corpus file (not the assembly): the plan `fixverify run` makes (locator pins; on
 the faces, or on two holes when no face fixture holds the part; clear of what MuJoCo's
 convex pieces object to), its Q, pin radius and the contactable
-share of the surface; the point-contact Q of the faces (pin radius 0) for comparison; the verdict of `verify`, the number of convex pieces, the fixture's
+share of the surface; the point-contact Q of the faces (pin radius 0) for comparison; the verdict of `verify`, the number of convex pieces and how they were made (hull, prisms or coacd), the fixture's
 amplification (how far the part moves per unit of contact give) and how much stiffer than
 the default the scenes were made to judge it; the cold (or warm) wall time of plan + verify.
 --fine adds STL exports of block_bores, bracket_boss and housing at a fine chord (what a CAD
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     if a.fine:
         files += _fine_exports(tempfile.mkdtemp(prefix="fixverify-fine-"))
     print(f"{'part':26s} {'Q pins':>7s} {'r':>6s} {'share':>5s} {'Q point':>7s} {'verdict':8s} "
-          f"{'reason':18s} {'pieces':>6s} {'amplif':>6s} {'stiff':>5s} {'plan+verify s':>13s}")
+          f"{'reason':18s} {'pieces':>12s} {'amplif':>6s} {'stiff':>5s} {'plan+verify s':>13s}")
     rows = []
     for path in files:
         name = os.path.basename(path)
@@ -89,16 +89,17 @@ def main(argv=None) -> int:
         dt = time.perf_counter() - t
         q0 = plan(part, pin_radius=0, layout="faces").quality  # the face search's, with points
         layout = "holes" if p.pins.get("layout") else "faces"
+        pieces = f"{r.part['pieces']} {r.settings['coacd'].get('method') or ''}".strip()
         print(f"{name:26s} {p.quality:7.4f} {p.pins['pin_radius_units']:6.3g} "
               f"{p.pins['contactable_share']:5.2f} {q0:7.4f} {r.verdict.name:8s} "
-              f"{r.reason.name.lower():18s} {r.part['pieces']:6d} "
+              f"{r.reason.name.lower():18s} {pieces:>12s} "
               f"{r.check('rigid').data.get('amplification', float('nan')):6.3g} "
               f"{r.settings['stiffening']:5.3g} {dt:13.1f}", flush=True)
         radii = p.pin_radii / part.scale
         pin = (f"{radii.min():.3g}-{radii.max():.3g}" if p.pins.get("mixed")
                else f"{p.pins['pin_radius_units']:.3g}")
         rows.append([name, layout, round(p.quality, 4), pin, round(p.pins["contactable_share"], 2),
-                     round(q0, 4), r.verdict.name, r.reason.name.lower(), r.part["pieces"],
+                     round(q0, 4), r.verdict.name, r.reason.name.lower(), pieces,
                      round(dt, 1)])
     if not a.no_json:
         from perf import write_record
