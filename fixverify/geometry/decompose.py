@@ -12,7 +12,6 @@ import hashlib
 import io
 import json
 import os
-import threading
 import zipfile
 from dataclasses import asdict, dataclass
 
@@ -20,10 +19,11 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..errors import OptionError
+from ..memo import KeptByIdentity
 from ..tolerances import CONVEX_RTOL
 from .prisms import PRISM_MAX_PIECES, prism_pieces
 
-__all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part"]
+__all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part", "pieces_said"]
 
 
 @dataclass(frozen=True)
@@ -192,10 +192,9 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
         remap[used] = np.arange(len(used))
         pieces = [(np.asarray(v[used], dtype=np.float64), remap[hull.simplices])]
         info = {"pieces": 1, "cached": False, "key": None, "convex": True, "method": "hull"}
-    elif (options or CoacdOptions()).prisms and (prisms := _prisms_of(part, scale)) is not None:
-        pieces = prisms
-        info = {"pieces": len(prisms), "cached": False, "key": None, "convex": False,
-                "method": "prisms"}
+    elif (options or CoacdOptions()).prisms and (prisms := _prisms_of(part)) is not None:
+        return prisms, {"pieces": len(prisms), "cached": False, "key": None, "convex": False,
+                        "method": "prisms"}
     else:
         pieces, info = decompose(v, f, options, use_cache=use_cache, announce=announce)
         info["convex"] = False
@@ -203,28 +202,37 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
     return [(pv * scale, pf) for pv, pf in pieces], info
 
 
-#: The last parts' prisms (or None): [(part, scale, pieces)], by identity.
-_PRISMS: list = []
-_PRISMS_LOCK = threading.Lock()
+#: The last two parts' prisms (or None), by identity.
+_PRISMS = KeptByIdentity(2)
 
 
-def _prisms_of(part, scale: float):
-    """Exact pieces of a prismatic part (:mod:`fixverify.geometry.prisms`), of the surface
-    the planner samples (where an over-fine input was decimated, CoACD's surface is
-    coarser still), in the numbers ``decompose_part`` scales by ``scale``; None when the
-    part is not prismatic or would take more than PRISM_MAX_PIECES. Kept for the last two
-    parts (``fixverify run`` asks for them to check its plan and then to verify it)."""
-    with _PRISMS_LOCK:
-        for held, s, pieces in _PRISMS:
-            if held is part and s == scale:
-                return pieces
-    v = part.vertices if part.unit_vertices is None else part.unit_vertices
-    if part.unit_vertices is None and scale != 1.0:
-        v = v / scale
-    pieces = prism_pieces(v, part.faces)
-    if pieces is not None and len(pieces) > PRISM_MAX_PIECES:
-        pieces = None
-    with _PRISMS_LOCK:
-        _PRISMS.insert(0, (part, scale, pieces))
-        del _PRISMS[2:]
-    return pieces
+def _prisms_of(part):
+    """Exact pieces of a prismatic part (:mod:`fixverify.geometry.prisms`) in metres, of
+    the surface the planner samples (where an over-fine input was decimated, CoACD's
+    surface is coarser still), cut in the file's own numbers (the same pieces in any unit);
+    None when the part is not prismatic or would take more than PRISM_MAX_PIECES. Made
+    once for a part: ``fixverify run`` asks for them to check its plan and then to verify
+    it."""
+
+    def make():
+        if part.unit_vertices is None:
+            v, scale = part.vertices, 1.0
+        else:
+            v, scale = part.unit_vertices, part.scale
+        pieces = prism_pieces(v, part.faces)
+        if pieces is None or len(pieces) > PRISM_MAX_PIECES:
+            return None
+        return [(pv * scale, pf) for pv, pf in pieces]
+
+    return _PRISMS.get(part, make)
+
+
+def pieces_said(info: dict) -> str:
+    """How the part collides, for a report: "417 exact prisms", "its convex hull",
+    "53 convex pieces (CoACD)", from ``decompose_part``'s ``info``."""
+    count, method = info.get("pieces"), info.get("method")
+    if method == "prisms":
+        return f"{count} exact prisms"
+    if method == "hull" or (method is None and info.get("convex")):  # or a report of before
+        return "its convex hull"                                       # the methods were named
+    return f"{count} convex pieces" + (" (CoACD)" if method == "coacd" else "")

@@ -7,12 +7,13 @@ keys, blocks with bores and housings with pockets are: most of what a CAD system
 extruding sketches.
 
 Such a part is, exactly, a stack of *slabs*, one between each two neighbouring heights of
-its vertices, and each slab is its cross-section at the slab's mid-height (a polygon with
-holes, made of the walls that cross that plane) extruded over the slab. A polygon with
-holes splits into convex polygons: earcut's triangulation (``mapbox_earcut``), then
-Hertel and Mehlhorn's merge, which removes a diagonal whenever both its ends stay convex
-(at most four times the fewest convex pieces). Each convex polygon extruded over its slab
-is a convex piece, and the pieces tile the part: no overlap, no gap, no approximation.
+its caps, and each slab is its cross-section (a polygon with holes, made of the walls that
+cross the slab's cut, a height no vertex has) extruded over the slab. A polygon with holes
+splits into convex polygons: a triangulation (the Delaunay triangles inside it when every
+edge of the section is a Delaunay edge, else earcut's, ``mapbox_earcut``), then Hertel and
+Mehlhorn's merge, which removes a diagonal whenever both its ends stay convex (at most four
+times the fewest convex pieces). Each convex polygon extruded over its slab is a convex
+piece, and the pieces tile the part: no overlap, no gap, no approximation.
 
 CoACD, by contrast, searches: 47 pieces of the corpus flange took it 47 to 57 s and
 reproduce 0.77 of its surface. This takes milliseconds and reproduces all of it, so the
@@ -67,16 +68,27 @@ def prism_axis(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
     cap's normal is the axis) and the cross products of the two largest (two walls' normals
     span the plane across it: a long bar whose caps are small)."""
     v = np.asarray(vertices, dtype=np.float64)
-    tri = v[np.asarray(faces, dtype=np.int64)]
+    found = _axis(v[np.asarray(faces, dtype=np.int64)], _size(v))
+    return None if found is None else found[0]
+
+
+def _size(v: np.ndarray) -> float:
+    """The bounding box's diagonal, the length the tolerances are fractions of."""
+    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
+def _axis(tri: np.ndarray, size: float) -> tuple[np.ndarray, float] | None:
+    """(the axis, the surface's departure from a prism along it) for the first candidate
+    along which ``tri`` (t, 3, 3) is prismatic, or None."""
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     double_area = np.linalg.norm(cross, axis=1)
-    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
     if size <= 0.0 or not np.any(double_area > 0.0):
         return None
     tol = PRISM_LEVEL_RTOL * size
     for axis in _candidates(cross, double_area):
-        if _departure(tri, axis, tol) is not None:
-            return axis
+        departure = _departure(tri, axis, tol)
+        if departure is not None:
+            return axis, departure
     return None
 
 
@@ -155,7 +167,7 @@ def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.
     crossing = above.any(axis=1) & ~above.all(axis=1)
     tri = faces[crossing]
     up = above[crossing]
-    start_of, end_of = {}, {}
+    start_of, ends = {}, set()
     for (a, b, c), (ua, ub, uc) in zip(tri.tolist(), up.tolist()):
         edges = ((a, b, ua, ub), (b, c, ub, uc), (c, a, uc, ua))
         down = next((i, j) for i, j, ui, uj in edges if ui and not uj)
@@ -165,8 +177,8 @@ def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.
         if start in start_of:  # a non-manifold crossing: no loops to trust
             return None
         start_of[start] = end
-        end_of[end] = start
-    if set(start_of) != set(end_of):
+        ends.add(end)
+    if set(start_of) != ends:
         return None
 
     def point(edge):
@@ -252,15 +264,10 @@ def _convex_polygons(outer: np.ndarray, holes: list, tol: float) -> list[np.ndar
     tris = _delaunay_inside(pts, rings)
     if tris is None:
         tris = mapbox_earcut.triangulate_float64(pts, ends).reshape(-1, 3).astype(np.int64)
-    # counter-clockwise, and none of rounding's zero-area slivers
-    ccw = []
-    for t in tris:
-        a, b, c = pts[t]
-        s = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-        if s < 0:
-            t = t[[0, 2, 1]]
-        ccw.append(list(t))
-    return [pts[p] for p in _merge(pts, ccw, tol)]
+    corner = pts[tris]
+    clockwise = _cross2(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0]) < 0
+    tris[clockwise] = tris[clockwise][:, [0, 2, 1]]  # every one counter-clockwise
+    return [pts[p] for p in _merge(pts, tris.tolist(), tol)]
 
 
 def _delaunay_inside(pts: np.ndarray, rings: list) -> np.ndarray | None:
@@ -375,12 +382,12 @@ def prism_pieces(vertices, faces):
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    axis = prism_axis(v, f)
-    if axis is None:
+    size = _size(v)
+    found = _axis(v[f], size)
+    if found is None:
         return None
-    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    axis, departure = found
     tol, straight = PRISM_LEVEL_RTOL * size, PRISM_STRAIGHT_RTOL * size
-    departure = _departure(v[f], axis, tol)
     e1 = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
     e1 /= np.linalg.norm(e1)
     basis = np.stack([e1, np.cross(axis, e1)])
@@ -397,9 +404,9 @@ def prism_pieces(vertices, faces):
         slab = _slab(v, f, h, _cut(h, z0, z1), basis, straight)
         if slab is None:
             return None
-        for poly in slab:
-            volume += _signed_area(poly) * (z1 - z0)
-            pieces.append(_prism(poly, z0, z1, basis, axis))
+        polys, area = slab
+        volume += area * (z1 - z0)
+        pieces.extend(_prism(poly, z0, z1, basis, axis) for poly in polys)
     # the surface stands within `departure` of the prisms' walls and caps, and within two
     # straight-run tolerances where corners were dropped: so much volume, and no more
     mesh_volume = mass_properties(v, f)[0]
@@ -410,15 +417,17 @@ def prism_pieces(vertices, faces):
 
 
 def _slab(v, f, h, z: float, basis, straight: float):
-    """The convex polygons (counter-clockwise (k, 2)) that tile the section at height
-    ``z``, or None when the section or its tiling fails its check."""
+    """(the convex polygons (counter-clockwise (k, 2)) that tile the section at height
+    ``z``, their area), or None when the section or its tiling fails its check."""
     loops = _loops(v, f, h, z, basis, straight)
     regions = None if loops is None else _regions(loops)
     if regions is None:
         return None
     polys = [q for outer, holes in regions for q in _convex_polygons(outer, holes, straight)]
-    polys = [q for q in polys if _signed_area(q) > 0.0]
-    area = sum(_signed_area(lp) for lp in loops)
-    if abs(sum(_signed_area(q) for q in polys) - area) > PRISM_AREA_RTOL * abs(area):
+    areas = [_signed_area(q) for q in polys]
+    polys = [q for q, a in zip(polys, areas) if a > 0.0]
+    area = sum(a for a in areas if a > 0.0)
+    section = sum(_signed_area(lp) for lp in loops)
+    if abs(area - section) > PRISM_AREA_RTOL * abs(section):
         return None
-    return polys
+    return polys, area

@@ -41,13 +41,13 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import OptionError, PlanFileError
 from ..geometry.mesh import UNITS, Part, RayCaster
+from ..memo import KeptByIdentity
 
 try:
     import tomllib
@@ -477,24 +477,12 @@ class _Surface:
         return self._kdtree
 
 
-#: the parts whose :class:`_Surface` was built last, by identity (parts are immutable),
-#: each with its part so that the id stays its own; a lock, for plans made in threads
-_SURFACES: dict = {}
-_SURFACES_KEPT = 2
-_SURFACES_LOCK = threading.Lock()
+#: the :class:`_Surface` of the last two parts, by identity (parts are immutable)
+_SURFACES = KeptByIdentity(2)
 
 
 def _surface_of(part: Part) -> _Surface:
-    with _SURFACES_LOCK:
-        kept = _SURFACES.get(id(part))
-    if kept is not None and kept[0] is part:
-        return kept[1]
-    surface = _Surface(part)  # outside the lock: another part's plan need not wait
-    with _SURFACES_LOCK:
-        while len(_SURFACES) >= _SURFACES_KEPT:
-            _SURFACES.pop(next(iter(_SURFACES)))
-        _SURFACES[id(part)] = (part, surface)
-    return surface
+    return _SURFACES.get(part, lambda: _Surface(part))
 
 
 #: points of a piece first asked their distance by :meth:`_Clearance.least` (its nearest to

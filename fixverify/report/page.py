@@ -27,6 +27,7 @@ from importlib import resources
 import numpy as np
 
 from ..atomic import write_atomic
+from ..geometry.decompose import pieces_said
 from ..geometry.mesh import Part
 from .pictures import (
     _CLAMP_RGBA,
@@ -244,10 +245,8 @@ def _html_tables(plan, rd: dict, names: list[str], roles: list[str]) -> dict:
         f"<td>{html.escape(SETTING_UNITS.get(k, (k, ''))[1])}</td></tr>"
         for k, v in rd["settings"].items() if k != "coacd")
     coacd = rd["settings"].get("coacd") or {}
-    how = {"hull": " (the convex hull)", "prisms": " (exact prisms)", "coacd": " (CoACD)"}.get(
-        coacd.get("method"), " (the convex hull)" if coacd.get("convex") else "")
-    settings += (f"<tr><td>convex pieces</td><td>{_cell(coacd.get('pieces'))}{how}</td>"
-                 "<td></td></tr>")
+    said = html.escape(pieces_said(coacd)) if coacd.get("pieces") is not None else _cell(None)
+    settings += f"<tr><td>convex pieces</td><td>{said}</td><td></td></tr>"
     return {"contacts": contacts, "checks": checks, "modes": modes, "controls": ctrl,
             "settings": settings}
 

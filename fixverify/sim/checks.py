@@ -18,6 +18,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from ..geometry.decompose import pieces_said
 from ..geometry.locating import amplification
 from ..geometry.mesh import Part
 from ..geometry.wrench import (
@@ -486,16 +487,6 @@ def buildable(ctx: Context) -> CheckResult:
                        data=data)
 
 
-def _pieces_said(ctx: Context) -> str:
-    """What the part collides as: "12 convex pieces (CoACD)", "487 exact prisms", "its hull"."""
-    method = ctx.coacd_info.get("method")
-    if method == "prisms":
-        return f"{len(ctx.pieces)} exact prisms"
-    if method == "hull":
-        return "its convex hull"
-    return f"{len(ctx.pieces)} convex pieces" + (" (CoACD)" if method == "coacd" else "")
-
-
 def placement(ctx: Context) -> CheckResult:
     """The fixtures touch the collision surface, and MuJoCo's contacts are form closure."""
     sc = ctx.scene
@@ -522,7 +513,7 @@ def placement(ctx: Context) -> CheckResult:
                else "they cannot hold even the weight: expect capped slips") + "; raise --force")
     line = (f"Q_sim {'-' if q_sim is None else format(q_sim, '.4g')}  Q_capped_sim "
             f"{'-' if qc_sim is None else format(qc_sim, '.4g')}  gap {gap:.2g} m (bound {bound:.2g})"
-            f"  normal deviation {sc.normal_deviation_deg:.2g} deg  ({_pieces_said(ctx)})")
+            f"  normal deviation {sc.normal_deviation_deg:.2g} deg  ({pieces_said(ctx.coacd_info)})")
     reasons = []
     if gap > bound:
         reasons.append(Reason.PLACEMENT)

@@ -31,7 +31,6 @@ contact time constant 4 timesteps, so a 20 mm part and a 2 m part behave alike.
 from __future__ import annotations
 
 import os
-import threading
 from dataclasses import dataclass, field
 
 import mujoco
@@ -42,6 +41,7 @@ from ..errors import OptionError
 from ..geometry.holes import distinct_pins
 from ..geometry.mesh import Part
 from ..geometry.wrench import assess
+from ..memo import KeptByIdentity
 from ..planning.pins import PIN_LENGTH
 from .model import INTEGRATORS, add_meshes, add_pin, compile_spec, float32_mesh, new_spec
 from .patches import contact_patches
@@ -208,27 +208,18 @@ def _radii(settings: SimSettings, k: int, pin_radii) -> np.ndarray:
     return out
 
 
-#: The last parts' pieces as MuJoCo takes them: [(pieces, centre of mass, meshes)].
-_PIECE_MESHES: list = []
-_PIECE_MESHES_LOCK = threading.Lock()
+#: The last two piece lists as MuJoCo takes them, by identity and centre of mass.
+_PIECE_MESHES = KeptByIdentity(2)
 
 
 def _piece_meshes(part: Part, pieces) -> list:
     """The convex pieces in the part body's frame as MuJoCo takes them
     (:func:`~fixverify.sim.model.float32_mesh`), made once for the dozen scenes of one
     verification: with the 2,731 prisms of a fine export, 5.6 s of a 13.9 s verification
-    went to making them again for each scene. Kept for the last two piece lists, by
-    identity (the entry holds the list, so its id is not reused)."""
+    went to making them again for each scene."""
     centre = np.asarray(part.center_mass, dtype=np.float64)
-    with _PIECE_MESHES_LOCK:
-        for held, c, meshes in _PIECE_MESHES:
-            if held is pieces and np.array_equal(c, centre):
-                return meshes
-    meshes = [float32_mesh(pv - centre, pf) for pv, pf in pieces]
-    with _PIECE_MESHES_LOCK:
-        _PIECE_MESHES.insert(0, (pieces, centre, meshes))
-        del _PIECE_MESHES[2:]
-    return meshes
+    return _PIECE_MESHES.get(pieces, lambda: [float32_mesh(pv - centre, pf) for pv, pf in pieces],
+                             extra=tuple(centre.tolist()))
 
 
 def _spec(part: Part, pieces, settings: SimSettings, centres, normals, capped: bool,

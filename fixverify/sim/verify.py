@@ -240,7 +240,8 @@ def _context(fixture: Fixture, *, force, mass, density, trials, seed, scale, gra
         pieces, dinfo = decompose_part(part, coacd, use_cache=use_cache, announce=announce)
     else:  # no trial runs on a set that is not form closure: its tips need only their
         # patches, and the escape control needs nothing else
-        pieces, dinfo = [], {"pieces": 0, "cached": False, "key": None, "convex": False, "method": None,
+        pieces, dinfo = [], {"pieces": 0, "cached": False, "key": None, "convex": False,
+                             "method": None,
                              "skipped": "the contacts are not form closure: no trial runs"}
     scene = assemble_scene(part, pieces, fixture.points, fixture.normals, mass=mass, force=force,
                            gravity=gravity, pin_radii=fixture.pin_radii, triangles=fixture.triangles,

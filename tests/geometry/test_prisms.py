@@ -94,12 +94,11 @@ def test_the_pieces_reproduce_every_triangle_of_the_surface(name):
     from fixverify.geometry.decompose import _prisms_of
 
     part = load_part(os.path.join(CORPUS, name), units="in" if "_inch" in name else "mm")
-    scale = 1.0 if part.unit_vertices is None else part.scale
-    pieces = _prisms_of(part, scale)
+    pieces = _prisms_of(part)  # in metres
     assert (pieces is not None) == (name in PRISMATIC_STL)
     if pieces is None:
         return
-    on = on_collision_surface(part, [(pv * scale, pf) for pv, pf in pieces])
+    on = on_collision_surface(part, pieces)
     assert on.all(), f"{np.count_nonzero(~on)} of {len(on)} triangles off the pieces"
 
 
