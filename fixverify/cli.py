@@ -262,9 +262,10 @@ def _print_plan(plan, out) -> None:
           f"{s.seconds:.2f} s; {s.stop.message}", file=out)
     if s.refine_passes:
         stalled = "; stopped: no progress toward form closure" if s.stalled else ""
+        joint = f", {s.joint_steps} joint steps on curved faces" if s.joint_steps else ""
         print(f"          refinement: {s.refine_passes} passes, {s.kicks} kicks ({s.kicks_kept} kept), "
-              f"{s.refine_changes} changes (Q after the sweep {s.quality_after_sweep:.6g}){stalled}",
-              file=out)
+              f"{s.refine_changes} changes{joint} (Q after the sweep {s.quality_after_sweep:.6g})"
+              f"{stalled}", file=out)
     if s.slide_steps:
         print(f"          slide: {s.slid} contacts on flat faces, {s.slide_steps} steps, Q "
               f"{s.quality_before_slide:.6g} -> {plan.quality:.6g}", file=out)

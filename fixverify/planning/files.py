@@ -81,6 +81,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "kicks": s.kicks,
             "kicks_kept": s.kicks_kept,
             "stalled": s.stalled,
+            "joint_steps": s.joint_steps,
             "slide_steps": s.slide_steps,
             "slid": s.slid,
             "quality_before_slide": None
@@ -224,6 +225,7 @@ def _stats_from_dict(s: dict, where: str) -> SearchStats:
         kicks=int(s.get("kicks", 0)),
         kicks_kept=int(s.get("kicks_kept", 0)),
         stalled=bool(s.get("stalled", False)),
+        joint_steps=int(s.get("joint_steps", 0)),
         slide_steps=int(s.get("slide_steps", 0)),
         slid=int(s.get("slid", 0)),
         quality_before_slide=s.get("quality_before_slide"),

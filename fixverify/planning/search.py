@@ -59,6 +59,7 @@ from ..tolerances import (
     TIE_Q_FLOOR,
     TIE_Q_RTOL,
 )
+from .joint import JOINT_STEPS, JointSteps
 from .options import MODES, ContactOptions, PlanOptions
 from .pins import (
     PIN_RADIUS_FLOOR,
@@ -119,6 +120,9 @@ LARGE_MESH = 200_000
 #: triangles, hence fewer on huge meshes.
 DEFAULT_KICKS = 60
 DEFAULT_KICKS_LARGE = 5
+#: A joint ascent (_joint_ascent) takes at most this many steps; on the sausage's seeds
+#: 0-9 it took at most 7.
+JOINT_MAX_STEPS = 50
 
 class StopReason(enum.Enum):
     """Why the search ended; each value carries its message."""
@@ -168,6 +172,7 @@ class SearchStats:
     kicks: int = 0
     kicks_kept: int = 0
     stalled: bool = False  # refinement or kicks ended: no progress toward form closure
+    joint_steps: int = 0  # joint steps taken on curved faces (planning.joint)
     slide_steps: int = 0  # steps the slide took (0: the contacts are barycentres)
     slid: int = 0  # contacts on flat faces, free to slide
     quality_before_slide: float | None = None
@@ -615,6 +620,7 @@ class SearchOutcome:
     kicks_kept: int = 0
     stalled: bool = False  # refinement stopped: no progress toward form closure
     kicks_made: int = 0
+    joint_steps: int = 0  # joint steps taken (_joint_finish)
     free_motion: str | None = None  # why no set on the contactable surface can close
     #: the best 1-swap optima met, (Q, contacts (7,) int64), one for each assignment of
     #: contacts to face planes, best first (at most SLIDE_STARTS): the slide's starts
@@ -780,6 +786,66 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
             idle = 0
         else:
             idle += 1
+    _joint_finish(problem, state, surface, where, out)
+
+
+def _joint_finish(problem: SearchProblem, state: SearchState, surface, where,
+                  out: SearchOutcome) -> None:
+    """Refined mode's last search step: joint steps (:mod:`fixverify.planning.joint`) from
+    the search's set and from each other optimum the kicks met, when one of its contacts
+    stands on a curved face; the best is adopted, and each is remembered for the slide."""
+    if problem.out_of_time() or not state.istate[_FC] or problem.part.triangle_count > LARGE_MESH:
+        return
+    joint = _joint_steps(problem, surface)
+    starts = [state.cur.copy()] + [c for _, c, _ in out.optima
+                                   if not np.array_equal(np.sort(c), np.sort(state.cur))]
+    for cur in starts[:SLIDE_STARTS]:
+        if not joint.curved(cur):
+            continue
+        trial = _joint_ascent(problem, SearchState.start(problem, cur), surface, where, joint)
+        out.joint_steps += trial.changes
+        out.remember(problem, trial)
+        if _beats(trial.q, state.q, problem.big):
+            state.adopt(trial)
+
+
+def _joint_steps(problem: SearchProblem, surface) -> JointSteps:
+    part = problem.part
+    size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
+    return JointSteps(problem.points, problem.frame[1], part.neighbors, surface[2],
+                      problem.frame[2], problem.frame[3], size)
+
+
+def _joint_ascent(problem: SearchProblem, state: SearchState, surface, where,
+                  joint: JointSteps) -> SearchState:
+    """Joint steps from ``state`` (a form-closure set) until none of JOINT_STEPS gains,
+    then the 1-swap refinement over ``where``; ``changes`` counts the steps taken."""
+    target, radii = problem.options.stopping.target, surface[4]
+    steps = 0
+    for _ in range(JOINT_MAX_STEPS):
+        grads = joint.gradients(state.cur)
+        for delta in JOINT_STEPS:
+            new = joint.proposal(state.cur, delta, grads)
+            if new is None or not _spaced(problem.points, new, radii):
+                continue
+            trial = SearchState.start(problem, new)
+            _refine(trial, surface, joint.rings(new), target)
+            if trial.istate[_FC] and _beats(trial.q, state.q, problem.big):
+                state, steps = trial, steps + 1
+                break
+        else:
+            break
+    _refine(state, surface, where, target)
+    state.istate[_CHANGES] = steps
+    return state
+
+
+def _spaced(points, cur, radii) -> bool:
+    """Do the pins of the set ``cur`` keep their radii apart?"""
+    d = points[cur][:, None] - points[cur][None]
+    gap = radii[cur][:, None] + radii[cur][None]
+    np.fill_diagonal(gap, 0.0)
+    return bool(np.all(np.einsum("ijk,ijk->ij", d, d) >= gap ** 2))
 
 
 def _search(problem: SearchProblem, allowed: np.ndarray, radii: np.ndarray,
@@ -1744,7 +1810,7 @@ def _search_stats(problem: SearchProblem, out: SearchOutcome, quality_final: flo
         refine_passes=out.refine_passes, refine_changes=out.refine_changes,
         quality_after_sweep=out.quality_after_sweep,
         kicks=int(out.kicks_made), kicks_kept=int(out.kicks_kept), stalled=bool(out.stalled),
-        slide_steps=0 if slid is None else slid.steps,
+        joint_steps=int(out.joint_steps), slide_steps=0 if slid is None else slid.steps,
         slid=0 if slid is None else slid.moved,
         quality_before_slide=None if slid is None else float(slid.quality_before),
         slide_held=() if slid is None else tuple(slid.held),
