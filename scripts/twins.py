@@ -42,6 +42,11 @@ PARTS = [
                      ("angle_plate_inch.stl", os.path.join(CORPUS, "angle_plate_inch.stl"), "in", None),
                      ("re-export, mm", os.path.join(CORPUS, "angle_plate_inch.stl"), "in", "mm"),
                      ("re-export, m", os.path.join(CORPUS, "angle_plate_inch.stl"), "in", "m")]),
+    # curved: contacts on smooth surfaces, which the slide does not move (planning.joint)
+    ("sausage", [("sausage.stl (m)", os.path.join(SCENES, "sausage.stl"), "m", None),
+                 ("re-export, mm", os.path.join(SCENES, "sausage.stl"), "m", "mm")]),
+    ("cam", [("cam_spline.step", os.path.join(CORPUS, "cam_spline.step"), None, None),
+             ("cam_spline.stl", os.path.join(CORPUS, "cam_spline.stl"), "mm", None)]),
 ]
 
 
