@@ -112,43 +112,54 @@ class Contactable:
 @numba.njit(cache=True)
 def _point_triangle_distance(p, a, b, c):
     """Distance from point p to triangle (a, b, c) (Ericson, Real-Time Collision Detection)."""
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = ab @ ap
-    d2 = ac @ ap
+    return _point_triangle_distance_xyz(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2],
+                                        c[0], c[1], c[2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _point_triangle_distance_xyz(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """:func:`_point_triangle_distance` on coordinates: no 3-vector is made, which in a
+    compiled loop costs a heap allocation each (the disc test took 3-7 times as long)."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
     if d1 <= 0.0 and d2 <= 0.0:
-        return np.sqrt(ap @ ap)
-    bp = p - b
-    d3 = ab @ bp
-    d4 = ac @ bp
+        return math.sqrt(apx * apx + apy * apy + apz * apz)
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
     if d3 >= 0.0 and d4 <= d3:
-        return np.sqrt(bp @ bp)
+        return math.sqrt(bpx * bpx + bpy * bpy + bpz * bpz)
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         v = d1 / (d1 - d3)
-        q = p - (a + v * ab)
-        return np.sqrt(q @ q)
-    cp = p - c
-    d5 = ab @ cp
-    d6 = ac @ cp
+        return _norm3(px - (ax + v * abx), py - (ay + v * aby), pz - (az + v * abz))
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
     if d6 >= 0.0 and d5 <= d6:
-        return np.sqrt(cp @ cp)
+        return math.sqrt(cpx * cpx + cpy * cpy + cpz * cpz)
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
         w = d2 / (d2 - d6)
-        q = p - (a + w * ac)
-        return np.sqrt(q @ q)
+        return _norm3(px - (ax + w * acx), py - (ay + w * acy), pz - (az + w * acz))
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        q = p - (b + w * (c - b))
-        return np.sqrt(q @ q)
+        return _norm3(px - (bx + w * (cx - bx)), py - (by + w * (cy - by)),
+                      pz - (bz + w * (cz - bz)))
     denom = 1.0 / (va + vb + vc)
     v = vb * denom
     w = vc * denom
-    q = p - (a + ab * v + ac * w)
-    return np.sqrt(q @ q)
+    return _norm3(px - (ax + abx * v + acx * w), py - (ay + aby * v + acy * w),
+                  pz - (az + abz * v + acz * w))
+
+
+@numba.njit(cache=True, nogil=True)
+def _norm3(x, y, z):
+    return math.sqrt(x * x + y * y + z * z)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -179,14 +190,14 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
         bound[s] = math.sqrt(far)
     for j in range(q):
         t = start[j]
-        p = centres[j]
-        nt = centre_normals[j]
+        p0, p1, p2 = centres[j, 0], centres[j, 1], centres[j, 2]
+        n0, n1, n2 = centre_normals[j, 0], centre_normals[j, 1], centre_normals[j, 2]
         # rounding of |p - mid| is ~1e-16 of the coordinates: the margin is far above it
-        slack = 1e-9 * radius + 1e-12 * (abs(p[0]) + abs(p[1]) + abs(p[2]))
+        slack = 1e-9 * radius + 1e-12 * (abs(p0) + abs(p1) + abs(p2))
         mark[t] = j
         queue[0] = t
         head, tail = 0, 1
-        good = normals[t] @ nt >= cos_tol
+        good = normals[t, 0] * n0 + normals[t, 1] * n1 + normals[t, 2] * n2 >= cos_tol
         while head < tail and good:
             u = queue[head]
             head += 1
@@ -195,16 +206,18 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
                 if mark[s] == j:
                     continue
                 mark[s] = j
-                dx = p[0] - mid[s, 0]
-                dy = p[1] - mid[s, 1]
-                dz = p[2] - mid[s, 2]
+                dx = p0 - mid[s, 0]
+                dy = p1 - mid[s, 1]
+                dz = p2 - mid[s, 2]
                 dc = math.sqrt(dx * dx + dy * dy + dz * dz)
                 if dc - bound[s] > radius + slack:
                     continue
-                if dc + bound[s] > radius - slack and _point_triangle_distance(
-                        p, tri[s, 0], tri[s, 1], tri[s, 2]) > radius:
+                if dc + bound[s] > radius - slack and _point_triangle_distance_xyz(
+                        p0, p1, p2, tri[s, 0, 0], tri[s, 0, 1], tri[s, 0, 2], tri[s, 1, 0],
+                        tri[s, 1, 1], tri[s, 1, 2], tri[s, 2, 0], tri[s, 2, 1],
+                        tri[s, 2, 2]) > radius:
                     continue
-                if normals[s] @ nt < cos_tol:
+                if normals[s, 0] * n0 + normals[s, 1] * n1 + normals[s, 2] * n2 < cos_tol:
                     good = False
                     break
                 queue[tail] = s
