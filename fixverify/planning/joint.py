@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..geometry.lp import linprog
-from .slide import facet_distances
+from .slide import facet_distances, facet_sensitivity, tangent_basis
 
 __all__ = ["JOINT_STEPS", "NEAR_RINGS", "JointSteps"]
 
@@ -92,9 +92,7 @@ class JointSteps:
         got = self._curvature.get(t)
         if got is None:
             n = self.normals[t]
-            e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-            e1 /= np.linalg.norm(e1)
-            basis = np.stack([e1, np.cross(n, e1)], axis=1)
+            basis = tangent_basis(n)
             ring = np.unique(np.concatenate([self.neighbors[t], self.neighbors[self.neighbors[t]].ravel()]))
             ring = ring[(ring != t) & (self.normals[ring] @ n > self._cos_smooth)]
             dc = (self.points[ring] - self.points[t]) @ basis
@@ -118,7 +116,6 @@ class JointSteps:
         p, n = self.points[cur], self.normals[cur]
         w = np.hstack([n, self.lam * np.cross(p - self.reference, n)])
         d, u, c = facet_distances(w)
-        un = np.linalg.norm(u, axis=1)
         g = np.zeros((7, 14))
         bases = []
         for k in range(7):
@@ -127,7 +124,7 @@ class JointSteps:
             turn = basis @ curv  # (3, 2): d(normal) / dx
             jac = np.vstack([turn, self.lam * (np.cross(basis.T, n[k]).T
                                                + np.cross(p[k] - self.reference, turn.T).T)])
-            s = c[k] / un - c * (u @ u[k]) / un ** 3  # (7,): d(d_j) / d(w_k . u_j), negated
+            s = facet_sensitivity(u, c, k)
             g[:, 2 * k: 2 * k + 2] = -(s[:, None] * (u @ jac)) * self.size
         return d, g, bases
 

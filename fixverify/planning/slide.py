@@ -44,7 +44,8 @@ from ..geometry.lp import linprog
 from ..geometry.wrench import _quality7, contact_wrenches
 from ..tolerances import TIE_Q_RTOL
 
-__all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "FaceCache", "Slid", "facet_distances", "flat_faces",
+__all__ = ["FLAT_NORMAL_RAD", "FLAT_PLANE_RTOL", "FaceCache", "Slid", "facet_distances",
+           "facet_sensitivity", "flat_faces", "tangent_basis",
            "slide"]
 
 #: Triangles whose normals are within this angle (radians) of a contact's belong to its
@@ -120,6 +121,20 @@ def facet_distances(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return c / np.linalg.norm(u, axis=1), u, c
 
 
+def tangent_basis(normal) -> np.ndarray:
+    """(3, 2) an orthonormal basis of the plane across the unit ``normal``."""
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(normal, e1)], axis=1)
+
+
+def facet_sensitivity(u, c, k: int) -> np.ndarray:
+    """(7,) s_j with d(d_j) = -(dw_k . u_j) s_j for the facet distances of
+    :func:`facet_distances` (``u``, ``c`` its affine functions) when wrench k moves by dw_k."""
+    un = np.linalg.norm(u, axis=1)
+    return c[k] / un - c * (u @ u[k]) / un ** 3
+
+
 def _gradients(w, normals, lam, bases, movable):
     """(7, 2 k) d(d_j) / d(x) for the k movable contacts' plane coordinates x.
 
@@ -129,10 +144,9 @@ def _gradients(w, normals, lam, bases, movable):
     dw_k . u_j = lam dp . (n_k x u_j[3:]).
     """
     _, u, c = facet_distances(w)
-    un = np.linalg.norm(u, axis=1)
     g = np.zeros((7, 2 * len(movable)))
     for col, k in enumerate(movable):
-        s = c[k] / un - c * (u @ u[k]) / un ** 3  # (7,) over facets j
+        s = facet_sensitivity(u, c, k)  # (7,) over facets j
         dp = lam * np.cross(normals[k], u[:, 3:])  # (7, 3): d(w_k . u_j) / dp
         g[:, 2 * col: 2 * col + 2] = -(s[:, None] * dp) @ bases[k]
     return g
@@ -144,9 +158,7 @@ class _Face:
     def __init__(self, verts, faces, tris, origin, normal):
         self.tris = tris
         self.origin = origin
-        e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        self.basis = np.stack([e1, np.cross(normal, e1)], axis=1)  # (3, 2)
+        self.basis = tangent_basis(normal)  # (3, 2)
         self.tri2d = (verts[faces[tris]] - origin) @ self.basis  # (g, 3, 2)
         self.lo, self.hi = self.tri2d.min(axis=1), self.tri2d.max(axis=1)
         self.span = float(np.max(self.hi - self.lo)) if len(tris) else 0.0
