@@ -18,8 +18,10 @@ side 2 delta (a fraction of the part's size, JOINT_STEPS); contacts on flat face
 then taken to the contactable triangle whose centroid is nearest, which loses part of the
 gain where the normals step between triangles; so the set is refined (1-swap) over the
 triangles within NEAR_RINGS edge-rings of it, and the step is taken when the refined Q
-beats the current one. The step sizes are tried from the largest, the first that gains is
-taken, until none does (search._joint_ascent).
+beats the current one. The step sizes are tried from the largest (after a step, from one
+size above it), the first that gains is taken, until none does (search._joint_ascent).
+The search takes joint steps from a kick that comes within 10 % of its Q, and from its
+set and the other optima the kicks met at the end (search._joint_finish).
 
 Plans stay on the triangles' barycentres with the triangles' own normals: the verifier's
 model of the part is unchanged.
@@ -84,6 +86,7 @@ class JointSteps:
         self.tree = cKDTree(points[self.where])
         self._curvature: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._cos_smooth = math.cos(math.radians(SMOOTH_DEG))
+        self._jac: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def frame_of(self, t: int) -> tuple[np.ndarray, np.ndarray]:
         """(B (3, 2) tangent basis, M (2, 2) curvature) at triangle ``t``: the normals of
@@ -119,14 +122,24 @@ class JointSteps:
         g = np.zeros((7, 14))
         bases = []
         for k in range(7):
-            basis, curv = self.frame_of(int(cur[k]))
+            basis, jac = self._jacobian(int(cur[k]))
             bases.append(basis)
-            turn = basis @ curv  # (3, 2): d(normal) / dx
-            jac = np.vstack([turn, self.lam * (np.cross(basis.T, n[k]).T
-                                               + np.cross(p[k] - self.reference, turn.T).T)])
             s = facet_sensitivity(u, c, k)
             g[:, 2 * k: 2 * k + 2] = -(s[:, None] * (u @ jac)) * self.size
         return d, g, bases
+
+    def _jacobian(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(B, J): the tangent basis at triangle ``t`` and J (6, 2), the derivative of its
+        wrench along B: (B M, lam (B x n + (p - c) x B M)); made once per triangle."""
+        got = self._jac.get(t)
+        if got is None:
+            basis, curv = self.frame_of(t)
+            p, n = self.points[t], self.normals[t]
+            turn = basis @ curv  # (3, 2): d(normal) / dx
+            jac = np.vstack([turn, self.lam * (np.cross(basis.T, n).T
+                                               + np.cross(p - self.reference, turn.T).T)])
+            got = self._jac[t] = (basis, jac)
+        return got
 
     def proposal(self, cur, delta: float, grads) -> np.ndarray | None:
         """The set (7,) int64 the linearised step of box side 2 ``delta`` (a fraction of

@@ -123,6 +123,12 @@ DEFAULT_KICKS_LARGE = 5
 #: A joint ascent (_joint_ascent) takes at most this many steps; on the sausage's seeds
 #: 0-9 it took at most 7.
 JOINT_MAX_STEPS = 50
+#: A kick whose refined set has a contact on a curved face and comes within this fraction
+#: of the current Q takes joint steps too: a curved part's kicks end at ties as the search
+#: does, and are compared after their joint steps. On the sausage's seeds 0-9 (with the
+#: joint steps after the kicks): none, 0.0961-0.0974 (1.41 %) in 1.7 s a plan; 0.95,
+#: 0.0964-0.0980; 0.9, 0.0972-0.0981 (0.92 %) in 2.0 s; every kick, 0.0974-0.0981 in 6.8 s.
+JOINT_KICK_SCREEN = 0.9
 
 class StopReason(enum.Enum):
     """Why the search ended; each value carries its message."""
@@ -761,13 +767,16 @@ def _kick(problem: SearchProblem, state: SearchState, where, radii, rng) -> Sear
 def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where, kicks: int,
                      out: SearchOutcome) -> None:
     """Refined mode after the sweep: the 1-swap optimum, then ``kicks`` iterated-local-
-    search kicks, each kept when Q rises (counts into ``out``). Kicks from a set without
-    form closure stop after OPEN_KICK_PATIENCE in a row gain nothing (``out.stalled``)."""
+    search kicks, each kept when Q rises (counts into ``out``); a kick on a curved face
+    within JOINT_KICK_SCREEN of Q takes joint steps before it is judged, and the search
+    ends with _joint_finish. Kicks from a set without form closure stop after
+    OPEN_KICK_PATIENCE in a row gain nothing (``out.stalled``)."""
     target = problem.options.stopping.target
     out.refine_passes, out.refine_changes, out.stalled = _refine(state, surface, where, target)
     out.remember(problem, state)
     rng = np.random.default_rng([problem.options.search.seed, 7919])
     idle = 0
+    joint = None
     for _ in range(kicks):
         if problem.out_of_time():
             out.stop = StopReason.TIME_BUDGET
@@ -778,6 +787,13 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
         trial = _kick(problem, state, where, surface[4], rng)
         out.kicks_made += 1
         _refine(trial, surface, where, target)
+        if (trial.istate[_FC] and trial.q >= JOINT_KICK_SCREEN * state.q > 0
+                and problem.part.triangle_count <= LARGE_MESH):
+            if joint is None:
+                joint = _joint_steps(problem, surface)
+            if joint.curved(trial.cur):
+                trial = _joint_ascent(problem, trial, surface, where, joint)
+                out.joint_steps += trial.changes
         out.remember(problem, trial)
         if _beats(float(trial.qstate[0]), float(state.qstate[0]), problem.big):
             state.adopt(trial)
@@ -819,12 +835,17 @@ def _joint_steps(problem: SearchProblem, surface) -> JointSteps:
 def _joint_ascent(problem: SearchProblem, state: SearchState, surface, where,
                   joint: JointSteps) -> SearchState:
     """Joint steps from ``state`` (a form-closure set) until none of JOINT_STEPS gains,
-    then the 1-swap refinement over ``where``; ``changes`` counts the steps taken."""
+    then the 1-swap refinement over ``where``; ``changes`` counts the steps taken. After a
+    step of one size, the next tries from one size larger down (a trust region: the
+    sausage's seeds 0-9 planned the same Q, ten plans in 17.3 s against 20.4 s)."""
     target, radii = problem.options.stopping.target, surface[4]
     steps = 0
+    first = 0
     for _ in range(JOINT_MAX_STEPS):
         grads = joint.gradients(state.cur)
-        for delta in JOINT_STEPS:
+        for i, delta in enumerate(JOINT_STEPS):
+            if i < first:
+                continue
             new = joint.proposal(state.cur, delta, grads)
             if new is None or not _spaced(problem.points, new, radii):
                 continue
@@ -832,6 +853,7 @@ def _joint_ascent(problem: SearchProblem, state: SearchState, surface, where,
             _refine(trial, surface, joint.rings(new), target)
             if trial.istate[_FC] and _beats(trial.q, state.q, problem.big):
                 state, steps = trial, steps + 1
+                first = max(i - 1, 0)
                 break
         else:
             break
