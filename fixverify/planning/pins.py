@@ -3,10 +3,15 @@
 A contact is a pin of radius r with a flat tip, approaching along the outward normal. A
 triangle is *contactable* when
 
-* **disc**: the disc of radius r around its barycentre lies on one smooth region: every
-  triangle of the surface patch within r of the barycentre (grown over the dual graph, so
-  the far side of a thin wall does not count) has its normal within PIN_NORMAL_DEG of the
-  contact's. A sharp edge (> 20 deg) or a fillet tighter than about 29 r within r fails it;
+* **disc**: the flat tip of radius r around its barycentre touches the part at the contact
+  alone. The surface patch within r of the barycentre (grown over the dual graph, so the
+  far side of a thin wall does not count) is *flat*: every normal in it within
+  PIN_NORMAL_DEG of the contact's; or *convex*: every normal within CONVEX_NORMAL_DEG and
+  no corner above the tip's plane (the plane through the contact's own triangle's highest
+  corner, which a curved face's chord sags below), so the surface falls away from the tip
+  around the contact, as on a shaft, a cam's profile or the outside of a fillet. A sharp
+  edge (> 20 deg) within r fails it, and so does a concave curve tighter than about 29 r
+  (a bore's wall, an inside fillet: there the tip would rest on its rim);
 * **approach**: the pin's body, a cylinder of radius r from just above the surface to
   PIN_LENGTH r along the outward normal, holds no point of the part (vertices, edge
   midpoints and barycentres: the mesh is finer than r after remeshing), so the pin can
@@ -42,6 +47,18 @@ __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "ApproachTest", "Contactable", "conta
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
 PIN_NORMAL_DEG = 2.0
+#: On a convex face the tip touches at the contact alone: normals within the disc may turn
+#: by up to this much where no corner of the patch rises above the tip's plane. 20 deg is
+#: the sharp-edge angle of the joint steps' smooth regions (planning.joint): a fillet of
+#: radius 2.9 r or more takes a pin on its outside. Only the 2 deg rule held on curved
+#: faces before: cam_spline.step's pins fitted on 69 % of its surface (77 % now) and the
+#: bundled sausage's on none, which planned with half-size pins.
+CONVEX_NORMAL_DEG = 20.0
+#: A patch's corner may rise above the tip's plane by this fraction of the contact's own
+#: triangle's size (its farthest corner from the barycentre): rounding and a CAD
+#: tessellation's uneven chords, 1e-3 of a triangle, far below what a concave curve
+#: within the 2 deg rule's reach already rises.
+CONVEX_RISE = 1e-3
 #: Length of the pin's body that must clear the part, in pin radii.
 PIN_LENGTH = 4.0
 #: The approach cylinder starts this many pin radii above the surface (the disc's own
@@ -163,7 +180,7 @@ def _norm3(x, y, z):
 
 
 @numba.njit(cache=True, nogil=True)
-def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, cos_tol):
+def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, cos_tol, cos_convex):
     """(q,) bool: the patch within ``radius`` of each centre (on triangle ``start``, with
     normal ``centre_normals``) is smooth (module doc).
 
@@ -197,8 +214,17 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
         mark[t] = j
         queue[0] = t
         head, tail = 0, 1
-        good = normals[t, 0] * n0 + normals[t, 1] * n1 + normals[t, 2] * n2 >= cos_tol
-        while head < tail and good:
+        own = normals[t, 0] * n0 + normals[t, 1] * n1 + normals[t, 2] * n2
+        flat = own >= cos_tol
+        convex = own >= cos_convex
+        # the tip's plane: through the contact's own triangle's highest corner (a curved
+        # face's chord sags below it), heights outward (the normals point inward)
+        top = -1e300
+        for v in range(3):
+            top = max(top, -((tri[t, v, 0] - p0) * n0 + (tri[t, v, 1] - p1) * n1
+                             + (tri[t, v, 2] - p2) * n2))
+        top += CONVEX_RISE * bound[t]
+        while head < tail and (flat or convex):
             u = queue[head]
             head += 1
             for k in range(3):
@@ -217,12 +243,23 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
                         tri[s, 1, 1], tri[s, 1, 2], tri[s, 2, 0], tri[s, 2, 1],
                         tri[s, 2, 2]) > radius:
                     continue
-                if normals[s, 0] * n0 + normals[s, 1] * n1 + normals[s, 2] * n2 < cos_tol:
-                    good = False
+                d = normals[s, 0] * n0 + normals[s, 1] * n1 + normals[s, 2] * n2
+                if d < cos_tol:
+                    flat = False
+                if convex:
+                    if d < cos_convex:
+                        convex = False
+                    else:
+                        for v in range(3):
+                            if -((tri[s, v, 0] - p0) * n0 + (tri[s, v, 1] - p1) * n1
+                                 + (tri[s, v, 2] - p2) * n2) > top:
+                                convex = False
+                                break
+                if not (flat or convex):
                     break
                 queue[tail] = s
                 tail += 1
-        ok[j] = good
+        ok[j] = flat or convex
     return ok
 
 
@@ -537,7 +574,7 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     disc = passes.copy()
     disc[todo] = _disc_ok(tri, np.ascontiguousarray(centroids[todo]), np.ascontiguousarray(nrm[todo]),
                           todo.astype(np.int64), nrm, part.neighbors.astype(np.int64), r,
-                          math.cos(math.radians(PIN_NORMAL_DEG)))
+                          math.cos(math.radians(PIN_NORMAL_DEG)), math.cos(math.radians(CONVEX_NORMAL_DEG)))
     approach = _approach_ok(part, r, disc & allow, approach)
     mask = disc & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
@@ -593,13 +630,14 @@ def pin_faults(part: Part, points, normals, triangles, radii,
         disc = _disc_ok(tri, c, np.ascontiguousarray(normals[ks]),
                         np.asarray(triangles, dtype=np.int64)[ks],
                         np.ascontiguousarray(part.normals), part.neighbors.astype(np.int64),
-                        r / scale, cos_tol)
+                        r / scale, cos_tol, math.cos(math.radians(CONVEX_NORMAL_DEG)))
         clear = approach.body_clear(r / scale, c, -normals[ks])
         reach = approach.reachable(r / scale, c, -normals[ks])
         for k, d_ok, a_ok, r_ok in zip(ks, disc, clear, reach):
             if not d_ok:
                 faults[k] = (f"the pin's disc (radius {r / part.scale:.4g} {part.source.get('units') or 'm'}) "
-                             f"crosses an edge or a fillet: the surface within it is not flat to {PIN_NORMAL_DEG:g} deg")
+                             f"crosses an edge or a concave curve: the surface within it is neither flat to "
+                             f"{PIN_NORMAL_DEG:g} deg nor convex within {CONVEX_NORMAL_DEG:g} deg")
                 kind[k] = BUILD
             elif not a_ok:
                 faults[k] = (f"the pin's body ({PIN_LENGTH:g} radii along the normal) runs into "

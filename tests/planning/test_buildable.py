@@ -81,13 +81,23 @@ def test_a_buildable_plan_written_as_a_fixture_file_keeps_its_plate_and_roles(bl
         read_fixture(path)
 
 
-def test_a_part_with_no_faces_for_a_3_2_1_gets_the_plan_q_likes_and_says_so():
+def test_a_part_with_no_faces_for_a_3_2_1_gets_the_plan_q_likes_and_says_so(monkeypatch):
+    # the shaft's round faces take pins (a flat tip rests on a convex curve), so the layout
+    # tries poses, and none closes: a turned part spins about its axis on any 3-2-1
     import os
+
+    from fixverify.planning import buildable
 
     from ..conftest import ROOT
 
     shaft = fixverify.load_part(os.path.join(ROOT, "tests", "data", "corpus", "shaft.step"))
-    with pytest.warns(UserWarning, match=r"buildable_from='base' found no pose with faces for a 3-2-1"):
+    with pytest.warns(UserWarning, match=r"no 3-2-1 layout tried builds from a base plate \(no form closure\)"):
+        p = fixverify.plan(shaft, buildable_from="base")
+    assert not p.form_closure and p.pins["layout"] == "3-2-1 from the base"
+    # where no pose has faces (and the shaft has no holes), the plan is the one Q likes
+    monkeypatch.setattr(buildable, "plan_base_layout", lambda *a, **k: None)
+    with pytest.warns(UserWarning, match=r"found no pose with faces for a 3-2-1 .* and no layout on "
+                                         r"its holes builds; the plan is the one Q likes"):
         p = fixverify.plan(shaft, buildable_from="base")
     q = fixverify.plan(shaft)
     assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
@@ -138,11 +148,29 @@ def test_a_pillow_block_stands_on_its_base_not_its_end():
 
 
 @pytest.mark.slow
-def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
-    # its profile is one B-spline face, with no side within REST_DEG of an axis: no 3-2-1;
-    # the plan is its bore, rests, a clamp and profile stops, and that builds and loads
+def test_a_cam_locates_on_its_profile_with_a_3_2_1():
+    # a flat tip rests on the outside of a convex curve (pins.CONVEX_NORMAL_DEG): the cam's
+    # B-spline profile has sides facing the axes, and the plan locates on them from a base
     import os
 
+    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
+                                            "cam_spline.step"))
+    p = fixverify.plan(part, buildable_from="base")
+    assert p.pins["layout"] == "3-2-1 from the base" and p.form_closure
+    profile = [part.cad_faces[part.face_ids[c.triangle]]["type"] != "plane" for c in p.contacts]
+    assert sum(profile) >= 3
+    assert build_fixture(fixture_from_plan(p, part)).ok
+
+
+def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore(monkeypatch):
+    # where no pose with faces makes a 3-2-1 (the cam's profile did not take a pin before
+    # a flat tip could rest on a convex curve; here the layout finds none), the plan is
+    # its bore, rests, a clamp and profile stops, and that builds and loads
+    import os
+
+    from fixverify.planning import buildable
+
+    monkeypatch.setattr(buildable, "plan_base_layout", lambda *a, **k: None)
     part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
                                             "cam_spline.step"))
     with pytest.warns(UserWarning, match="no pose with faces for a 3-2-1; the plan is the face, "

@@ -4,6 +4,7 @@ prismatic parts leave the Q = 0 plateau; point contacts stay the paper's."""
 from __future__ import annotations
 
 import os
+import re
 import warnings
 
 import numpy as np
@@ -102,9 +103,18 @@ def test_contactable_excludes_bores_and_edges():
     part = _load(os.path.join(CORPUS, "block_bores.step"))
     r = 0.015 * part.size
     c = contactable(part, r)
-    bore = np.array([part.cad_faces[k]["type"] == "cylinder" and part.cad_faces[k]["radius"] < 0.006
-                     for k in part.face_ids])
+    small = np.array([part.cad_faces[k]["type"] == "cylinder" and part.cad_faces[k]["radius"] < 0.006
+                      for k in part.face_ids])
+    # a bore's wall is concave: its inward normal (into the material) points away from the
+    # axis; the block's four 4 mm corner rounds are convex and take the pin on their outside
+    axis_point = np.array([part.cad_faces[k].get("origin", (0, 0, 0)) for k in part.face_ids])
+    axis = np.array([part.cad_faces[k].get("axis", (0, 0, 1)) for k in part.face_ids])
+    off = part.centroids - axis_point
+    radial = off - np.einsum("ij,ij->i", off, axis)[:, None] * axis
+    bore = small & (np.einsum("ij,ij->i", radial, part.normals) > 0)
+    assert bore.sum() > 100 and (small & ~bore).sum() > 100
     assert not np.any(c.mask & bore)  # no 3 mm pin on a 5 mm bore's wall
+    assert np.any(c.mask & small & ~bore)  # a flat tip rests on a convex round
     near = _segment_distance_all(part.centroids, _feature_edges(part)) < r
     assert not np.any(c.mask & near)
     assert c.share > 0.3
@@ -220,42 +230,79 @@ def test_body_test_on_its_grid_is_the_test_of_every_point():
 
 def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
     # the disc test settles most triangles by their bounding spheres: on a cube's faces
-    # and edges at three radii, it says what the plain search says (grow the patch
-    # over the dual graph through triangles within r, exact distances; any normal beyond
-    # PIN_NORMAL_DEG in it fails the disc)
+    # and edges and on a bent sausage (convex and saddle-shaped), at three radii each, it
+    # says what the plain search says (grow the patch over the dual graph through
+    # triangles within r, exact distances; the disc fits when every normal in it is within
+    # PIN_NORMAL_DEG, or within CONVEX_NORMAL_DEG with no corner above the tip's plane)
     import math
 
-    from fixverify.planning.pins import PIN_NORMAL_DEG, _disc_ok, _point_triangle_distance
-    from fixverify.shapes import cube
+    from fixverify.planning.pins import (
+        CONVEX_NORMAL_DEG,
+        CONVEX_RISE,
+        PIN_NORMAL_DEG,
+        _disc_ok,
+        _point_triangle_distance,
+    )
+    from fixverify.shapes import cube, sausage
 
-    part = part_from_arrays(*cube(12), remesh="never")
-    tri = np.ascontiguousarray(part.vertices[part.faces])
-    nrm, nb = part.normals, part.neighbors.astype(np.int64)
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
-    edge = float(np.median(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1)))
-    said = []
-    for r in (0.1 * edge, edge, 3 * edge):
-        fast = _disc_ok(tri, np.ascontiguousarray(part.centroids), nrm,
-                        np.arange(part.triangle_count), nrm, nb, r, cos_tol)
-        plain = []
-        for t in range(part.triangle_count):
-            seen, queue, good = {t}, [t], True
-            while queue and good:
-                u = queue.pop()
-                for s in nb[u]:
-                    if s in seen:
-                        continue
-                    seen.add(int(s))
-                    if _point_triangle_distance(part.centroids[t], *tri[s]) > r:
-                        continue
-                    if nrm[s] @ nrm[t] < cos_tol:
-                        good = False
-                        break
-                    queue.append(int(s))
-            plain.append(good)
-        np.testing.assert_array_equal(fast, plain)
-        said.append(fast.mean())
-    assert said[0] == 1.0 > said[1] > said[2] > 0  # a disc inside its triangle always fits
+    cos_convex = math.cos(math.radians(CONVEX_NORMAL_DEG))
+    for name, shape in (("cube", cube(12)), ("sausage", sausage(n_theta=24, n_phi=24))):
+        part = part_from_arrays(*shape, remesh="never")
+        tri = np.ascontiguousarray(part.vertices[part.faces])
+        nrm, nb = part.normals, part.neighbors.astype(np.int64)
+        bound = np.linalg.norm(tri - part.centroids[:, None], axis=2).max(axis=1)
+        edge = float(np.median(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1)))
+        said, convex_only = [], 0
+        for r in (0.1 * edge, edge, 3 * edge):
+            fast = _disc_ok(tri, np.ascontiguousarray(part.centroids), nrm,
+                            np.arange(part.triangle_count), nrm, nb, r, cos_tol, cos_convex)
+            plain = []
+            for t in range(part.triangle_count):
+                c, n = part.centroids[t], nrm[t]
+                top = float(np.max(-(tri[t] - c) @ n)) + CONVEX_RISE * bound[t]
+                seen, queue, flat, convex = {t}, [t], True, True
+                while queue and (flat or convex):
+                    u = queue.pop()
+                    for s in nb[u]:
+                        if s in seen:
+                            continue
+                        seen.add(int(s))
+                        if _point_triangle_distance(c, *tri[s]) > r:
+                            continue
+                        flat = flat and nrm[s] @ n >= cos_tol
+                        convex = convex and nrm[s] @ n >= cos_convex and bool(
+                            np.all(-(tri[s] - c) @ n <= top))
+                        if not (flat or convex):
+                            break
+                        queue.append(int(s))
+                plain.append(flat or convex)
+                convex_only += bool(convex and not flat)
+            np.testing.assert_array_equal(fast, plain)
+            said.append(fast.mean())
+        assert said[0] == 1.0 >= said[1] >= said[2]  # a disc inside its triangle always fits
+        if name == "cube":
+            assert said[1] > said[2] > 0
+        else:  # the convex branch decides; 3 edges of this coarse sausage turn past 20 deg
+            assert convex_only > 100 and said[1] > said[2] == 0
+
+
+def test_a_pin_fits_on_a_convex_curve_and_not_on_a_concave_one():
+    # a tube: a flat tip on its outside touches at the contact (the surface falls away
+    # from the tip's plane), on its bore at the disc's rim; the outside turns by
+    # r / R = 8.6 deg within the disc, far past PIN_NORMAL_DEG, so only the convex rule
+    # lets a pin on it. A radius whose disc turns past CONVEX_NORMAL_DEG fits nowhere.
+    import trimesh
+
+    tube = trimesh.creation.annulus(r_min=0.03, r_max=0.05, height=0.2, sections=256)
+    part = part_from_arrays(tube.vertices, tube.faces, remesh="never")
+    radial = np.linalg.norm(part.centroids[:, :2], axis=1)
+    side = np.abs(part.normals[:, 2]) < 1e-6
+    outer, inner = side & (radial > 0.04), side & (radial < 0.04)
+    middle = np.abs(part.centroids[:, 2]) < 0.05  # away from the end faces' edges
+    c = contactable(part, 0.0075)
+    assert np.all(c.disc[outer & middle]) and not np.any(c.disc[inner & middle])
+    assert not np.any(contactable(part, 0.02).disc[outer & middle])  # 23 deg within its disc
 
 
 def test_collision_surface_kernel_matches_the_dense_formulation():
@@ -348,8 +395,8 @@ def test_a_part_whose_pinnable_faces_all_turn_about_an_axis_fails_fast_and_says_
         p = plan(part, layout="faces")
     assert not p.form_closure and p.search.kicks == 0
     assert all("admits a free motion" in t["why"] for t in p.pins["radius_trials"])
-    assert "spin about an axis along (+0.000, +0.000, " in p.pins["free_motion"] or \
-        "translation" in p.pins["free_motion"]
+    assert re.search(r"spin about an axis along \([+-]0\.000, [+-]0\.000, [+-]1\.000\)",
+                     p.pins["free_motion"]) or "translation" in p.pins["free_motion"]
     assert not p.pins["needs_smaller_pin"]
 
 
