@@ -1584,13 +1584,19 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     """The plan of the best 3-2-1 layout whose hardware builds from a base plate
     (:mod:`fixverify.planning.buildable`); its roles and the plate's up in ``pins``, the
     layouts tried beside them. A part with none that builds gets the reason as a warning;
-    one with no pose that has the faces for a 3-2-1 gets None (and the warning), and
-    plan() makes the plan Q likes as without the option."""
+    one with no pose that has the faces for a 3-2-1, or whose faces no pins can hold (the
+    pin search found a free motion: a 3-2-1 is pins on the same surface, so none is tried),
+    gets None (and the warning), and plan() makes the plan Q likes as without the option."""
     from .buildable import plan_base_layout
 
     part, opts = problem.part, problem.options
     where = part.source.get("path")
     search7 = found.outcome.state.cur
+    if found.outcome.free_motion is not None:  # a 3-2-1 is pins on the same surface
+        warnings.warn(f"{where}: buildable_from='base' tried no 3-2-1: no pins on its faces can "
+                      f"hold this part ({found.outcome.free_motion}); the plan is the one Q likes",
+                      stacklevel=3)
+        return None
 
     def pins_of(tri, roles, up) -> dict:
         pins = _pins_summary(problem, found, search7, coacd)

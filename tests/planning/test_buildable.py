@@ -81,27 +81,35 @@ def test_a_buildable_plan_written_as_a_fixture_file_keeps_its_plate_and_roles(bl
         read_fixture(path)
 
 
-def test_a_part_with_no_faces_for_a_3_2_1_gets_the_plan_q_likes_and_says_so(monkeypatch):
-    # the shaft's round faces take pins (a flat tip rests on a convex curve), so the layout
-    # tries poses, and none closes: a turned part spins about its axis on any 3-2-1
+def test_a_part_no_pins_can_hold_gets_the_plan_q_likes_at_once_and_says_so():
+    # the shaft's round faces take pins (a flat tip rests on a convex curve), but the pin
+    # search finds them free to spin about the axis: a 3-2-1 is pins on the same surface,
+    # so none is tried (they took 6 s of clearance tests to find nothing)
     import os
-
-    from fixverify.planning import buildable
 
     from ..conftest import ROOT
 
     shaft = fixverify.load_part(os.path.join(ROOT, "tests", "data", "corpus", "shaft.step"))
-    with pytest.warns(UserWarning, match=r"no 3-2-1 layout tried builds from a base plate \(no form closure\)"):
-        p = fixverify.plan(shaft, buildable_from="base")
-    assert not p.form_closure and p.pins["layout"] == "3-2-1 from the base"
-    # where no pose has faces (and the shaft has no holes), the plan is the one Q likes
-    monkeypatch.setattr(buildable, "plan_base_layout", lambda *a, **k: None)
-    with pytest.warns(UserWarning, match=r"found no pose with faces for a 3-2-1 .* and no layout on "
-                                         r"its holes builds; the plan is the one Q likes"):
+    with pytest.warns(UserWarning, match=r"buildable_from='base' tried no 3-2-1: no pins on its faces "
+                                         r"can hold this part \(the surface a pin can touch admits a free motion"):
         p = fixverify.plan(shaft, buildable_from="base")
     q = fixverify.plan(shaft)
     assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
-    assert "roles" not in p.pins and p.search.slid == q.search.slid
+    assert "roles" not in p.pins and p.search.slid == q.search.slid and not p.form_closure
+
+
+def test_a_part_with_no_pose_for_a_3_2_1_gets_the_plan_q_likes_and_says_so(monkeypatch, small_cube):
+    # where no pose has the faces for a 3-2-1 and the part has no holes, the plan is the
+    # one Q likes (the layout patched to find none: no corpus part reaches this any more)
+    from fixverify.planning import buildable
+
+    monkeypatch.setattr(buildable, "plan_base_layout", lambda *a, **k: None)
+    with pytest.warns(UserWarning, match=r"found no pose with faces for a 3-2-1 .* and no layout on "
+                                         r"its holes builds; the plan is the one Q likes"):
+        p = fixverify.plan(small_cube, buildable_from="base")
+    q = fixverify.plan(small_cube)
+    assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
+    assert "roles" not in p.pins and p.search.slid == q.search.slid and p.form_closure
 
 
 def _frame_of(mesh):
