@@ -43,6 +43,7 @@ import numpy as np
 from ..geometry.mesh import Part
 
 __all__ = ["PIN_LENGTH", "PIN_NORMAL_DEG", "ApproachTest", "Contactable", "contactable", "default_pin_radius",
+           "flat_discs",
            "hole_pin_fault", "on_collision_surface", "pin_faults", "spaced", "tip_clear", "BUILD", "MODEL"]
 
 #: Normals within the pin's disc may differ from the contact's by at most this (degrees).
@@ -579,6 +580,27 @@ def contactable(part: Part, radius: float, allowed: np.ndarray | None = None,
     mask = disc & approach & allow
     share = float(part.areas[mask].sum() / part.areas.sum())
     return Contactable(float(radius), mask, disc, approach, allow, share)
+
+
+def flat_discs(part: Part, triangles: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(k,) bool: does the disc of ``radii[i]`` (the input's own numbers, as the planner's
+    per-triangle radii) around each of ``triangles``' barycentres lie flat to
+    PIN_NORMAL_DEG, the disc test without its convex rule? A 3-2-1's locators stand on
+    datum planes, not on a round: :mod:`fixverify.planning.buildable` asks only these."""
+    triangles = np.asarray(triangles, dtype=np.int64)
+    radii = np.asarray(radii, dtype=np.float64)
+    verts, centroids, _ = _frame(part)
+    tri = np.ascontiguousarray(verts[part.faces])
+    nrm = np.ascontiguousarray(part.normals)
+    cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
+    out = np.zeros(len(triangles), bool)
+    for r in np.unique(radii):
+        k = np.flatnonzero(radii == r)
+        t = triangles[k]
+        # the convex rule at the flat rule's angle passes only where the flat rule does
+        out[k] = _disc_ok(tri, np.ascontiguousarray(centroids[t]), np.ascontiguousarray(nrm[t]),
+                          t, nrm, part.neighbors.astype(np.int64), float(r), cos_tol, cos_tol)
+    return out
 
 
 #: Kinds of a pin fault (:func:`pin_faults`): the pin cannot be built there, or it can but

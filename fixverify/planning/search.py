@@ -68,6 +68,7 @@ from .pins import (
     Contactable,
     allowed_mask,
     contactable,
+    flat_discs,
 )
 
 __all__ = ["MODES", "Contact", "Plan", "PlanOptions", "SearchOutcome", "SearchProblem",
@@ -1614,7 +1615,10 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
                       f"objective={opts.objective.objective!r} applies to other plans", stacklevel=3)
     reach = _kit_pins_fit(problem, found)
 
-    base = plan_base_layout(problem.frame, problem.wall, found.contactable.mask, found.radii,
+    datum = found.contactable.mask.copy()  # a 3-2-1 locates on planes: flat discs only
+    on = np.flatnonzero(datum)
+    datum[on] = flat_discs(part, on, found.radii[on])
+    base = plan_base_layout(problem.frame, problem.wall, datum, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach, part.areas)
     if base is None:  # a layout on its holes, else plan() goes on to the plan Q likes
         held = _built_hole_plan(problem, found, ratio, coacd, t0, check)

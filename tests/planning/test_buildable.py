@@ -156,31 +156,23 @@ def test_a_pillow_block_stands_on_its_base_not_its_end():
 
 
 @pytest.mark.slow
-def test_a_cam_locates_on_its_profile_with_a_3_2_1():
-    # a flat tip rests on the outside of a convex curve (pins.CONVEX_NORMAL_DEG): the cam's
-    # B-spline profile has sides facing the axes, and the plan locates on them from a base
+def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
+    # its profile is one B-spline face: a pin rests on most of it (a convex curve), but a
+    # 3-2-1's locators stand on datum planes, flat to PIN_NORMAL_DEG, and too little of it
+    # is: no 3-2-1; the plan is its bore, rests, a clamp and profile stops, and that builds
+    # and loads
     import os
+
+    from fixverify.planning.pins import contactable, flat_discs
 
     part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
                                             "cam_spline.step"))
-    p = fixverify.plan(part, buildable_from="base")
-    assert p.pins["layout"] == "3-2-1 from the base" and p.form_closure
-    profile = [part.cad_faces[part.face_ids[c.triangle]]["type"] != "plane" for c in p.contacts]
-    assert sum(profile) >= 3
-    assert build_fixture(fixture_from_plan(p, part)).ok
-
-
-def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore(monkeypatch):
-    # where no pose with faces makes a 3-2-1 (the cam's profile did not take a pin before
-    # a flat tip could rest on a convex curve; here the layout finds none), the plan is
-    # its bore, rests, a clamp and profile stops, and that builds and loads
-    import os
-
-    from fixverify.planning import buildable
-
-    monkeypatch.setattr(buildable, "plan_base_layout", lambda *a, **k: None)
-    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
-                                            "cam_spline.step"))
+    profile = np.array([part.cad_faces[k]["type"] != "plane" for k in part.face_ids])
+    side = np.abs(part.normals[:, 0]) > math.cos(math.radians(REST_DEG))
+    c = contactable(part, 0.015 * part.size)
+    on = np.flatnonzero(c.mask & profile & side)
+    flat = flat_discs(part, on, np.full(len(on), c.radius / part.scale))
+    assert len(on) > 100 and 0 < flat.sum() < 0.2 * len(on)
     with pytest.warns(UserWarning, match="no pose with faces for a 3-2-1; the plan is the face, "
                                          "a hole and profile stops layout, which builds"):
         p = fixverify.plan(part, buildable_from="base")
