@@ -53,7 +53,7 @@ PIN_NORMAL_DEG = 2.0
 #: the sharp-edge angle of the joint steps' smooth regions (planning.joint): a fillet of
 #: radius 2.9 r or more takes a pin on its outside. Only the 2 deg rule held on curved
 #: faces before: cam_spline.step's pins fitted on 69 % of its surface (77 % now) and the
-#: bundled sausage's on none, which planned with half-size pins.
+#: bundled sausage's on none, which planned with pins of 1/8 of it.
 CONVEX_NORMAL_DEG = 20.0
 #: A patch's corner may rise above the tip's plane by this fraction of the contact's own
 #: triangle's size (its farthest corner from the barycentre): rounding and a CAD
