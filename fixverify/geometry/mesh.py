@@ -135,6 +135,13 @@ class Part:
         layout asks it thousands of times)."""
         return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
 
+    @property
+    def frame_diameter(self) -> float:
+        """The part's diameter about its centre of mass, 2 rho, in the planning frame's
+        numbers (the input's unit where it has one, else metres): the same under any rigid
+        motion, as a bounding box is not; the slide and the joint steps measure in it."""
+        return 2.0 * float(self.unit_rho if self.unit_rho is not None else self.rho)
+
     def surface_of(self, triangle: int) -> tuple[int | None, str | None]:
         """(CAD face index, surface type) of a triangle, or (None, None) without CAD faces."""
         if self.face_ids is None or self.cad_faces is None:

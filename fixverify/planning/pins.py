@@ -592,6 +592,7 @@ def flat_discs(part: Part, triangles: np.ndarray, radii: np.ndarray) -> np.ndarr
     verts, centroids, _ = _frame(part)
     tri = np.ascontiguousarray(verts[part.faces])
     nrm = np.ascontiguousarray(part.normals)
+    nb = part.neighbors.astype(np.int64)
     cos_tol = math.cos(math.radians(PIN_NORMAL_DEG))
     out = np.zeros(len(triangles), bool)
     for r in np.unique(radii):
@@ -599,7 +600,7 @@ def flat_discs(part: Part, triangles: np.ndarray, radii: np.ndarray) -> np.ndarr
         t = triangles[k]
         # the convex rule at the flat rule's angle passes only where the flat rule does
         out[k] = _disc_ok(tri, np.ascontiguousarray(centroids[t]), np.ascontiguousarray(nrm[t]),
-                          t, nrm, part.neighbors.astype(np.int64), float(r), cos_tol, cos_tol)
+                          t, nrm, nb, float(r), cos_tol, cos_tol)
     return out
 
 

@@ -642,8 +642,7 @@ class SearchOutcome:
         if not state.istate[_FC] or not q > 0:
             return
         pts, nrm = problem.frame[0][state.cur], problem.frame[1][state.cur]
-        size = 2.0 * float(problem.part.unit_rho if problem.part.unit_rho is not None
-                           else problem.part.rho)
+        size = problem.part.frame_diameter
         key = tuple(sorted(zip(map(tuple, np.round(nrm, 3)),
                                np.round(np.einsum("ij,ij->i", nrm, pts) / size, 3))))
         kept = [o for o in self.optima if o[2] != key or o[0] >= q]
@@ -803,17 +802,19 @@ def _refine_and_kick(problem: SearchProblem, state: SearchState, surface, where,
             idle = 0
         else:
             idle += 1
-    _joint_finish(problem, state, surface, where, out)
+    _joint_finish(problem, state, surface, where, out, joint)
 
 
 def _joint_finish(problem: SearchProblem, state: SearchState, surface, where,
-                  out: SearchOutcome) -> None:
+                  out: SearchOutcome, joint: JointSteps | None = None) -> None:
     """Refined mode's last search step: joint steps (:mod:`fixverify.planning.joint`) from
     the search's set and from each other optimum the kicks met, when one of its contacts
-    stands on a curved face; the best is adopted, and each is remembered for the slide."""
+    stands on a curved face; the best is adopted, and each is remembered for the slide.
+    ``joint``: the kicks' own, with the curvatures they fitted (else made here)."""
     if problem.out_of_time() or not state.istate[_FC] or problem.part.triangle_count > LARGE_MESH:
         return
-    joint = _joint_steps(problem, surface)
+    if joint is None:
+        joint = _joint_steps(problem, surface)
     starts = [state.cur.copy()] + [c for _, c, _ in out.optima
                                    if not np.array_equal(np.sort(c), np.sort(state.cur))]
     for cur in starts[:SLIDE_STARTS]:
@@ -827,10 +828,8 @@ def _joint_finish(problem: SearchProblem, state: SearchState, surface, where,
 
 
 def _joint_steps(problem: SearchProblem, surface) -> JointSteps:
-    part = problem.part
-    size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
-    return JointSteps(problem.points, problem.frame[1], part.neighbors, surface[2],
-                      problem.frame[2], problem.frame[3], size)
+    return JointSteps(problem.points, problem.frame[1], problem.part.neighbors, surface[2],
+                      problem.frame[2], problem.frame[3], problem.part.frame_diameter)
 
 
 def _joint_ascent(problem: SearchProblem, state: SearchState, surface, where,

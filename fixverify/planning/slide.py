@@ -400,9 +400,7 @@ class FaceCache:
     def __init__(self, part):
         self.part, self.known = part, {}
         self.verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
-        # the part's diameter about its centre of mass: the same under any rigid motion (a
-        # bounding box is not), so a moved part slides the same way
-        self.size = 2.0 * float(part.unit_rho if part.unit_rho is not None else part.rho)
+        self.size = part.frame_diameter  # a moved part slides the same way
         self._finder = _FlatFaces(part, self.verts, self.size)
 
     def of(self, t: int, normal) -> _Face | None:
