@@ -585,12 +585,10 @@ def cmd_build(a) -> int:
         write_json_atomic(files["report.json"], report.as_dict())
         files["scene.xml"] = write_scene(fixture_scene(fixture, hardware=build), a.output)
     unit, scale = fixture.unit, fixture.part.scale
-    up = ", ".join(f"{x:+.0f}" for x in build.up)
-    print(f"pose      the base plate's normal (up) along ({up}) of the part's axes; "
-          f"{len(build.pieces)} pieces ({_kinds(build)})")
-    load = ("NONE: " + "; ".join(f"({', '.join(f'{x:+.0f}' for x in d)}) {why}" for d, why in
-                                 build.loading_tried)) if build.loading is None else \
-        f"along ({', '.join(f'{x:+.0f}' for x in build.loading)}), clamps retracted"
+    print(f"pose      the base plate's normal (up) along {_direction(build.up)} of the part's "
+          f"axes; {len(build.pieces)} pieces ({_kinds(build)})")
+    load = ("NONE: " + "; ".join(f"{_direction(d)} {why}" for d, why in build.loading_tried)) \
+        if build.loading is None else f"along {_direction(build.loading)}, clamps retracted"
     print(f"loading   {load}")
     near = min(build.clearances.items(), key=lambda kv: kv[1])
     print(f"clearance nearest the part: {near[0]} at {near[1] / scale:.3g} {unit} (kit's least "
@@ -630,6 +628,13 @@ def _build_target(a):
         if planned.pins.get("layout") else "the contacts Q likes (no 3-2-1 fits the part)"
     print(f"plan      Q = {planned.quality:.6g}, {len(planned.contacts)} contacts: {laid}")
     return fixture_from_plan(planned, part), planned
+
+
+def _direction(v) -> str:
+    """A direction in the part's axes: (+0, +0, +1) along one, (+0.64, -0.32, +0.69) tilted
+    (a part modelled on a tilted work plane stands on its own datum axes)."""
+    digits = 0 if all(abs(x - round(x)) < 1e-9 for x in v) else 2
+    return "(" + ", ".join(f"{x:+.{digits}f}" for x in v) + ")"
 
 
 def _kinds(build) -> str:

@@ -142,6 +142,12 @@ class Part:
         motion, as a bounding box is not; the slide and the joint steps measure in it."""
         return 2.0 * float(self.unit_rho if self.unit_rho is not None else self.rho)
 
+    @cached_property
+    def datum_axes(self) -> np.ndarray:
+        """(3, 3) columns: the part's datum axes (:func:`datum_axes`), along which its
+        fixtures stand: the world's for a part modelled on the CAD system's planes."""
+        return datum_axes(self.normals, self.areas)
+
     def surface_of(self, triangle: int) -> tuple[int | None, str | None]:
         """(CAD face index, surface type) of a triangle, or (None, None) without CAD faces."""
         if self.face_ids is None or self.cad_faces is None:
@@ -156,6 +162,84 @@ class Part:
             return self.centroids, self.normals, lam, self.center_mass
         lam_unit = 1.0 / self.unit_rho if lam_auto else lam * self.scale
         return self.unit_centroids, self.normals, lam_unit, self.unit_center
+
+
+#: Datum axes (:func:`datum_axes`): a datum plane's triangles lie within DATUM_DEG of its
+#: normal (a CAD face's exactly, an STL's facets to rounding); a datum plane is at least
+#: DATUM_AREA_SHARE of the part's area (a strip of a faceted cylinder or a cam's short flat
+#: is not one); candidate normals from cells 1/DATUM_GRID wide on the unit sphere (about
+#: 1 deg), the DATUM_CANDIDATES cells of most area.
+DATUM_DEG = 1.0
+DATUM_AREA_SHARE = 0.05
+DATUM_GRID = 50
+DATUM_CANDIDATES = 32
+
+
+def datum_axes(normals: np.ndarray, areas: np.ndarray) -> np.ndarray:
+    """(3, 3) orthonormal columns: a part's datum axes, nearest the world's x, y and z.
+
+    A part modelled on the CAD system's planes gets the world's axes, exactly; one modelled
+    on a tilted work plane gets its own, along which a toolmaker stands it. The first is
+    the direction along which most of the part's area lies flat (normal within DATUM_DEG
+    of it, either way: a face and the one opposite it count together); the second the same
+    among the directions square to the first (within DATUM_DEG); the third their cross
+    product. A datum plane has at least DATUM_AREA_SHARE of the area: without a first, the
+    world's axes; without a second, the world's axis most square to the first, made square.
+    The world's axes are kept when each datum axis is within DATUM_DEG of one of them.
+
+    Parameters
+    ----------
+    normals : (f, 3) float
+        Unit normals of the triangles (either way).
+    areas : (f,) float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fixverify.shapes import cube
+    >>> v, f = cube(4)
+    >>> v = v * [3.0, 2.0, 1.0]  # a 3 x 2 x 1 box
+    >>> c = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    >>> a = np.linalg.norm(c, axis=1)
+    >>> bool(np.array_equal(datum_axes(c / a[:, None], a / 2), np.eye(3)))
+    True
+    >>> turn = np.array([[0.8, -0.6, 0.0], [0.6, 0.8, 0.0], [0.0, 0.0, 1.0]])
+    >>> np.round(datum_axes(c / a[:, None] @ turn.T, a / 2), 6) + 0.0
+    array([[ 0.8, -0.6,  0. ],
+           [ 0.6,  0.8,  0. ],
+           [ 0. ,  0. ,  1. ]])
+    """
+    eye = np.eye(3)
+    n, a = np.asarray(normals, dtype=np.float64), np.asarray(areas, dtype=np.float64)
+    cells, inverse = np.unique(np.round(n * DATUM_GRID).astype(np.int64), axis=0,
+                               return_inverse=True)
+    inverse = inverse.reshape(-1)
+    weight = np.bincount(inverse, a, len(cells))
+    mean = np.stack([np.bincount(inverse, a * n[:, k], len(cells)) for k in range(3)], axis=1)
+    top = np.argsort(-weight, kind="stable")[:DATUM_CANDIDATES]
+    cands = mean[top] / np.linalg.norm(mean[top], axis=1, keepdims=True)
+    cos_flat, sin_flat = np.cos(np.radians(DATUM_DEG)), np.sin(np.radians(DATUM_DEG))
+    least = DATUM_AREA_SHARE * float(a.sum())
+
+    def flat_area(d: np.ndarray) -> float:
+        return float(a[np.abs(n @ d) >= cos_flat].sum())
+
+    first = max(cands, key=flat_area)  # (max keeps the first of equals: the largest cell)
+    if flat_area(first) < least:
+        return eye
+    square = [c - (c @ first) * first for c in cands if abs(c @ first) <= sin_flat]
+    square = [c / np.linalg.norm(c) for c in square]
+    second = max(square, key=flat_area) if square else None
+    if second is None or flat_area(second) < least:
+        e = eye[int(np.argmin(np.abs(first)))]
+        second = (e - (e @ first) * first) / np.linalg.norm(e - (e @ first) * first)
+    found = [first, second, np.cross(first, second)]
+    if all(np.max(np.abs(eye @ d)) >= cos_flat for d in found):
+        return eye
+    z = max(found, key=lambda d: abs(d[2]))
+    x = max((d for d in found if d is not z), key=lambda d: abs(d[0]))
+    z, x = (z if z[2] >= 0 else -z), (x if x[0] >= 0 else -x)
+    return np.column_stack([x, np.cross(z, x), z])
 
 
 def dual_graph(faces, name: str = "the mesh") -> np.ndarray:

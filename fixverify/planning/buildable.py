@@ -8,15 +8,15 @@ under the part on the base plate, two *side* locators on one side face, one *end
 on another, and clamps that push the part into that corner and retract to let it in and
 out. ``plan(..., buildable_from="base")`` plans that fixture:
 
-1. **Poses.** For each of the part's six axis directions as the plate's ``up`` and each
-   choice of the side (h1) and end (h2) directions across it (the plate's axes, both
+1. **Poses.** For each of the part's six datum directions as the plate's ``up`` and each
+   choice of the side (h1) and end (h2) directions across it (the other datum axes, both
    ways: 8 a pose), the pools of candidate triangles: rests whose inward normal is within
    REST_DEG of ``up``, sides within it of ``h1``, ends of ``h2`` (each of them pushing
    the part off its way out, never into it: their normals have no share against ``up``),
    and clamps (candidates pushing against ``up``, ``h1`` or ``h2``, the corner's three
    ways: with three clamps or more, one against each, with two, one against ``up`` and
    one across it, the rest any of them; a start draws each from CLAMP_POOL of them). A pool of POOL contactable triangles drawn with the plan's seed,
-   and PER_FACE_WAY facing each axis direction, feeds them all (:func:`_pool`): those
+   and PER_FACE_WAY facing each datum direction, feeds them all (:func:`_pool`): those
    where the kit's pin keeps its clearance from the part, as the build checks it
    (:func:`fixverify.planning.hardware.pins_clear`); a locator only where its support, a
    post or a tower from the pose's plate, clears the part too
@@ -38,6 +38,10 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    first that builds without interference and loads is the plan. None of them builds:
    the next BEST_STARTS by start Q, up to MOST_LAYOUTS; then the best by Q, and the
    build's complaint is the plan's warning.
+
+The *datum axes* (:attr:`fixverify.geometry.mesh.Part.datum_axes`) are the world's axes for a part modelled on the CAD
+system's planes. A part modelled on a tilted work plane gets its own: the normal of its
+largest flat face, then of the largest one square to it, and their cross product.
 
 Q is the same wrench-space Q as any plan's, so a buildable plan and a Q-only plan compare
 directly; a 3-2-1 gives up some Q for a fixture that can be made.
@@ -112,9 +116,10 @@ class _Start(NamedTuple):
     quality: float
 
 
-def _corners():
-    """(up, h1, h2) for the six ups and the 8 sides and ends across each (module doc)."""
-    axes = [s * np.eye(3)[k] for k in (2, 0, 1) for s in (1.0, -1.0)]
+def _corners(axes: np.ndarray):
+    """(up, h1, h2) for the six ups along the datum ``axes`` (columns) and the 8 sides and
+    ends across each (module doc)."""
+    axes = [s * axes[:, k] for k in (2, 0, 1) for s in (1.0, -1.0)]
     for up in axes:
         across = [a for a in axes if abs(a @ up) < 0.5]
         for h1 in across:
@@ -149,7 +154,8 @@ def _start(slots, points: np.ndarray, radii: np.ndarray, up, h1) -> list[int] | 
 
 def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
                      radii: np.ndarray, seed: int, count: int, build, reach,
-                     areas: np.ndarray | None = None) -> BaseLayout | None:
+                     areas: np.ndarray | None = None,
+                     axes: np.ndarray | None = None, least: float = 0.0) -> BaseLayout | None:
     """The best 3-2-1 layout that builds (module doc), else the best by Q; None when no
     pose has the faces for one.
 
@@ -173,9 +179,17 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     areas : (f,) float, optional
         The triangles' areas, for the poses' rest faces (module doc, step 4); without
         them the poses are ordered by Q alone.
+    axes : (3, 3) float, optional
+        The part's datum axes (columns; the part's ``datum_axes``): the poses' ups, sides
+        and ends are along them. The world's axes without them.
+    least : float
+        A layout closes when its Q is above this (the plan's floor: below it a 3-2-1's Q
+        is rounding, such as a side or end locator on a facet of a round end, not a
+        fixture); one that does not is not built.
     """
     centroids, normals = frame[0], frame[1]
-    pool = _pool(normals, allowed, seed)
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
+    pool = _pool(normals, allowed, seed, axes)
     pool = pool[reach(pool)]
     stands: dict = {}
 
@@ -186,8 +200,9 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         return stands[key]
 
     for k in range(count, max(count, MOST_CONTACTS) + 1):
-        starts = _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS, stands_on)
-        if any(s.quality > 0 for s in starts):
+        starts = _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS, stands_on,
+                         axes)
+        if any(s.quality > least for s in starts):
             break  # (a box needs three clamps, one into each side of the corner)
     if not starts:
         return None
@@ -208,7 +223,8 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
             done.append((q, up, h1, h2, np.array(cur, dtype=np.int64)))
         done.sort(key=lambda d: -d[0])  # stable: ties keep the start order
         for q, up, h1, h2, tri in done:
-            ok, said = build(tri, roles, up) if q > 0 else (False, "no form closure")
+            ok, said = build(tri, roles, up) if q > least else (
+                False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture")
             tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
                           "end": list(map(float, h2)), "quality": float(q), "builds": bool(ok),
                           "build": said})
@@ -253,17 +269,18 @@ def _pose_tiers(centroids, normals, areas, ups) -> dict:
     return tiers
 
 
-def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int) -> np.ndarray:
+def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int, axes: np.ndarray) -> np.ndarray:
     """(p,) sorted triangles: POOL of the allowed ones drawn with ``seed``, and up to
-    PER_FACE_WAY of those facing each of the six axis directions (within REST_DEG), so
-    that a small face (an extrusion's end, 0.5 % of its triangles) has candidates too."""
+    PER_FACE_WAY of those facing each of the six directions of the datum ``axes`` (within
+    REST_DEG), so that a small face (an extrusion's end, 0.5 % of its triangles) has
+    candidates too."""
     where = np.flatnonzero(allowed)
     rng = np.random.default_rng([seed, 321])
     picks = [rng.choice(where, size=min(POOL, len(where)), replace=False)]
     cos_rest = math.cos(math.radians(REST_DEG))
     for k in range(3):
         for s in (1.0, -1.0):
-            way = where[s * normals[where, k] >= cos_rest]
+            way = where[s * (normals[where] @ axes[:, k]) >= cos_rest]
             picks.append(rng.choice(way, size=min(PER_FACE_WAY, len(way)), replace=False))
     return np.unique(np.concatenate(picks)).astype(np.int64)
 
@@ -277,15 +294,17 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
     return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
 
 
-def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on) -> list[_Start]:
-    """For every pose and corner with the faces for a 3-2-1 (:func:`_corners`), in their
+def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on,
+            axes: np.ndarray) -> list[_Start]:
+    """For every pose and corner along the datum ``axes`` with the faces for a 3-2-1
+    (:func:`_corners`), in their
     order: its start and the clamps added (module doc). A locator goes only where its
     support stands clear of the part on the pose's plate (``stands_on(up)``: a mask of the
     pool)."""
     cos_rest = math.cos(math.radians(REST_DEG))
     n = normals[pool]
     starts = []
-    for up, h1, h2 in _corners():
+    for up, h1, h2 in _corners(axes):
         along = [n @ up, n @ h1, n @ h2]
         off = (along[0] >= -1e-9) & stands_on(up)  # off its way out, supported
         rest, side, end = (pool[(a >= cos_rest) & off] for a in along)

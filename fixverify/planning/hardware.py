@@ -6,7 +6,10 @@ them: here each is built from a small kit (:class:`Catalogue`, a TOML file of si
 default is ``fixverify/scenes/catalogue.toml``):
 
 * **The pose** (:func:`build_fixture`): the part stands on a base plate whose normal is
-  one of the part's six axis directions ("up"); each is laid out and the one with the
+  one of the part's six datum directions ("up": along the world's axes for a part
+  modelled on the CAD system's planes, along its own largest faces for one modelled on a
+  tilted work plane, :attr:`fixverify.geometry.mesh.Part.datum_axes`); each is laid out
+  and the one with the
   fewest faults, then the most pins carried by a plain post from the plate, then the
   fewest arms reaching over the part, is kept.
 * **A support for every pin** (:func:`_supports`), by the pin's axis (out of the part,
@@ -321,11 +324,17 @@ def axis_name(v) -> str:
     return ",".join(f"{x:+.2f}" for x in v)
 
 
-def plate_frame(up: np.ndarray) -> np.ndarray:
-    """(3, 3) columns: the plate's two in-plane axes (part axes) and ``up``."""
-    i = int(np.argmax(np.abs(up)))
-    others = [np.eye(3)[j] for j in range(3) if j != i]
-    u = others[0]
+def plate_frame(up: np.ndarray, axes: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) orthonormal columns: the plate's two in-plane axes and ``up``, a direction
+    along one of the part's datum ``axes`` (columns: the part's ``datum_axes``; the
+    world's without them): its in-plane axes are the first datum axis other than the one
+    along ``up`` and the cross product (any other ``up``, a designer's, makes it square)."""
+    up = np.asarray(up, dtype=np.float64)
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
+    i = int(np.argmax(np.abs(axes.T @ up)))
+    u = axes[:, 0 if i else 1]
+    if abs(u @ up) > 1e-12:
+        u = (u - (u @ up) * up) / np.linalg.norm(u - (u @ up) * up)
     v = np.cross(up, u)
     return np.column_stack([u, v, up])
 
@@ -591,7 +600,7 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
     spacing; the build checks the fixture exactly."""
     cat = catalogue or Catalogue.read()
     up = np.asarray(up, dtype=np.float64)
-    frame = plate_frame(up)
+    frame = plate_frame(up, part.datum_axes)
     pins = _contact_pins(tips, normals, radii)
     ok = np.ones(len(pins), bool)
     if not pins:
@@ -647,7 +656,7 @@ def _supports(part: Part, pins: list[_Pin], up: np.ndarray, cat: Catalogue, gaug
     """(pieces, plate top, posts, arms, plate frame) for the pose ``up``: each pin held
     the first way that keeps clear of the part (:func:`_ways`; the last way when none
     does), posts thinned where neighbours crowd them, overlapping towers merged."""
-    frame = plate_frame(up)
+    frame = plate_frame(up, part.datum_axes)
     top = _plate_top(part, pins, up, cat)
     ways = [_ways(part, pin, up, frame, top, cat) for pin in pins]
     chosen: list = [None] * len(pins)
@@ -879,7 +888,7 @@ def _overlaps(part: Part, pieces) -> list[str]:
 def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat: Catalogue):
     """(loading direction or None, what each direction tried said): module doc."""
     loc, _ = fixture.locators_and_clamps()
-    frame = plate_frame(up)
+    frame = plate_frame(up, part.datum_axes)
     dirs = [up] + [s * frame[:, k] for k in (0, 1) for s in (1, -1)] + [-up]
     away = _away_from(fixture.normals[list(loc)])
     if away is not None and max(abs(away @ d) for d in dirs) < 1 - 1e-9:
@@ -994,16 +1003,21 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
             built = _build(replace(fixture, roles=tuple(roles)), cat, first_up=up, only=True)
             return built if any(fixture.roles) else replace(built, roles=tuple(roles))
     if not any(fixture.roles):
-        for k in (2, 0, 1):
-            for sgn in (1.0, -1.0):
-                up = np.eye(3)[k] * sgn
-                roles = _roles_for_loading(fixture, up)
-                if roles is None:
-                    continue
-                built = _build(replace(fixture, roles=roles), cat, first_up=up)
-                if built.ok:
-                    return replace(built, roles=roles)
+        for up in _poses(part):
+            roles = _roles_for_loading(fixture, up)
+            if roles is None:
+                continue
+            built = _build(replace(fixture, roles=roles), cat, first_up=up)
+            if built.ok:
+                return replace(built, roles=roles)
     return _build(fixture, cat)
+
+
+def _poses(part: Part) -> list[np.ndarray]:
+    """The plate's ups a build tries: the part's six datum directions (the world's axes
+    for a part modelled on the CAD system's planes), +z first: the CAD's up."""
+    axes = part.datum_axes
+    return [axes[:, k] * sgn for k in (2, 0, 1) for sgn in (1.0, -1.0)]
 
 
 def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
@@ -1013,7 +1027,7 @@ def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
     pins = _pins(fixture)
     gauge = _Clearance(part, pins, cat)
     best = None
-    ups = [np.eye(3)[k] * sgn for k in (2, 0, 1) for sgn in (1.0, -1.0)]  # +z first: the CAD's
+    ups = _poses(part)
     if first_up is not None:
         ups = [first_up] + ([] if only else [u for u in ups if not np.allclose(u, first_up)])
     for up in ups:

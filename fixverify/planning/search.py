@@ -1617,19 +1617,25 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     datum = found.contactable.mask.copy()  # a 3-2-1 locates on planes: flat discs only
     on = np.flatnonzero(datum)
     datum[on] = flat_discs(part, on, found.radii[on])
+    state = found.outcome.state
+    pins_q = float(state.qstate[0]) if state.istate[_FC] else 0.0  # the pins' plan Q likes
+    least = PIN_Q_FLOOR * pins_q  # below it a 3-2-1's Q is rounding (a facet of a round end)
     base = plan_base_layout(problem.frame, problem.wall, datum, found.radii,
-                            opts.search.seed, opts.contacts.count, build, reach, part.areas)
-    if base is None:  # a layout on its holes, else plan() goes on to the plan Q likes
+                            opts.search.seed, opts.contacts.count, build, reach, part.areas,
+                            part.datum_axes, least)
+    if base is None or not base.quality > least:  # a layout on its holes, else the plan Q likes
+        missing = ("found no pose with faces for a 3-2-1 (three rests, two side and one end "
+                   "locator along the part's datum axes)" if base is None else
+                   f"found no 3-2-1 that holds (its best Q {base.quality:.3g} is below "
+                   f"{100 * PIN_Q_FLOOR:g} % of the pins' Q {pins_q:.3g})")
         held = _built_hole_plan(problem, found, ratio, coacd, t0, check)
         if held is not None:
-            warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1; "
-                          f"the plan is the {held.pins['layout']} layout, which builds",
-                          stacklevel=3)
+            warnings.warn(f"{where}: buildable_from='base' {missing}; the plan is the "
+                          f"{held.pins['layout']} layout, which builds", stacklevel=3)
             return held
-        warnings.warn(f"{where}: buildable_from='base' found no pose with faces for a 3-2-1 "
-                      "(three rests, two side and one end locator along the part's axes), "
-                      "and no layout on its holes builds; the plan is the one Q likes. Design "
-                      "the fixture of your own", stacklevel=3)
+        warnings.warn(f"{where}: buildable_from='base' {missing}, and no layout on its holes "
+                      "builds; the plan is the one Q likes. Design the fixture of your own",
+                      stacklevel=3)
         return None
     if not base.built:
         warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "

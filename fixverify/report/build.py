@@ -56,7 +56,7 @@ def upright(fixture, build: Build):
     part = fixture.part
     if np.allclose(build.up, [0.0, 0.0, 1.0]):
         return BuiltView(fixture, build), part
-    turn = plate_frame(np.asarray(build.up, dtype=np.float64)).T  # rows: the plate's x, y, up
+    turn = plate_frame(np.asarray(build.up, dtype=np.float64), part.datum_axes).T  # rows: the plate's x, y, up
     unit = part.source.get("units") or "m"
     drawn = part_from_arrays(part.vertices @ turn.T / part.scale, part.faces, units=unit,
                              remesh="never", name=part.source.get("path") or "part")
