@@ -18,10 +18,15 @@ Where the walls come from:
   every normal is within CYLINDER_NORMAL_DEG of perpendicular to the axis and the radial
   residual is within CYLINDER_RESIDUAL of the radius.
 
-Depth is the wall's extent along the axis. An end is *open* when a ray along the axis from
-the hole's middle leaves the part's surface alone for the half depth plus one radius (a
-drill point's cone or a flat floor closes it); a hole is *through* when both ends are
-open and *blind* when one is. Both closed is a cavity, not a hole, and is left out.
+Depth is the wall's extent along the axis. An end is *open* when rays along the axis from
+the hole's middle, on the axis and at OPEN_RAY_SHARE of the radius from it all round
+(OPEN_RAYS of them), leave the part's surface alone for the half depth plus one radius: a
+pin as wide as the hole gets out there. A drill point's cone or a flat floor closes it,
+and so does a counterbore's step: the axis ray runs on down the smaller bore, but the
+step stands in the way of a pin of the counterbore's size (link_tilted's 7 mm counterbore
+was taken for a through hole, and its pin entered from the step, through the material).
+A hole is *through* when both ends are open and *blind* when one is. Both closed is a
+cavity, not a hole, and is left out.
 """
 
 from __future__ import annotations
@@ -46,6 +51,10 @@ CYLINDER_RESIDUAL = 0.02
 #: A wall is a whole bore when the largest angular gap between its vertices about the
 #: axis is below this (a bore faceted at 30 degrees leaves 30-degree gaps).
 MAX_GAP_DEG = 60.0
+#: An end is open when these rays clear it (module doc): the axis and OPEN_RAYS round it
+#: at OPEN_RAY_SHARE of the radius (inside a 30-degree faceting's chords, at 0.966 of it).
+OPEN_RAYS = 8
+OPEN_RAY_SHARE = 0.9
 #: Smallest region (triangles) a mesh hole is fitted to.
 MIN_TRIANGLES = 6
 #: Coaxial CAD faces: axes parallel within this (radians), lines and radii within this
@@ -218,8 +227,10 @@ def _classify(part: Part, rays: RayCaster, tri, c, a, r, faces, source,
     depth = t1 - t0
     mid = c + a * (0.5 * (t0 + t1))
     reach = 0.5 * depth + r
-    open_plus = rays.first_hit(mid, a) > reach
-    open_minus = rays.first_hit(mid, -a) > reach
+    turn = np.linspace(0.0, 2 * np.pi, OPEN_RAYS, endpoint=False)[:, None]
+    starts = np.vstack([mid, mid + OPEN_RAY_SHARE * r * (np.cos(turn) * u + np.sin(turn) * np.cross(a, u))])
+    open_plus = bool(np.all(rays.first_hits(starts, np.broadcast_to(a, starts.shape)) > reach))
+    open_minus = bool(np.all(rays.first_hits(starts, np.broadcast_to(-a, starts.shape)) > reach))
     if not (open_plus or open_minus):
         return None  # closed at both ends: a cavity
     # a canonical axis sign (largest component positive) so that a through hole's entry

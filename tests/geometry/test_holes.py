@@ -168,3 +168,23 @@ def test_a_pin_survives_its_record_and_finds_its_wall_again():
     assert back == pin
     bare = HolePin.from_dict(pin.as_dict())  # no part: no wall
     assert bare.hole.triangles == () and np.allclose(bare.contacts()[0], pin.contacts()[0])
+
+
+@pytest.mark.parametrize("name", ["link_tilted.step", "link_tilted.stl"])
+def test_a_counterbore_is_entered_from_its_open_end(name):
+    # the link's 7 mm counterbores sit on 4 mm through bores: a ray down the axis runs on
+    # through the smaller bore, but the step stands in the way of a pin of the
+    # counterbore's size; they are blind, entered from the open end, and no material lies
+    # within the pin's radius on that side
+    part = _part(name)
+    holes = find_holes(part)
+    big = [h for h in holes if h.radius / part.scale == pytest.approx(7.0, rel=1e-3)]  # mm
+    small = [h for h in holes if h.radius / part.scale == pytest.approx(4.0, rel=1e-3)]
+    assert len(big) == 2 and len(small) == 2
+    assert not any(h.through for h in big) and all(h.through for h in small)
+    for h in big:
+        e, d = np.asarray(h.entry), np.asarray(h.direction)
+        t = (part.vertices - e) @ d
+        radial = np.linalg.norm(part.vertices - e - np.outer(t, d), axis=1)
+        inside = radial < 0.99 * h.radius
+        assert inside.any() and t[inside].min() >= h.depth - 1e-6 * part.size  # the step, beyond
