@@ -69,6 +69,10 @@ PIN_CONTACTS = {"round": 4, "diamond": 2}
 HOLE_FIT = 0.999
 #: Default length a pin engages its hole, in hole diameters (at most the hole's depth).
 ENGAGE_DIAMETERS = 1.0
+#: ... and in a blind hole at most this share of its depth: a pin stops short of the floor
+#: (or a counterbore's step), or it bottoms out there and the part cannot be loaded onto
+#: it (link_tilted's 4 mm deep counterbores took pins 4 mm long, whose tips sat on the step).
+BLIND_ENGAGE = 0.9
 
 
 @dataclass(frozen=True)
@@ -363,7 +367,8 @@ def default_across(direction, toward=None) -> np.ndarray:
 def hole_pin(hole: Hole, kind: str, name: str = "pin", pin_radius: float | None = None,
              engaged: float | None = None, across=None) -> HolePin:
     """A :class:`HolePin` with the defaults filled in: the pin HOLE_FIT of the hole's
-    radius, engaged ENGAGE_DIAMETERS hole diameters (at most the hole's depth), ``across``
+    radius, engaged ENGAGE_DIAMETERS hole diameters (at most the hole's depth, BLIND_ENGAGE
+    of it in a blind hole), ``across``
     from :func:`default_across` (or the given direction, made perpendicular to the axis).
     ValueError when the pin does not fit or the direction lies along the axis."""
     if kind not in PIN_CONTACTS:
@@ -371,7 +376,8 @@ def hole_pin(hole: Hole, kind: str, name: str = "pin", pin_radius: float | None 
     r = HOLE_FIT * hole.radius if pin_radius is None else float(pin_radius)
     if not 0 < r <= hole.radius:
         raise ValueError(f"the pin's radius {r:.6g} m does not fit the hole's {hole.radius:.6g} m")
-    depth = min(ENGAGE_DIAMETERS * 2 * hole.radius, hole.depth) if engaged is None else float(engaged)
+    most = hole.depth if hole.through else BLIND_ENGAGE * hole.depth
+    depth = min(ENGAGE_DIAMETERS * 2 * hole.radius, most) if engaged is None else float(engaged)
     if not 0 < depth <= hole.depth * (1 + 1e-9):
         raise ValueError(f"engaged {depth:.6g} m: give a length in (0, {hole.depth:.6g}] m, the "
                          "hole's depth")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fixverify import load_part
-from fixverify.geometry.holes import find_holes
+from fixverify.geometry.holes import BLIND_ENGAGE, find_holes, hole_pin
 from fixverify.geometry.mesh import part_from_arrays
 
 from ..conftest import CORPUS
@@ -188,3 +188,6 @@ def test_a_counterbore_is_entered_from_its_open_end(name):
         radial = np.linalg.norm(part.vertices - e - np.outer(t, d), axis=1)
         inside = radial < 0.99 * h.radius
         assert inside.any() and t[inside].min() >= h.depth - 1e-6 * part.size  # the step, beyond
+        # a pin stops short of the step: one that sat on it could not be loaded onto
+        # (the part swept off along the pin met it at once)
+        assert hole_pin(h, "round").engaged == pytest.approx(BLIND_ENGAGE * h.depth)
