@@ -21,7 +21,10 @@ the symmetry. Here the planner builds that fixture:
    triangles drawn with the plan's seed (those where the kit's pin keeps its clearance
    from the part, as ``fixverify build`` checks it) (each at its barycentre, with the plan's pin; two
    face pins keep their radii apart and a face pin keeps its radius clear of a pin's
-   hole); then each is swapped for its pool's best while a swap raises Q, at most
+   hole; a rest, whose post stands on the pins' base beside a pin's, keeps twice the
+   larger pin's radius and the kit's ``clearance`` from that pin's axis: posts side by
+   side are thinned to share the room, down to their pin's radius, as
+   ``fixverify build`` makes them); then each is swapped for its pool's best while a swap raises Q, at most
    SWAP_PASSES passes. That is the classic layout: the rests hold the axis's tilt, the
    clamp holds the part down, and the part lifts off its rests and pins along the pins'
    axis once the clamp retracts (``fixverify build``). Where no pair of holes has such
@@ -129,15 +132,23 @@ def _pins(round_hole: Hole, diamond_hole: Hole) -> tuple[HolePin, HolePin]:
                      across=default_across(diamond_hole.direction, toward)))
 
 
-def _clear_of_pins(points: np.ndarray, radii: np.ndarray, pins, scale: float) -> np.ndarray:
+def _clear_of_pins(points: np.ndarray, radii: np.ndarray, pins, scale: float,
+                   rest: np.ndarray | None = None, clearance: float = 0.0) -> np.ndarray:
     """(f,) bool: each face contact keeps its pin's radius clear of every pin's hole (its
-    distance from the hole's axis at least the hole's radius plus its own pin's)."""
+    distance from the hole's axis at least the hole's radius plus its own pin's); a rest
+    (``rest``: (f,) bool), whose post stands beside the pin's own, at least twice the
+    larger pin's radius and ``clearance`` (the two posts thinned to share the gap, each no
+    thinner than its pin: ``hardware._thin_posts``), where ``clearance`` is positive."""
     ok = np.ones(len(points), bool)
     for p in pins:
         a = np.asarray(p.hole.direction)
         rel = points - np.asarray(p.hole.entry) / scale
         d = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
-        ok &= d >= p.hole.radius / scale + radii
+        least = p.hole.radius / scale + radii
+        if rest is not None and clearance > 0:
+            posts = 2.0 * (np.maximum(p.pin_radius / scale, radii) + clearance)
+            least = np.where(rest, np.maximum(least, posts), least)
+        ok &= d >= least
     return ok
 
 
@@ -227,7 +238,7 @@ def add_and_swap(wall: np.ndarray, pool: np.ndarray, points: np.ndarray, radii: 
 
 def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
                      allowed: np.ndarray, radii: np.ndarray, seed: int,
-                     reach=None) -> HoleLayout | None:
+                     reach=None, clearance: float = 0.0) -> HoleLayout | None:
     """The best face-and-two-holes layout (module doc), else the best of one hole and
     profile stops (step 4); None when neither holds the part.
 
@@ -247,6 +258,10 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     reach : callable, optional
         ``reach(triangles) -> (p,) bool``: where the kit's pin keeps its clearance from
         the part (:func:`fixverify.planning.hardware.pins_clear`); the pool keeps those.
+    clearance : float
+        The kit's clearance (the input's unit): a rest's post and a pin's stand side by
+        side on the base, and a rest keeps twice the larger pin's radius and this from
+        each pin's axis (:func:`_clear_of_pins`); none without it.
     """
     centroids, _, lam, reference = frame
     scale = part.scale if part.unit_vertices is not None else 1.0
@@ -265,7 +280,9 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
         pts = np.vstack([p.contacts()[0] for p in pins]) / scale
         nrm = np.vstack([p.contacts()[1] for p in pins])
         fixed = contact_wrenches(pts, nrm, lam, reference)
-        pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale)]
+        rest = normals[pool_all] @ np.asarray(pins[0].hole.direction) >= cos_rest
+        pool = pool_all[_clear_of_pins(centroids[pool_all], radii[pool_all], pins, scale, rest,
+                                       clearance)]
         if way is None:
             return add_and_swap(wall, pool, centroids, radii, [], FACE_CONTACTS, SWAP_PASSES, fixed)
         along = normals[pool] @ np.asarray(way)

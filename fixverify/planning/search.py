@@ -1523,7 +1523,8 @@ def _hole_layout(problem: SearchProblem, found: _PinSearch):
     part = problem.part
     holes = _user_holes(problem, found)
     result = plan_hole_layout(part, holes, problem.frame, problem.wall, found.contactable.mask,
-                              found.radii, problem.options.search.seed, _kit_pins_fit(problem, found))
+                              found.radii, problem.options.search.seed, _kit_pins_fit(problem, found),
+                              _kit_clearance(problem))
     if layout == "holes" and result is None:
         raise OptionError(
             f"{part.source.get('path')}: layout='holes' needs two holes with parallel axes "
@@ -1560,7 +1561,7 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     part = problem.part
     layout = plan_hole_layout(part, _user_holes(problem, found), problem.frame, problem.wall,
                               found.contactable.mask, found.radii, problem.options.search.seed,
-                              _kit_pins_fit(problem, found))
+                              _kit_pins_fit(problem, found), _kit_clearance(problem))
     if layout is None or not layout.quality > 0:
         return None
     p = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
@@ -1664,6 +1665,16 @@ def _kit_pins_fit(problem: SearchProblem, found: _PinSearch):
         return pins_clear(*args) if up is None else supports_clear(*args, up)
 
     return reach
+
+
+def _kit_clearance(problem: SearchProblem) -> float:
+    """The default kit's clearance in the planning frame's numbers: a hole layout's rests
+    keep their posts that far from the hole pins' (:func:`layout._clear_of_pins`)."""
+    from .hardware import Catalogue
+
+    part = problem.part
+    scale = part.scale if part.unit_vertices is not None else 1.0
+    return Catalogue.read().clearance / scale
 
 
 def _build_said(b) -> str:

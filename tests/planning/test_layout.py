@@ -107,3 +107,26 @@ def test_a_part_with_one_bore_is_held_on_it_with_stops_on_its_profile():
     pts, nrm = p.points / part.scale, p.normals
     keep = np.r_[0:4, 4 + STOPS:len(pts)]
     assert not assess(pts[keep], nrm[keep], p.lam, np.asarray(p.reference_point) / part.scale).form_closure
+
+
+def test_a_rest_keeps_its_post_clear_of_a_hole_pins_post():
+    # a rest's post and a hole pin's stand side by side on the base, each thinned to share
+    # the gap down to its pin's radius (hardware._thin_posts): a rest nearer a pin's axis
+    # than twice the larger radius and the clearance could not be built (link_tilted's
+    # hole layout had its rests' posts 0.3 and 1.1 mm into the hole pins'); only rests
+    # are held to it, and only with the kit's clearance given
+    from fixverify.geometry.holes import Hole, hole_pin
+    from fixverify.planning.layout import _clear_of_pins
+
+    hole = Hole((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.007, 0.004, True, (), (), "cad", 0.0)
+    pin = hole_pin(hole, "round", "P1")  # 6.993 mm
+    x = np.array([8.0, 9.5, 14.0, 15.0, 15.5, 30.0])  # mm from the axis
+    points = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    radii = np.full(len(x), 2.0)
+    rest = np.ones(len(x), bool)
+    plain = _clear_of_pins(points, radii, [pin], 0.001)
+    np.testing.assert_array_equal(plain, x >= 7.0 + 2.0)
+    np.testing.assert_array_equal(_clear_of_pins(points, radii, [pin], 0.001, rest, 0.0), plain)
+    posts = _clear_of_pins(points, radii, [pin], 0.001, rest, 0.5)
+    np.testing.assert_array_equal(posts, x >= 2 * (6.993 + 0.5))
+    np.testing.assert_array_equal(_clear_of_pins(points, radii, [pin], 0.001, ~rest, 0.5), plain)
