@@ -232,7 +232,8 @@ def _classify(part: Part, rays: RayCaster, tri, c, a, r, faces, source,
     mid = c + a * (0.5 * (t0 + t1))
     reach = 0.5 * depth + r
     turn = np.linspace(0.0, 2 * np.pi, OPEN_RAYS, endpoint=False)[:, None]
-    starts = np.vstack([mid, mid + OPEN_RAY_SHARE * r * (np.cos(turn) * u + np.sin(turn) * np.cross(a, u))])
+    round_axis = np.cos(turn) * u + np.sin(turn) * np.cross(a, u)
+    starts = np.vstack([mid, mid + OPEN_RAY_SHARE * r * round_axis])
     open_plus = bool(np.all(rays.first_hits(starts, np.broadcast_to(a, starts.shape)) > reach))
     open_minus = bool(np.all(rays.first_hits(starts, np.broadcast_to(-a, starts.shape)) > reach))
     if not (open_plus or open_minus):
@@ -368,8 +369,8 @@ def hole_pin(hole: Hole, kind: str, name: str = "pin", pin_radius: float | None 
              engaged: float | None = None, across=None) -> HolePin:
     """A :class:`HolePin` with the defaults filled in: the pin HOLE_FIT of the hole's
     radius, engaged ENGAGE_DIAMETERS hole diameters (at most the hole's depth, BLIND_ENGAGE
-    of it in a blind hole), ``across``
-    from :func:`default_across` (or the given direction, made perpendicular to the axis).
+    of it in a blind hole), ``across`` from :func:`default_across` (or the given
+    direction, made perpendicular to the axis).
     ValueError when the pin does not fit or the direction lies along the axis."""
     if kind not in PIN_CONTACTS:
         raise ValueError(f"pin = {kind!r}; give one of {', '.join(PIN_CONTACTS)}")

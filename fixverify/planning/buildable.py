@@ -39,9 +39,10 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    the next BEST_STARTS by start Q, up to MOST_LAYOUTS; then the best by Q, and the
    build's complaint is the plan's warning.
 
-The *datum axes* (:attr:`fixverify.geometry.mesh.Part.datum_axes`) are the world's axes for a part modelled on the CAD
-system's planes. A part modelled on a tilted work plane gets its own: the normal of its
-largest flat face, then of the largest one square to it, and their cross product.
+The *datum axes* (:attr:`fixverify.geometry.mesh.Part.datum_axes`) are the world's axes
+for a part modelled on the CAD system's planes. A part modelled on a tilted work plane
+gets its own: the normal of its largest flat face, then of the largest one square to it,
+and their cross product.
 
 Q is the same wrench-space Q as any plan's, so a buildable plan and a Q-only plan compare
 directly; a 3-2-1 gives up some Q for a fixture that can be made.
@@ -297,10 +298,9 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
 def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on,
             axes: np.ndarray) -> list[_Start]:
     """For every pose and corner along the datum ``axes`` with the faces for a 3-2-1
-    (:func:`_corners`), in their
-    order: its start and the clamps added (module doc). A locator goes only where its
-    support stands clear of the part on the pose's plate (``stands_on(up)``: a mask of the
-    pool)."""
+    (:func:`_corners`), in their order: its start and the clamps added (module doc). A
+    locator goes only where its support stands clear of the part on the pose's plate
+    (``stands_on(up)``: a mask of the pool)."""
     cos_rest = math.cos(math.radians(REST_DEG))
     n = normals[pool]
     starts = []

@@ -9,9 +9,8 @@ default is ``fixverify/scenes/catalogue.toml``):
   one of the part's six datum directions ("up": along the world's axes for a part
   modelled on the CAD system's planes, along its own largest faces for one modelled on a
   tilted work plane, :attr:`fixverify.geometry.mesh.Part.datum_axes`); each is laid out
-  and the one with the
-  fewest faults, then the most pins carried by a plain post from the plate, then the
-  fewest arms reaching over the part, is kept.
+  and the one with the fewest faults, then the most pins carried by a plain post from the
+  plate, then the fewest arms reaching over the part, is kept.
 * **A support for every pin** (:func:`_supports`), by the pin's axis (out of the part,
   along the contact's outward normal, or a pin in a hole's along the hole's axis):
   pointing down, a round *post* from the plate to the pin's end (its height a multiple of

@@ -19,13 +19,13 @@ the symmetry. Here the planner builds that fixture:
    push the part onto the pins' base) and a clamp (pushing back) are added one at a time
    where they raise the Q of the whole set most, from a pool of POOL contactable
    triangles drawn with the plan's seed (those where the kit's pin keeps its clearance
-   from the part, as ``fixverify build`` checks it) (each at its barycentre, with the plan's pin; two
-   face pins keep their radii apart and a face pin keeps its radius clear of a pin's
-   hole; a rest, whose post stands on the pins' base beside a pin's, keeps twice the
-   larger pin's radius and the kit's ``clearance`` from that pin's axis: posts side by
-   side are thinned to share the room, down to their pin's radius, as
-   ``fixverify build`` makes them); then each is swapped for its pool's best while a swap raises Q, at most
-   SWAP_PASSES passes. That is the classic layout: the rests hold the axis's tilt, the
+   from the part, as ``fixverify build`` checks it) (each at its barycentre, with the
+   plan's pin; two face pins keep their radii apart and a face pin keeps its radius clear
+   of a pin's hole; a rest, whose post stands on the pins' base beside a pin's, keeps
+   twice the larger pin's radius and the kit's ``clearance`` from that pin's axis: posts
+   side by side are thinned to share the room, down to their pin's radius, as ``fixverify
+   build`` makes them); then each is swapped for its pool's best while a swap raises Q,
+   at most SWAP_PASSES passes. That is the classic layout: the rests hold the axis's tilt, the
    clamp holds the part down, and the part lifts off its rests and pins along the pins'
    axis once the clamp retracts (``fixverify build``). Where no pair of holes has such
    faces, four face contacts go wherever Q likes.

@@ -112,6 +112,23 @@ def test_a_part_with_no_pose_for_a_3_2_1_gets_the_plan_q_likes_and_says_so(monke
     assert "roles" not in p.pins and p.search.slid == q.search.slid and p.form_closure
 
 
+def test_a_3_2_1_whose_q_is_below_the_floor_is_not_taken_for_a_fixture(monkeypatch, small_cube):
+    # link_tilted.stl's poses with an end locator on a facet of its round end closed at
+    # Q 1e-7 and were built as a 3-2-1; a layout closes only above PIN_Q_FLOOR of the
+    # pins' Q. The floor raised to ten times the pins' Q here (a 3-2-1 of nine contacts
+    # can beat seven): the cube's 3-2-1s stay below it, none is built, and the plan is
+    # the one Q likes, saying why
+    from fixverify.planning import search
+
+    monkeypatch.setattr(search, "PIN_Q_FLOOR", 10.0)
+    with pytest.warns(UserWarning, match=r"found no 3-2-1 that holds \(its best Q \S+ is below 1000 % "
+                                         r"of the pins' Q \S+\), and no layout on its holes builds"):
+        p = fixverify.plan(small_cube, buildable_from="base")
+    q = fixverify.plan(small_cube)
+    assert [c.triangle for c in p.contacts] == [c.triangle for c in q.contacts]
+    assert "roles" not in p.pins and p.form_closure
+
+
 def _frame_of(mesh):
     """(centroids, inward normals, areas) of a trimesh."""
     return (np.asarray(mesh.triangles_center), -np.asarray(mesh.face_normals),
