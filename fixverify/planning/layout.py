@@ -13,7 +13,9 @@ the symmetry. Here the planner builds that fixture:
    them (:func:`fixverify.geometry.holes.hole_pin`, the default fit and engagement).
    Farthest apart first (the diamond pin holds the turn about the round pin with that
    lever), then the round pin in the larger hole, then by the holes' order; the first
-   HOLE_PAIRS are tried.
+   HOLE_PAIRS are tried. A pair whose pin cannot be built (its body runs into the part
+   beside its hole: the verifier's own test, :func:`fixverify.planning.pins.hole_pin_fault`)
+   is passed over, and the pairs tried say why.
 2. **Face contacts** (:func:`add_and_swap`): the pins' six wall contacts are kept, and
    three rests (inward normals within REST_DEG of the pins' way into their holes: they
    push the part onto the pins' base) and a clamp (pushing back) are added one at a time
@@ -52,7 +54,7 @@ import numpy as np
 from ..geometry.holes import Hole, HolePin, default_across, hole_pin
 from ..geometry.wrench import contact_wrenches, qualities_of_sets, quality_of_wrenches
 from ..tolerances import EQUAL_Q_RTOL
-from .pins import spaced
+from .pins import hole_pin_fault, spaced
 
 __all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "add_and_swap", "hole_pairs",
            "plan_hole_layout", "widest_three"]
@@ -293,9 +295,27 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
             return None, 0
         return add_and_swap(wall, pool, centroids, radii, start, stops, SWAP_PASSES, fixed, slots)
 
+    faults: dict = {}
+
+    def fault(pins) -> str | None:
+        """Why one of ``pins`` cannot be built (the verifier's own test,
+        :func:`fixverify.planning.pins.hole_pin_fault`), or None; once a hole and pin."""
+        for p in pins:
+            key = (p.hole, p.pin_radius, p.engaged)
+            if key not in faults:
+                faults[key] = hole_pin_fault(part, p)
+            if faults[key] is not None:
+                return f"{p.name}: {faults[key]}"
+        return None
+
     for classic in (True, False):  # three rests and a clamp; else wherever Q likes
         for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
             pins = _pins(round_hole, diamond_hole)
+            why = fault(pins)
+            if why is not None:  # (a plan must pass its own buildable check)
+                tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
+                              "classic": classic, "quality": None, "fault": why})
+                continue
             faces, q = face_contacts(pins, round_hole.direction if classic else None, 0)
             tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
                           "classic": classic, "quality": None if faces is None else float(q)})
@@ -306,6 +326,11 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     if best is None:  # one hole: its round pin and stops on the profile (module doc, step 4)
         for hole in [e for h in holes for e in _ends(h)][:HOLE_PAIRS]:
             pins = (hole_pin(hole, "round", "P1"),)
+            why = fault(pins)
+            if why is not None:
+                tried.append({"round": list(hole.entry), "diamond": None, "classic": True,
+                              "quality": None, "fault": why})
+                continue
             faces, q = face_contacts(pins, hole.direction, STOPS)
             tried.append({"round": list(hole.entry), "diamond": None, "classic": True,
                           "quality": None if faces is None else float(q)})

@@ -130,3 +130,21 @@ def test_a_rest_keeps_its_post_clear_of_a_hole_pins_post():
     posts = _clear_of_pins(points, radii, [pin], 0.001, rest, 0.5)
     np.testing.assert_array_equal(posts, x >= 2 * (6.993 + 0.5))
     np.testing.assert_array_equal(_clear_of_pins(points, radii, [pin], 0.001, ~rest, 0.5), plain)
+
+
+def test_a_hole_whose_pin_cannot_be_built_is_passed_over():
+    # ring_bracket's 18 mm hole is 6 mm deep, and beside its entry the part stands within
+    # the pin's radius: the verifier's buildable test refuses a pin there. The layout
+    # passes over each pair with it (saying why), and no pin of the plan is refused
+    from fixverify.planning.files import plan_hole_pins
+    from fixverify.planning.pins import pin_faults
+
+    part = fixverify.load_part(os.path.join(CORPUS, "ring_bracket.step"))
+    p = _quiet_plan(part, layout="holes", max_visits=600, kicks=1)
+    tried = p.pins["hole_pairs_tried"]
+    passed_over = [t for t in tried if t.get("fault")]
+    assert passed_over and all("runs into the part beside the hole's wall" in t["fault"]
+                               for t in passed_over)
+    faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii,
+                        hole_of=plan_hole_pins(p, part))
+    assert faults == [None] * len(p.contacts), faults
