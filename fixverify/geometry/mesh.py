@@ -131,9 +131,18 @@ class Part:
 
     @cached_property
     def size(self) -> float:
-        """Diagonal of the axis-aligned bounding box, metres (computed once: the hardware's
-        layout asks it thousands of times)."""
-        return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
+        """Diagonal of the bounding box along the part's datum axes, metres: the
+        axis-aligned box of a part modelled on the CAD's planes, its own box for one on a
+        tilted work plane, so that a turned part is as large as its upright twin (its
+        default pin the same). Computed once: the hardware's layout asks it thousands of
+        times."""
+        return self.box_diagonal(self.vertices)
+
+    def box_diagonal(self, points: np.ndarray) -> float:
+        """Diagonal of the bounding box of ``points`` along the part's datum axes."""
+        axes = self.datum_axes
+        p = points if np.array_equal(axes, np.eye(3)) else points @ axes
+        return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
 
     @property
     def frame_diameter(self) -> float:
@@ -166,11 +175,13 @@ class Part:
 
 #: Datum axes (:func:`datum_axes`): a datum plane's triangles lie within DATUM_DEG of its
 #: normal (a CAD face's exactly, an STL's facets to rounding); a datum plane is at least
-#: DATUM_AREA_SHARE of the part's area (a strip of a faceted cylinder or a cam's short flat
-#: is not one); candidate normals from cells 1/DATUM_GRID wide on the unit sphere (about
-#: 1 deg), the DATUM_CANDIDATES cells of most area.
+#: DATUM_AREA_SHARE of the part's area, so that a strip of a faceted cylinder (its side over
+#: 8 facets or more: shaft.stl's strips are 5.0 % of its area) or a cam's short flat is not
+#: one, while a prism's side faces are (the tilted link's second datum face is 24 %);
+#: candidate normals from cells 1/DATUM_GRID wide on the unit sphere (about 1 deg), the
+#: DATUM_CANDIDATES cells of most area.
 DATUM_DEG = 1.0
-DATUM_AREA_SHARE = 0.05
+DATUM_AREA_SHARE = 0.1
 DATUM_GRID = 50
 DATUM_CANDIDATES = 32
 

@@ -72,7 +72,8 @@ APPROACH_START = 0.05
 #: pushed the pins down to 1/8 of the default radius. 5e-5 L (5 um on a 100 mm part) is
 #: far below a locator's own tolerance and far above that offset.
 COLLISION_TOL = 5e-5
-#: Default pin radius as a fraction of the part's bounding-box diagonal.
+#: Default pin radius as a fraction of the part's bounding-box diagonal (along its datum
+#: axes: :attr:`fixverify.geometry.mesh.Part.size`).
 PIN_RADIUS_FRACTION = 0.015
 #: When no form closure exists at a radius, the planner halves it, down to this fraction
 #: of the default (then it says the part needs a smaller pin).

@@ -958,7 +958,7 @@ def _pin_radii(part: Part, pin_radius: float | None) -> list[float]:
     if pin_radius is not None:
         return [pin_radius]
     verts = part.unit_vertices if part.unit_vertices is not None else part.vertices
-    radius_unit = PIN_RADIUS_FRACTION * float(np.linalg.norm(np.ptp(verts, axis=0)))
+    radius_unit = PIN_RADIUS_FRACTION * part.box_diagonal(verts)
     radii = [radius_unit * PIN_RADIUS_FLOOR ** (k / 3.0) for k in range(4)]
     return radii[:1] if part.revolution is not None else radii
 

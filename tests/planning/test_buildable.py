@@ -202,9 +202,9 @@ def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
 @pytest.mark.slow
 def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(block_plan):
     # the block turned 25 deg off every world axis, where no face is within REST_DEG of a
-    # world axis: the 3-2-1's poses go along its own faces (the part's datum axes), and it
-    # builds. (Its plan is not the upright block's turned: which triangles take a pin
-    # hangs on a grid along the world's axes, and a few near the bounds differ.)
+    # world axis: the 3-2-1's poses go along its own faces (the part's datum axes), its
+    # size (and so its default pin) is its own box's, and its plan is the upright block's
+    # turned with it, and builds
     import trimesh
     from scipy.spatial.transform import Rotation
 
@@ -217,18 +217,17 @@ def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(bl
     tilted = part_from_arrays(v @ turn.T, f, units="mm")
     np.testing.assert_array_equal(upright.datum_axes, np.eye(3))
     np.testing.assert_allclose(tilted.datum_axes, turn, atol=1e-9)  # each nearest its world axis
+    assert tilted.size == pytest.approx(upright.size, rel=1e-12)  # (the world's box: 1.29 x)
     cos = math.cos(math.radians(REST_DEG))
     assert np.max(np.abs(tilted.normals @ np.eye(3)), axis=1).max() < cos
 
     a = block_plan  # the upright block's
     b = fixverify.plan(tilted, buildable_from="base", kicks=2)
     assert b.pins["layout"] == "3-2-1 from the base" and a.pins["builds"] and b.pins["builds"]
-    up, side, end = (np.asarray(b.pins[k]) for k in ("up", "side", "end"))
-    for d in (up, side, end):  # along the block's own faces
-        assert np.max(np.abs(turn.T @ d)) == pytest.approx(1.0, abs=1e-9)
-    n = b.normals
-    assert np.all(n[:3] @ up >= cos) and np.all(n[3:5] @ side >= cos) and n[5] @ end >= cos
-    assert b.quality > 0.75 * a.quality  # measured 0.0682 against the upright block's 0.0836
+    assert [c.triangle for c in b.contacts] == [c.triangle for c in a.contacts]
+    assert b.quality == pytest.approx(a.quality, rel=1e-9)
+    for k in ("up", "side", "end"):
+        np.testing.assert_allclose(b.pins[k], turn @ np.asarray(a.pins[k]), atol=1e-9)
     built = build_fixture(fixture_from_plan(b, tilted))
     assert built.ok and built.interferences == ()
-    np.testing.assert_allclose(built.loading, up, atol=1e-9)
+    np.testing.assert_allclose(built.loading, b.pins["up"], atol=1e-9)
