@@ -196,7 +196,7 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
     else:
         lam = _number(lam_opt, f"{path}: lam (auto or a number in 1/{units})", 1e-300) / part.scale
     c = _contacts(part, entries, path, units)
-    up = _up(d.get("up"), path) if "up" in d else None
+    up = _up(d.get("up"), path, part) if "up" in d else None
     m = {"path": os.path.abspath(part.source.get("path", "")) if part.source.get("path") else None,
          "units": units, "body": d.get("body"), "remesh": part.source.get("remesh") or "auto",
          "triangles": part.triangle_count, "sha256": part.source.get("sha256")}
@@ -208,14 +208,21 @@ def read_fixture(path: str | os.PathLike, part: Part | str | None = None) -> Fix
                    hole_of=tuple(c.holes) if any(h is not None for h in c.holes) else (), up=up)
 
 
-def _up(v, path: str) -> tuple[float, float, float]:
-    """A fixture file's ``up``: the base plate's normal, one of the part's six axis
-    directions (``fixverify build`` stands the fixture there)."""
+def _up(v, path: str, part: Part) -> tuple[float, float, float]:
+    """A fixture file's ``up``: the base plate's normal, one of the part's six datum
+    directions (``fixverify build`` stands the fixture there): its axes, or its own for a
+    part modelled on a tilted work plane (:attr:`Part.datum_axes`); a direction within
+    1e-9 of one (a tilted one written to a file's digits) is taken as that one."""
     a = _vec3(v, f"{path}: up")
-    if not (np.count_nonzero(a) == 1 and abs(float(np.abs(a).max()) - 1.0) < 1e-12):
-        raise PlanFileError(f"{path}: up = {v}; give one of the part's axis directions, like "
-                            "[0, 0, 1] or [-1, 0, 0]")
-    return tuple(float(x) + 0.0 for x in a)
+    axes = part.datum_axes
+    ways = [s * axes[:, k] for k in (2, 0, 1) for s in (1.0, -1.0)]
+    n = float(np.linalg.norm(a))
+    for w in ways:
+        if n > 0 and float(np.linalg.norm(a / n - w)) < 1e-9:
+            return tuple(float(x) + 0.0 for x in w)
+    listed = ", ".join("[" + ", ".join(f"{x + 0.0:.4g}" for x in w) + "]" for w in ways[:2])
+    raise PlanFileError(f"{path}: up = {v}; give one of the part's axis directions, like "
+                        f"{listed} (the base plate's normal)")
 
 
 def _read_toml(path: str) -> dict:

@@ -200,7 +200,7 @@ def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
 
 
 @pytest.mark.slow
-def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(block_plan):
+def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(block_plan, tmp_path):
     # the block turned 25 deg off every world axis, where no face is within REST_DEG of a
     # world axis: the 3-2-1's poses go along its own faces (the part's datum axes), its
     # size (and so its default pin) is its own box's, and its plan is the upright block's
@@ -228,6 +228,12 @@ def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(bl
     assert b.quality == pytest.approx(a.quality, rel=1e-9)
     for k in ("up", "side", "end"):
         np.testing.assert_allclose(b.pins[k], turn @ np.asarray(a.pins[k]), atol=1e-9)
-    built = build_fixture(fixture_from_plan(b, tilted))
+    from fixverify.planning.fixture import read_fixture, write_fixture
+
+    f = fixture_from_plan(b, tilted)  # written as a fixture file and read back: its tilted up
+    write_fixture(f, tmp_path / "fixture.toml")
+    back = read_fixture(tmp_path / "fixture.toml", tilted)
+    assert back.up == f.up and back.roles == f.roles
+    built = build_fixture(back)
     assert built.ok and built.interferences == ()
     np.testing.assert_allclose(built.loading, b.pins["up"], atol=1e-9)
