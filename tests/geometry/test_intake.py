@@ -48,7 +48,13 @@ def test_every_corpus_part_loads_bounded_and_near_equal_area(path):
     assert part.areas.max() / np.median(part.areas) <= 4.0
     m = trimesh.Trimesh(part.vertices, part.faces, process=False)
     assert m.is_watertight and m.is_winding_consistent and m.volume > 0
-    np.testing.assert_allclose(part.size, np.linalg.norm(np.ptp(part.vertices, axis=0)))
+    # its size: the diagonal of its box along its datum axes (the world's box but for the
+    # link modelled on a tilted work plane, whose own box is 1.14 times smaller)
+    np.testing.assert_allclose(part.size, np.linalg.norm(np.ptp(part.vertices @ part.datum_axes, axis=0)))
+    if np.array_equal(part.datum_axes, np.eye(3)):
+        assert part.size == float(np.linalg.norm(np.ptp(part.vertices, axis=0)))
+    else:
+        assert part.size < np.linalg.norm(np.ptp(part.vertices, axis=0))
 
 
 def _triangle_distance_bound(p, tri):
