@@ -125,6 +125,22 @@ def test_plan_invariant_under_rigid_motion_and_scaling_with_auto_lam():
         np.testing.assert_allclose(p.quality, kicked.quality, rtol=1e-9)
 
 
+def test_a_moved_part_takes_the_same_pin_and_plan():
+    # the default pin is 1.5 % of the part's size, the diagonal of its box along its datum
+    # axes: a turned cube's axis-aligned box is larger (1.45 times here), and took a larger
+    # pin and another plan until the size followed the part
+    v, f = cube(10)
+    opts = dict(seed=2, kicks=0, slide=False)
+    base = plan(part_from_arrays(v, f, remesh="never"), **opts)
+    rot = _rot(1)
+    moved = part_from_arrays(v @ rot.T + np.array([3.0, -2.0, 7.0]), f, remesh="never")
+    assert np.linalg.norm(np.ptp(moved.vertices, axis=0)) > 1.2 * moved.size
+    p = plan(moved, **opts)
+    assert p.pins["pin_radius"] == pytest.approx(base.pins["pin_radius"], rel=1e-12)
+    assert [c.triangle for c in p.contacts] == [c.triangle for c in base.contacts]
+    np.testing.assert_allclose(p.quality, base.quality, rtol=1e-9)
+
+
 def test_bent_sausage_plans_form_closure():
     v, f = sausage(n_theta=24, n_phi=24)
     part = part_from_arrays(v, f, remesh="never")
