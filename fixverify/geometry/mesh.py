@@ -157,6 +157,11 @@ class Part:
         fixtures stand: the world's for a part modelled on the CAD system's planes."""
         return datum_axes(self.normals, self.areas)
 
+    @property
+    def datum_directions(self) -> list[np.ndarray]:
+        """The six directions along its datum axes (:func:`datum_directions`)."""
+        return datum_directions(self.datum_axes)
+
     def surface_of(self, triangle: int) -> tuple[int | None, str | None]:
         """(CAD face index, surface type) of a triangle, or (None, None) without CAD faces."""
         if self.face_ids is None or self.cad_faces is None:
@@ -251,6 +256,12 @@ def datum_axes(normals: np.ndarray, areas: np.ndarray) -> np.ndarray:
     x = max((d for d in found if d is not z), key=lambda d: abs(d[0]))
     z, x = (z if z[2] >= 0 else -z), (x if x[0] >= 0 else -x)
     return np.column_stack([x, np.cross(z, x), z])
+
+
+def datum_directions(axes: np.ndarray) -> list[np.ndarray]:
+    """The six directions along the datum ``axes`` (columns), both ways: +z's axis first
+    (the CAD's up), then x's and y's; a base plate's ups are tried in this order."""
+    return [s * axes[:, k] for k in (2, 0, 1) for s in (1.0, -1.0)]
 
 
 def dual_graph(faces, name: str = "the mesh") -> np.ndarray:

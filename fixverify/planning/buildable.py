@@ -56,6 +56,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..geometry.mesh import datum_directions
 from ..tolerances import EQUAL_Q_RTOL
 from .layout import REST_DEG, SWAP_PASSES, add_and_swap, widest_three
 from .pins import spaced
@@ -120,7 +121,7 @@ class _Start(NamedTuple):
 def _corners(axes: np.ndarray):
     """(up, h1, h2) for the six ups along the datum ``axes`` (columns) and the 8 sides and
     ends across each (module doc)."""
-    axes = [s * axes[:, k] for k in (2, 0, 1) for s in (1.0, -1.0)]
+    axes = datum_directions(axes)
     for up in axes:
         across = [a for a in axes if abs(a @ up) < 0.5]
         for h1 in across:

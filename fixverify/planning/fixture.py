@@ -214,8 +214,7 @@ def _up(v, path: str, part: Part) -> tuple[float, float, float]:
     part modelled on a tilted work plane (:attr:`Part.datum_axes`); a direction within
     1e-9 of one (a tilted one written to a file's digits) is taken as that one."""
     a = _vec3(v, f"{path}: up")
-    axes = part.datum_axes
-    ways = [s * axes[:, k] for k in (2, 0, 1) for s in (1.0, -1.0)]
+    ways = part.datum_directions
     n = float(np.linalg.norm(a))
     for w in ways:
         if n > 0 and float(np.linalg.norm(a / n - w)) < 1e-9:

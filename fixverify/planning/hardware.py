@@ -1002,7 +1002,7 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
             built = _build(replace(fixture, roles=tuple(roles)), cat, first_up=up, only=True)
             return built if any(fixture.roles) else replace(built, roles=tuple(roles))
     if not any(fixture.roles):
-        for up in _poses(part):
+        for up in part.datum_directions:
             roles = _roles_for_loading(fixture, up)
             if roles is None:
                 continue
@@ -1012,13 +1012,6 @@ def build_fixture(fixture, catalogue: Catalogue | None = None) -> Build:
     return _build(fixture, cat)
 
 
-def _poses(part: Part) -> list[np.ndarray]:
-    """The plate's ups a build tries: the part's six datum directions (the world's axes
-    for a part modelled on the CAD system's planes), +z first: the CAD's up."""
-    axes = part.datum_axes
-    return [axes[:, k] * sgn for k in (2, 0, 1) for sgn in (1.0, -1.0)]
-
-
 def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
     """:func:`build_fixture` with the fixture's roles as they are; ``first_up`` tried first
     (``only``: alone)."""
@@ -1026,7 +1019,7 @@ def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
     pins = _pins(fixture)
     gauge = _Clearance(part, pins, cat)
     best = None
-    ups = _poses(part)
+    ups = part.datum_directions  # (the world's axes for a part on the CAD's planes), +z first
     if first_up is not None:
         ups = [first_up] + ([] if only else [u for u in ups if not np.allclose(u, first_up)])
     for up in ups:

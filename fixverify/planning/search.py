@@ -1619,7 +1619,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     on = np.flatnonzero(datum)
     datum[on] = flat_discs(part, on, found.radii[on])
     state = found.outcome.state
-    pins_q = float(state.qstate[0]) if state.istate[_FC] else 0.0  # the pins' plan Q likes
+    pins_q = state.q if state.istate[_FC] else 0.0  # the pins' plan Q likes
     least = PIN_Q_FLOOR * pins_q  # below it a 3-2-1's Q is rounding (a facet of a round end)
     base = plan_base_layout(problem.frame, problem.wall, datum, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach, part.areas,
