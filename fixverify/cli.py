@@ -144,6 +144,11 @@ def _add_plan_options(p: argparse.ArgumentParser) -> None:
                         "(three rests, two side and one end locator) and clamps retracting "
                         "(up to 9 contacts where 7 cannot close), its hardware built and "
                         "checked while planning (default: the contacts Q likes)")
+    g.add_argument("--catalogue", default=None, metavar="TOML",
+                   help="your kit's sizes (fixverify.catalogue/1), which --buildable-from and a "
+                        "layout on holes build from and check clearances with, as fixverify "
+                        "build --catalogue builds (default: the bundled "
+                        "fixverify/scenes/catalogue.toml)")
     g.add_argument("--contacts", type=int, default=7, metavar="N",
                    help=f"contacts in the plan, 7 (default, the paper) to {MAX_CONTACTS}: a thin plate "
                         "needs 8 or more")
@@ -192,7 +197,7 @@ def _plan_kwargs(a) -> dict:
                 body=a.body, pin_radius=a.pin_radius, allow=_regions(a, "allow"),
                 forbid=_regions(a, "forbid"), objective=a.objective,
                 max_displacement=a.max_displacement, contacts=a.contacts, layout=a.layout,
-                buildable_from=a.buildable_from)
+                buildable_from=a.buildable_from, catalogue=a.catalogue)
 
 
 def _print_scene_objection(said: dict | None, out) -> None:
@@ -564,8 +569,9 @@ def cmd_build(a) -> int:
     from .planning.hardware import Catalogue, build_fixture
     from .report.build import write_build
 
-    fixture, planned = _build_target(a)
-    build = build_fixture(fixture, Catalogue.read(a.catalogue))
+    kit = Catalogue.read(a.catalogue)
+    fixture, planned = _build_target(a, kit)
+    build = build_fixture(fixture, kit)
     fixture = build.fixture_of(fixture)  # a plan's contacts get the roles its loading needs
     files = write_build(a.output, fixture, build)
     if planned is not None:
@@ -607,10 +613,10 @@ def cmd_build(a) -> int:
     return 0 if report is None else _verdict_exit(report)
 
 
-def _build_target(a):
+def _build_target(a, kit):
     """(fixture, plan or None): a plan or fixture file as it is; a part's file planned as
-    the 3-2-1 from a base plate (``buildable_from="base"``), the plan written beside the
-    build."""
+    the 3-2-1 from a base plate (``buildable_from="base"``) of the ``kit`` it is built
+    from, the plan written beside the build."""
     from .sim.verify import as_fixture
 
     if a.target.lower().endswith((".json", ".toml")):
@@ -621,7 +627,7 @@ def _build_target(a):
     from .sim.verify import scene_check
 
     part = load_part(a.target, units=a.units)
-    planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base",
+    planned = _with_progress(a, "planning", "visit", plan, part, buildable_from="base", catalogue=kit,
                              layout_check=None if a.no_verify else scene_check(
                                  announce=_decomposing(a)))
     laid = _layout_text(planned.pins, part.scale, part.source.get("units") or "m") \

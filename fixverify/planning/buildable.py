@@ -33,7 +33,7 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    its 2 mm extrusion end, on towers 100 mm tall. Rest faces within REST_AREA_RTOL of the
    largest of their tier tie, and the start Q orders them (and the corners of a pose).
 5. **Built.** In that order, each layout's fixture is built
-   (:func:`fixverify.planning.hardware.build_fixture` with the default kit, standing on
+   (:func:`fixverify.planning.hardware.build_fixture` with the plan's kit, standing on
    its pose's plate only, rests, sides and end as locators and the rest as clamps); the
    first that builds without interference and loads is the plan. None of them builds:
    the next BEST_STARTS by start Q, up to MOST_LAYOUTS; then the best by Q, and the

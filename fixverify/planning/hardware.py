@@ -45,6 +45,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 
 from ..errors import OptionError, PlanFileError
@@ -442,8 +443,7 @@ def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue
 
 class _Surface:
     """The part as the clearance tests query it: its points (vertices and barycentres),
-    igl's AABB tree and winding-number hierarchy of its triangles, a k-d tree of its
-    points. Built once per part (:func:`_surface_of`): a buildable plan asks about the
+    igl's AABB tree and winding-number hierarchy of its triangles. Built once per part (:func:`_surface_of`): a buildable plan asks about the
     same part from some ten layouts and poses, and the AABB tree alone took 0.22 s of a
     call on cam_spline.step."""
 
@@ -457,7 +457,6 @@ class _Surface:
         self.tree.init(self.v, self.f)
         self.box = (self.v.min(axis=0), self.v.max(axis=0))
         self._winding = None  # built at first use
-        self._kdtree = None
 
     def winding_numbers(self, q: np.ndarray) -> np.ndarray:
         """igl's fast winding numbers at ``q``, from its hierarchy of the part built once:
@@ -475,14 +474,6 @@ class _Surface:
         bound of their distance to the part."""
         lo, hi = self.box
         return np.linalg.norm(np.maximum(np.maximum(lo - s, s - hi), 0.0), axis=1)
-
-    @property
-    def kdtree(self):
-        from scipy.spatial import cKDTree
-
-        if self._kdtree is None:
-            self._kdtree = cKDTree(self.points)
-        return self._kdtree
 
 
 #: the :class:`_Surface` of the last two parts, by identity (parts are immutable)
@@ -618,14 +609,52 @@ def supports_clear(part: Part, tips: np.ndarray, normals: np.ndarray, radii: np.
     if not pieces:
         return ok
     keeps = _keeps_clearance(gauge, [p.samples(3 * gauge.spacing) for p in pieces])
-    tree = gauge.surface.kdtree
-    for i, piece, keep in zip(owners, pieces, keeps):
-        if not ok[i]:
-            continue
-        near = tree.query_ball_point(piece.centre, float(np.linalg.norm(piece.half)))
-        if not keep or (near and piece.contains(gauge.points[near]).any()):
+    inside = _any_inside(gauge.points, *_piece_arrays(pieces))
+    for i, keep, meets in zip(owners, keeps, inside):
+        if not keep or meets:
             ok[i] = False
     return ok
+
+
+def _piece_arrays(pieces) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(centres (m, 3), axes (m, 3, 3), half sizes (m, 3), is a cylinder (m,)) of
+    ``pieces``, for :func:`_any_inside`."""
+    return (np.array([p.centre for p in pieces], dtype=np.float64),
+            np.array([p.axes for p in pieces], dtype=np.float64),
+            np.array([p.half for p in pieces], dtype=np.float64),
+            np.array([p.shape == "cylinder" for p in pieces]))
+
+
+@numba.njit(cache=True, nogil=True)
+def _any_inside(points, centres, axes, halves, cylinder):  # pragma: no cover - compiled
+    """(m,) bool: some of the ``points`` (n, 3) lie inside each piece, as
+    :meth:`Piece.contains` says (strictly inside its box, or its cylinder: radius
+    ``half[0]``, half length ``half[2]``). Compiled: a buildable plan asks it of some 2,400
+    supports against the part's 35,000 points, which a k-d tree's ball around each took
+    3.4 s to answer (bracket_boss.step); the ball's test, a point within the half
+    diagonal of the centre, screens here too."""
+    m, n = centres.shape[0], points.shape[0]
+    out = np.zeros(m, dtype=np.bool_)
+    for k in range(m):
+        c, ax, h = centres[k], axes[k], halves[k]
+        reach = h[0] * h[0] + h[1] * h[1] + h[2] * h[2]
+        for j in range(n):
+            d0 = points[j, 0] - c[0]
+            d1 = points[j, 1] - c[1]
+            d2 = points[j, 2] - c[2]
+            if d0 * d0 + d1 * d1 + d2 * d2 > reach:
+                continue
+            x = d0 * ax[0, 0] + d1 * ax[1, 0] + d2 * ax[2, 0]
+            y = d0 * ax[0, 1] + d1 * ax[1, 1] + d2 * ax[2, 1]
+            z = d0 * ax[0, 2] + d1 * ax[1, 2] + d2 * ax[2, 2]
+            if cylinder[k]:
+                hit = math.hypot(x, y) < h[0] and abs(z) < h[2]
+            else:
+                hit = abs(x) < h[0] and abs(y) < h[1] and abs(z) < h[2]
+            if hit:
+                out[k] = True
+                break
+    return out
 
 
 def _contact_pins(tips, normals, radii) -> list[_Pin]:

@@ -30,7 +30,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numba
 import numpy as np
@@ -70,6 +70,9 @@ from .pins import (
     contactable,
     flat_discs,
 )
+
+if TYPE_CHECKING:
+    from .hardware import Catalogue
 
 __all__ = ["MODES", "Contact", "Plan", "PlanOptions", "SearchOutcome", "SearchProblem",
            "SearchState", "SearchStats", "StopReason", "plan", "resolve_lam"]
@@ -468,6 +471,9 @@ class SearchProblem:
         Visits the sweep may make.
     kicks : int
         Kicks after the 1-swap optimum (refined mode; the part's default resolved).
+    catalogue : Catalogue or None
+        The kit a buildable plan or a hole layout is built from (:meth:`kit`); None: the
+        bundled one.
     """
 
     part: Part
@@ -483,10 +489,12 @@ class SearchProblem:
     kicks: int
     t0: float
     progress: Callable[[int, int], None] | None = None
+    catalogue: Catalogue | None = None
     _approach: ApproachTest | None = field(default=None, repr=False)
 
     @classmethod
-    def build(cls, part: Part, options: PlanOptions, t0: float, progress=None) -> SearchProblem:
+    def build(cls, part: Part, options: PlanOptions, t0: float, progress=None,
+              catalogue: Catalogue | None = None) -> SearchProblem:
         lam = resolve_lam(options.objective.lam, part)
         total, capped = _visit_budget(part, options)
         frame = part.planning_frame(lam, options.objective.lam_option == "auto")
@@ -495,7 +503,15 @@ class SearchProblem:
         kicks = options.search.kicks
         return cls(part, options, lam, frame, wall, wall_norm, np.ascontiguousarray(frame[0]),
                    2.0 * float(wall_norm.max()), total, capped,
-                   default_kicks(part) if kicks is None else kicks, t0, progress)
+                   default_kicks(part) if kicks is None else kicks, t0, progress, catalogue)
+
+    def kit(self) -> Catalogue:
+        """The kit's sizes: the user's catalogue, else the bundled one (read once)."""
+        if self.catalogue is None:  # a cache, not state: set once on the frozen problem
+            from .hardware import Catalogue
+
+            object.__setattr__(self, "catalogue", Catalogue.read())
+        return self.catalogue
 
     def approach(self) -> ApproachTest:
         """The part's pin approach test, built once for every radius and the slide."""
@@ -1339,6 +1355,7 @@ def plan(
     body: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     layout_check: Callable | None = None,
+    catalogue=None,
     **flat,
 ) -> Plan:
     """Plan seven (or more) frictionless contacts that immobilise a part.
@@ -1367,6 +1384,10 @@ def plan(
         it is kept, with the objection in ``pins["scene_objection"]`` and a warning.
         ``buildable_from``: a layout it objects to is passed over like one that does not
         build. Default: no check (the plan is made on the part's own surface alone).
+    catalogue : Catalogue or path, optional
+        The kit (``fixverify.catalogue/1`` TOML, :class:`~fixverify.planning.hardware.Catalogue`)
+        that ``buildable_from`` and a hole layout build from and check clearances with, as
+        ``fixverify build --catalogue`` builds the plan; default the bundled kit.
     **flat
         Any option by its flat name, set on top of ``options``
         (:meth:`PlanOptions.from_flat`): ``mode`` ("refined" or "paper"), ``lam``,
@@ -1400,7 +1421,7 @@ def plan(
     part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
         mesh_or_path, units=units, remesh=remesh, body=body)
     ratio = _warn_free_motion(part)
-    problem = SearchProblem.build(part, options, t0, progress)
+    problem = SearchProblem.build(part, options, t0, progress, _catalogue(catalogue))
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
         found = _search_pins(problem, _user_mask(part, options.contacts))
@@ -1437,6 +1458,15 @@ def plan(
     if slid is not None and slid.objected is not None:  # the search's set, passed over
         made.pins["scene_objection"] = _objection_record(slid.objected, slid.quality_before, True)
     return made if layout_check is None else _agreed(problem, found, made, plan_of, layout_check)
+
+
+def _catalogue(given) -> Catalogue | None:
+    """A user's kit: a Catalogue as it is, a path read (PlanFileError on a defect); None."""
+    if given is None:
+        return None
+    from .hardware import Catalogue
+
+    return given if isinstance(given, Catalogue) else Catalogue.read(given)
 
 
 def _asked_once(check):
@@ -1565,17 +1595,17 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     if layout is None or not layout.quality > 0:
         return None
     p = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
-    return p if _builds(p, part, check)[0] else None
+    return p if _builds(p, part, problem.kit(), check)[0] else None
 
 
-def _builds(p: Plan, part, check=None) -> tuple[bool, str]:
-    """(whether the plan's fixture builds from the default kit and loads, and ``check``
+def _builds(p: Plan, part, kit, check=None) -> tuple[bool, str]:
+    """(whether the plan's fixture builds from ``kit`` and loads, and ``check``
     does not object to it; what the build or the check said)."""
     from .fixture import fixture_from_plan
     from .hardware import build_fixture
 
     f = fixture_from_plan(p, part)
-    b = build_fixture(f)
+    b = build_fixture(f, kit)
     why = check(b.fixture_of(f), b) if b.ok and check is not None else None
     return b.ok and why is None, why or _build_said(b)
 
@@ -1608,7 +1638,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
 
     def build(tri, roles, up):
         return _builds(_make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
-                                  {"objective": "quality"}, 0.0), part, check)
+                                  {"objective": "quality"}, 0.0), part, problem.kit(), check)
 
     if opts.objective.objective != "quality":
         warnings.warn(f"{where}: buildable_from='base' optimises Q of the 3-2-1; "
@@ -1651,30 +1681,28 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
 
 
 def _kit_pins_fit(problem: SearchProblem, found: _PinSearch):
-    """``reach(triangles, up=None) -> bool array``: the default kit's pin keeps its
+    """``reach(triangles, up=None) -> bool array``: the kit's pin keeps its
     clearance from the part at each triangle (:func:`fixverify.planning.hardware.pins_clear`);
     with a pose ``up``, its support from that pose's plate does
     (:func:`fixverify.planning.hardware.supports_clear`)."""
     from .hardware import pins_clear, supports_clear
 
-    part = problem.part
+    part, kit = problem.part, problem.kit()
     scale = part.scale if part.unit_vertices is not None else 1.0
 
     def reach(tri, up=None):
         args = (part, problem.frame[0][tri] * scale, problem.frame[1][tri], found.radii[tri] * part.scale)
-        return pins_clear(*args) if up is None else supports_clear(*args, up)
+        return pins_clear(*args, catalogue=kit) if up is None else supports_clear(*args, up, kit)
 
     return reach
 
 
 def _kit_clearance(problem: SearchProblem) -> float:
-    """The default kit's clearance in the planning frame's numbers: a hole layout's rests
-    keep their posts that far from the hole pins' (:func:`layout._clear_of_pins`)."""
-    from .hardware import Catalogue
-
+    """The kit's clearance in the planning frame's numbers: a hole layout's rests keep their
+    posts that far from the hole pins' (:func:`layout._clear_of_pins`)."""
     part = problem.part
     scale = part.scale if part.unit_vertices is not None else 1.0
-    return Catalogue.read().clearance / scale
+    return problem.kit().clearance / scale
 
 
 def _build_said(b) -> str:
