@@ -319,7 +319,7 @@ def _render_mujoco(part: Part, plan, views, width: int, height: int,
     starts, pin_ends, _ = drawn_pins(part, plan)
     extra = [p.samples(max(p.half)) for p in getattr(plan, "hardware", None) or ()]
     ends = np.concatenate([part.vertices - c, starts - c, pin_ends - c] + [e - c for e in extra])
-    geom = mujoco.mjtObj.mjOBJ_GEOM
+    geom = int(mujoco.mjtObj.mjOBJ_GEOM)  # an int: against the enum numpy compares pixel by pixel
 
     def seg(renderer):
         img = renderer.render()
