@@ -1042,6 +1042,7 @@ class _Ladder:
         self.problem, self.floor = problem, floor
         self.trials: list[dict] = []
         self.result = self.below = self.free = None
+        self.open_seen = False  # a search ended without form closure: test one-way motions
 
     def attempt(self, cont: Contactable, radii: np.ndarray, label, last: bool,
                 remember_free: bool = True):
@@ -1050,7 +1051,7 @@ class _Ladder:
         None. ``label``: the radius (m) or "mixed", as the plan records it."""
         entry = {"radius": label}
         self.trials.append(entry)
-        why = _free_motion(self.problem, cont.mask)
+        why = _free_motion(self.problem, cont.mask, one_way=self.open_seen)
         if why is not None:  # no set on this surface can close: no search (fails fast)
             entry.update(quality=None, why=why)
             if remember_free and self.free is None:
@@ -1063,6 +1064,7 @@ class _Ladder:
         if not res.closed:
             entry.update(quality=float(_quality7(res.state.w)), why="no form closure")
             self.result = (res, cont, radii)
+            self.open_seen = True
             return None
         q = res.state.q
         real, why = (True, "the radius given") if self.floor is None else self.floor.judge(q)
@@ -1145,24 +1147,58 @@ def _search_pins(problem: SearchProblem, user: np.ndarray) -> _PinSearch:
 FREE_SLAB_RTOL = 1e-4
 
 
-def _free_motion(problem: SearchProblem, mask: np.ndarray) -> str | None:
+def _free_motion(problem: SearchProblem, mask: np.ndarray, one_way: bool = False) -> str | None:
     """Why no contact set on the triangles ``mask`` can hold the part, naming the motion:
     their contact wrenches all lie within FREE_SLAB_RTOL of one hyperplane (the smallest
     right singular vector of their matrix), so every set on them has Q at most that (a
     B-rep's surfaces of revolution, whose normals are exact; a part whose other faces take
-    no pin). Else None. Sound, not complete: an area-weighted test (:meth:`Part.free_motion`
-    on these triangles) would also catch a faceted flange STL, but it skips the 3 mm plate,
-    whose thin edges hold it for real."""
+    no pin); with ``one_way``, also a motion that no contact pushes against
+    (:func:`_one_way_motion`). Else None. Sound, not complete: an area-weighted test
+    (:meth:`Part.free_motion` on these triangles) would also catch a faceted flange STL,
+    but it skips the 3 mm plate, whose thin edges hold it for real."""
     w = problem.wall[mask]
     if len(w) < 7:
         return None
     u = np.linalg.svd(w, full_matrices=False)[2][-1]
     slab = float(np.max(np.abs(w @ u)))
     wmax = float(problem.wall_norm[mask].max())
-    if slab > FREE_SLAB_RTOL * wmax:
+    if slab <= FREE_SLAB_RTOL * wmax:
+        return (f"the surface a pin can touch admits a free motion, {_describe_twist(u)} (every "
+                f"contact wrench within {slab / wmax:.2g} of one hyperplane: Q at most that)")
+    return _one_way_motion(w, wmax) if one_way else None
+
+
+#: A motion no contact pushes against (_one_way_motion) is one that some contact moves
+#: away from by at least this fraction of the largest wrench: the half of block_bores.step
+#: that the user allows pins on moves off them along +x by the whole of its -x face's.
+ONE_WAY_PUSH_RTOL = 1e-3
+
+
+def _one_way_motion(w: np.ndarray, wmax: float) -> str | None:
+    """A motion (a unit twist u) that no contact of the wrenches ``w`` (m, 6) resists,
+    ``w @ u >= 0`` for all of them but FREE_SLAB_RTOL, when one exists: the part leaves
+    every pin when it moves along it, so every set has Q at most FREE_SLAB_RTOL of the
+    largest wrench (Gordan's alternative: the wrenches do not span the whole space
+    positively). A linear program over every wrench, max sum(w @ u) with |u| <= 1; made
+    only once a search has ended without form closure (0.03-0.11 s on the corpus, at
+    15,000-20,000 contactable triangles). A translation or a spin about an axis of the
+    frame is named where one does it; else the program's."""
+    from ..geometry.lp import linprog
+
+    res = linprog(-w.sum(axis=0), A_ub=-w, b_ub=np.zeros(len(w)), bounds=(-1.0, 1.0))
+    if res.status != 0:
         return None
-    return (f"the surface a pin can touch admits a free motion, {_describe_twist(u)} (every "
-            f"contact wrench within {slab / wmax:.2g} of one hyperplane: Q at most that)")
+
+    def free(u) -> bool:
+        v = w @ u
+        return float(v.min()) >= -FREE_SLAB_RTOL * wmax and float(v.max()) > ONE_WAY_PUSH_RTOL * wmax
+
+    if not free(res.x):
+        return None
+    axes = [s * e for e in np.eye(6) for s in (1.0, -1.0)]
+    u = next((e for e in axes if free(e)), res.x)
+    return (f"the surface a pin can touch leaves a motion free, {_describe_twist(u)} (no contact "
+            "pushes against it: Q at most rounding)")
 
 
 def _describe_twist(u: np.ndarray) -> str:

@@ -159,6 +159,13 @@ def test_forbidden_regions_keep_contacts_out():
     box = {"box": [[-40, -25, -15], [0, 25, 15]]}  # mm: the block's -x half
     r = plan(part, kicks=5, allow=[box])
     assert np.all(r.points[:, 0] * 1000 <= 0 + 1e-9)
+    # pins fit the -x half's faces but not its bores: nothing pushes the block back along
+    # +x. The first radius's search ends open, and then no smaller pin is searched for
+    first, *rest = r.pins["radius_trials"]
+    assert first["why"] == "no form closure" and len(rest) == 4
+    assert all(t["quality"] is None and "leaves a motion free, a translation along (+1.000, "
+               "+0.000, +0.000)" in t["why"] for t in rest), rest
+    assert r.pins["layout"] == "face, a hole and profile stops"  # held on a bore instead
     from fixverify.errors import OptionError
 
     with pytest.raises(OptionError, match="forbid 0: give exactly one"):
