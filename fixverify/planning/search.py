@@ -1043,6 +1043,7 @@ class _Ladder:
         self.trials: list[dict] = []
         self.result = self.below = self.free = None
         self.open_seen = False  # a search ended without form closure: test one-way motions
+        self.last_free: str | None = None  # the last surface tried admits this free motion
 
     def attempt(self, cont: Contactable, radii: np.ndarray, label, last: bool,
                 remember_free: bool = True):
@@ -1051,7 +1052,7 @@ class _Ladder:
         None. ``label``: the radius (m) or "mixed", as the plan records it."""
         entry = {"radius": label}
         self.trials.append(entry)
-        why = _free_motion(self.problem, cont.mask, one_way=self.open_seen)
+        why = self.last_free = _free_motion(self.problem, cont.mask, one_way=self.open_seen)
         if why is not None:  # no set on this surface can close: no search (fails fast)
             entry.update(quality=None, why=why)
             if remember_free and self.free is None:
@@ -1108,6 +1109,11 @@ def _search_pins(problem: SearchProblem, user: np.ndarray) -> _PinSearch:
     result, below = found.result, found.below
     if result is None and below is None and found.free is not None:
         return _held_by_nothing(problem, found.free, tried, found.trials, floor)
+    if below is None and result is not None and found.last_free is not None:
+        # the largest surface tried (the smallest pin's, or every pin's) leaves a motion
+        # free: so does every smaller one, and no pin on the faces can hold the part
+        result[0].free_motion = found.last_free
+        _warn_held_by_nothing(problem, found.last_free, tried, stacklevel=4)
     if below is not None:  # closures at rounding level only: keep the best, and say so
         warnings.warn(
             f"{part.source.get('path')}: every pin radius down to {tried[-1]:.3g} m gives a "
@@ -1235,13 +1241,17 @@ def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
             f"a pin of radius {tried[0]:.3g} m; allow more visits (--max-visits), locate it "
             "in its holes, or design a fixture of your own")
     res.free_motion = why
+    _warn_held_by_nothing(problem, why, tried)
+    return _PinSearch(res, cont, radii, tried, trials, _floor_q(floor))
+
+
+def _warn_held_by_nothing(problem: SearchProblem, why: str, tried, stacklevel: int = 5) -> None:
     warnings.warn(
         f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
         f"part: at every pin radius down to {tried[-1]:.3g} m, {why}. Remedies: locate it in "
         "its holes (--layout holes: a round and a diamond pin; needs two parallel holes), "
         "give a smaller --pin-radius, allow more of the surface, or design a fixture of your "
-        "own (fixverify verify --fixture FILE)", stacklevel=4)
-    return _PinSearch(res, cont, radii, tried, trials, _floor_q(floor))
+        "own (fixverify verify --fixture FILE)", stacklevel=stacklevel)
 
 
 def _floor_q(floor) -> float | None:

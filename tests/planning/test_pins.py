@@ -438,3 +438,31 @@ def test_the_disc_test_reused_across_radii_is_the_full_test():
     np.testing.assert_array_equal(mid.disc, full[2].disc)
     np.testing.assert_array_equal(mid.mask, full[2].mask)
     assert not np.any(full[1].disc & ~full[2].disc) and not np.any(full[2].disc & ~full[4].disc)
+
+
+def test_a_surface_no_contact_pushes_down_on_is_named_and_the_search_stops(small_cube):
+    # the cube's top forbidden: every pin on the rest pushes up or sideways, so the cube
+    # lifts off them all. The first search ends open; each smaller radius's surface is then
+    # shown free by one linear program, not searched
+    with pytest.warns(UserWarning, match="no fixture of pins on its faces can hold this part"):
+        p = plan(small_cube, kicks=5, forbid=[{"normal": [0, 0, 1], "angle": 10}])
+    assert not p.form_closure
+    first, *rest = p.pins["radius_trials"]
+    assert first["why"] == "no form closure" and rest
+    lift = "leaves a motion free, a translation along (+0.000, +0.000, +1.000)"
+    assert all(t["quality"] is None and lift in t["why"] for t in rest)
+    assert lift in p.pins["free_motion"] and not p.pins["needs_smaller_pin"]
+    # the program finds no such motion on the whole cube, nor on the cube but its top
+    # face's contacts within 0.4 of an edge (the top's middle pushes down on its own)
+    import time
+
+    from fixverify.planning.options import PlanOptions
+    from fixverify.planning.search import SearchProblem, _free_motion
+
+    problem = SearchProblem.build(small_cube, PlanOptions(), time.perf_counter())
+    every = np.ones(small_cube.triangle_count, bool)
+    assert _free_motion(problem, every, one_way=True) is None
+    c = small_cube.centroids
+    rim = (c[:, 2] > 0.499) & (np.abs(c[:, :2]).max(axis=1) > 0.1)
+    assert _free_motion(problem, every & ~rim, one_way=True) is None
+    assert lift in _free_motion(problem, every & ~(c[:, 2] > 0.499), one_way=True)
