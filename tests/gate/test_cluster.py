@@ -7,7 +7,6 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -15,7 +14,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from fixverify.gate.check import check_part, read_baseline, run_check  # noqa: E402
-from fixverify.gate.cluster import cache_sharing, run_on_cluster  # noqa: E402
+from fixverify.gate.cluster import cache_sharing  # noqa: E402
 
 from ..conftest import SCENES  # noqa: E402
 
@@ -67,64 +66,55 @@ def cluster(tmp_path_factory):
             p.wait()
 
 
-@pytest.mark.slow
-def test_killed_worker_loses_no_part(cluster, shipped_gate_serial):
-    """The gate on a scheduler and two workers, one killed mid-task: the results are the
-    serial run's, every one (and the CLI's table and JUnit file below are too)."""
-    serial = shipped_gate_serial
-    sfile, client = cluster
-    parts = read_baseline(BASELINE)
-    pids = client.run(os.getpid)
-    out, retried = {}, []
-
-    def gate():
-        out["results"] = run_on_cluster(parts, sfile, client=client, retried_out=retried)
-
-    t = threading.Thread(target=gate)
-    t.start()
-    victim = None
-    deadline = time.time() + 60
-    while victim is None and time.time() < deadline:
-        for worker, keys in client.processing().items():
-            if keys:
-                victim = pids[worker]
-                break
-        time.sleep(0.05)
-    assert victim is not None, "no task started"
-    time.sleep(0.5)  # mid-task: planning a part takes seconds
-    os.kill(victim, signal.SIGKILL)
-    t.join(timeout=300)
-    assert len(retried) == 1  # the part on the killed worker ran again
-    assert _same(out["results"], serial) and all(r.ok for r in out["results"])
-    client.wait_for_workers(2, timeout=60)  # the nanny restarted it
-    info = cache_sharing(client)
-    assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
-
-
 def _strip_times(text: str) -> str:
     return re.sub(r' time="[0-9.]+"', "", text)
 
 
 @pytest.mark.slow
-def test_cli_cluster_and_serial_outputs_identical(cluster, shipped_gate_serial, tmp_path):
-    """The cluster's table and JUnit file are the serial run's (the session's serial
-    results, written by the functions `fixverify check -j 1` writes them with)."""
-    import io
+def test_killed_worker_loses_no_part_and_the_cli_writes_the_serial_run(cluster, shipped_gate_serial,
+                                                                       tmp_path):
+    """`fixverify check --scheduler` on a scheduler and two workers, one killed mid-task:
+    the part on it runs again, and the results (every number) and the JUnit file are the
+    serial run's (the session's serial results, written by the function `fixverify check
+    -j 1` writes them with). One gate on the cluster for both: each took 15-22 s."""
+    import json
 
-    from fixverify.cli import print_gate
     from fixverify.gate.check import write_junit
 
-    sfile, _ = cluster
-    cli = [sys.executable, "-m", "fixverify.cli", "check", BASELINE, "-q"]
-    a = subprocess.run(cli + ["--scheduler", sfile, "--junit", str(tmp_path / "a.xml")],
-                       capture_output=True, text=True, timeout=600)
-    assert a.returncode == 0, a.stderr
-    table = io.StringIO()
-    print_gate(shipped_gate_serial, table)
-    write_junit(str(tmp_path / "b.xml"), shipped_gate_serial)
-    assert a.stdout == table.getvalue()
+    serial = shipped_gate_serial
+    sfile, client = cluster
+    pids = client.run(os.getpid)
+    cli = [sys.executable, "-m", "fixverify.cli", "check", BASELINE, "-q", "--json",
+           "--scheduler", sfile, "--junit", str(tmp_path / "a.xml")]
+    proc = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        victim = None
+        deadline = time.time() + 120
+        while victim is None and time.time() < deadline:
+            for worker, keys in client.processing().items():
+                if keys:
+                    victim = pids[worker]
+                    break
+            time.sleep(0.05)
+        assert victim is not None, "no task started"
+        time.sleep(0.5)  # mid-task: planning a part takes seconds
+        os.kill(victim, signal.SIGKILL)
+        out, err = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    got = [(d["part"], d["quality"], d["verify"], d["ok"], d["message"], d["error"])
+           for d in json.loads(out)]
+    assert got == [(r.part.name, r.quality, r.verdict, r.ok, r.message, r.error) for r in serial]
+    assert all(r.ok for r in serial)
+    assert err.count("its worker died; ran it again on another") == 1, err  # one retry
+    assert "decomposition cache: shared by all 2 workers" in err
+    write_junit(str(tmp_path / "b.xml"), serial)
     assert _strip_times((tmp_path / "a.xml").read_text()) == _strip_times((tmp_path / "b.xml").read_text())
-    assert "decomposition cache: shared by all 2 workers" in a.stderr
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted it
+    info = cache_sharing(client)
+    assert info["workers"] == 2 and info["shared"]  # one machine, one FIXVERIFY_CACHE
 
 
 @pytest.mark.slow
