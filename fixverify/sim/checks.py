@@ -318,10 +318,9 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
             if m.nu:
                 max_f = max(max_f, float(np.max(d.actuator_force)))
         else:
-            for c in range(d.ncon):
-                if d.contact[c].efc_address >= 0:
-                    mujoco.mj_contactForce(m, d, c, force6)
-                    max_f = max(max_f, float(force6[0]))
+            for c in np.flatnonzero(d.contact.efc_address >= 0) if d.ncon else ():
+                mujoco.mj_contactForce(m, d, int(c), force6)
+                max_f = max(max_f, float(force6[0]))
         if stop_when_moved and max(max_t, rho * max_r) > stop_at:
             break
     held = max_t <= bound and rho * max_r <= bound

@@ -414,19 +414,21 @@ def sim_contacts(scene: Scene):
 
 def hardware_contacts(scene: Scene) -> list:
     """(geom, world point (3,), distance) of every contact of the part with a piece of a
-    built fixture's hardware now."""
+    built fixture's hardware now. Read from the contact arrays at once: asked after every
+    step of a trial, a loop over ``d.contact[i]`` took 1.3 ms a step, three times the
+    step's own time (the plate with a block under a rest)."""
     m, d = scene.model, scene.data
-    out = []
-    for i in range(d.ncon):
-        con = d.contact[i]
-        g1, g2 = int(con.geom1), int(con.geom2)
-        g = g1 if g1 in scene.hardware else g2 if g2 in scene.hardware else None
-        other = g2 if g == g1 else g1
-        if g is None or m.geom_bodyid[other] != scene.part_body:
-            continue
-        if con.dist <= GAP_BOUND * scene.settings.size:
-            out.append((g, np.array(con.pos), float(con.dist)))
-    return out
+    if d.ncon == 0 or not scene.hardware:
+        return []
+    con = d.contact
+    g1, g2 = con.geom[:, 0], con.geom[:, 1]
+    hardware = np.fromiter(scene.hardware, dtype=np.int64, count=len(scene.hardware))
+    in1, in2 = np.isin(g1, hardware), np.isin(g2, hardware)
+    piece = np.where(in1, g1, g2)
+    other = np.where(in1, g2, g1)
+    keep = ((in1 | in2) & (m.geom_bodyid[other] == scene.part_body)
+            & (con.dist <= GAP_BOUND * scene.settings.size))
+    return [(int(piece[i]), np.array(con.pos[i]), float(con.dist[i])) for i in np.flatnonzero(keep)]
 
 
 def stray_contacts(scene: Scene, points, radii) -> tuple:
