@@ -42,7 +42,7 @@ from .scene import (
     Scene,
     SimSettings,
     assemble_scene,
-    hardware_contacts,
+    hardware_touched,
     sim_contacts,
     sim_settings,
 )
@@ -310,7 +310,7 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
         d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
         mujoco.mj_step(m, d)
         if scene.hardware:
-            touched.update(scene.hardware[g] for g, _, _ in hardware_contacts(scene))
+            touched.update(scene.hardware[int(g)] for g in hardware_touched(scene))
         max_t = max(max_t, float(np.linalg.norm(d.qpos[:3] - x0)))
         mujoco.mju_mulQuat(qrel, q0inv, d.qpos[3:7])
         max_r = max(max_r, 2.0 * float(np.arccos(min(1.0, abs(qrel[0])))))

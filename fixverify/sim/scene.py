@@ -48,6 +48,7 @@ from .patches import contact_patches
 
 __all__ = [
     "Scene", "SimSettings", "assemble_scene", "build_scene", "fixture_scene", "hardware_contacts",
+    "hardware_touched",
     "quality_sim",
     "sim_settings",
     "write_scene",
@@ -414,21 +415,36 @@ def sim_contacts(scene: Scene):
 
 def hardware_contacts(scene: Scene) -> list:
     """(geom, world point (3,), distance) of every contact of the part with a piece of a
-    built fixture's hardware now. Read from the contact arrays at once: asked after every
-    step of a trial, a loop over ``d.contact[i]`` took 1.3 ms a step, three times the
+    built fixture's hardware now."""
+    con = scene.data.contact
+    piece, rows = _hardware_rows(scene)
+    return [(int(piece[i]), np.array(con.pos[i]), float(con.dist[i])) for i in rows]
+
+
+def hardware_touched(scene: Scene) -> np.ndarray:
+    """The geoms of the hardware pieces that touch the part now (sorted, unique)."""
+    piece, rows = _hardware_rows(scene)
+    return np.unique(piece[rows])
+
+
+def _hardware_rows(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """(each contact's hardware geom, the rows of the contacts of the part with the
+    hardware, within GAP_BOUND): read from MuJoCo's contact arrays at once. Asked after
+    every step of a trial, a loop over ``d.contact[i]`` took 1.3 ms a step, three times the
     step's own time (the plate with a block under a rest)."""
     m, d = scene.model, scene.data
     if d.ncon == 0 or not scene.hardware:
-        return []
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     con = d.contact
     g1, g2 = con.geom[:, 0], con.geom[:, 1]
-    hardware = np.fromiter(scene.hardware, dtype=np.int64, count=len(scene.hardware))
-    in1, in2 = np.isin(g1, hardware), np.isin(g2, hardware)
+    is_piece = np.zeros(m.ngeom, bool)
+    is_piece[list(scene.hardware)] = True
+    in1, in2 = is_piece[g1], is_piece[g2]
     piece = np.where(in1, g1, g2)
     other = np.where(in1, g2, g1)
     keep = ((in1 | in2) & (m.geom_bodyid[other] == scene.part_body)
             & (con.dist <= GAP_BOUND * scene.settings.size))
-    return [(int(piece[i]), np.array(con.pos[i]), float(con.dist[i])) for i in np.flatnonzero(keep)]
+    return piece, np.flatnonzero(keep)
 
 
 def stray_contacts(scene: Scene, points, radii) -> tuple:
