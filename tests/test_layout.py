@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 
 PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixverify")
 
@@ -157,3 +158,16 @@ def test_every_long_kernel_is_compiled_and_still_long():
         decorators = [ast.unparse(d) for d in node.decorator_list]
         assert any(d.startswith("numba.") for d in decorators), f"{name} is not a numba kernel"
         assert _body_lines(node) > MAX_FUNCTION_LINES, f"{name} fits now: drop it"
+
+
+def test_the_readme_is_a_front_page_that_starts_with_its_two_commands():
+    # at most 150 lines that link to docs/, and the first block is the two commands a fresh
+    # machine runs: install and plan + verify the bundled part, install and test
+    text = open(os.path.join(os.path.dirname(PACKAGE), "README.md"), encoding="utf-8").read()
+    lines = text.splitlines()
+    assert len(lines) <= 150, len(lines)
+    block = text.split("```bash\n", 1)[1].split("```", 1)[0].splitlines()
+    assert block[0].startswith("pip install . && fixverify run")
+    assert block[1].startswith("pip install -e '.[test]' && python -m pytest -q")
+    for link in set(re.findall(r"\]\((docs/[^)#]+)", text)):
+        assert os.path.exists(os.path.join(os.path.dirname(PACKAGE), link)), link
