@@ -11,6 +11,7 @@ Conventions of the trials (module doc of :mod:`fixverify.sim.verify`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
@@ -307,26 +308,43 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
     stop_at = max(MOVED_STOP * s.size, 2.0 * bound)  # past it the trial cannot hold
     touched: set[str] = set()
     for i in range(n_total):
-        d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
+        if i < n_ramp:  # then it stays as it is (mj_step leaves xfrc_applied)
+            d.xfrc_applied[scene.part_body] = wrench * min(1.0, (i + 1) / n_ramp)
         mujoco.mj_step(m, d)
         if scene.hardware:
             touched.update(scene.hardware[int(g)] for g in hardware_touched(scene))
-        max_t = max(max_t, float(np.linalg.norm(d.qpos[:3] - x0)))
+        dx = d.qpos[:3] - x0
+        max_t = max(max_t, math.sqrt(float(dx @ dx)))  # np.linalg.norm's own sum, without its checks
         mujoco.mju_mulQuat(qrel, q0inv, d.qpos[3:7])
         max_r = max(max_r, 2.0 * float(np.arccos(min(1.0, abs(qrel[0])))))
         if scene.capped:
             if m.nu:
                 max_f = max(max_f, float(np.max(d.actuator_force)))
-        else:
-            for c in np.flatnonzero(d.contact.efc_address >= 0) if d.ncon else ():
-                mujoco.mj_contactForce(m, d, int(c), force6)
-                max_f = max(max_f, float(force6[0]))
+        elif d.ncon:
+            max_f = max(max_f, _largest_normal_force(m, d, force6))
         if stop_when_moved and max(max_t, rho * max_r) > stop_at:
             break
     held = max_t <= bound and rho * max_r <= bound
     return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
                        max_r, max_f, int(np.sum(d.warning.number)), float(hold_t),
                        fixture_forces(scene), tuple(sorted(touched)))
+
+
+def _largest_normal_force(m, d, force6) -> float:
+    """The largest normal force of the contacts now (0 with none in the constraints): a
+    frictionless contact's is its one constraint's force (what mj_contactForce returns), read
+    for all at once; mj_contactForce for each where some contact has friction."""
+    adr = d.contact.efc_address
+    on = adr >= 0
+    if not on.any():
+        return 0.0
+    if np.all(d.contact.dim[on] == 1):
+        return float(np.max(d.efc_force[adr[on]]))
+    out = 0.0
+    for c in np.flatnonzero(on):
+        mujoco.mj_contactForce(m, d, int(c), force6)
+        out = max(out, float(force6[0]))
+    return out
 
 
 def fixture_forces(scene: Scene) -> tuple[float, ...]:
