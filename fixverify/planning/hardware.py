@@ -443,9 +443,9 @@ def _arm(part: Part, pin: _Pin, e: np.ndarray, frame, top: float, cat: Catalogue
 
 class _Surface:
     """The part as the clearance tests query it: its points (vertices and barycentres),
-    igl's AABB tree and winding-number hierarchy of its triangles. Built once per part (:func:`_surface_of`): a buildable plan asks about the
-    same part from some ten layouts and poses, and the AABB tree alone took 0.22 s of a
-    call on cam_spline.step."""
+    igl's AABB tree and winding-number hierarchy of its triangles. Built once per part
+    (:func:`_surface_of`): a buildable plan asks about the same part from some ten layouts
+    and poses, and the AABB tree alone took 0.22 s of a call on cam_spline.step."""
 
     def __init__(self, part: Part):
         import igl

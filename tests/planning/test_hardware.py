@@ -269,3 +269,26 @@ def test_the_least_distance_of_a_piece_is_every_points_least():
     depth = np.linspace(1e-5, 1e-3, 500)[:, None] * part.size
     s = np.vstack([part.centroids[:500] + depth * part.normals[:500], hi + 2 * span])
     assert gauge.least(s) == float(np.min(gauge.signed(s))) < 0
+
+
+def test_the_compiled_inside_test_is_the_pieces_own():
+    # supports_clear asks which supports have a point of the part inside them: the compiled
+    # scan must say what Piece.contains says, box and cylinder, turned any way, with points
+    # on and near their faces
+    from fixverify.planning.hardware import _any_inside, _piece_arrays
+
+    rng = np.random.default_rng(5)
+    pieces = []
+    for k in range(60):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        if k % 2:
+            frame = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+            pieces.append(_box(f"b{k}", "post", np.minimum(a, a + b), np.maximum(a, a + b), frame))
+        else:
+            pieces.append(_cylinder(f"c{k}", "pin", a, a + b, rng.uniform(0.1, 1.0)))
+    points = rng.normal(size=(400, 3)) * 1.5
+    points = np.vstack([points] + [p.samples(0.3) for p in pieces[:10]])  # on faces
+    for near in (points, points[:40]):
+        want = np.array([p.contains(near).any() for p in pieces])
+        assert 0 < want.sum() < len(pieces)
+        np.testing.assert_array_equal(_any_inside(near, *_piece_arrays(pieces)), want)
