@@ -308,17 +308,26 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
                 return f"{p.name}: {faults[key]}"
         return None
 
+    def attempt(pins, way, stops: int, classic: bool):
+        """The face contacts of ``pins`` (None when a pin cannot be built: a plan must pass
+        its own buildable check) and their Q; each pairing tried is recorded."""
+        entry = {"round": list(pins[0].hole.entry),
+                 "diamond": list(pins[1].hole.entry) if len(pins) > 1 else None,
+                 "classic": classic, "quality": None}
+        tried.append(entry)
+        why = fault(pins)
+        if why is not None:
+            entry["fault"] = why
+            return None, 0.0
+        faces, q = face_contacts(pins, way, stops)
+        if faces is not None:
+            entry["quality"] = float(q)
+        return faces, q
+
     for classic in (True, False):  # three rests and a clamp; else wherever Q likes
         for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
             pins = _pins(round_hole, diamond_hole)
-            why = fault(pins)
-            if why is not None:  # (a plan must pass its own buildable check)
-                tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
-                              "classic": classic, "quality": None, "fault": why})
-                continue
-            faces, q = face_contacts(pins, round_hole.direction if classic else None, 0)
-            tried.append({"round": list(round_hole.entry), "diamond": list(diamond_hole.entry),
-                          "classic": classic, "quality": None if faces is None else float(q)})
+            faces, q = attempt(pins, round_hole.direction if classic else None, 0, classic)
             if faces is not None and q > 0 and (best is None or q > best[2]):
                 best = (pins, np.array(faces, dtype=np.int64), float(q), classic)
         if best is not None:
@@ -326,14 +335,7 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     if best is None:  # one hole: its round pin and stops on the profile (module doc, step 4)
         for hole in [e for h in holes for e in _ends(h)][:HOLE_PAIRS]:
             pins = (hole_pin(hole, "round", "P1"),)
-            why = fault(pins)
-            if why is not None:
-                tried.append({"round": list(hole.entry), "diamond": None, "classic": True,
-                              "quality": None, "fault": why})
-                continue
-            faces, q = face_contacts(pins, hole.direction, STOPS)
-            tried.append({"round": list(hole.entry), "diamond": None, "classic": True,
-                          "quality": None if faces is None else float(q)})
+            faces, q = attempt(pins, hole.direction, STOPS, True)
             if faces is not None and q > 0 and (best is None or q > best[2]):
                 best = (pins, np.array(faces, dtype=np.int64), float(q), True)
     if best is None:

@@ -193,6 +193,8 @@ class Scene:
     hardware: dict = field(default_factory=dict)
     #: pieces of hardware touching the part at rest: (name, world point (3,), distance)
     hardware_touching: tuple = ()
+    #: (ngeom,) bool, the geoms of ``hardware``: the lookup the trials make after every step
+    hardware_mask: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def xml(self) -> str:
@@ -437,8 +439,7 @@ def _hardware_rows(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     con = d.contact
     g1, g2 = con.geom[:, 0], con.geom[:, 1]
-    is_piece = np.zeros(m.ngeom, bool)
-    is_piece[list(scene.hardware)] = True
+    is_piece = scene.hardware_mask
     in1, in2 = is_piece[g1], is_piece[g2]
     piece = np.where(in1, g1, g2)
     other = np.where(in1, g2, g1)
@@ -564,6 +565,8 @@ def assemble_scene(
     named = [p for p in (hardware or ()) if p.kind != "pin"]
     scene.hardware = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"hw{j}"): p.name
                       for j, p in enumerate(named)}
+    scene.hardware_mask = np.zeros(m.ngeom, bool)
+    scene.hardware_mask[list(scene.hardware)] = True
     scene.hardware_touching = tuple(
         (scene.hardware[g], pos, dist) for g, pos, dist in hardware_contacts(scene))
     sp, sn, sk = sim_contacts(scene)
