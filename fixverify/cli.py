@@ -619,7 +619,13 @@ def _build_target(a, kit):
     from, the plan written beside the build."""
     from .sim.verify import as_fixture
 
-    if a.target.lower().endswith((".json", ".toml")):
+    if a.target.lower().endswith(".json"):
+        from .planning.files import read_plan
+
+        made = read_plan(a.target)
+        _warn_other_kit(a.target, made.pins.get("kit"), kit)
+        return as_fixture(made), None
+    if a.target.lower().endswith(".toml"):
         return as_fixture(a.target), None
     from .geometry.mesh import load_part
     from .planning.fixture import fixture_from_plan
@@ -634,6 +640,20 @@ def _build_target(a, kit):
         if planned.pins.get("layout") else "the contacts Q likes (no 3-2-1 fits the part)"
     print(f"plan      Q = {planned.quality:.6g}, {len(planned.contacts)} contacts: {laid}")
     return fixture_from_plan(planned, part), planned
+
+
+def _warn_other_kit(path: str, record, kit) -> None:
+    """A warning when the plan file ``path`` was planned for another kit than ``kit``: its
+    clearances and builds were tried with that one."""
+    if not isinstance(record, dict):
+        return  # a plan that never asked the kit (or older than the record)
+    differ = kit.differs_from(record)
+    if differ:
+        shown = "; ".join(differ[:3]) + ("; ..." if len(differ) > 3 else "")
+        given = "the bundled kit" if kit.record()["source"] == "bundled" else kit.source
+        warnings.warn(f"{path} was planned for the kit {record.get('source', '?')}, not "
+                      f"{given} ({shown}); its clearances were tried with that kit: re-plan "
+                      "the part with this --catalogue for a plan made for it", stacklevel=2)
 
 
 def _direction(v) -> str:

@@ -15,6 +15,7 @@ Baseline file (TOML)::
     verify = true            # optional
     [part.plan]              # optional: any option of fixverify.plan
     mode = "refined"
+    catalogue = "kit.toml"   # the kit a buildable plan is made for (relative to this file)
     lam = "auto"
     seed = 0
     max_visits = 5000
@@ -50,7 +51,7 @@ PLAN_KEYS = {"mode": str, "lam": (str, float, int), "seed": int, "target_q": (fl
              "sequence": str, "sampling": str, "units": str, "remesh": str, "kicks": int, "slide": bool, "body": int,
              "pin_radius": (float, int), "allow": list, "forbid": list, "objective": str,
              "max_displacement": (float, int), "contacts": int, "layout": str,
-             "buildable_from": str}
+             "buildable_from": str, "catalogue": str}
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,14 @@ def read_baseline(path: str) -> list[BaselinePart]:
             if k not in PLAN_KEYS:
                 raise BaselineError(f"{where}: unknown plan option {k!r}; valid: {', '.join(PLAN_KEYS)}")
             _typed(opts, k, PLAN_KEYS[k], f"{where}: [part.plan]")
-        out.append(BaselinePart(name, os.path.join(base, mesh), q, tol, ver, dict(opts)))
+        opts = dict(opts)
+        if "catalogue" in opts:
+            opts["catalogue"] = os.path.join(base, opts["catalogue"])
+            if not os.path.isfile(opts["catalogue"]):
+                raise BaselineError(f"{where}: [part.plan] catalogue {opts['catalogue']}: no "
+                                    "such file; give a fixverify.catalogue/1 TOML's path, "
+                                    "relative to the baseline")
+        out.append(BaselinePart(name, os.path.join(base, mesh), q, tol, ver, opts))
     return out
 
 
@@ -292,15 +300,21 @@ def baseline_text(results: list[CheckResult], output: str, verify: bool) -> tupl
         if r.quality is None:
             left_out.append(f"{r.part.name}: {r.message}")
             continue
-        mesh = os.path.relpath(r.part.mesh, base).replace(os.sep, "/")
+        mesh = _relative(r.part.mesh, base)
         lines += ["", "[[part]]", f"name = {json.dumps(r.part.name)}", f"mesh = {json.dumps(mesh)}",
                   f"quality = {r.quality!r}"]
         if verify and r.verdict != "PASS":
             lines.append(f"verify = false   # {' '.join(r.message.split())[:240]}")
         if r.part.plan:
             lines.append("[part.plan]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in r.part.plan.items()]
+            lines += [f"{k} = {_toml_value(_relative(v, base) if k == 'catalogue' else v)}"
+                      for k, v in r.part.plan.items()]
     return "\n".join(lines) + "\n", left_out
+
+
+def _relative(path: str, base: str) -> str:
+    """``path`` as the baseline file in ``base`` names it."""
+    return os.path.relpath(path, base).replace(os.sep, "/")
 
 
 def _toml_value(v) -> str:

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numba
 import numpy as np
@@ -119,6 +119,29 @@ class Catalogue:
                 raise PlanFileError(f"{path}: [{table}] {key} = {v!r}; give a positive number of {unit}")
             values[name] = float(v) * UNITS[unit]
         return cls(**values, source=path)
+
+    def sizes(self) -> dict[str, float]:
+        """Every size of the kit, metres, by field name."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "source"}
+
+    def record(self) -> dict:
+        """What a plan made for this kit records of it (``pins["kit"]``): where it was read
+        ("bundled" for the bundled kit) and its sizes, metres."""
+        from ..bundled import bundled
+
+        source = "bundled" if self.source in ("default", bundled("catalogue.toml")) else self.source
+        return {"source": source, **self.sizes()}
+
+    def differs_from(self, record: dict) -> list[str]:
+        """The sizes in which this kit differs from a plan's ``pins["kit"]`` record, as
+        "clearance 0.5 mm, here 6 mm" (empty: the same kit, wherever it was read)."""
+        said = []
+        for name, v in self.sizes().items():
+            was = record.get(name)
+            if not isinstance(was, (int, float)) or not math.isclose(v, was, rel_tol=1e-9):
+                old = "none" if not isinstance(was, (int, float)) else f"{was * 1e3:.4g} mm"
+                said.append(f"{name} {old}, here {v * 1e3:.4g} mm")
+        return said
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ fixverify.errors.OptionError: mode='fast': choose one of refined, paper
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -192,6 +193,12 @@ class ContactOptions:
         "base": a fixture a base plate builds, the 3-2-1 (three rests, two side locators,
         one end locator) and clamps, its hardware built and loaded
         (:mod:`fixverify.planning.buildable`); None (default): the contacts Q likes.
+    catalogue : path or Catalogue or None
+        The kit (a ``fixverify.catalogue/1`` TOML or a
+        :class:`~fixverify.planning.hardware.Catalogue`) that ``buildable_from`` and a hole
+        layout build from and check their clearances with, as ``fixverify build
+        --catalogue`` builds the plan; None (default): the bundled kit. A path is read when
+        the planner first asks the kit.
     """
 
     count: int = 7
@@ -201,6 +208,7 @@ class ContactOptions:
     allowed: np.ndarray | None = field(default=None, compare=False, repr=False)
     layout: str = "auto"
     buildable_from: str | None = None
+    catalogue: object = None
 
     def __post_init__(self):
         _choice("layout", self.layout, LAYOUTS)
@@ -216,6 +224,14 @@ class ContactOptions:
                 raise OptionError(f"pin_radius={self.pin_radius!r}: give 0 (point contacts) "
                                   "or a positive radius in the part's unit")
             _set(self, "pin_radius", r)
+        if isinstance(self.catalogue, os.PathLike):
+            _set(self, "catalogue", os.fspath(self.catalogue))
+        if self.catalogue is not None and not isinstance(self.catalogue, str):
+            from .hardware import Catalogue  # loaded already: the caller made one
+
+            if not isinstance(self.catalogue, Catalogue):
+                raise OptionError(f"catalogue={self.catalogue!r}: give the path of a "
+                                  "fixverify.catalogue/1 TOML file or a Catalogue")
 
 
 @dataclass(frozen=True)
@@ -265,7 +281,7 @@ FLAT = {
     "contacts": ("contacts", "count"), "pin_radius": ("contacts", "pin_radius"),
     "allow": ("contacts", "allow"), "forbid": ("contacts", "forbid"),
     "allowed": ("contacts", "allowed"), "layout": ("contacts", "layout"),
-    "buildable_from": ("contacts", "buildable_from"),
+    "buildable_from": ("contacts", "buildable_from"), "catalogue": ("contacts", "catalogue"),
     "objective": ("objective", "objective"), "max_displacement": ("objective", "max_displacement"),
     "lam": ("objective", "lam"),
 }

@@ -472,8 +472,10 @@ class SearchProblem:
     kicks : int
         Kicks after the 1-swap optimum (refined mode; the part's default resolved).
     catalogue : Catalogue or None
-        The kit a buildable plan or a hole layout is built from (:meth:`kit`); None: the
-        bundled one.
+        The kit a buildable plan or a hole layout is built from (``options.contacts.
+        catalogue``, read when the problem is made); None: the bundled one, read when
+        :meth:`kit` is first asked. Such a plan records it (``pins["kit"]``,
+        :meth:`~fixverify.planning.hardware.Catalogue.record`).
     """
 
     part: Part
@@ -493,8 +495,7 @@ class SearchProblem:
     _approach: ApproachTest | None = field(default=None, repr=False)
 
     @classmethod
-    def build(cls, part: Part, options: PlanOptions, t0: float, progress=None,
-              catalogue: Catalogue | None = None) -> SearchProblem:
+    def build(cls, part: Part, options: PlanOptions, t0: float, progress=None) -> SearchProblem:
         lam = resolve_lam(options.objective.lam, part)
         total, capped = _visit_budget(part, options)
         frame = part.planning_frame(lam, options.objective.lam_option == "auto")
@@ -503,14 +504,14 @@ class SearchProblem:
         kicks = options.search.kicks
         return cls(part, options, lam, frame, wall, wall_norm, np.ascontiguousarray(frame[0]),
                    2.0 * float(wall_norm.max()), total, capped,
-                   default_kicks(part) if kicks is None else kicks, t0, progress, catalogue)
+                   default_kicks(part) if kicks is None else kicks, t0, progress,
+                   None if options.contacts.catalogue is None else
+                   _read_kit(options.contacts.catalogue))
 
     def kit(self) -> Catalogue:
         """The kit's sizes: the user's catalogue, else the bundled one (read once)."""
-        if self.catalogue is None:  # a cache, not state: set once on the frozen problem
-            from .hardware import Catalogue
-
-            object.__setattr__(self, "catalogue", Catalogue.read())
+        if self.catalogue is None:  # a cache: set once on the frozen problem
+            object.__setattr__(self, "catalogue", _read_kit(None))
         return self.catalogue
 
     def approach(self) -> ApproachTest:
@@ -1065,6 +1066,8 @@ class _Ladder:
         if not res.closed:
             entry.update(quality=float(_quality7(res.state.w)), why="no form closure")
             self.result = (res, cont, radii)
+            if last and not self.open_seen:  # the only search ended open: name the motion
+                self.last_free = _free_motion(self.problem, cont.mask, one_way=True)
             self.open_seen = True
             return None
         q = res.state.q
@@ -1246,9 +1249,11 @@ def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
 
 
 def _warn_held_by_nothing(problem: SearchProblem, why: str, tried, stacklevel: int = 5) -> None:
+    at = (f"with pins of radius {tried[0]:.3g} m" if len(tried) == 1 else
+          f"at every pin radius down to {tried[-1]:.3g} m")
     warnings.warn(
         f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "
-        f"part: at every pin radius down to {tried[-1]:.3g} m, {why}. Remedies: locate it in "
+        f"part: {at}, {why}. Remedies: locate it in "
         "its holes (--layout holes: a round and a diamond pin; needs two parallel holes), "
         "give a smaller --pin-radius, allow more of the surface, or design a fixture of your "
         "own (fixverify verify --fixture FILE)", stacklevel=stacklevel)
@@ -1366,7 +1371,8 @@ def _apply_objective(problem: SearchProblem, cur: np.ndarray,
 
 def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, coacd) -> dict:
     """The plan's ``pins`` record: radius, shares of the surface, radii tried, the CoACD
-    options the caller asked verification to use, whether a smaller pin is needed."""
+    options the caller asked verification to use, whether a smaller pin is needed; the
+    kit a buildable plan was tried with."""
     part, cont = problem.part, found.contactable
     pins = cont.summary(part.areas)
     pins["pin_radius_units"] = cont.radius / part.scale
@@ -1388,6 +1394,8 @@ def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, co
     if found.mixed:  # each contact its own pin: the largest that fits there
         pins["mixed"] = True
         pins["contact_radii"] = [float(found.radii[t]) * part.scale for t in cur]
+    if problem.options.contacts.buildable_from is not None:  # its builds were the kit's
+        pins["kit"] = problem.kit().record()
     return pins
 
 
@@ -1401,7 +1409,6 @@ def plan(
     body: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     layout_check: Callable | None = None,
-    catalogue=None,
     **flat,
 ) -> Plan:
     """Plan seven (or more) frictionless contacts that immobilise a part.
@@ -1430,10 +1437,6 @@ def plan(
         it is kept, with the objection in ``pins["scene_objection"]`` and a warning.
         ``buildable_from``: a layout it objects to is passed over like one that does not
         build. Default: no check (the plan is made on the part's own surface alone).
-    catalogue : Catalogue or path, optional
-        The kit (``fixverify.catalogue/1`` TOML, :class:`~fixverify.planning.hardware.Catalogue`)
-        that ``buildable_from`` and a hole layout build from and check clearances with, as
-        ``fixverify build --catalogue`` builds the plan; default the bundled kit.
     **flat
         Any option by its flat name, set on top of ``options``
         (:meth:`PlanOptions.from_flat`): ``mode`` ("refined" or "paper"), ``lam``,
@@ -1445,7 +1448,11 @@ def plan(
         ``allowed``, ``contacts`` (7 to MAX_CONTACTS: beyond seven, the search's seven are
         kept and contacts added where they raise Q most, :func:`_add_contacts`; a thin
         plate needs eight or more); ``objective`` ("quality", "accuracy" or "bounded") and
-        ``max_displacement``.
+        ``max_displacement``; ``catalogue``, the kit (a ``fixverify.catalogue/1`` TOML or a
+        :class:`~fixverify.planning.hardware.Catalogue`) that ``buildable_from`` and a hole
+        layout build from and check clearances with, as ``fixverify build --catalogue``
+        builds the plan (default the bundled kit; such a plan records it in
+        ``pins["kit"]``).
 
     Returns
     -------
@@ -1467,7 +1474,7 @@ def plan(
     part = mesh_or_path if isinstance(mesh_or_path, Part) else load_part(
         mesh_or_path, units=units, remesh=remesh, body=body)
     ratio = _warn_free_motion(part)
-    problem = SearchProblem.build(part, options, t0, progress, _catalogue(catalogue))
+    problem = SearchProblem.build(part, options, t0, progress)
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
         found = _search_pins(problem, _user_mask(part, options.contacts))
@@ -1506,10 +1513,9 @@ def plan(
     return made if layout_check is None else _agreed(problem, found, made, plan_of, layout_check)
 
 
-def _catalogue(given) -> Catalogue | None:
-    """A user's kit: a Catalogue as it is, a path read (PlanFileError on a defect); None."""
-    if given is None:
-        return None
+def _read_kit(given) -> Catalogue:
+    """A kit as given (a Catalogue), read from a path (PlanFileError on a defect, before
+    any search), or the bundled one (None)."""
     from .hardware import Catalogue
 
     return given if isinstance(given, Catalogue) else Catalogue.read(given)
@@ -1814,6 +1820,7 @@ def _make_hole_plan(problem: SearchProblem, found: _PinSearch, layout, ratio: fl
     pins["layout"] = "face and two holes" if len(layout.pins) == 2 else "face, a hole and profile stops"
     pins["hole_pins"] = [p.as_dict() for p in layout.pins]
     pins["hole_pairs_tried"] = list(layout.tried)
+    pins["kit"] = problem.kit().record()  # the layout's clearances were the kit's
     pins["contact_radii"] = ([float(found.radii[t]) * part.scale for t in faces]
                              + [p.pin_radius for p in owner])
     pins.pop("needs_smaller_pin", None)

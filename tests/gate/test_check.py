@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+import fixverify
 from fixverify.cli import main
 from fixverify.errors import BaselineError
 from fixverify.gate.check import read_baseline
@@ -92,6 +93,8 @@ def test_gate_page_links_every_part(tmp_path, small_cube_stl):
     ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 0.1\n[part.plan]\nspeed = 3\n", "unknown plan option"),
     ("this is [ not toml", "not valid TOML"),
     ("[defaults]\ntolerance = 0.1\n", "at least one"),
+    ("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 0.1\n[part.plan]\ncatalogue = 'kit.toml'\n",
+     "catalogue .*kit.toml: no such file"),
 ])
 def test_malformed_baseline_exit_2(tmp_path, text, message, capsys):
     path = tmp_path / "b.toml"
@@ -101,3 +104,19 @@ def test_malformed_baseline_exit_2(tmp_path, text, message, capsys):
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0]
+
+
+def test_a_baseline_names_the_kit_a_part_is_planned_for(tmp_path):
+    # [part.plan] catalogue: relative to the baseline, handed to plan() as the kit, and
+    # written back relative by --init/--update's text
+    from fixverify.gate.check import CheckResult, baseline_text
+
+    (tmp_path / "kits").mkdir()
+    (tmp_path / "kits" / "kit.toml").write_text(open(fixverify.bundled("catalogue.toml")).read())
+    path = tmp_path / "b.toml"
+    path.write_text("[[part]]\nname = 'a'\nmesh = 'c.stl'\nquality = 0.1\n[part.plan]\n"
+                    "buildable_from = 'base'\ncatalogue = 'kits/kit.toml'\n")
+    (part,) = read_baseline(str(path))
+    assert part.plan["catalogue"] == str(tmp_path / "kits" / "kit.toml")
+    text, _ = baseline_text([CheckResult(part, 0.1, None, True, "ok", 0.0)], str(path), False)
+    assert 'catalogue = "kits/kit.toml"' in text

@@ -11,7 +11,7 @@ import pytest
 import fixverify
 from fixverify.errors import OptionError
 from fixverify.planning.buildable import REST_DEG
-from fixverify.planning.files import part_for_plan
+from fixverify.planning.files import part_for_plan, write_plan
 from fixverify.planning.fixture import fixture_from_plan
 from fixverify.planning.hardware import build_fixture
 
@@ -258,6 +258,17 @@ def test_a_buildable_plan_is_made_for_the_users_kit(tmp_path, capsys):
     assert p.pins["builds"] is True and p.pins["layout"] == "3-2-1 from the base"
     b = build_fixture(fixture_from_plan(p, part), kit)
     assert b.ok and b.interferences == () and b.catalogue == kit
+    # the plan records the kit it was planned for, and a build from another kit says so
+    assert p.pins["kit"] == kit.record() and p.pins["kit"]["source"] == str(path)
+    write_plan(p, tmp_path / "plan.json")
+    capsys.readouterr()
+    assert main(["build", str(tmp_path / "plan.json"), "--no-verify", "-o", str(tmp_path / "b")]) in (0, 1)
+    said = capsys.readouterr().err
+    assert (f"plan.json was planned for the kit {path}, not the bundled kit (support_width 40 mm, "
+            "here 20 mm; pin_length 30 mm, here 12 mm; clearance 6 mm, here 0.5 mm)") in said, said
+    assert main(["build", str(tmp_path / "plan.json"), "--no-verify", "--catalogue", str(path),
+                 "-o", str(tmp_path / "b2")]) == 0
+    assert "planned for the kit" not in capsys.readouterr().err
     assert main(["plan", fixverify.bundled("cube.stl"), "--catalogue", str(tmp_path / "none.toml"),
                  "-o", str(tmp_path / "p.json")]) == 2
     err = capsys.readouterr().err.strip()

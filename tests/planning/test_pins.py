@@ -452,6 +452,11 @@ def test_a_surface_no_contact_pushes_down_on_is_named_and_the_search_stops(small
     lift = "leaves a motion free, a translation along (+0.000, +0.000, +1.000)"
     assert all(t["quality"] is None and lift in t["why"] for t in rest)
     assert lift in p.pins["free_motion"] and not p.pins["needs_smaller_pin"]
+    # one radius given: its one search ends open, and the same program names the motion
+    with pytest.warns(UserWarning, match="hold this part: with pins of radius 0.02 m, the surface a pin can touch leaves"):
+        one = plan(small_cube, kicks=5, pin_radius=0.02, forbid=[{"normal": [0, 0, 1], "angle": 10}])
+    assert [t["why"] for t in one.pins["radius_trials"]] == ["no form closure"]
+    assert lift in one.pins["free_motion"]
     # the program finds no such motion on the whole cube, nor on the cube but its top
     # face's contacts within 0.4 of an edge (the top's middle pushes down on its own)
     import time

@@ -181,6 +181,20 @@ def test_option_errors(small_cube):
         plan(small_cube, patience=0)
     with pytest.raises(OptionError, match="7 visits"):
         plan(small_cube, max_visits=3)
+    with pytest.raises(OptionError, match="catalogue=3: give the path"):
+        plan(small_cube, catalogue=3)
+
+
+def test_a_face_plan_records_no_kit(small_cube, tmp_path):
+    # a face plan's contacts owe nothing to the kit, whichever is given: its file names
+    # none, and a build from any kit has nothing to warn of; a kit that cannot be read is an
+    # error all the same
+    import fixverify
+
+    p = plan(small_cube, max_visits=60, kicks=0, catalogue=fixverify.bundled("catalogue.toml"))
+    assert "kit" not in p.pins
+    with pytest.raises(PlanFileError, match="none.toml: cannot read the catalogue"):
+        plan(small_cube, max_visits=60, kicks=0, catalogue=str(tmp_path / "none.toml"))
 
 
 def test_kicks_never_lower_quality_and_are_deterministic(small_cube):
