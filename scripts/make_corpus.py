@@ -56,6 +56,11 @@ Parts (mm unless named):
   link_tilted    a link plate 120 x 40 x 10, round ends, two counterbored holes (8 / 14 x 4),
                  a slot with two side windows, a 3 mm rounded groove, modelled on a work
                  plane tilted by (25, 40, 10) deg: prismatic along a skew axis
+  keyed_shaft    a stepped shaft 30 / 20 x 120, chamfered, with an 8 x 4 x 40 end-milled
+                 keyway: a body of revolution but for the keyway, whose walls alone can stop
+                 its spin
+  spur_gear      a spur gear, module 2, 20 teeth, 10 thick: involute flanks as B-splines,
+                 a 10 mm bore with a 3 mm keyway
   sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
@@ -347,7 +352,72 @@ def parts():
     cover = Pos(0, 0, 0.75 * inch) * Box(4 * inch, 3 * inch, 0.5 * inch)
     plate.label, cover.label = "base_plate", "cover"
     out["assembly_stack_inch"] = Compound(label="stack", children=[plate, cover])
+
+    # the fourth wave: drive parts, whose one asymmetry is what a fixture must find
+    with BuildPart() as p:  # a stepped shaft: its keyway the only break of its revolution
+        with BuildSketch(Plane.XZ):
+            Polygon(*SHAFT, align=None)
+        revolve(axis=Axis.Z)
+        with BuildSketch(Plane.YZ.offset(15 - 4)):
+            with Locations((0, 40)):
+                SlotCenterToCenter(32, 8, rotation=90)
+        extrude(amount=10, mode=Mode.SUBTRACT)
+    out["keyed_shaft"] = p.part
+
+    with BuildPart() as p:  # a spur gear: involute flanks (B-splines), a keyed bore
+        with BuildSketch():
+            with BuildLine():
+                for k in range(GEAR_TEETH):
+                    _gear_tooth(k)
+            make_face()
+            Circle(GEAR_BORE / 2, mode=Mode.SUBTRACT)
+            with Locations((GEAR_BORE / 2, 0)):
+                Rectangle(2 * GEAR_KEY_DEPTH, GEAR_KEY_WIDTH, mode=Mode.SUBTRACT)
+        extrude(amount=GEAR_THICKNESS)
+    out["spur_gear"] = p.part
     return out
+
+
+def _gear_tooth(k: int) -> None:
+    """Tooth ``k`` of the spur gear, inside a BuildLine: its two involute flanks as
+    B-splines through GEAR_FLANK_POINTS points each, the tip's arc, and the root's arc on
+    to the next tooth."""
+    import math
+
+    from build123d import Line, Spline, ThreePointArc
+
+    m, z = GEAR_MODULE, GEAR_TEETH
+    rb = m * z / 2 * math.cos(math.radians(20.0))  # base circle, 20 deg pressure angle
+    ra, rf = m * z / 2 + m, m * z / 2 - 1.25 * m  # tip and root
+    pitch = 2 * math.pi / z
+    # half the tooth's angular width at the base circle: s / (2 r) + inv(alpha) at the pitch
+    alpha = math.radians(20.0)
+    half = pitch / 4 + (math.tan(alpha) - alpha)
+    t_tip = math.sqrt((ra / rb) ** 2 - 1)
+    c = k * pitch
+
+    def flank(side):
+        pts = []
+        for i in range(GEAR_FLANK_POINTS):
+            t = t_tip * i / (GEAR_FLANK_POINTS - 1)
+            r = rb * math.hypot(1, t)
+            a = c + side * (half - (t - math.atan(t)))
+            pts.append((r * math.cos(a), r * math.sin(a)))
+        return pts
+
+    right, left = flank(-1), flank(+1)
+    root = max(rf, 0.0)
+    r0 = (root * math.cos(c - half), root * math.sin(c - half))
+    Line(r0, right[0])
+    Spline(*right)
+    tip_mid = (ra * math.cos(c), ra * math.sin(c))
+    ThreePointArc(right[-1], tip_mid, left[-1])
+    Spline(*reversed(left))
+    nxt = c + pitch
+    r1 = (root * math.cos(c + half), root * math.sin(c + half))
+    Line(left[0], r1)
+    mid = (root * math.cos(c + pitch / 2), root * math.sin(c + pitch / 2))
+    ThreePointArc(r1, mid, (root * math.cos(nxt - half), root * math.sin(nxt - half)))
 
 
 #: block_placed's placements: the sub-assembly's (offset, Euler angles in degrees) and the
@@ -357,6 +427,15 @@ PLACED_SUB, PLACED_TOP = ((100, 0, 0), (0, 0, 90)), (0, 50, 0)
 LINK_TILT = (25, 40, 10)
 #: The cam's outline (x, y) in mm: a base circle of radius 30 rising to a lobe at 52 mm.
 CAM = [(30, 0), (27, 24), (0, 32), (-30, 30), (-52, 0), (-30, -30), (0, -32), (27, -24)]
+#: The keyed shaft's half section (r, z) in mm: 30 mm for 80, a 20 mm journal for 40, 1 mm
+#: chamfers at both ends and at the shoulder; its keyway 8 wide, 4 deep, 40 long (z 20-60).
+SHAFT = [(0, 0), (14, 0), (15, 1), (15, 80), (10, 80), (10, 119), (9, 120), (0, 120)]
+#: The spur gear: module 2, 20 teeth (pitch circle 40 mm), 10 thick, a 10 mm bore with a
+#: 3 x 1.4 mm keyway (DIN 6885's for a 10 mm shaft); each flank a B-spline through this
+#: many points of its involute.
+GEAR_MODULE, GEAR_TEETH, GEAR_THICKNESS = 2.0, 20, 10.0
+GEAR_BORE, GEAR_KEY_WIDTH, GEAR_KEY_DEPTH = 10.0, 3.0, 1.4
+GEAR_FLANK_POINTS = 6
 #: The angle plate's section (x, z) in inches: a 4 in base and a 3 in upright, 0.75 thick.
 ANGLE = [(0, 0), (4, 0), (4, 0.75), (0.75, 0.75), (0.75, 3), (0, 3)]
 #: The hat section (x, z) in mm: flanges 20 wide, walls 30 high, 2 thick, a 40 mm top.

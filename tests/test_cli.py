@@ -31,10 +31,15 @@ def test_plan_writes_file_and_json(small_cube_stl, tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_plan_scene_check_plans_as_run_does(tmp_path, capsys):
-    # tray.step, seed 0: slid, c3's pin touches CoACD's piece of the pocket's wall; with
-    # --scene-check the plan holds c3 where the search put it, as fixverify run plans
+def test_plan_scene_check_plans_as_run_does(tmp_path, capsys, monkeypatch):
+    # tray.step, seed 0: slid, c3's pin touches CoACD's piece of the pocket's wall; where
+    # the scene may not leave its body out of its collisions (as it does, the part's own
+    # surface clearing it: test_slide), --scene-check holds c3 where the search put it, as
+    # fixverify run plans
     from .conftest import CORPUS
+
+    monkeypatch.setattr("fixverify.sim.scene.FREE_HALVINGS", -1)
+    monkeypatch.setattr("fixverify.planning.pins.BODY_MARGIN", 0.0)
 
     tray = os.path.join(CORPUS, "tray.step")
     out = tmp_path / "p.json"

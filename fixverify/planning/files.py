@@ -309,7 +309,8 @@ def _check_hole_pins(plan: Plan, part: Part) -> None:
 
 
 def read_plan(path: str | os.PathLike) -> Plan:
-    """Read and check a plan file; PlanFileError with a one-line reason on any defect."""
+    """Read and check a plan file (or the plan in what ``fixverify run -o`` writes, a plan
+    and its report); PlanFileError with a one-line reason on any defect."""
     path = os.fspath(path)
     try:
         with open(path, encoding="utf-8") as fh:
@@ -323,6 +324,8 @@ def read_plan(path: str | os.PathLike) -> Plan:
             f"{path}: not valid JSON (line {exc.lineno}: {exc.msg}); the file is truncated "
             "or not a plan; regenerate it with fixverify plan"
         ) from None
+    if isinstance(d, dict) and "format" not in d and isinstance(d.get("plan"), dict) and "report" in d:
+        d = d["plan"]  # what fixverify run -o writes: the plan and its report
     plan = plan_from_dict(d, where=path)
     mesh_path = plan.mesh.get("path")
     if isinstance(mesh_path, str) and mesh_path and not os.path.isabs(mesh_path):

@@ -65,6 +65,14 @@ PIN_LENGTH = 4.0
 #: The approach cylinder starts this many pin radii above the surface (the disc's own
 #: patch, and rounding, sit below it).
 APPROACH_START = 0.05
+#: The planner keeps a pin's body off every wall of the part by this fraction of the size
+#: times (1 + D / rho), D the farthest any pin's body reaches from the centre of mass
+#: (:func:`body_margin`), not merely clear of it. A pin grazing a pocket's wall rubs it as
+#: built, and where CoACD's pieces bridge the pocket it cannot be simulated: the verifier
+#: leaves such a body out of MuJoCo's collisions only where the part's own surface clears it
+#: by this much (``fixverify.sim.scene.BOUND_LIMIT``, halved down to this: 1 % / 16).
+#: On a 127 mm shaft it keeps its keyway's pins 0.16 mm off the keyway's walls.
+BODY_MARGIN = 0.01 / 16
 #: A barycentre within this fraction of the part's size of a convex piece's boundary lies on
 #: the collision surface. CoACD's hulls come from its own remeshing of the part: within
 #: ~1e-6 on most flat faces, but a whole face of block_inch stood 1.5e-5 L off (5.6e-5 in
@@ -89,6 +97,14 @@ REGION_COS_TOL = 1e-12
 def default_pin_radius(part: Part) -> float:
     """The default pin radius (metres): PIN_RADIUS_FRACTION of the part's size."""
     return PIN_RADIUS_FRACTION * part.size
+
+
+def body_margin(part: Part, radius: float) -> float:
+    """How far (metres) the planner keeps a pin body of up to ``radius`` (metres) off the
+    part's walls: BODY_MARGIN of the size times (1 + D / rho), D the farthest such a body
+    reaches from the centre of mass: at most rho (the farthest vertex) and the body's
+    PIN_LENGTH + 1 radii."""
+    return BODY_MARGIN * part.size * (2.0 + (PIN_LENGTH + 1.0) * radius / part.rho)
 
 
 def spaced(pool: np.ndarray, points: np.ndarray, others, radii: np.ndarray,
@@ -289,8 +305,11 @@ class ApproachTest:
     and ray grid built once (a plan asks at up to nine radii, the slide at every step).
     Points and radii in the input's own numbers (:func:`_frame`)."""
 
-    def __init__(self, part: Part):
+    def __init__(self, part: Part, body_margin: float = 0.0):
         self.part = part
+        #: the body test's cylinder is this much wider than the pin (metres; the planner's
+        #: :func:`body_margin`, 0 for the verifier's test of a pin as given)
+        self.body_margin = float(body_margin)
         self._points = self._grid = self._rays = None
 
     def clear(self, radius: float, centres, outward) -> np.ndarray:
@@ -319,9 +338,10 @@ class ApproachTest:
         start = (np.asarray(centres, dtype=np.float64) + outward * (APPROACH_START * radius)) * scale
         return np.isinf(self._rays.first_hits(start, outward))
 
-    def body_clear(self, radius: float, centres, outward) -> np.ndarray:
-        """(q,) bool: the pin's body above each centre along ``outward`` holds no surface
-        point (vertices, edge midpoints and barycentres)."""
+    def body_clear(self, radius: float, centres, outward, margin: float | None = None) -> np.ndarray:
+        """(q,) bool: the pin's body above each centre along ``outward``, widened by
+        ``margin`` (metres; default ``body_margin``), holds no surface point (vertices, edge
+        midpoints and barycentres)."""
         if self._points is None:
             verts, _, _ = _frame(self.part)
             tri = verts[self.part.faces]
@@ -332,9 +352,10 @@ class ApproachTest:
         centres = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
         outward = np.ascontiguousarray(outward, dtype=np.float64).reshape(-1, 3)
         g = self._grid
+        wide = radius + (self.body_margin if margin is None else margin) / _frame(self.part)[2]
         return _cylinders_empty_grid(self._points, g.starts, g.items, g.lo, g.cell, g.dims,
                                      centres, outward, APPROACH_START * radius,
-                                     PIN_LENGTH * radius, radius)
+                                     PIN_LENGTH * radius, wide)
 
 
 #: A point grid has at most this many cells along its longest axis.

@@ -28,7 +28,7 @@ import enum
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING, Callable
 
@@ -67,7 +67,9 @@ from .pins import (
     ApproachTest,
     Contactable,
     allowed_mask,
+    body_margin,
     contactable,
+    default_pin_radius,
     flat_discs,
 )
 
@@ -517,7 +519,10 @@ class SearchProblem:
     def approach(self) -> ApproachTest:
         """The part's pin approach test, built once for every radius and the slide."""
         if self._approach is None:  # a cache, not state: set once on the frozen problem
-            object.__setattr__(self, "_approach", ApproachTest(self.part))
+            given = self.options.contacts.pin_radius  # the part's unit
+            largest = max(default_pin_radius(self.part), (given or 0.0) * self.part.scale)
+            object.__setattr__(self, "_approach", ApproachTest(
+                self.part, body_margin(self.part, largest)))
         return self._approach
 
     def out_of_time(self) -> bool:
@@ -993,6 +998,9 @@ class _PinSearch:
     trials: list[dict] = field(default_factory=list)
     point_quality: float | None = None
     mixed: bool = False
+    #: searched on the smooth surface's normals: the facets held what the real part did not
+    #: (:func:`_on_smooth_surface`)
+    smooth: bool = False
 
 
 class _QualityFloor:
@@ -1013,8 +1021,6 @@ class _QualityFloor:
 
     def _point(self) -> float:
         if self.point_quality is None:
-            from dataclasses import replace
-
             quick = replace(self.problem, kicks=min(self.problem.kicks, FLOOR_KICKS),
                             progress=None)
             out = _search(quick, self.user, np.zeros(len(self.user)), True)
@@ -1230,7 +1236,6 @@ def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
     """Every contactable surface admits a free motion: one short search (no kicks, at
     most FREE_PLAN_VISITS visits) at the first, for a plan that says it is not form
     closure, and a warning naming the motion and the remedies."""
-    from dataclasses import replace
 
     why, cont, radii = free_first
     res = _search(replace(problem, kicks=0, total=min(problem.total, FREE_PLAN_VISITS)),
@@ -1394,6 +1399,9 @@ def _pins_summary(problem: SearchProblem, found: _PinSearch, cur: np.ndarray, co
     if found.mixed:  # each contact its own pin: the largest that fits there
         pins["mixed"] = True
         pins["contact_radii"] = [float(found.radii[t]) * part.scale for t in cur]
+    if found.smooth:
+        pins["searched_on"] = ("the smooth surface's normals: on the mesh's facets the search's "
+                               "set held the facets only")
     if problem.options.contacts.buildable_from is not None:  # its builds were the kit's
         pins["kit"] = problem.kit().record()
     return pins
@@ -1478,6 +1486,7 @@ def plan(
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
         found = _search_pins(problem, _user_mask(part, options.contacts))
+        found = _on_smooth_surface(problem, found, _user_mask(part, options.contacts)) or found
     layout = _hole_layout(problem, found)
     if layout is not None:
         made = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
@@ -1774,6 +1783,37 @@ def _warn_facets_only(problem: SearchProblem) -> None:
         f"free; Q there is below {SMOOTH_Q_SHARE:g} of Q on the facets). Verification will "
         "fail it; plan on its holes (--layout holes), export it as STEP, or design a fixture "
         "of your own", stacklevel=4)
+
+
+def _on_smooth_surface(problem: SearchProblem, found: _PinSearch, user: np.ndarray):
+    """When the search's set holds the mesh's facets only (an STL's round faces, whose
+    facets stop a turn the real faces let free), the search made again on the normals of
+    the smooth surface the mesh stands for (:func:`fixverify.geometry.surfaces.
+    smooth_normals`): its result, when its set holds the real part and the facets both,
+    else None. A keyed shaft's STL: the facets of its round faces held it at Q 0.021 and
+    the real shaft at 6e-5; on the smooth normals the search finds its keyway."""
+    out = found.outcome
+    if not (out.closed and out.free_motion is None) or _real_part_holds(problem, out.state.cur):
+        return None
+    from ..geometry.surfaces import smooth_normals
+
+    part = problem.part
+    centroids, _, lam, reference = problem.frame
+    normals = smooth_normals(part, part.centroids, np.arange(part.triangle_count))
+    wall = np.ascontiguousarray(contact_wrenches(centroids, normals, lam, reference))
+    norm = np.linalg.norm(wall, axis=1)
+    smooth = replace(problem, frame=(centroids, normals, lam, reference), wall=wall,
+                     wall_norm=norm, big=2.0 * float(norm.max()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the facets' search has said what it found
+        again = _search_pins(smooth, user)
+    kept = again.outcome
+    if not (kept.closed and kept.free_motion is None) or not _real_part_holds(problem, kept.state.cur):
+        return None
+    state = SearchState.start(problem, kept.state.cur)  # on the facets, as the plan is made
+    state.istate[1:] = kept.state.istate[1:]  # the search's counts
+    kept.state = state
+    return replace(again, smooth=True)
 
 
 def _real_part_holds(problem: SearchProblem, cur: np.ndarray) -> bool:

@@ -37,6 +37,7 @@ from ..tolerances import FREE_MOTION_RTOL, QUALITY_ATOL, QUALITY_RTOL, SMOOTH_Q_
 from .patches import contact_patches
 from .reasons import Reason
 from .scene import (
+    BOUND_LIMIT,
     GAP_BOUND,
     GRAVITY,
     MAX_STIFFENING,
@@ -84,9 +85,6 @@ QUALITY_SIM_RTOL = 0.05
 MOVED_STOP = 0.02
 #: Ramp and hold durations in time scales T.
 RAMP_T, HOLD_T, THRESHOLD_HOLD_T = 0.25, 2.0, 3.0
-#: A drift bound above this fraction of the part's size cannot tell held from moved: the
-#: verdict says the settings cannot judge the part instead of counting such trials as held.
-BOUND_LIMIT = 0.01
 #: Threshold factors on Q_capped F.
 HOLD_FACTOR, SLIP_FACTOR = 0.95, 1.05
 #: A part that held at 1.05 Q_capped F re-seated when its pins, where it settled, resist
@@ -120,6 +118,9 @@ class TrialResult:
     fixture_forces: tuple[float, ...] = ()
     #: the built fixture's pieces the part touched during the trial (fixverify build)
     touched: tuple[str, ...] = ()
+    #: the bound is within what the scene's freed pin bodies allow (``Scene.freed_bound``):
+    #: a trial the part fails is judged only then
+    judged: bool = True
 
     def as_dict(self) -> dict:
         d = {"kind": self.kind, "direction": list(self.direction),
@@ -129,6 +130,8 @@ class TrialResult:
              "hold_T": self.hold_T, "fixture_forces": list(self.fixture_forces)}
         if self.touched:
             d["touched_hardware"] = list(self.touched)
+        if not self.judged:
+            d["judged"] = False
         return d
 
 
@@ -327,7 +330,7 @@ def run_trial(ctx: Context, scene: Scene, kind: str, direction, magnitude: float
     held = max_t <= bound and rho * max_r <= bound
     return TrialResult(kind, tuple(float(x) for x in u), float(magnitude), bool(held), max_t,
                        max_r, max_f, int(np.sum(d.warning.number)), float(hold_t),
-                       fixture_forces(scene), tuple(sorted(touched)))
+                       fixture_forces(scene), tuple(sorted(touched)), bound <= scene.freed_bound)
 
 
 def _largest_normal_force(m, d, force6) -> float:
@@ -468,9 +471,12 @@ def buildable(ctx: Context) -> CheckResult:
                     "surface leaves the pin room)")
         faults[k] = msg if faults[k] is None else f"{faults[k]}; {msg}"
         kinds[k] = kinds[k] or MODEL
+    freed = {k: clear for k, _, clear in ctx.scene.freed}
     rows = [{"name": f.names[k], "offset": float(f.offsets[k] / scale),
              "pin_radius": float(f.pin_radii[k] / scale), "fault": faults[k],
              "fault_kind": kinds[k], "touches_elsewhere_in_mujoco": k in stray,
+             "body_collides": k not in freed, "body_clearance_shown":
+                 float(freed[k] / scale) if k in freed else None,
              "patch": ctx.scene.patches[k].model if ctx.scene.patches else None}
             for k in range(f.count)]
     bad = [(f.names[k], faults[k]) for k in range(f.count) if faults[k]]
@@ -500,8 +506,14 @@ def buildable(ctx: Context) -> CheckResult:
                            f"built: {', '.join(n for n, _ in bad)}", (Reason.NOT_BUILDABLE,),
                            data, notes=notes)
     worst = float(np.max(f.offsets)) / scale
-    return CheckResult("buildable", "pass", f"every pin fits; largest snap offset {worst:.3g} {unit}",
-                       data=data)
+    line = f"every pin fits; largest snap offset {worst:.3g} {unit}"
+    if freed:
+        line += f"; {len(freed)} pin bod{'ies' if len(freed) > 1 else 'y'} left out of MuJoCo's collisions"
+    return CheckResult("buildable", "pass", line, data=data, notes=tuple(
+        f"locator {f.names[k]!r}: its body collides with nothing in MuJoCo. At rest it touched "
+        "only the convex pieces (they bridge the pocket or recess it stands in), and the "
+        f"part's own surface clears it by more than {c / scale:.3g} {unit}, farther than any "
+        "trial moves the part there before it counts as moved" for k, c in freed.items()))
 
 
 def placement(ctx: Context) -> CheckResult:

@@ -26,6 +26,7 @@ class Reason(enum.Enum):
     NOT_FORM_CLOSURE = "the plan is not form closure: pushed along its escape wrench the part moves"
     QUALITY_MISMATCH = "the plan's claimed quality does not match the quality of its contacts"
     NOT_SIMULABLE = "a pin's body touches the convex pieces MuJoCo collides with where the part's own surface leaves it room (a piece bridges a pocket or rises beside the contact): the trials would judge the approximation, not the fixture (move the contact: fixverify run and plan --scene-check place a plan's clear of it; or lower --coacd-threshold)"
+    BODY_UNJUDGED = "a pin's body was left out of MuJoCo's collisions (the convex pieces bridge the pocket it stands in; the part's own surface clears it), and a trial the part failed had a drift bound loose enough for the part to reach that body first: the simulator cannot tell whether the real pin's body would have stopped it (lower --coacd-threshold)"
     NOT_BUILDABLE = "a locator cannot be built where it is (an edge, a bore, a wall beside it, or its axis off the normal): see the buildable check"
     NOT_LOCATED = "the six locators leave a motion free: they do not determine the part's pose"
     PLACEMENT = "a fixture could not be placed against the collision surface within the gap bound"
@@ -53,11 +54,11 @@ class Reason(enum.Enum):
 #: INCONCLUSIVE_REASONS give the verdict INCONCLUSIVE, every other reason FAIL.
 REASON_ORDER = (
     Reason.QUALITY_MISMATCH, Reason.NOT_FORM_CLOSURE, Reason.FREE_MOTION, Reason.FACETS_ONLY,
-    Reason.NOT_SIMULABLE, Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
+    Reason.NOT_SIMULABLE, Reason.BODY_UNJUDGED, Reason.CONTROL_NOT_CAUGHT, Reason.SIM_WARNING, Reason.PLACEMENT, Reason.QUALITY_SIM,
     Reason.NOT_BUILDABLE, Reason.NOT_LOCATED, Reason.BOUND_TOO_LOOSE, Reason.HARDWARE_CONTACT,
     Reason.RIGID_DRIFT,
     Reason.CAPPED_SLIP, Reason.THRESHOLD, Reason.ACCURACY_MISMATCH,
 )
 
 #: Reasons that make the verdict INCONCLUSIVE rather than FAIL.
-INCONCLUSIVE_REASONS = frozenset({Reason.NOT_SIMULABLE})
+INCONCLUSIVE_REASONS = frozenset({Reason.NOT_SIMULABLE, Reason.BODY_UNJUDGED})

@@ -62,6 +62,23 @@ SOLREF_STEPS = 4
 SOLIMP = (0.99, 0.999, 1e-3)
 #: Fixture sphere radius / L for point contacts (a plan without pins).
 FIXTURE_RADIUS = 0.01
+#: A drift bound above this fraction of the part's size cannot tell held from moved: the
+#: verdict says the settings cannot judge the part instead of counting such trials as held
+#: (:mod:`fixverify.sim.checks`).
+BOUND_LIMIT = 0.01
+#: A pin's body that touches only the convex pieces at rest (they bridge the pocket it
+#: stands in: colliding with them would judge CoACD, not the fixture) is left out of
+#: MuJoCo's collisions when the part's own surface clears it by b (1 + D / rho), D the
+#: distance of its farthest point from the centre of mass: a trial with a drift bound of
+#: at most b moves the part's centre by at most b and turns it by at most b / rho before it
+#: counts as moved, so it cannot reach the body before its verdict is made (a held trial
+#: needs no such care: one more contact only holds the part better). b is the largest of
+#: BOUND_LIMIT L / 2^j, j = 0 .. FREE_HALVINGS, that the surface clears (``Scene.freed``);
+#: a trial whose bound exceeds it and that the part fails is not judged (the verdict is
+#: INCONCLUSIVE). 2^-4 of 1 % is 6.3e-4 L, above the 5e-4 L the scenes are stiffened to,
+#: and the planner keeps its pins' bodies that far off the part's walls
+#: (``fixverify.planning.pins.BODY_MARGIN``).
+FREE_HALVINGS = 4
 #: A pin touches the part "elsewhere" when MuJoCo has a contact of its body, or of its tip
 #: farther than this many pin radii from the planned contact point.
 STRAY_RADII = 0.5
@@ -186,6 +203,10 @@ class Scene:
     #: contacts of a pin with the part other than its planned one, at rest: (fixture
     #: index, "body" or "tip", world point (3,), distance), see the module doc
     stray: tuple = ()
+    #: pins whose bodies collide with nothing (FREE_HALVINGS): (fixture index, b m, the
+    #: clearance the part's own surface was shown to leave the body m), each touched only
+    #: the convex pieces; a trial with a drift bound up to b is judged
+    freed: tuple = ()
     #: each contact's patch of the part's surface, the one its tip collides with
     patches: tuple = ()
     #: a built fixture's plate and supports in the scene (fixverify build): geom id -> the
@@ -195,6 +216,12 @@ class Scene:
     hardware_touching: tuple = ()
     #: (ngeom,) bool, the geoms of ``hardware``: the lookup the trials make after every step
     hardware_mask: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def freed_bound(self) -> float:
+        """The largest drift bound a trial that the part fails may have and be judged:
+        the least b of the freed pins' bodies (inf when none is freed)."""
+        return min((b for _, b, _ in self.freed), default=np.inf)
 
     @property
     def xml(self) -> str:
@@ -574,8 +601,44 @@ def assemble_scene(
     if len(sk):
         cosines = np.einsum("ij,ij->i", sn, normals[sk])
         scene.normal_deviation_deg = float(np.degrees(np.arccos(np.clip(cosines.min(), -1, 1))))
-    scene.stray = stray_contacts(scene, points, _radii(s, len(points), pin_radii))
+    radii = _radii(s, len(points), pin_radii)
+    scene.stray = stray_contacts(scene, points, radii)
+    scene.freed = _free_bridged_bodies(scene, part, points, normals, radii)
+    if scene.freed:
+        mujoco.mj_forward(m, d)
+        scene.stray = stray_contacts(scene, points, radii)
     return scene
+
+
+_APPROACH = KeptByIdentity(2)
+
+
+def _free_bridged_bodies(scene: Scene, part: Part, points, normals, radii) -> tuple:
+    """The pins whose bodies touch the part's convex pieces at rest where the part's own
+    surface clears them by more than a trial moves it (FREE_HALVINGS), each (k, b m,
+    clearance m), with their bodies' collisions turned off in the model and its spec."""
+    touched = sorted({k for k, what, *_ in scene.stray if what == "body"})
+    if not touched:
+        return ()
+    from ..planning.pins import ApproachTest
+
+    approach = _APPROACH.get(part, lambda: ApproachTest(part))
+    size, scale, rho = scene.settings.size, part.scale, part.rho
+    freed = []
+    for k in touched:
+        p, n, r = np.asarray(points[k]), np.asarray(normals[k]), float(radii[k])
+        reach = max(np.linalg.norm(p - part.center_mass),
+                    np.linalg.norm(p - n * PIN_LENGTH * r - part.center_mass)) + r
+        for j in range(FREE_HALVINGS + 1):
+            b = BOUND_LIMIT * size * 0.5 ** j
+            clearance = b * (1.0 + reach / rho)
+            if approach.body_clear(r / scale, (p / scale)[None], (-n)[None], clearance)[0]:
+                g = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, f"pin{k}")
+                scene.model.geom_conaffinity[g] = 0
+                scene.spec.geom(f"pin{k}").conaffinity = 0
+                freed.append((k, b, clearance))
+                break
+    return tuple(freed)
 
 
 def build_scene(

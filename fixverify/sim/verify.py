@@ -358,6 +358,8 @@ def verify(
     found = {r for c in results for r in c.reasons}
     if any(t.warnings for c in results for t in c.trials):
         found.add(Reason.SIM_WARNING)
+    if any(not t.held and not t.judged for c in results for t in c.trials):
+        found.add(Reason.BODY_UNJUDGED)
     reason = next((r for r in REASON_ORDER if r in found), Reason.OK)
     return Report(
         verdict=Verdict.PASS if reason is Reason.OK else (

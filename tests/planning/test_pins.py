@@ -387,9 +387,13 @@ def test_sheet_metal_takes_thin_pins_on_its_edges_and_the_default_on_its_faces()
         for t in p.pins["radius_trials"][:-1])
     assert p.pins["radius_trials"][-1]["radius"] == "mixed" and p.pins["radius_trials"][-1]["kept"]
     radii = p.pin_radii
-    assert radii.max() > 4 * radii.min()  # thin pins where the sheet needs them only
     thickness = 0.06 * 0.0254
     assert radii.min() < thickness / 2
+    # thin pins where the sheet needs them only: a contact where the default pin fits has it
+    default = p.pins["radii_tried"][0]
+    takes = contactable(part, default).mask[[c.triangle for c in p.contacts]]
+    np.testing.assert_allclose(radii[takes], default)
+    assert np.all(radii[~takes] < default)
     assert_buildable(part, p)
 
 

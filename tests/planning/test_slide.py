@@ -250,19 +250,28 @@ def test_a_plan_nothing_clears_keeps_the_objection_and_warns(cube_part):
 
 
 @pytest.mark.slow
-def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces():
+def test_plans_checked_against_the_scene_have_no_pin_touching_the_convex_pieces(monkeypatch):
     # tray.step: the slide takes a pocket-floor pin to 1.1 r of the pocket's wall, and
     # CoACD's piece of that wall bulges into the pocket: MuJoCo finds the pin's body
-    # touching it 7 mm above the contact, and verification is INCONCLUSIVE. Checked
-    # against the scene, the plan holds that pin back (seed 0), or (seed 3, where the
-    # pin's own triangle touches) takes a start that slides clear
+    # touching it 7 mm above the contact. The part's own surface clears that body by more
+    # than any trial moves the part, so the scene leaves the body out of its collisions
+    # (fixverify.sim.scene.FREE_HALVINGS) and nothing objects
     from fixverify.geometry.decompose import CoacdOptions
     from fixverify.planning.fixture import fixture_from_plan
+    from fixverify.sim.scene import fixture_scene
     from fixverify.sim.verify import scene_objection
 
     part = load_part(os.path.join(CORPUS, "tray.step"))
     coacd = CoacdOptions(prisms=False)  # the tray is prismatic: on its exact pieces no pin
     assert scene_objection(fixture_from_plan(plan(part), part), None) is None  # touches one
+    slid = fixture_from_plan(plan(part, seed=0, coacd=coacd), part)
+    assert scene_objection(slid, None) is None
+    assert [k for k, *_ in fixture_scene(slid).freed] == [2]
+    # where no body may be left out, verification would be INCONCLUSIVE: checked against
+    # the scene, the plan holds that pin back (seed 0), or (seed 3, where the pin's own
+    # triangle touches) takes a start that slides clear
+    monkeypatch.setattr("fixverify.sim.scene.FREE_HALVINGS", -1)
+    monkeypatch.setattr("fixverify.planning.pins.BODY_MARGIN", 0.0)
     for seed in (0, 3):
         free = plan(part, seed=seed, coacd=coacd)
         assert scene_objection(fixture_from_plan(free, part), None) is not None

@@ -380,3 +380,31 @@ def test_coacd_is_announced_when_it_runs_and_not_when_the_cache_has_the_pieces(t
     cube_part = load_part(f"{SCENES}/cube.stl")
     _, info = decompose_part(cube_part, announce=lambda: heard.append(3))
     assert heard == [1] and info["convex"]
+
+
+@pytest.mark.slow
+def test_a_keyway_pin_that_only_coacd_touches_is_judged_with_its_body_left_out(monkeypatch):
+    # a keyed shaft: only its keyway stops the spin, and a pin on the keyway's floor stands
+    # in the pocket CoACD's pieces fill. Its body touched the pieces, and verification was
+    # INCONCLUSIVE whatever the plan. The planner keeps the body off the keyway's walls
+    # (pins.BODY_MARGIN) and the scene leaves it out of MuJoCo's collisions: PASS
+    from fixverify.sim.verify import scene_check
+
+    from ..conftest import CORPUS
+
+    part = load_part(os.path.join(CORPUS, "keyed_shaft.step"))
+    p = plan(part, layout_check=scene_check())  # as fixverify run plans
+    keyway = [k for k, c in enumerate(p.contacts) if abs(p.points[k, 0] - 0.011) < 1e-6]
+    assert keyway and p.form_closure
+    r = verify(p, part=part, trials=4)
+    assert r.verdict is Verdict.PASS, r.reason
+    rows = r.check("buildable").data["locators"]
+    freed = [k for k, row in enumerate(rows) if not row["body_collides"]]
+    assert freed and set(freed) <= set(keyway)
+    assert all(rows[k]["body_clearance_shown"] > 0.1 for k in freed)  # mm, of a 127 mm part
+    assert any("collides with nothing in MuJoCo" in n for n in r.check("buildable").notes)
+    # the body is left out only as far as the part's own surface clears it: a trial the
+    # part fails whose bound that clearance does not cover is not judged
+    monkeypatch.setattr("fixverify.sim.scene.BOUND_LIMIT", 1e-9)
+    r = verify(p, part=part, trials=4)
+    assert r.verdict is Verdict.INCONCLUSIVE and r.reason is Reason.BODY_UNJUDGED
