@@ -65,8 +65,8 @@ Parts (mm unless named):
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
 
-Written with build123d 0.13 (the third wave; the first two with the version named in the
-commit that added them): `--only NAME...` writes just those, the others stay as committed.
+Written with build123d 0.13 (the third and fourth waves; the first two with the version
+named in the commit that added them): `--only NAME...` writes just those, the others stay as committed.
 """
 
 from __future__ import annotations

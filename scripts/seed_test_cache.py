@@ -2,7 +2,7 @@
 
     python scripts/seed_test_cache.py
 
-CoACD is most of a cold suite's time (19 decompositions, about 145 s of the tests' time on
+CoACD is most of a cold suite's time (20 decompositions, about 145 s of the tests' time on
 2 cores, the corpus flange alone 45 s), and a clean clone starts with no cache. The suite
 therefore starts from these entries (tests/conftest.py copies them into its session cache,
 unless FIXVERIFY_TEST_SEED=0). The keys hash the part's arrays, the CoACD options and

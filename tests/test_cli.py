@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+import fixverify
 from fixverify.cli import main
 from fixverify.shapes import cube
 
@@ -180,3 +181,17 @@ def test_build_writes_the_toolmakers_files_and_says_how_the_part_loads(tmp_path,
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "[plate] thickness = 0; give a positive number of mm" in r.stderr
     assert not (tmp_path / "x").exists()  # nothing half-written
+
+
+def test_what_run_writes_is_read_as_a_plan(tmp_path, capsys):
+    # fixverify run -o writes the plan and its report: render and plot read the plan in it
+    from fixverify.planning.files import read_plan
+
+    out = tmp_path / "run.json"
+    assert main(["run", fixverify.bundled("cube.stl"), "-q", "--trials", "2", "--max-visits",
+                 "300", "--kicks", "2", "-o", str(out)]) == 0
+    both = json.loads(out.read_text())
+    assert set(both) == {"plan", "report"} and both["report"]["verdict"] == "PASS"
+    assert read_plan(out).quality == both["plan"]["quality"]
+    assert main(["plot", str(out), "-o", str(tmp_path / "trace.png")]) == 0
+    assert (tmp_path / "trace.png").stat().st_size > 1000

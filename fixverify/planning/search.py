@@ -1808,9 +1808,11 @@ def _on_smooth_surface(problem: SearchProblem, found: _PinSearch, user: np.ndarr
         warnings.simplefilter("ignore")  # the facets' search has said what it found
         again = _search_pins(smooth, user)
     kept = again.outcome
-    if not (kept.closed and kept.free_motion is None) or not _real_part_holds(problem, kept.state.cur):
+    if not (kept.closed and kept.free_motion is None):
         return None
     state = SearchState.start(problem, kept.state.cur)  # on the facets, as the plan is made
+    if not (state.istate[_FC] and state.q > 0) or not _real_part_holds(problem, state.cur):
+        return None
     state.istate[1:] = kept.state.istate[1:]  # the search's counts
     kept.state = state
     return replace(again, smooth=True)

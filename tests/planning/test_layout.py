@@ -71,6 +71,28 @@ def test_holes_asked_of_a_part_without_two_holes_is_an_option_error():
         plan(fixverify.bundled("cube.stl"), layout="grid")
 
 
+@pytest.mark.slow
+def test_an_stl_whose_facets_alone_hold_it_is_searched_on_its_smooth_surface():
+    # the keyed shaft's coarse STL: 13 facets round its 30 mm shaft. On the facets the
+    # search's set held Q 0.021 and the real shaft 6e-5 (a FACETS_ONLY fail); searched
+    # again on the smooth surface's normals it stands a pin in the keyway, the only feature
+    # that stops the real shaft's spin, and holds the real part and the facets both
+    from fixverify.geometry.surfaces import smooth_normals
+    from fixverify.geometry.wrench import quality
+
+    part = fixverify.load_part(os.path.join(CORPUS, "keyed_shaft.stl"), units="mm")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no facets-only warning: the plan is real
+        p = plan(part, kicks=5)
+    assert "smooth surface" in p.pins["searched_on"] and p.form_closure
+    smooth = smooth_normals(part, p.points, [c.triangle for c in p.contacts])
+    assert quality(p.points, smooth, p.lam, p.reference_point) >= 0.5 * p.quality > 0
+    mm = p.points * 1000
+    keyway = (mm[:, 0] > 10.9) & (mm[:, 0] < 14.6) & (np.abs(mm[:, 1]) < 4.01) & (
+        mm[:, 2] > 15) & (mm[:, 2] < 65)
+    assert keyway.any(), mm
+
+
 def test_a_face_plan_on_a_rims_facets_is_flagged_and_auto_plans_the_holes():
     # the STL twin of the inch flange: its rim's facets give the face search a closure
     # that the real, round rim does not have
