@@ -23,6 +23,9 @@ with a bolt-hole circle, planned Q = 0.045 on its rim's facets).
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from .mesh import Part
@@ -71,19 +74,48 @@ def smooth_normals(part: Part, points, triangles) -> np.ndarray:
     order = np.argsort(flat, kind="stable")
     starts = np.searchsorted(flat[order], np.arange(len(verts) + 1))
     cos_tol = np.cos(np.radians(SMOOTH_NORMAL_DEG))
-    for k, t in zip(np.flatnonzero(todo), under):
-        own = normals[t] * (1.0 if normals[t] @ out[k] >= 0 else -1.0)  # inward, as the part's
-        corners = np.empty((3, 3))
-        for c, v in enumerate(faces[t]):
-            slots = order[starts[v]:starts[v + 1]]
-            around, corner = slots // 3, slots % 3
-            dots = normals[around] @ own
-            near = np.abs(dots) > cos_tol  # the input's own winding may differ triangle to triangle
-            weight = np.sign(dots[near]) * angles[around[near], corner[near]]
-            m = (normals[around[near]] * weight[:, None]).sum(axis=0)
-            corners[c] = m / np.linalg.norm(m)
-        n = _barycentric(points[k], *tri[t]) @ corners
-        out[k] = n / np.linalg.norm(n)
+    ks = np.flatnonzero(todo)
+    out[ks] = _shaded(np.ascontiguousarray(points[ks]), np.ascontiguousarray(out[ks]),
+                      np.asarray(under, dtype=np.int64), np.ascontiguousarray(tri),
+                      np.ascontiguousarray(faces, dtype=np.int64), normals, angles,
+                      order.astype(np.int64), starts.astype(np.int64), cos_tol)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _shaded(points, inward, under, tri, faces, normals, angles, order, starts, cos_tol):
+    """(k, 3) the smooth normal at each point (module doc): for the input triangle
+    ``under[k]`` beneath it, oriented as ``inward[k]``, each corner's angle-weighted mean of
+    the triangles around its vertex within ``cos_tol`` of it (either winding), interpolated
+    at the point's barycentric coordinates. Compiled: a plan asks it of every triangle of
+    an STL (24,000 in 3.5 s a point at a time in numpy)."""
+    out = np.empty_like(inward)
+    corners = np.empty((3, 3))
+    for k in range(points.shape[0]):
+        t = under[k]
+        sign = 1.0 if (normals[t, 0] * inward[k, 0] + normals[t, 1] * inward[k, 1]
+                       + normals[t, 2] * inward[k, 2]) >= 0 else -1.0
+        own = normals[t] * sign
+        for c in range(3):
+            v = faces[t, c]
+            m0 = m1 = m2 = 0.0
+            for e in range(starts[v], starts[v + 1]):
+                slot = order[e]
+                a, corner = slot // 3, slot % 3
+                dot = normals[a, 0] * own[0] + normals[a, 1] * own[1] + normals[a, 2] * own[2]
+                if abs(dot) > cos_tol:  # the input's own winding may differ triangle to triangle
+                    w = (1.0 if dot > 0 else (-1.0 if dot < 0 else 0.0)) * angles[a, corner]
+                    m0 += normals[a, 0] * w
+                    m1 += normals[a, 1] * w
+                    m2 += normals[a, 2] * w
+            length = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+            corners[c, 0], corners[c, 1], corners[c, 2] = m0 / length, m1 / length, m2 / length
+        bary = _barycentric(points[k], tri[t, 0], tri[t, 1], tri[t, 2])
+        n0 = bary[0] * corners[0, 0] + bary[1] * corners[1, 0] + bary[2] * corners[2, 0]
+        n1 = bary[0] * corners[0, 1] + bary[1] * corners[1, 1] + bary[2] * corners[2, 1]
+        n2 = bary[0] * corners[0, 2] + bary[1] * corners[1, 2] + bary[2] * corners[2, 2]
+        length = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        out[k, 0], out[k, 1], out[k, 2] = n0 / length, n1 / length, n2 / length
     return out
 
 
@@ -99,15 +131,21 @@ def _corner_angles(tri: np.ndarray) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _dot(x, y) -> float:
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+
+@numba.njit(cache=True, nogil=True)
 def _barycentric(p, a, b, c) -> np.ndarray:
     """(3,) barycentric coordinates of ``p``'s projection on triangle (a, b, c), clipped
     to it."""
     v0, v1, v2 = b - a, c - a, p - a
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
+    d00, d01, d11 = _dot(v0, v0), _dot(v0, v1), _dot(v1, v1)
     den = d00 * d11 - d01 * d01
     if den <= 0:
         return np.full(3, 1.0 / 3.0)
-    v = (d11 * (v2 @ v0) - d01 * (v2 @ v1)) / den
-    w = (d00 * (v2 @ v1) - d01 * (v2 @ v0)) / den
-    bary = np.clip(np.array([1.0 - v - w, v, w]), 0.0, None)
+    v = (d11 * _dot(v2, v0) - d01 * _dot(v2, v1)) / den
+    w = (d00 * _dot(v2, v1) - d01 * _dot(v2, v0)) / den
+    bary = np.array([max(1.0 - v - w, 0.0), max(v, 0.0), max(w, 0.0)])
     return bary / bary.sum()

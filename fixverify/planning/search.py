@@ -1789,8 +1789,8 @@ def _on_smooth_surface(problem: SearchProblem, found: _PinSearch, user: np.ndarr
     """When the search's set holds the mesh's facets only (an STL's round faces, whose
     facets stop a turn the real faces let free), the search made again on the normals of
     the smooth surface the mesh stands for (:func:`fixverify.geometry.surfaces.
-    smooth_normals`): its result, when its set holds the real part and the facets both,
-    else None. A keyed shaft's STL: the facets of its round faces held it at Q 0.021 and
+    smooth_normals`): its result, when its set closes on the facets and holds the real part
+    too (made and judged on the facets, as every mesh plan is), else None. A keyed shaft's STL: the facets of its round faces held it at Q 0.021 and
     the real shaft at 6e-5; on the smooth normals the search finds its keyway."""
     out = found.outcome
     if not (out.closed and out.free_motion is None) or _real_part_holds(problem, out.state.cur):
