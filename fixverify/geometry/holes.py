@@ -31,13 +31,15 @@ cavity, not a hole, and is left out.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .mesh import Part, RayCaster, smooth_components
 
-__all__ = ["PIN_CONTACTS", "Hole", "HolePin", "distinct_pins", "find_holes", "hole_at", "hole_pin"]
+__all__ = ["PIN_CONTACTS", "Hole", "HolePin", "distinct_pins", "find_holes", "hole_at",
+           "hole_pin", "seated", "wall_margins"]
 
 #: Neighbouring triangles whose normals differ by less than this belong to one smooth
 #: region of a mesh (a CAD export facets a bore at 10-30 degrees a facet; the rim between
@@ -69,6 +71,13 @@ PIN_CONTACTS = {"round": 4, "diamond": 2}
 HOLE_FIT = 0.999
 #: Default length a pin engages its hole, in hole diameters (at most the hole's depth).
 ENGAGE_DIAMETERS = 1.0
+#: A pin's wall contact must stand this many degrees inside the arcs the hole's wall covers
+#: (:func:`wall_margins`): a keyed bore's keyway leaves a gap of 35 deg in a 10 mm bore, and
+#: a contact at its very edge would rest on the keyway's corner.
+WALL_MARGIN_DEG = 2.0
+#: Where one does not, a round pin's contacts are turned about the axis in steps of this
+#: many degrees to where they stand farthest inside the wall (:func:`seated`).
+WALL_TURN_DEG = 5.0
 #: ... and in a blind hole at most this share of its depth: a pin stops short of the floor
 #: (or a counterbore's step), or it bottoms out there and the part cannot be loaded onto
 #: it (link_tilted's 4 mm deep counterbores took pins 4 mm long, whose tips sat on the step).
@@ -329,6 +338,78 @@ class HolePin:
             raise ValueError(f"not a pin in a hole: {d!r}")
         return cls(str(d["name"]), d["pin"], hole, float(d["pin_radius"]), float(d["engaged"]),
                    tuple(float(x) for x in d["across"]))
+
+
+def wall_margins(part: Part, pin: HolePin) -> np.ndarray:
+    """(k,) how far (radians about the axis) each wall contact of ``pin`` stands inside the
+    arcs the hole's wall covers at the pin's ring (the angular spans of its triangles that
+    reach that depth, merged): negative where the contact falls in a gap (a keyway or a
+    slot cut into the bore), +inf where the wall is whole or not known."""
+    tri = np.asarray(pin.hole.triangles, dtype=np.int64)
+    points, _ = pin.contacts()
+    if not len(tri):
+        return np.full(len(points), np.inf)
+    a = np.asarray(pin.hole.direction, dtype=np.float64)
+    u = np.asarray(pin.across, dtype=np.float64)
+    v = np.cross(a, u)
+    corners = part.vertices[part.faces[tri]] - pin.ring  # (t, 3, 3)
+    depth = corners @ a
+    reach = 1e-6 * pin.hole.radius
+    at = (depth.min(axis=1) <= reach) & (depth.max(axis=1) >= -reach)  # the ring's depth
+    ang = np.arctan2(corners[at] @ v, corners[at] @ u)  # (t, 3)
+    lo = ang.min(axis=1)
+    hi = ang.max(axis=1)
+    wraps = hi - lo > math.pi  # straddles -pi: unwrap to (lo, hi + 2 pi)
+    lo[wraps], hi[wraps] = ang[wraps].max(axis=1) - 2 * math.pi, ang[wraps].min(axis=1)
+    arcs = _merged(np.concatenate([lo, lo + 2 * math.pi]), np.concatenate([hi, hi + 2 * math.pi]))
+    if any(end - start >= 2 * math.pi for start, end in arcs):
+        return np.full(len(points), np.inf)
+    theta = np.arctan2((points - pin.ring) @ v, (points - pin.ring) @ u) % (2 * math.pi)
+    out = np.full(len(points), -np.inf)
+    for k, t in enumerate(theta):
+        for start, end in arcs:
+            for c in (t, t + 2 * math.pi):
+                if start <= c <= end:
+                    out[k] = max(out[k], min(c - start, end - c))
+        if out[k] == -np.inf:  # in a gap: how far from its nearer edge, negative
+            out[k] = -min(abs(c - e) for arc in arcs for e in arc for c in (t, t + 2 * math.pi))
+    return out
+
+
+def _merged(lo: np.ndarray, hi: np.ndarray) -> list[tuple[float, float]]:
+    """The union of the intervals [lo, hi] (touching within 1e-9 rad), as sorted arcs."""
+    order = np.argsort(lo, kind="stable")
+    arcs: list[list[float]] = []
+    for start, end in zip(lo[order], hi[order]):
+        if arcs and start <= arcs[-1][1] + 1e-9:
+            arcs[-1][1] = max(arcs[-1][1], float(end))
+        else:
+            arcs.append([float(start), float(end)])
+    return [(start, end) for start, end in arcs]
+
+
+def seated(part: Part, pin: HolePin) -> HolePin:
+    """``pin`` with its contacts on the hole's wall: where a contact falls within
+    WALL_MARGIN_DEG of a gap in the wall (a keyed bore's keyway), a round pin's ``across``
+    turned about the axis by the multiple of WALL_TURN_DEG (below a quarter turn) that
+    stands its four contacts farthest inside the wall; the pin as it is when they stand
+    there already, when it is a diamond pin (its lands locate across the line to the round
+    pin), or when no turn does (its build check then names the contact,
+    :func:`fixverify.planning.pins.hole_pin_fault`)."""
+    need = math.radians(WALL_MARGIN_DEG)
+    if pin.kind != "round" or wall_margins(part, pin).min() >= need:
+        return pin
+    a = np.asarray(pin.hole.direction, dtype=np.float64)
+    u = np.asarray(pin.across, dtype=np.float64)
+    v = np.cross(a, u)
+    best, best_margin = pin, need
+    for k in range(1, int(round(90.0 / WALL_TURN_DEG))):
+        t = math.radians(k * WALL_TURN_DEG)
+        turned = replace(pin, across=tuple(float(x) + 0.0 for x in math.cos(t) * u + math.sin(t) * v))
+        margin = float(wall_margins(part, turned).min())
+        if margin > best_margin:
+            best, best_margin = turned, margin
+    return best
 
 
 def distinct_pins(hole_of) -> list[HolePin]:

@@ -51,7 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.holes import Hole, HolePin, default_across, hole_pin
+from ..geometry.holes import Hole, HolePin, default_across, hole_pin, seated
+from ..geometry.mesh import Part
 from ..geometry.wrench import contact_wrenches, qualities_of_sets, quality_of_wrenches
 from ..tolerances import EQUAL_Q_RTOL
 from .pins import hole_pin_fault, spaced
@@ -127,9 +128,9 @@ def hole_pairs(holes: list[Hole]) -> list[tuple[Hole, Hole]]:
     return [(ea, eb) for *_, ea, eb in ranked]
 
 
-def _pins(round_hole: Hole, diamond_hole: Hole) -> tuple[HolePin, HolePin]:
+def _pins(part: Part, round_hole: Hole, diamond_hole: Hole) -> tuple[HolePin, HolePin]:
     toward = np.asarray(diamond_hole.entry) - np.asarray(round_hole.entry)
-    return (hole_pin(round_hole, "round", "P1"),
+    return (seated(part, hole_pin(round_hole, "round", "P1")),
             hole_pin(diamond_hole, "diamond", "P2",
                      across=default_across(diamond_hole.direction, toward)))
 
@@ -326,7 +327,7 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
 
     for classic in (True, False):  # three rests and a clamp; else wherever Q likes
         for round_hole, diamond_hole in hole_pairs(holes)[:HOLE_PAIRS]:
-            pins = _pins(round_hole, diamond_hole)
+            pins = _pins(part, round_hole, diamond_hole)
             faces, q = attempt(pins, round_hole.direction if classic else None, 0, classic)
             if faces is not None and q > 0 and (best is None or q > best[2]):
                 best = (pins, np.array(faces, dtype=np.int64), float(q), classic)
@@ -334,7 +335,7 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
             break
     if best is None:  # one hole: its round pin and stops on the profile (module doc, step 4)
         for hole in [e for h in holes for e in _ends(h)][:HOLE_PAIRS]:
-            pins = (hole_pin(hole, "round", "P1"),)
+            pins = (seated(part, hole_pin(hole, "round", "P1")),)
             faces, q = attempt(pins, hole.direction, STOPS, True)
             if faces is not None and q > 0 and (best is None or q > best[2]):
                 best = (pins, np.array(faces, dtype=np.int64), float(q), True)

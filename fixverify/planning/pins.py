@@ -699,13 +699,23 @@ def pin_faults(part: Part, points, normals, triangles, radii,
 
 def hole_pin_fault(part: Part, pin) -> str | None:
     """Why the pin in a hole ``pin`` (:class:`fixverify.geometry.holes.HolePin`) cannot be
-    built, or None. Its body, a cylinder of its radius from its end in the hole to
+    built, or None. Its wall contacts must stand on the hole's wall (a keyway cut into a bore
+    leaves none there: :func:`fixverify.geometry.holes.wall_margins`). Its body, a cylinder of its radius from its end in the hole to
     PIN_LENGTH radii out of the entry, must hold no point of the part (the vertices and
     barycentres of every triangle but the hole's wall) nearer its axis than the pin's
     radius less the wall's own chord sag (a faceted bore's chords stand inside its circle
     by R (1 - cos(gap / 2)) for the largest angular gap between its vertices; the CAD's
     bore is round, so that much is the tessellation, not the part)."""
     h = pin.hole
+    from ..geometry.holes import wall_margins
+
+    margins = wall_margins(part, pin)
+    if margins.min() < 0:
+        k = int(np.argmin(margins))
+        return (f"its wall contact {k + 1} of {len(margins)} falls in a gap of the hole's wall "
+                f"(a keyway or slot cut into it, {math.degrees(-margins[k]):.3g} deg from its "
+                "edge): the pin does not touch the wall there; turn its contacts about the axis "
+                "(across) or locate on another hole")
     verts, _, scale = _frame(part)
     a = np.asarray(h.direction, dtype=np.float64)
     wall = np.zeros(part.triangle_count, bool)

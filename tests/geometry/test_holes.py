@@ -191,3 +191,26 @@ def test_a_counterbore_is_entered_from_its_open_end(name):
         # a pin stops short of the step: one that sat on it could not be loaded onto
         # (the part swept off along the pin met it at once)
         assert hole_pin(h, "round").engaged == pytest.approx(BLIND_ENGAGE * h.depth)
+
+
+@pytest.mark.parametrize("name", ["spur_gear.step", "spur_gear.stl"])
+def test_a_round_pin_in_a_keyed_bore_stands_its_contacts_off_the_keyway(name):
+    # the gear's 10 mm bore has a 3 mm keyway along +x: a round pin's default contacts (+x
+    # first) put one in the keyway, 1.4 mm from any wall, a contact the part does not have.
+    # Its build check says so, and seated() turns the contacts to stand on the wall
+    from fixverify.geometry.holes import WALL_MARGIN_DEG, seated, wall_margins
+    from fixverify.planning.pins import hole_pin_fault
+
+    part = load_part(os.path.join(CORPUS, name), units=None if name.endswith(".step") else "mm")
+    (bore,) = [h for h in find_holes(part) if abs(h.radius - 0.005) < 1e-4]
+    pin = hole_pin(bore, "round")
+    margins = np.degrees(wall_margins(part, pin))
+    assert margins[0] < -10 and np.all(margins[1:] > 45), margins  # the keyway spans 35 deg
+    assert "falls in a gap of the hole's wall" in hole_pin_fault(part, pin)
+    turned = seated(part, pin)
+    assert np.degrees(wall_margins(part, turned)).min() >= max(WALL_MARGIN_DEG, 20)
+    assert hole_pin_fault(part, turned) is None
+    # a whole bore keeps its pin as it is
+    flange = load_part(os.path.join(CORPUS, "flange.step"))
+    whole = hole_pin(max(find_holes(flange), key=lambda h: h.radius), "round")
+    assert seated(flange, whole) is whole and np.all(np.isinf(wall_margins(flange, whole)))
