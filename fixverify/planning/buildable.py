@@ -59,7 +59,7 @@ import numpy as np
 from ..geometry.mesh import datum_directions
 from ..tolerances import EQUAL_Q_RTOL
 from .layout import REST_DEG, SWAP_PASSES, add_and_swap, widest_three
-from .pins import spaced
+from .pins import drawn, spaced
 
 __all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
 
@@ -277,13 +277,12 @@ def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int, axes: np.ndarray)
     REST_DEG), so that a small face (an extrusion's end, 0.5 % of its triangles) has
     candidates too."""
     where = np.flatnonzero(allowed)
-    rng = np.random.default_rng([seed, 321])
-    picks = [rng.choice(where, size=min(POOL, len(where)), replace=False)]
+    picks = [drawn(allowed, POOL, [seed, 321])]
     cos_rest = math.cos(math.radians(REST_DEG))
     for k in range(3):
         for s in (1.0, -1.0):
             way = where[s * (normals[where] @ axes[:, k]) >= cos_rest]
-            picks.append(rng.choice(way, size=min(PER_FACE_WAY, len(way)), replace=False))
+            picks.append(drawn(allowed, PER_FACE_WAY, [seed, 321, k, int(s > 0)], way))
     return np.unique(np.concatenate(picks)).astype(np.int64)
 
 

@@ -55,7 +55,7 @@ from ..geometry.holes import Hole, HolePin, default_across, hole_pin, seated
 from ..geometry.mesh import Part
 from ..geometry.wrench import contact_wrenches, qualities_of_sets, quality_of_wrenches
 from ..tolerances import EQUAL_Q_RTOL
-from .pins import hole_pin_fault, spaced
+from .pins import drawn, hole_pin_fault, spaced
 
 __all__ = ["FACE_CONTACTS", "HOLE_PAIRS", "HoleLayout", "add_and_swap", "hole_pairs",
            "plan_hole_layout", "widest_three"]
@@ -268,9 +268,7 @@ def plan_hole_layout(part, holes: list[Hole], frame: tuple, wall: np.ndarray,
     """
     centroids, _, lam, reference = frame
     scale = part.scale if part.unit_vertices is not None else 1.0
-    where = np.flatnonzero(allowed)
-    rng = np.random.default_rng([seed, 22])
-    pool_all = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
+    pool_all = drawn(allowed, POOL, [seed, 22])
     if reach is not None:
         pool_all = pool_all[reach(pool_all)]
     normals = frame[1]

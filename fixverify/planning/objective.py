@@ -25,7 +25,7 @@ from ..geometry.locating import _hull_vertices, _unit_free, locator_matrix, wors
 from ..geometry.wrench import _quality7_batch
 from ..tolerances import QUALITY_ZERO_RTOL
 from .options import OBJECTIVES
-from .pins import spaced
+from .pins import drawn, spaced
 
 __all__ = ["OBJECTIVES", "improve"]
 
@@ -75,9 +75,7 @@ def improve(cur: np.ndarray, *, objective: str, max_displacement: float | None, 
     """Local search from the Q-optimal set ``cur`` (module doc); returns the new set and a
     summary (the objective, the displacement and Q before and after, the bound met)."""
     ev = _Evaluator(points, normals, wall, reference, vertices, rho)
-    where = np.nonzero(allowed)[0]
-    rng = np.random.default_rng([seed, 104729])
-    pool = np.sort(rng.choice(where, size=min(POOL, len(where)), replace=False))
+    pool = drawn(allowed, POOL, [seed, 104729])
     cur = np.array(cur, dtype=np.int64)
     q0, w0 = (float(x[0]) for x in ev(cur[None]))
     start = cur.copy()

@@ -107,6 +107,22 @@ def body_margin(part: Part, radius: float) -> float:
     return BODY_MARGIN * part.size * (2.0 + (PIN_LENGTH + 1.0) * radius / part.rho)
 
 
+def drawn(allowed: np.ndarray, size: int, seed, within: np.ndarray | None = None) -> np.ndarray:
+    """(k,) sorted: ``size`` of the triangles ``allowed`` (f,) bool (those of ``within``
+    (m,) int among them, when given) drawn at random with ``seed``, each triangle's draw its
+    own: every triangle of the part gets one key from ``seed``, and the ``size`` allowed
+    with the least keys are taken. A draw from the list of allowed triangles
+    (``rng.choice``) takes others entirely when one triangle more or less is allowed; this
+    one takes the same but that one (a pin's body margin, a rounding of one normal, that
+    moved a 3-2-1's pool and its Q by half)."""
+    keys = np.random.default_rng(seed).random(len(allowed))
+    where = np.flatnonzero(allowed) if within is None else within[allowed[within]]
+    if len(where) <= size:
+        return np.sort(where).astype(np.int64)
+    take = np.argpartition(keys[where], size - 1)[:size]
+    return np.sort(where[take]).astype(np.int64)
+
+
 def spaced(pool: np.ndarray, points: np.ndarray, others, radii: np.ndarray,
            exclude=None) -> np.ndarray:
     """The triangles of ``pool`` whose pin keeps apart from the pin of every contact of
