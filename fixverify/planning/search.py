@@ -1706,9 +1706,13 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
                       f"objective={opts.objective.objective!r} applies to other plans", stacklevel=3)
     reach = _kit_pins_fit(problem, found)
 
-    datum = found.contactable.mask.copy()  # a 3-2-1 locates on planes: flat discs only
-    on = np.flatnonzero(datum)
-    datum[on] = flat_discs(part, on, found.radii[on])
+    datum = found.contactable.mask.copy()  # a 3-2-1 locates on planes: flat discs only,
+    on = np.flatnonzero(datum)  # and on a STEP part its plane faces (a B-spline profile is
+    datum[on] = flat_discs(part, on, found.radii[on])  # flat to 2 deg in places, no datum)
+    if part.face_ids is not None and part.cad_faces is not None:
+        plane = np.array([f.get("type") == "plane" for f in part.cad_faces], dtype=bool)
+        ids = part.face_ids
+        datum &= np.where(ids >= 0, plane[np.clip(ids, 0, None)], True)  # no face: its disc
     state = found.outcome.state
     pins_q = state.q if state.istate[_FC] else 0.0  # the pins' plan Q likes
     least = PIN_Q_FLOOR * pins_q  # below it a 3-2-1's Q is rounding (a facet of a round end)
