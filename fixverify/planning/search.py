@@ -1698,6 +1698,9 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
         return pins
 
     def build(tri, roles, up):
+        if not _real_part_holds(problem, tri):  # as verification would fail it: passed over
+            return False, ("its contacts hold the mesh's facets only (a round face's facets stop "
+                           "a turn the real face lets free)")
         return _builds(_make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
                                   {"objective": "quality"}, 0.0), part, problem.kit(), check)
 
