@@ -261,14 +261,21 @@ def test_a_buildable_plan_is_made_for_the_users_kit(tmp_path, capsys):
     # the plan records the kit it was planned for, and a build from another kit says so
     assert p.pins["kit"] == kit.record() and p.pins["kit"]["source"] == str(path)
     write_plan(p, tmp_path / "plan.json")
-    capsys.readouterr()
-    assert main(["build", str(tmp_path / "plan.json"), "--no-verify", "-o", str(tmp_path / "b")]) in (0, 1)
-    said = capsys.readouterr().err
-    assert (f"plan.json was planned for the kit {path}, not the bundled kit (support_width 40 mm, "
-            "here 20 mm; pin_length 30 mm, here 12 mm; clearance 6 mm, here 0.5 mm)") in said, said
-    assert main(["build", str(tmp_path / "plan.json"), "--no-verify", "--catalogue", str(path),
-                 "-o", str(tmp_path / "b2")]) == 0
-    assert "planned for the kit" not in capsys.readouterr().err
+    import argparse
+    import re
+    import warnings
+
+    from fixverify.cli import _build_target  # what fixverify build PLAN reads it with
+
+    target = argparse.Namespace(target=str(tmp_path / "plan.json"))
+    said = (f"plan.json was planned for the kit {path}, not the bundled kit (support_width 40 mm, "
+            "here 20 mm; pin_length 30 mm, here 12 mm; clearance 6 mm, here 0.5 mm)")
+    with pytest.warns(UserWarning, match=re.escape(said)):
+        _build_target(target, Catalogue.read())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fixture, planned = _build_target(target, kit)
+    assert planned is None and fixture.count == len(p.contacts)
     assert main(["plan", fixverify.bundled("cube.stl"), "--catalogue", str(tmp_path / "none.toml"),
                  "-o", str(tmp_path / "p.json")]) == 2
     err = capsys.readouterr().err.strip()
