@@ -71,7 +71,7 @@ APPROACH_START = 0.05
 #: built, and where CoACD's pieces bridge the pocket it cannot be simulated: the verifier
 #: leaves such a body out of MuJoCo's collisions only where the part's own surface clears it
 #: by this much (``fixverify.sim.scene.BOUND_LIMIT``, halved down to this: 1 % / 16).
-#: On a 127 mm shaft it keeps its keyway's pins 0.16 mm off the keyway's walls.
+#: On a 127 mm shaft it keeps its keyway's pins 0.17 mm off the keyway's walls.
 BODY_MARGIN = 0.01 / 16
 #: A barycentre within this fraction of the part's size of a convex piece's boundary lies on
 #: the collision surface. CoACD's hulls come from its own remeshing of the part: within
