@@ -1485,8 +1485,9 @@ def plan(
     problem = SearchProblem.build(part, options, t0, progress)
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
-        found = _search_pins(problem, _user_mask(part, options.contacts))
-        found = _on_smooth_surface(problem, found, _user_mask(part, options.contacts)) or found
+        user = _user_mask(part, options.contacts)
+        found = _search_pins(problem, user)
+        found = _on_smooth_surface(problem, found, user) or found
     layout = _hole_layout(problem, found)
     if layout is not None:
         made = _make_hole_plan(problem, found, layout, ratio, coacd, time.perf_counter() - t0)
