@@ -59,14 +59,18 @@ import numpy as np
 from ..geometry.mesh import datum_directions
 from ..tolerances import EQUAL_Q_RTOL
 from .layout import REST_DEG, SWAP_PASSES, add_and_swap, widest_three
-from .pins import drawn, spaced
+from .pins import drawn, spaced, spread
 
 __all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
 
 #: Layouts (pose and corner) improved by swaps and built at a time: those of the highest
-#: start Q first; at most MOST_LAYOUTS of them, until one builds.
-BEST_STARTS = 4
+#: start Q first; at most MOST_LAYOUTS of them, until one builds. Four left a corner that
+#: swaps to a better 3-2-1 out on some seeds (sheet_bracket_inch.step).
+BEST_STARTS = 8
 MOST_LAYOUTS = 16
+#: Of those, the best KICKED_LAYOUTS after their swaps take LAYOUT_KICKS kicks (:func:`_kicked`).
+KICKED_LAYOUTS = 2
+LAYOUT_KICKS = 10
 #: Locators of the 3-2-1: rests, sides, end.
 RESTS, SIDES, ENDS = 3, 2, 1
 #: Where no layout of the asked contacts closes, clamps are added up to this many contacts
@@ -191,7 +195,7 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     """
     centroids, normals = frame[0], frame[1]
     axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
-    pool = _pool(normals, allowed, seed, axes)
+    pool = _pool(centroids, normals, allowed, seed, axes)
     pool = pool[reach(pool)]
     stands: dict = {}
 
@@ -222,9 +226,15 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
             better, q2 = add_and_swap(wall, pool, centroids, radii, cur, 0, SWAP_PASSES, slots=slots)
             if better is not None and q2 > q:
                 cur, q = better, q2
-            done.append((q, up, h1, h2, np.array(cur, dtype=np.int64)))
+            done.append((q, up, h1, h2, np.array(cur, dtype=np.int64), slots))
         done.sort(key=lambda d: -d[0])  # stable: ties keep the start order
-        for q, up, h1, h2, tri in done:
+        for i in range(min(KICKED_LAYOUTS, len(done))):
+            q, up, h1, h2, tri, slots = done[i]
+            if q > least:
+                tri, q = _kicked(wall, pool, centroids, radii, tri, q, slots, [seed, 8191, at + i])
+            done[i] = (q, up, h1, h2, tri, slots)
+        done.sort(key=lambda d: -d[0])
+        for q, up, h1, h2, tri, _ in done:
             ok, said = build(tri, roles, up) if q > least else (
                 False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture")
             tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
@@ -239,6 +249,31 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         if best.built:
             break
     return replace(best, tried=tuple(tried))
+
+
+def _kicked(wall, pool, points, radii, cur: np.ndarray, q: float, slots, seed):
+    """(contacts, Q): iterated local search from the swapped layout ``cur`` (Q ``q``):
+    LAYOUT_KICKS times, two contacts redrawn at random from their own pools, the layout
+    swapped again over the pools thinned to CLAMP_POOL (:func:`_thinned`), and kept when
+    its Q rises; then one more swap over the whole pools. A layout's swaps end on a local
+    optimum that hangs on its start: plate_holes.step's 3-2-1 planned between 0.074 and
+    0.152 over seeds 0-4."""
+    rng = np.random.default_rng(seed)
+    thin = [_thinned(x) for x in slots]
+    best = [int(t) for t in cur]
+    for _ in range(LAYOUT_KICKS):
+        trial = list(best)
+        for i in rng.choice(len(trial), 2, replace=False):
+            room = spaced(slots[i], points, trial[:i] + trial[i + 1:], radii)
+            if len(room):
+                trial[i] = int(room[rng.integers(len(room))])
+        got, q2 = add_and_swap(wall, pool, points, radii, trial, 0, SWAP_PASSES, slots=thin)
+        if got is not None and q2 > q + EQUAL_Q_RTOL * abs(q):
+            best, q = [int(t) for t in got], q2
+    got, q2 = add_and_swap(wall, pool, points, radii, best, 0, SWAP_PASSES, slots=slots)
+    if got is not None and q2 > q + EQUAL_Q_RTOL * abs(q):
+        best, q = [int(t) for t in got], q2
+    return np.array(best, dtype=np.int64), float(q)
 
 
 def _rest_area(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up) -> float:
@@ -271,18 +306,20 @@ def _pose_tiers(centroids, normals, areas, ups) -> dict:
     return tiers
 
 
-def _pool(normals: np.ndarray, allowed: np.ndarray, seed: int, axes: np.ndarray) -> np.ndarray:
-    """(p,) sorted triangles: POOL of the allowed ones drawn with ``seed``, and up to
+def _pool(centroids: np.ndarray, normals: np.ndarray, allowed: np.ndarray, seed: int,
+          axes: np.ndarray) -> np.ndarray:
+    """(p,) sorted triangles: POOL of the allowed ones drawn with ``seed``, and
     PER_FACE_WAY of those facing each of the six directions of the datum ``axes`` (within
-    REST_DEG), so that a small face (an extrusion's end, 0.5 % of its triangles) has
-    candidates too."""
+    REST_DEG) spread farthest apart (:func:`~fixverify.planning.pins.spread`), so that a
+    small face (an extrusion's end, 0.5 % of its triangles) has candidates too, its
+    extremes among them."""
     where = np.flatnonzero(allowed)
     picks = [drawn(allowed, POOL, [seed, 321])]
     cos_rest = math.cos(math.radians(REST_DEG))
     for k in range(3):
         for s in (1.0, -1.0):
             way = where[s * (normals[where] @ axes[:, k]) >= cos_rest]
-            picks.append(drawn(allowed, PER_FACE_WAY, [seed, 321, k, int(s > 0)], way))
+            picks.append(spread(way, centroids, PER_FACE_WAY))
     return np.unique(np.concatenate(picks)).astype(np.int64)
 
 

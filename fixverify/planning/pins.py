@@ -123,6 +123,30 @@ def drawn(allowed: np.ndarray, size: int, seed, within: np.ndarray | None = None
     return np.sort(where[take]).astype(np.int64)
 
 
+def spread(candidates: np.ndarray, points: np.ndarray, size: int) -> np.ndarray:
+    """(k,) sorted: ``size`` of the triangles ``candidates`` (m,) int spread farthest apart
+    over their ``points`` (f, 3): the one farthest from their mean, then each next the
+    farthest from those taken (farthest-point sampling). Ties within 1e-9 of the
+    candidates' extent go to the first in ``candidates``' order, so rounding does not
+    choose, and no seed does. They cover the face, its extremes too (where a locator
+    stands farthest from the others), where a random draw of 40 of a face's triangles
+    left gaps that moved a 3-2-1's Q by half (sheet_bracket_inch.step, 0.051 to 0.102 over
+    seeds 0-4, with the kicks of buildable._kicked: 0.111 to 0.113)."""
+    candidates = np.asarray(candidates, dtype=np.int64)
+    if len(candidates) <= size:
+        return np.sort(candidates)
+    p = points[candidates]
+    tol = 1e-9 * max(float(np.linalg.norm(np.ptp(p, axis=0))), 1e-300)
+    far = np.linalg.norm(p - p.mean(axis=0), axis=1)
+    taken = [int(np.flatnonzero(far >= far.max() - tol)[0])]
+    nearest = np.linalg.norm(p - p[taken[0]], axis=1)
+    for _ in range(size - 1):
+        j = int(np.flatnonzero(nearest >= nearest.max() - tol)[0])
+        taken.append(j)
+        nearest = np.minimum(nearest, np.linalg.norm(p - p[j], axis=1))
+    return np.sort(candidates[taken])
+
+
 def spaced(pool: np.ndarray, points: np.ndarray, others, radii: np.ndarray,
            exclude=None) -> np.ndarray:
     """The triangles of ``pool`` whose pin keeps apart from the pin of every contact of

@@ -281,3 +281,46 @@ def test_a_buildable_plan_is_made_for_the_users_kit(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "none.toml: cannot read the catalogue" in err, err
     assert not (tmp_path / "p.json").exists()
+
+
+def test_a_face_s_spread_candidates_hold_its_extremes_and_no_seed_or_rounding_chooses():
+    # pins.spread: farthest-point sampling, ties to the first: a grid of a face's centres
+    # gives two opposite corners first, and 40 of them leave no centre more than 2 from
+    # one (random draws of 40: 2.8 to 4.5, median 3.6, over seeds 0-19), the same after a
+    # rounding's nudge
+    from fixverify.planning.pins import spread
+
+    g = np.stack(np.meshgrid(np.arange(21.0), np.arange(11.0)), -1).reshape(-1, 2)
+    points = np.column_stack([g, np.zeros(len(g))])
+    cands = np.arange(len(points))[::-1]  # any order in: sorted out
+    two = sorted(map(tuple, points[spread(cands, points, 2)][:, :2]))
+    assert two in ([(0, 0), (20, 10)], [(0, 10), (20, 0)])
+    picks = spread(cands, points, 40)
+    gap = np.linalg.norm(points[:, None] - points[picks][None], axis=2).min(axis=1)
+    assert gap.max() <= 2.0
+    assert np.array_equal(picks, np.sort(picks)) and len(set(picks)) == 40
+    nudged = points * (1 + 1e-15) + 1e-13
+    assert np.array_equal(spread(cands, nudged, 40), picks)
+    assert np.array_equal(spread(cands[:3], points, 40), np.sort(cands[:3]))
+
+
+def test_a_layout_s_kicks_never_lower_its_q_and_are_seeded():
+    # buildable._kicked: iterated local search from the swapped layout, on random wrenches
+    from fixverify.geometry.wrench import quality_of_wrenches
+    from fixverify.planning.buildable import _kicked
+    from fixverify.planning.layout import SWAP_PASSES, add_and_swap
+
+    rng = np.random.default_rng(5)
+    f = 240
+    wall = rng.normal(size=(f, 6))
+    points, radii = rng.normal(size=(f, 3)), np.zeros(f)
+    pool = np.arange(f)
+    slots = [pool[k::9] for k in range(9)]  # each contact its own pool, as a 3-2-1's
+    start = [int(s[0]) for s in slots]
+    cur, q = add_and_swap(wall, pool, points, radii, start, 0, SWAP_PASSES, slots=slots)
+    kicked, qk = _kicked(wall, pool, points, radii, np.array(cur), q, slots, [0, 8191])
+    assert qk >= q
+    assert qk == pytest.approx(quality_of_wrenches(wall[kicked]), rel=1e-12)
+    assert all(t in s for t, s in zip(kicked, slots))
+    again, qa = _kicked(wall, pool, points, radii, np.array(cur), q, slots, [0, 8191])
+    assert np.array_equal(again, kicked) and qa == qk
