@@ -16,7 +16,7 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    and clamps (candidates pushing against ``up``, ``h1`` or ``h2``, the corner's three
    ways: with three clamps or more, one against each, with two, one against ``up`` and
    one across it, the rest any of them; a start draws each from CLAMP_POOL of them). A pool of POOL contactable triangles drawn with the plan's seed,
-   and PER_FACE_WAY facing each datum direction, feeds them all (:func:`_pool`): those
+   and PER_FACE_WAY facing each datum direction spread farthest apart, feeds them all (:func:`_pool`): those
    where the kit's pin keeps its clearance from the part, as the build checks it
    (:func:`fixverify.planning.hardware.pins_clear`); a locator only where its support, a
    post or a tower from the pose's plate, clears the part too
@@ -24,8 +24,9 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
 2. **A start** (:func:`_start`): three rests spread widest across ``up``, the two sides
    farthest apart across ``h1``, the end nearest the middle of its face; then the clamps
    added one at a time where they raise Q most (:func:`fixverify.planning.layout.add_and_swap`).
-3. **Swaps.** The first BEST_STARTS layouts in the order of step 4 are improved by 1-swap
-   passes (each contact for the best of its own pool, at most SWAP_PASSES).
+3. **Swaps and kicks.** The first BEST_STARTS layouts in the order of step 4 are improved
+   by 1-swap passes (each contact for the best of its own pool, at most SWAP_PASSES), and
+   the best KICKED_LAYOUTS of them by kicks (:func:`_kicked`).
 4. **Poses ranked.** A pose's *rest face* is the part's largest plane facing its plate
    (:func:`_rest_area`). Poses are taken largest rest face first, as the 3-2-1 rule puts
    the primary datum on the largest face: there the part sits steadiest and its rests
