@@ -72,6 +72,11 @@ MOST_LAYOUTS = 16
 #: Of those, the best KICKED_LAYOUTS after their swaps take LAYOUT_KICKS kicks (:func:`_kicked`).
 KICKED_LAYOUTS = 2
 LAYOUT_KICKS = 10
+#: A layout whose build names contacts (its hardware meets the part or another piece) is
+#: tried again with them moved this share of the part's size off (:func:`_moved_off`), at
+#: most REPAIRS times a round of BEST_STARTS layouts.
+REPAIR_RTOL = 0.05
+REPAIRS = 4
 #: Locators of the 3-2-1: rests, sides, end.
 RESTS, SIDES, ENDS = 3, 2, 1
 #: Where no layout of the asked contacts closes, clamps are added up to this many contacts
@@ -178,8 +183,9 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     count : int
         Contacts: six locators and ``count - 6`` clamps.
     build : callable
-        ``build(triangles, roles, up) -> (ok, said)``: whether the layout's fixture builds
-        and loads standing on ``up``, and what the build said.
+        ``build(triangles, roles, up) -> (ok, said[, named])``: whether the layout's
+        fixture builds and loads standing on ``up``, what the build said, and (optional)
+        the contacts (indices into ``triangles``) whose hardware its interferences name.
     reach : callable
         ``reach(triangles, up=None) -> (p,) bool``: the kit's pin fits there (the pool
         keeps those); with ``up``, its support stands clear on that pose's plate too.
@@ -235,9 +241,11 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
                 tri, q = _kicked(wall, pool, centroids, radii, tri, q, slots, [seed, 8191, at + i])
             done[i] = (q, up, h1, h2, tri, slots)
         done.sort(key=lambda d: -d[0])
-        for q, up, h1, h2, tri, _ in done:
-            ok, said = build(tri, roles, up) if q > least else (
-                False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture")
+        repairs = 0
+        while done:
+            q, up, h1, h2, tri, slots = done.pop(0)
+            ok, said, named = _built(build, tri, roles, up) if q > least else (
+                False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture", ())
             tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
                           "end": list(map(float, h2)), "quality": float(q), "builds": bool(ok),
                           "build": said})
@@ -247,9 +255,47 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
                 best = layout
             if ok:
                 break
+            if named and repairs < REPAIRS:
+                repairs += 1
+                moved = _moved_off(wall, pool, centroids, radii, tri, slots, named)
+                if moved is not None and moved[1] > least:  # in turn by Q, as the rest
+                    at_q = next((k for k, d in enumerate(done) if d[0] < moved[1]), len(done))
+                    done.insert(at_q, (moved[1], up, h1, h2, moved[0], moved[2]))
         if best.built:
             break
     return replace(best, tried=tuple(tried))
+
+
+def _built(build, tri, roles, up) -> tuple[bool, str, tuple]:
+    """``build``'s (ok, said, the contacts its hardware's interferences name); a build
+    callable may leave the last out."""
+    got = build(tri, roles, up)
+    return got[0], got[1], tuple(got[2]) if len(got) > 2 else ()
+
+
+def _moved_off(wall, pool, points, radii, tri: np.ndarray, slots, named):
+    """(contacts, Q, slots): the layout ``tri`` with its ``named`` contacts (indices) moved
+    off where the kit's hardware met the part or another piece: each of them redrawn from
+    its own candidates farther than REPAIR_RTOL of the part's size from where it stood
+    (those are left out of its candidates from then on), and the layout swapped again;
+    None when a candidate list runs out. The layouts are optimised for Q and then built:
+    on hat_bracket.step every layout of its best pose met the hardware on some seeds (a
+    post and a tower overlapping, a hanger inside the part) and the plan stood on the
+    next pose."""
+    size = float(np.linalg.norm(np.ptp(points[pool], axis=0)))
+    slots = list(slots)
+    for i in named:
+        far = np.linalg.norm(points[slots[i]] - points[tri[i]], axis=1) > REPAIR_RTOL * size
+        slots[i] = slots[i][far]
+    keep = [k for k in range(len(tri)) if k not in named]
+    order = keep + list(named)
+    got, q = add_and_swap(wall, pool, points, radii, [int(tri[k]) for k in keep], len(named),
+                          SWAP_PASSES, slots=[slots[k] for k in order])
+    if got is None:
+        return None
+    out = np.empty(len(tri), dtype=np.int64)
+    out[order] = got
+    return out, float(q), slots
 
 
 def _kicked(wall, pool, points, radii, cur: np.ndarray, q: float, slots, seed):

@@ -262,6 +262,8 @@ class Build:
     #: the roles the build gave a fixture that had none (a plan's): the contacts that
     #: must retract for the loading direction are its clamps; empty: the fixture's own
     roles: tuple = ()
+    #: the contacts (names) whose pieces the interferences name
+    culprits: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -870,9 +872,10 @@ def _part_points(part: Part) -> np.ndarray:
 
 
 def _interferences(part: Part, pieces, gauge: _Clearance):
-    """(clearance per piece to the part, faults): module doc. The plate stands below the
-    part's lowest point by construction and is tested with the part's points only."""
-    clear, faults = {}, []
+    """(clearance per piece to the part, faults, the contacts whose pieces the faults name):
+    module doc. The plate stands below the part's lowest point by construction and is
+    tested with the part's points only."""
+    clear, faults, named = {}, [], []
     unit = part.source.get("units") or "m"
     for piece in pieces:
         if piece.kind == "plate":
@@ -885,12 +888,15 @@ def _interferences(part: Part, pieces, gauge: _Clearance):
         if d < gauge.cat.clearance or inside:
             faults.append(f"{piece.name} comes within {max(d, 0.0) / part.scale:.3g} {unit} of the part"
                           + (f" ({inside} of its points inside it)" if inside else ""))
-    return clear, faults + _overlaps(part, pieces)
+            named.append(piece)
+    more, also = _overlaps(part, pieces)
+    culprits = sorted({c for p in named + also if p.carries for c in p.carries.split("+")})
+    return clear, faults + more, tuple(culprits)
 
 
-def _overlaps(part: Part, pieces) -> list[str]:
-    """Pieces of different pins that overlap, and supports that do not stand on the plate
-    (MuJoCo's convex distance between the pieces)."""
+def _overlaps(part: Part, pieces) -> tuple[list[str], list]:
+    """(faults, the pieces they name): pieces of different pins that overlap, and supports
+    that do not stand on the plate (MuJoCo's convex distance between the pieces)."""
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -906,7 +912,7 @@ def _overlaps(part: Part, pieces) -> list[str]:
     m = spec.compile()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    faults = []
+    faults, named = [], []
     plate = next(i for i, p in enumerate(pieces) if p.kind == "plate")
     for i, a in enumerate(pieces):
         for j in range(i + 1, len(pieces)):
@@ -920,11 +926,13 @@ def _overlaps(part: Part, pieces) -> list[str]:
                     dist = mujoco.mj_geomDistance(m, d, i, j, part.size, None)
                     if dist < 0:
                         faults.append(f"{other.name} runs into the base plate")
+                        named.append(other)
                 continue
             dist = mujoco.mj_geomDistance(m, d, i, j, part.size, None)
             if dist < 0:
                 faults.append(f"{a.name} and {b.name} overlap by {-dist / part.scale:.3g} "
                               f"{part.source.get('units') or 'm'}")
+                named += [a, b]
     for p in pieces:
         if p.kind in ("post", "tower"):
             h = np.asarray(p.half)
@@ -933,7 +941,8 @@ def _overlaps(part: Part, pieces) -> list[str]:
                         + pieces[plate].half[2])
             if abs(foot - top) > STAND_RTOL * part.size + 1e-12:
                 faults.append(f"{p.name} does not stand on the base plate")
-    return faults
+                named.append(p)
+    return faults, named
 
 
 def _loading(part: Part, fixture, pieces, pins: list[_Pin], up: np.ndarray, cat: Catalogue):
@@ -1077,13 +1086,14 @@ def _build(fixture, cat: Catalogue, first_up=None, only: bool = False) -> Build:
     for up in ups:
         pieces, top, posts, arms, frame = _supports(part, pins, up, cat, gauge)
         pieces = [_plate(part, pieces, top, frame, cat)] + pieces
-        clear, faults = _interferences(part, pieces, gauge)
+        clear, faults, culprits = _interferences(part, pieces, gauge)
         score = (len(faults), -posts, arms)
         if best is None or score < best[0]:
-            best = (score, up, pieces, clear, faults)
+            best = (score, up, pieces, clear, faults, culprits)
         if not faults and (first_up is not None or (
                 arms == 0 and posts == sum(p.axis @ up < 0 for p in pins))):
             break  # nothing better to find (or the pose the roles were chosen for)
-    _, up, pieces, clear, faults = best
+    _, up, pieces, clear, faults, culprits = best
     loading, tried = _loading(part, fixture, pieces, pins, up, cat)
-    return Build(tuple(map(float, up)), tuple(pieces), loading, tried, clear, tuple(faults), cat)
+    return Build(tuple(map(float, up)), tuple(pieces), loading, tried, clear, tuple(faults), cat,
+                 culprits=culprits)

@@ -1660,16 +1660,18 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     return p if _builds(p, part, problem.kit(), check)[0] else None
 
 
-def _builds(p: Plan, part, kit, check=None) -> tuple[bool, str]:
+def _builds(p: Plan, part, kit, check=None) -> tuple[bool, str, tuple[int, ...]]:
     """(whether the plan's fixture builds from ``kit`` and loads, and ``check``
-    does not object to it; what the build or the check said)."""
+    does not object to it; what the build or the check said; the contacts whose hardware
+    the build's interferences name)."""
     from .fixture import fixture_from_plan
     from .hardware import build_fixture
 
     f = fixture_from_plan(p, part)
     b = build_fixture(f, kit)
     why = check(b.fixture_of(f), b) if b.ok and check is not None else None
-    return b.ok and why is None, why or _build_said(b)
+    named = tuple(k for k, name in enumerate(f.names) if name in b.culprits)
+    return b.ok and why is None, why or _build_said(b), named
 
 
 def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t0: float,
@@ -1701,7 +1703,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     def build(tri, roles, up):
         if not _real_part_holds(problem, tri):  # as verification would fail it: passed over
             return False, ("its contacts hold the mesh's facets only (a round face's facets stop "
-                           "a turn the real face lets free)")
+                           "a turn the real face lets free)"), ()
         return _builds(_make_plan(problem, found.outcome, tri, ratio, pins_of(tri, roles, up),
                                   {"objective": "quality"}, 0.0), part, problem.kit(), check)
 

@@ -4,6 +4,7 @@ hardware built and loaded while planning."""
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -324,3 +325,48 @@ def test_a_layout_s_kicks_never_lower_its_q_and_are_seeded():
     assert all(t in s for t, s in zip(kicked, slots))
     again, qa = _kicked(wall, pool, points, radii, np.array(cur), q, slots, [0, 8191])
     assert np.array_equal(again, kicked) and qa == qk
+
+
+def test_a_layout_whose_hardware_meets_the_part_is_moved_off_and_built_on_its_pose():
+    # hat_bracket.step, seed 1: every layout of its best pose (up -z) met the kit's
+    # hardware (a hanger inside the part, a post and a pin overlapping) and the plan stood
+    # on the next pose at Q 0.0926; the contacts the build names are moved off and the
+    # layout built again (buildable._moved_off): it stands on its best pose at 0.137
+    import warnings
+
+    from fixverify.geometry.mesh import load_part
+
+    from ..conftest import CORPUS
+
+    part = load_part(os.path.join(CORPUS, "hat_bracket.step"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = fixverify.plan(part, buildable_from="base", seed=1)
+    tried = p.pins["layouts_tried"]
+    assert p.pins["builds"] and p.pins["up"] == pytest.approx([0, 0, -1])
+    assert any(not t["builds"] and " c" in t["build"] for t in tried)
+    assert all(t["up"] == pytest.approx([0, 0, -1]) for t in tried)
+    assert p.quality > 0.13
+
+
+def test_moved_off_takes_the_named_contacts_away_from_where_they_stood():
+    from fixverify.geometry.wrench import quality_of_wrenches
+    from fixverify.planning.buildable import REPAIR_RTOL, _moved_off
+    from fixverify.planning.layout import SWAP_PASSES, add_and_swap
+
+    rng = np.random.default_rng(2)
+    f = 270
+    wall = rng.normal(size=(f, 6))
+    points, radii = rng.uniform(-1, 1, size=(f, 3)), np.zeros(f)
+    pool = np.arange(f)
+    slots = [pool[k::9] for k in range(9)]
+    cur, _ = add_and_swap(wall, pool, points, radii, [int(s[0]) for s in slots], 0, SWAP_PASSES,
+                          slots=slots)
+    cur = np.array(cur)
+    moved, q, left = _moved_off(wall, pool, points, radii, cur, slots, (2, 7))
+    size = np.linalg.norm(np.ptp(points, axis=0))
+    for i in (2, 7):
+        assert np.linalg.norm(points[moved[i]] - points[cur[i]]) > REPAIR_RTOL * size
+        assert cur[i] not in left[i] and set(left[i]) <= set(slots[i])
+    assert all(t in s for t, s in zip(moved, left))
+    assert q == pytest.approx(quality_of_wrenches(wall[moved]), rel=1e-12)
