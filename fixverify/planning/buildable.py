@@ -36,7 +36,9 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
 5. **Built.** In that order, each layout's fixture is built
    (:func:`fixverify.planning.hardware.build_fixture` with the plan's kit, standing on
    its pose's plate only, rests, sides and end as locators and the rest as clamps); the
-   first that builds without interference and loads is the plan. None of them builds:
+   first that builds without interference and loads is the plan. One whose hardware
+   meets the part or another piece is tried again with the contacts the build names
+   moved off (:func:`_moved_off`), in turn by its Q. None of them builds:
    the next BEST_STARTS by start Q, up to MOST_LAYOUTS; then the best by Q, and the
    build's complaint is the plan's warning.
 
