@@ -278,8 +278,9 @@ def _built(build, tri, roles, up) -> tuple[bool, str, tuple]:
 def _moved_off(wall, pool, points, radii, tri: np.ndarray, slots, named):
     """(contacts, Q, slots): the layout ``tri`` with its ``named`` contacts (indices) moved
     off where the kit's hardware met the part or another piece: each of them redrawn from
-    its own candidates farther than REPAIR_RTOL of the part's size from where it stood
-    (those are left out of its candidates from then on), and the layout swapped again;
+    its own candidates farther than REPAIR_RTOL of the pool's extent (the part's size, but
+    for the rims no candidate reaches) from where it stood (those are left out of its
+    candidates from then on), and the layout swapped again;
     None when a candidate list runs out. The layouts are optimised for Q and then built:
     on hat_bracket.step every layout of its best pose met the hardware on some seeds (a
     post and a tower overlapping, a hanger inside the part) and the plan stood on the
