@@ -185,9 +185,9 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     count : int
         Contacts: six locators and ``count - 6`` clamps.
     build : callable
-        ``build(triangles, roles, up) -> (ok, said[, named])``: whether the layout's
-        fixture builds and loads standing on ``up``, what the build said, and (optional)
-        the contacts (indices into ``triangles``) whose hardware its interferences name.
+        ``build(triangles, roles, up) -> (ok, said, named)``: whether the layout's
+        fixture builds and loads standing on ``up``, what the build said, and the
+        contacts (indices into ``triangles``) whose hardware its interferences name.
     reach : callable
         ``reach(triangles, up=None) -> (p,) bool``: the kit's pin fits there (the pool
         keeps those); with ``up``, its support stands clear on that pose's plate too.
@@ -246,7 +246,7 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         repairs = 0
         while done:
             q, up, h1, h2, tri, slots = done.pop(0)
-            ok, said, named = _built(build, tri, roles, up) if q > least else (
+            ok, said, named = build(tri, roles, up) if q > least else (
                 False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture", ())
             tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
                           "end": list(map(float, h2)), "quality": float(q), "builds": bool(ok),
@@ -266,13 +266,6 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         if best.built:
             break
     return replace(best, tried=tuple(tried))
-
-
-def _built(build, tri, roles, up) -> tuple[bool, str, tuple]:
-    """``build``'s (ok, said, the contacts its hardware's interferences name); a build
-    callable may leave the last out."""
-    got = build(tri, roles, up)
-    return got[0], got[1], tuple(got[2]) if len(got) > 2 else ()
 
 
 def _moved_off(wall, pool, points, radii, tri: np.ndarray, slots, named):
