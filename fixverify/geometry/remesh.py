@@ -76,13 +76,53 @@ class Remeshed:
 
 
 def _edge_ids(faces: np.ndarray):
-    """Unique undirected edges and, per face, the id of edges (0-1, 1-2, 2-0)."""
-    e = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)  # (f,3,2)
-    e_sorted = np.sort(e.reshape(-1, 2), axis=1).astype(np.int64)
-    # one int64 key per edge orders as the (low, high) pairs do, and sorts far faster
-    n = int(e_sorted.max()) + 1 if len(e_sorted) else 1
-    keys, inv = np.unique(e_sorted[:, 0] * n + e_sorted[:, 1], return_inverse=True)
-    return np.stack([keys // n, keys % n], axis=1), inv.reshape(-1, 3)
+    """Unique undirected edges (e, 2), each as (low, high) vertex and in that order, and,
+    per face, the id of its edges (0-1, 1-2, 2-0), (f, 3). np.unique's result, in linear
+    time: the half-edges bucketed by their low vertex (a counting sort), each bucket of a
+    few ordered by its high one (_edge_kernel); 6.6 ms against 1.0 ms on 23k triangles."""
+    f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    return _edge_kernel(f, int(f.max()) + 1 if f.size else 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _edge_kernel(faces, vertices):
+    nf = faces.shape[0]
+    m = 3 * nf
+    lo = np.empty(m, np.int64)
+    hi = np.empty(m, np.int64)
+    for i in range(nf):
+        for k in range(3):
+            a, b = faces[i, k], faces[i, (k + 1) % 3]
+            lo[3 * i + k], hi[3 * i + k] = min(a, b), max(a, b)
+    start = np.zeros(vertices + 1, np.int64)
+    for j in range(m):
+        start[lo[j] + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    slot = np.empty(m, np.int64)
+    for j in range(m):
+        slot[fill[lo[j]]] = j
+        fill[lo[j]] += 1
+    inv = np.empty(m, np.int64)
+    edges = np.empty((m, 2), np.int64)
+    count = 0
+    for v in range(vertices):
+        s, e = start[v], start[v + 1]
+        for p in range(s + 1, e):  # insertion sort of the bucket by the high vertex
+            x = slot[p]
+            q = p - 1
+            while q >= s and hi[slot[q]] > hi[x]:
+                slot[q + 1] = slot[q]
+                q -= 1
+            slot[q + 1] = x
+        for p in range(s, e):
+            j = slot[p]
+            if p == s or hi[j] != edges[count - 1, 1]:
+                edges[count, 0], edges[count, 1] = v, hi[j]
+                count += 1
+            inv[j] = count - 1
+    return edges[:count].copy(), inv.reshape(nf, 3)
 
 
 def areas_of(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -230,10 +270,23 @@ def _face_normals(v, f):
 
 def _faces_by_edge(eid: np.ndarray, edges: int) -> tuple[np.ndarray, np.ndarray]:
     """(faces, first): the faces on edge k are ``faces[first[k]:first[k + 1]]``, in face
-    order, for the per-face edge ids ``eid`` (f, 3) of ``_edge_ids``."""
-    flat = eid.ravel()
-    order = np.argsort(flat, kind="stable")
-    return (order // 3).astype(np.int64), np.searchsorted(flat[order], np.arange(edges + 1))
+    order, for the per-face edge ids ``eid`` (f, 3) of ``_edge_ids`` (a counting sort)."""
+    return _faces_by_edge_kernel(np.ascontiguousarray(eid, dtype=np.int64).ravel(), edges)
+
+
+@numba.njit(cache=True, nogil=True)
+def _faces_by_edge_kernel(flat, edges):
+    first = np.zeros(edges + 1, np.int64)
+    for j in range(flat.size):
+        first[flat[j] + 1] += 1
+    for k in range(edges):
+        first[k + 1] += first[k]
+    fill = first[:-1].copy()
+    faces = np.empty(flat.size, np.int64)
+    for j in range(flat.size):
+        faces[fill[flat[j]]] = j // 3
+        fill[flat[j]] += 1
+    return faces, first
 
 
 def _edge_faces(f) -> np.ndarray:

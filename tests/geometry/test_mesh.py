@@ -8,7 +8,7 @@ import trimesh
 
 from fixverify.errors import MeshError, OptionError
 from fixverify.geometry.mesh import dual_graph, load_part, part_from_arrays
-from fixverify.geometry.remesh import bisect_to_area
+from fixverify.geometry.remesh import _edge_ids, _faces_by_edge, bisect_to_area
 from fixverify.shapes import cube
 
 from ..conftest import write_stl
@@ -23,6 +23,22 @@ def test_dual_graph_edges_only():
         for k in range(3):
             s = nb[t, k]
             assert len(set(f[t]) & set(f[s])) == 2
+
+
+@pytest.mark.parametrize("vertices, count", [(4, 6), (500, 3000), (40, 2000), (3, 1), (1, 0)])
+def test_edge_ids_are_numpys_unique_edges(vertices, count):
+    # the linear-time edge table against np.unique and a stable argsort, on meshes with
+    # repeated, non-manifold and degenerate triangles (and none)
+    f = np.random.default_rng(count).integers(0, vertices, size=(count, 3))
+    low_high = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    keys, inv = np.unique(low_high[:, 0] * vertices + low_high[:, 1], return_inverse=True)
+    edges, eid = _edge_ids(f)
+    np.testing.assert_array_equal(edges, np.stack([keys // vertices, keys % vertices], axis=1))
+    np.testing.assert_array_equal(eid, inv.reshape(-1, 3))
+    faces, first = _faces_by_edge(eid, len(edges))
+    order = np.argsort(eid.ravel(), kind="stable")
+    np.testing.assert_array_equal(faces, order // 3)
+    np.testing.assert_array_equal(first, np.searchsorted(eid.ravel()[order], np.arange(len(edges) + 1)))
 
 
 def test_box_is_remeshed_watertight_with_equal_areas():
