@@ -22,12 +22,14 @@ update and the arg-max scan into a single compiled pass.
 
 from __future__ import annotations
 
+import threading
+
 import numba
 import numpy as np
 
 from ..errors import OptionError
 
-__all__ = ["ORDERS", "SurfaceSampler", "random_sequence", "surface_sequence"]
+__all__ = ["ORDERS", "SharedSequence", "SurfaceSampler", "random_sequence", "surface_sequence"]
 
 #: Sampling orders (module doc); the first is the default.
 ORDERS = ("farthest", "literal", "fps")
@@ -319,6 +321,61 @@ class SurfaceSampler:
                 )
         self.produced += k
         return out
+
+
+class SharedSequence:
+    """One surface sequence made once and read by many: each :meth:`reader` is a ``take(k)``
+    from its first triangle, and what one reader made the others read back instead of
+    sampling it again (a plan's pin radii each search the same sequence: in paper mode a
+    sequence of a 19,336-triangle box is 2.6 s). The triangles are those of one
+    :class:`SurfaceSampler`, so a reader gives what a fresh sampler gives; readers may run
+    in threads.
+
+    Examples
+    --------
+    >>> from fixverify.shapes import cube
+    >>> from fixverify.geometry.mesh import part_from_arrays
+    >>> part = part_from_arrays(*cube(10), remesh="never")
+    >>> shared = SharedSequence(part.neighbors, seed=0)
+    >>> a, b = shared.reader(), shared.reader()
+    >>> first = a(30)
+    >>> bool((b(10).tolist() + b(20).tolist()) == first.tolist())
+    True
+    >>> bool(first.tolist() == SurfaceSampler(part.neighbors, 0).take(30).tolist())
+    True
+    """
+
+    def __init__(self, neighbors, seed: int = 0, order: str = "farthest"):
+        self._sampler = SurfaceSampler(neighbors, seed, order)
+        self._made = np.empty(64, np.int64)  # grows by doubling; the first _sampler.produced
+        self._lock = threading.Lock()
+
+    def _upto(self, end: int) -> np.ndarray:
+        """The first ``end`` triangles (at most the mesh's), sampling what is not made yet."""
+        with self._lock:
+            have = self._sampler.produced
+            if end > have:
+                if end > len(self._made):
+                    grown = np.empty(max(end, 2 * len(self._made)), np.int64)
+                    grown[:have] = self._made[:have]
+                    self._made = grown
+                self._made[have:end] = self._sampler.take(end - have)
+            return self._made
+
+    def reader(self):
+        """``take(k)``: the next ``min(k, remaining)`` triangles of the sequence, from the
+        first, (k,) int64 (a fresh array)."""
+        pos = 0
+        size = self._sampler.size
+
+        def take(k: int) -> np.ndarray:
+            nonlocal pos
+            end = min(pos + max(0, int(k)), size)
+            out = self._upto(end)[pos:end].copy()
+            pos = end
+            return out
+
+        return take
 
 
 def surface_sequence(mesh, count: int | None = None, seed: int = 0,

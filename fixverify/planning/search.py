@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import OptionError
 from ..geometry.mesh import Part, load_part, smooth_components
-from ..geometry.sampling import SurfaceSampler
+from ..geometry.sampling import SharedSequence
 from ..geometry.wrench import (
     _gram_rows,
     _interior_quality,
@@ -495,6 +495,8 @@ class SearchProblem:
     progress: Callable[[int, int], None] | None = None
     catalogue: Catalogue | None = None
     _approach: ApproachTest | None = field(default=None, repr=False)
+    #: The surface sequence every search of the plan reads (made once, :meth:`sampler`).
+    _sequence: SharedSequence | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, part: Part, options: PlanOptions, t0: float, progress=None) -> SearchProblem:
@@ -541,7 +543,10 @@ class SearchProblem:
         or a seeded random order)."""
         s = self.options.search
         if s.sequence == "surface":
-            return SurfaceSampler(self.part.neighbors, s.seed, s.sampling).take
+            if self._sequence is None:  # a cache, not state: set once on the frozen problem
+                object.__setattr__(self, "_sequence", SharedSequence(
+                    self.part.neighbors, s.seed, s.sampling))
+            return self._sequence.reader()
         order = np.random.default_rng(s.seed).permutation(self.part.triangle_count)
         order = order.astype(np.int64)
         pos = [0]

@@ -9,6 +9,7 @@ from fixverify.errors import OptionError
 from fixverify.geometry.mesh import part_from_arrays
 from fixverify.geometry.sampling import (
     ORDERS,
+    SharedSequence,
     SurfaceSampler,
     _below,
     random_sequence,
@@ -166,6 +167,33 @@ def test_sequence_is_a_permutation_and_lazy_equals_whole(small_cube, order):
     s = SurfaceSampler(small_cube.neighbors, seed=2, order=order)
     parts = [s.take(1), s.take(6), s.take(500), s.take(10**6), s.take(5)]
     np.testing.assert_array_equal(np.concatenate(parts), whole)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_readers_of_a_shared_sequence_each_read_the_whole_sequence(small_cube, order):
+    # readers interleaved, in other chunks, one from threads: each gets what a fresh
+    # sampler gives, from the first triangle to the last, and nothing after it
+    from concurrent.futures import ThreadPoolExecutor
+
+    whole = surface_sequence(small_cube, seed=2, order=order)
+    shared = SharedSequence(small_cube.neighbors, seed=2, order=order)
+    a, b = shared.reader(), shared.reader()
+    got_a, got_b = [a(7)], [b(1), b(300)]
+    got_a.append(a(10**6))
+    got_b.append(b(10**6))
+    assert len(a(5)) == 0
+    np.testing.assert_array_equal(np.concatenate(got_a), whole)
+    np.testing.assert_array_equal(np.concatenate(got_b), whole)
+
+    fresh = SharedSequence(small_cube.neighbors, seed=2, order=order)
+
+    def read_fresh(chunk):
+        take = fresh.reader()
+        return np.concatenate([take(chunk) for _ in range(len(whole) // chunk + 1)])
+
+    with ThreadPoolExecutor(4) as pool:
+        for seq in pool.map(read_fresh, (1, 13, 64, 999)):
+            np.testing.assert_array_equal(seq, whole)
 
 
 @pytest.mark.parametrize("order", ORDERS)
