@@ -311,6 +311,12 @@ def _layout_text(pins: dict, scale: float, unit: str) -> str:
         from .planning.layout import STOPS
 
         parts.append(f"rests c1-c3, clamp c4, profile stops c5-c{4 + STOPS}")
+    instead = pins.get("instead_of")
+    if instead:
+        from .planning.hardware import axis_name as axis
+
+        parts.append(f"in place of the {instead['layout']} (Q {instead['quality']:.4g}, base "
+                     f"plate up {axis(instead['up'])}): {instead['why']}")
     return f"{pins['layout']}: " + ", ".join(parts)
 
 

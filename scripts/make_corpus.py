@@ -64,8 +64,12 @@ Parts (mm unless named):
   sealed_tube    a weldment: a 200 x 50 x 30 rectangular tube, wall 2.5, capped at both ends
                  (one closed inner void), with a 40 x 30 x 8 lug on one side and a 10 mm
                  hole through the lug
+  cast_housing   a cast housing: a 100 x 70 x 10 flange drafted 2 deg, a 60 x 46 x 35 body
+                 drafted 3 deg, its top edges filleted r 3, a blind 22 mm bore 25 deep, four
+                 9 mm bolt holes; only the base (machined) and the tops are square to an
+                 axis: a part lowered onto its base passes no side locator on a drafted wall
 
-Written with build123d 0.13 (the third and fourth waves; the first two with the version
+Written with build123d 0.13 (the third, fourth and fifth waves; the first two with the version
 named in the commit that added them): `--only NAME...` writes just those, the others stay as committed.
 """
 
@@ -375,6 +379,20 @@ def parts():
                 Rectangle(2 * GEAR_KEY_DEPTH, GEAR_KEY_WIDTH, mode=Mode.SUBTRACT)
         extrude(amount=GEAR_THICKNESS)
     out["spur_gear"] = p.part
+
+    with BuildPart() as p:  # a drafted casting: draft on every wall, a machined base
+        with BuildSketch():
+            RectangleRounded(100, 70, 8)
+        extrude(amount=10, taper=2)
+        with BuildSketch(Plane.XY.offset(10)):
+            RectangleRounded(60, 46, 6)
+        extrude(amount=35, taper=3)
+        fillet(p.faces().sort_by(Axis.Z)[-1].edges(), radius=3)
+        with Locations(Plane.XY.offset(45)):
+            Hole(radius=11, depth=25)
+        with Locations(*[(x, y, 10) for x in (-40, 40) for y in (-25, 25)]):
+            Hole(radius=4.5, depth=10)
+    out["cast_housing"] = p.part
     return out
 
 

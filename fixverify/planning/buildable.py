@@ -28,7 +28,7 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
    by 1-swap passes (each contact for the best of its own pool, at most SWAP_PASSES), and
    the best KICKED_LAYOUTS of them by kicks (:func:`_kicked`).
 4. **Poses ranked.** A pose's *rest face* is the part's largest plane facing its plate
-   (:func:`_rest_area`). Poses are taken largest rest face first, as the 3-2-1 rule puts
+   (:func:`rest_area`). Poses are taken largest rest face first, as the 3-2-1 rule puts
    the primary datum on the largest face: there the part sits steadiest and its rests
    stand farthest apart, where Q alone stood a pillow block on its end and a hat section on
    its 2 mm extrusion end, on towers 100 mm tall. Rest faces within REST_AREA_RTOL of the
@@ -64,7 +64,7 @@ from ..tolerances import EQUAL_Q_RTOL
 from .layout import REST_DEG, SWAP_PASSES, add_and_swap, widest_three
 from .pins import drawn, spaced, spread
 
-__all__ = ["BEST_STARTS", "BaseLayout", "plan_base_layout"]
+__all__ = ["BEST_STARTS", "BaseLayout", "larger_rest", "plan_base_layout", "rest_area"]
 
 #: Layouts (pose and corner) improved by swaps and built at a time: those of the highest
 #: start Q first; at most MOST_LAYOUTS of them, until one builds. Four left a corner that
@@ -91,7 +91,7 @@ CLAMP_POOL = 60
 #: Contactable triangles drawn for the pool (with the plan's seed), besides PER_FACE_WAY
 #: for each way (the hole layout draws more, layout.POOL: its Q hangs on the rests' reach).
 POOL = 250
-#: A rest face (:func:`_rest_area`): triangles whose inward normal is within PLANE_DEG of
+#: A rest face (:func:`rest_area`): triangles whose inward normal is within PLANE_DEG of
 #: the plate's up, at heights within PLANE_RTOL of the part's size of each other (one
 #: plane: a flat face, or coplanar ones such as a hat section's two flanges).
 PLANE_DEG = 1.0
@@ -319,7 +319,7 @@ def _kicked(wall, pool, points, radii, cur: np.ndarray, q: float, slots, seed):
     return np.array(best, dtype=np.int64), float(q)
 
 
-def _rest_area(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up) -> float:
+def rest_area(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up) -> float:
     """The area of the part's largest plane facing the plate of ``up``: of the triangles
     whose inward normal is within PLANE_DEG of ``up``, those at one height (runs of heights
     no more than PLANE_RTOL of the part's size apart)."""
@@ -333,14 +333,21 @@ def _rest_area(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up
     return float(np.add.reduceat(areas[facing][order], starts).max())
 
 
+def larger_rest(centroids: np.ndarray, normals: np.ndarray, areas: np.ndarray, up, than) -> bool:
+    """Does the plate of ``up`` take a larger rest face (:func:`rest_area`) than that of
+    ``than``, by more than REST_AREA_RTOL? (A 3-2-1 ranks its poses so, step 4.)"""
+    return rest_area(centroids, normals, areas, up) > (
+        1.0 + REST_AREA_RTOL) * rest_area(centroids, normals, areas, than)
+
+
 def _pose_tiers(centroids, normals, areas, ups) -> dict:
-    """{up: tier}: the poses ``ups`` ranked by their rest faces (:func:`_rest_area`),
+    """{up: tier}: the poses ``ups`` ranked by their rest faces (:func:`rest_area`),
     largest first; a pose within REST_AREA_RTOL of its tier's largest joins that tier.
     Every pose is tier 0 without ``areas``."""
     keys = list(dict.fromkeys(tuple(u) for u in ups))
     if areas is None:
         return {k: 0 for k in keys}
-    rest = {k: _rest_area(centroids, normals, areas, k) for k in keys}
+    rest = {k: rest_area(centroids, normals, areas, k) for k in keys}
     tiers, top, t = {}, None, -1
     for k in sorted(keys, key=lambda k: -rest[k]):  # stable: ties keep the corner order
         if top is None or rest[k] < (1.0 - REST_AREA_RTOL) * top:

@@ -1665,6 +1665,32 @@ def _built_hole_plan(problem: SearchProblem, found: _PinSearch, ratio: float, co
     return p if _builds(p, part, problem.kit(), check)[0] else None
 
 
+def _hole_plan_instead(problem: SearchProblem, found: _PinSearch, ratio: float, coacd,
+                       t0: float, check, base) -> Plan | None:
+    """The face-and-holes layout in place of the 3-2-1 ``base`` when the 3-2-1 does not
+    build, or does not stand on the part's largest rest face and the hole layout builds
+    standing on a larger one (a casting: its drafted walls take no side locator a part
+    lowered onto its machined base could pass, so its 3-2-1 stood on its side, at a third of
+    the Q of the plate and two bolt holes); None where the 3-2-1 stays. The plan records
+    the 3-2-1 it was made instead of (``pins["instead_of"]``)."""
+    from .buildable import larger_rest, rest_area
+
+    part = problem.part
+    rest = (problem.frame[0], problem.frame[1], part.areas)
+    largest = max(part.datum_directions, key=lambda d: rest_area(*rest, d))
+    if base.built and not larger_rest(*rest, largest, base.up):
+        return None
+    held = _built_hole_plan(problem, found, ratio, coacd, t0, check)
+    if held is None or (base.built and not larger_rest(*rest, held.normals[0], base.up)):
+        return None
+    why = ("no 3-2-1 layout tried builds" if not base.built else
+           "the 3-2-1 does not stand on the part's largest rest face, the hole layout does")
+    held.pins["instead_of"] = {"layout": "3-2-1 from the base", "quality": float(base.quality),
+                               "up": list(map(float, base.up)), "builds": bool(base.built),
+                               "why": why}
+    return held
+
+
 def _builds(p: Plan, part, kit, check=None) -> tuple[bool, str, tuple[int, ...]]:
     """(whether the plan's fixture builds from ``kit`` and loads, and ``check``
     does not object to it; what the build or the check said; the contacts whose hardware
@@ -1744,6 +1770,9 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
                       "builds; the plan is the one Q likes. Design the fixture of your own",
                       stacklevel=3)
         return None
+    held = _hole_plan_instead(problem, found, ratio, coacd, t0, check, base)
+    if held is not None:
+        return held
     if not base.built:
         warnings.warn(f"{where}: no 3-2-1 layout tried builds from a base plate ({base.build_said}); "
                       "the plan is the best by Q: see fixverify build's report", stacklevel=3)

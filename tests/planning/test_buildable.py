@@ -139,11 +139,11 @@ def _frame_of(mesh):
 def test_a_pose_rest_face_is_the_largest_plane_facing_its_plate():
     import trimesh
 
-    from fixverify.planning.buildable import _pose_tiers, _rest_area
+    from fixverify.planning.buildable import _pose_tiers, rest_area
 
     c, n, a = _frame_of(trimesh.creation.box(bounds=[[0, 0, 0], [60, 40, 20]]))
-    assert _rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)  # on its underside
-    assert _rest_area(c, n, a, (1, 0, 0)) == pytest.approx(800)  # on its 40 x 20 end
+    assert rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)  # on its underside
+    assert rest_area(c, n, a, (1, 0, 0)) == pytest.approx(800)  # on its 40 x 20 end
     ups = [s * np.eye(3)[k] for k in range(3) for s in (1, -1)]
     tiers = _pose_tiers(c, n, a, ups)
     assert tiers == {(0, 0, 1): 0, (0, 0, -1): 0, (0, 1, 0): 1, (0, -1, 0): 1, (1, 0, 0): 2,
@@ -153,8 +153,8 @@ def test_a_pose_rest_face_is_the_largest_plane_facing_its_plate():
     two = [_frame_of(trimesh.creation.box(bounds=b)) for b in
            ([[0, 0, 0], [30, 40, 10]], [[30, 0, 0], [60, 40, 20]])]
     c, n, a = (np.concatenate(x) for x in zip(*two))
-    assert _rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)
-    assert _rest_area(c, n, a, (0, 0, -1)) == pytest.approx(1200)
+    assert rest_area(c, n, a, (0, 0, 1)) == pytest.approx(2400)
+    assert rest_area(c, n, a, (0, 0, -1)) == pytest.approx(1200)
     # a cube's six faces tie; without areas every pose ties
     c, n, a = _frame_of(trimesh.creation.box(extents=[20, 20, 20]))
     assert set(_pose_tiers(c, n, a, ups).values()) == {0}
@@ -198,6 +198,29 @@ def test_a_cam_with_no_pose_for_a_3_2_1_is_built_on_its_bore():
     b = build_fixture(fixture_from_plan(p, part))
     axis = np.asarray(p.pins["hole_pins"][0]["direction"])
     assert b.ok and abs(np.asarray(b.loading) @ axis) == pytest.approx(1.0)  # off along the bore
+
+
+@pytest.mark.slow
+def test_a_drafted_casting_stands_on_its_machined_base_on_two_bolt_holes():
+    # every wall drafted 2-3 deg, narrower at the top: lowered onto its base, the part would
+    # run into any side locator on a wall, so no 3-2-1 stands on the base (the largest rest
+    # face) and the best stood on its side. The base and two bolt holes build, and take
+    # that 3-2-1's place; the plan says what it replaced and why
+    from fixverify.planning.buildable import REST_AREA_RTOL, rest_area
+
+    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
+                                            "cast_housing.step"))
+    p = fixverify.plan(part, buildable_from="base")
+    assert p.pins["layout"] == "face and two holes" and p.form_closure
+    np.testing.assert_allclose(p.normals[:3], [[0, 0, 1]] * 3, atol=1e-9)  # rests: on the base
+    assert [h["hole_radius"] for h in p.pins["hole_pins"]] == pytest.approx([0.0045] * 2)
+    instead = p.pins["instead_of"]
+    assert instead["layout"] == "3-2-1 from the base" and instead["builds"]
+    assert "largest rest face" in instead["why"] and p.quality > instead["quality"] > 0
+    c, n, a = part.centroids, part.normals, part.areas
+    assert rest_area(c, n, a, instead["up"]) < (1 - REST_AREA_RTOL) * rest_area(c, n, a, (0, 0, 1))
+    b = build_fixture(fixture_from_plan(p, part))
+    assert b.ok and np.asarray(b.up) @ [0, 0, 1] == pytest.approx(1.0)
 
 
 @pytest.mark.slow
