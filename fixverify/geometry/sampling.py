@@ -326,8 +326,8 @@ class SurfaceSampler:
 class SharedSequence:
     """One surface sequence made once and read by many: each :meth:`reader` is a ``take(k)``
     from its first triangle, and what one reader made the others read back instead of
-    sampling it again (a plan's pin radii each search the same sequence: in paper mode a
-    sequence of a 19,336-triangle box is 2.6 s). The triangles are those of one
+    sampling it again (each pin radius a plan tries searches the same sequence, and in paper
+    mode each visit of it is a search over the whole mesh). The triangles are those of one
     :class:`SurfaceSampler`, so a reader gives what a fresh sampler gives; readers may run
     in threads.
 

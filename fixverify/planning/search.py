@@ -1681,10 +1681,17 @@ def _hole_plan_instead(problem: SearchProblem, found: _PinSearch, ratio: float, 
     if base.built and not larger_rest(*rest, largest, base.up):
         return None
     held = _built_hole_plan(problem, found, ratio, coacd, t0, check)
-    if held is None or (base.built and not larger_rest(*rest, held.normals[0], base.up)):
+    if held is None:
         return None
-    why = ("no 3-2-1 layout tried builds" if not base.built else
-           "the 3-2-1 does not stand on the part's largest rest face, the hole layout does")
+    up = held.pins["hole_pins"][0]["direction"]  # its plate is square to the pins' way in
+    if base.built and not larger_rest(*rest, up, base.up):
+        return None
+    if base.built:
+        why = "the 3-2-1 does not stand on the part's largest rest face, the hole layout does"
+    else:
+        why = f"no 3-2-1 layout tried builds ({base.build_said})"
+        warnings.warn(f"{part.source.get('path')}: {why}; the plan is the {held.pins['layout']} "
+                      "layout, which builds", stacklevel=4)
     held.pins["instead_of"] = {"layout": "3-2-1 from the base", "quality": float(base.quality),
                                "up": list(map(float, base.up)), "builds": bool(base.built),
                                "why": why}
@@ -1767,7 +1774,8 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
                           f"{held.pins['layout']} layout, which builds", stacklevel=3)
             return held
         warnings.warn(f"{where}: buildable_from='base' {missing}, and no layout on its holes "
-                      "builds; the plan is the one Q likes. Design the fixture of your own",
+                      "builds; the plan is the one Q likes, whose hardware fixverify build "
+                      "lays out and checks (where it does not build, design a fixture of your own)",
                       stacklevel=3)
         return None
     held = _hole_plan_instead(problem, found, ratio, coacd, t0, check, base)
