@@ -68,6 +68,8 @@ Parts (mm unless named):
                  drafted 3 deg, its top edges filleted r 3, a blind 22 mm bore 25 deep, four
                  9 mm bolt holes; only the base (machined) and the tops are square to an
                  axis: a part lowered onto its base passes no side locator on a drafted wall
+  gusset_bracket an angle bracket 80 x 60 x 68, legs 8 thick, two 6 mm triangular gussets,
+                 two 9 mm bolt holes in the base and a 12 mm hole in the upright
 
 Written with build123d 0.13 (the third, fourth and fifth waves; the first two with the version
 named in the commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -89,6 +91,7 @@ STL_TOLERANCE, STL_ANGLE = 0.05, 0.5
 
 def parts():
     from build123d import (
+        Align,
         Axis,
         Box,
         BuildLine,
@@ -105,6 +108,7 @@ def parts():
         PolarLocations,
         Polygon,
         Polyline,
+        Pos,
         Rectangle,
         RectangleRounded,
         SlotCenterToCenter,
@@ -314,7 +318,6 @@ def parts():
     # a link plate modelled on a tilted work plane (as a part drawn in its assembly position
     # exports): a 120 x 40 x 10 stadium, two counterbored holes, a slot with two side
     # windows, and a 3 mm deep rounded groove around them (prismatic along a skew axis)
-    from build123d import Pos
 
     tilted = Plane.XY.rotated(LINK_TILT)
     with BuildPart() as p:
@@ -393,6 +396,19 @@ def parts():
         with Locations(*[(x, y, 10) for x in (-40, 40) for y in (-25, 25)]):
             Hole(radius=4.5, depth=10)
     out["cast_housing"] = p.part
+
+    with BuildPart() as p:  # an angle bracket with two gussets, bolt holes in both legs
+        Box(80, 60, 8, align=(Align.CENTER, Align.MIN, Align.MIN))
+        Box(80, 8, 60, align=(Align.CENTER, Align.MIN, Align.MIN))
+        for x in (-30, 30):
+            with BuildSketch(Plane.YZ.offset(x - 3)):
+                Polygon((8, 8), (50, 8), (8, 50), align=None)
+            extrude(amount=6)
+        with Locations(*[(x, 40, 8) for x in (-20, 20)]):
+            Hole(radius=4.5, depth=8)
+        with Locations(Plane.XZ.offset(-8) * Pos(0, 40)):
+            Hole(radius=6, depth=8)
+    out["gusset_bracket"] = p.part
     return out
 
 

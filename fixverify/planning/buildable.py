@@ -24,6 +24,11 @@ out. ``plan(..., buildable_from="base")`` plans that fixture:
 2. **A start** (:func:`_start`): three rests spread widest across ``up``, the two sides
    farthest apart across ``h1``, the end nearest the middle of its face; then the clamps
    added one at a time where they raise Q most (:func:`fixverify.planning.layout.add_and_swap`).
+   Each pose and corner takes the fewest clamps that close it, from the plan's count up
+   to MOST_CONTACTS (a box needs three, one into each side of the corner; a pose whose
+   faces give a clamp a slope may close with fewer). When the first corner to close
+   stopped them all at its count, a gusset bracket's base corners, which need three,
+   came first unclosed and filled the layouts built: no 3-2-1 was found.
 3. **Swaps and kicks.** The first BEST_STARTS layouts in the order of step 4 are improved
    by 1-swap passes (each contact for the best of its own pool, at most SWAP_PASSES), and
    the best KICKED_LAYOUTS of them by kicks (:func:`_kicked`).
@@ -214,20 +219,24 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
             stands[key] = reach(pool, up)
         return stands[key]
 
+    # each corner with the fewest clamps that close it (a box needs three, one into each
+    # side of the corner; a pose whose faces give a clamp more room may close with fewer)
+    of_corner: dict = {}
     for k in range(count, max(count, MOST_CONTACTS) + 1):
-        starts = _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS, stands_on,
-                         axes)
-        if any(s.quality > least for s in starts):
-            break  # (a box needs three clamps, one into each side of the corner)
+        open_ = None if not of_corner else {c for c, s in of_corner.items() if not s.quality > least}
+        if open_ is not None and not open_:
+            break
+        for s in _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS,
+                         stands_on, axes, open_):
+            of_corner[_corner_key(s)] = s
+    starts = [of_corner[c] for c in map(_corner_key, _corners(axes)) if c in of_corner]
     if not starts:
         return None
-    clamps = len(starts[0].contacts) - RESTS - SIDES - ENDS
     tier = _pose_tiers(centroids, normals, areas, [s.up for s in starts])
     # largest rest face first; then the highest start Q (compared after rounding to
     # EQUAL_Q_RTOL), ties in corner order
     starts.sort(key=lambda s: (tier[tuple(s.up)], -round(s.quality / EQUAL_Q_RTOL)
                                if s.quality > 0 else math.inf))
-    roles = ("locator",) * (RESTS + SIDES + ENDS) + ("clamp",) * clamps
     tried, best = [], None
     for at in range(0, min(len(starts), MOST_LAYOUTS), BEST_STARTS):
         done = []
@@ -246,6 +255,7 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         repairs = 0
         while done:
             q, up, h1, h2, tri, slots = done.pop(0)
+            roles = ("locator",) * (RESTS + SIDES + ENDS) + ("clamp",) * (len(tri) - RESTS - SIDES - ENDS)
             ok, said, named = build(tri, roles, up) if q > least else (
                 False, "no form closure" if not q > 0 else f"Q {q:.3g} is rounding, not a fixture", ())
             tried.append({"up": list(map(float, up)), "side": list(map(float, h1)),
@@ -382,16 +392,24 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
     return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
 
 
+def _corner_key(corner) -> tuple:
+    """A pose and corner (up, side, end: a :class:`_Start` or :func:`_corners`'s triple) as
+    a dict key."""
+    return tuple(tuple(float(x) for x in d) for d in corner[:3])
+
+
 def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on,
-            axes: np.ndarray) -> list[_Start]:
+            axes: np.ndarray, only=None) -> list[_Start]:
     """For every pose and corner along the datum ``axes`` with the faces for a 3-2-1
-    (:func:`_corners`), in their order: its start and the clamps added (module doc). A
-    locator goes only where its support stands clear of the part on the pose's plate
-    (``stands_on(up)``: a mask of the pool)."""
+    (:func:`_corners`), in their order (``only``: those of these keys, :func:`_corner_key`):
+    its start and the clamps added (module doc). A locator goes only where its support
+    stands clear of the part on the pose's plate (``stands_on(up)``: a mask of the pool)."""
     cos_rest = math.cos(math.radians(REST_DEG))
     n = normals[pool]
     starts = []
     for up, h1, h2 in _corners(axes):
+        if only is not None and _corner_key((up, h1, h2)) not in only:
+            continue
         along = [n @ up, n @ h1, n @ h2]
         off = (along[0] >= -1e-9) & stands_on(up)  # off its way out, supported
         rest, side, end = (pool[(a >= cos_rest) & off] for a in along)

@@ -205,7 +205,8 @@ def test_a_drafted_casting_stands_on_its_machined_base_on_two_bolt_holes():
     # every wall drafted 2-3 deg, narrower at the top: lowered onto its base, the part would
     # run into any side locator on a wall, so no 3-2-1 stands on the base (the largest rest
     # face) and the best stood on its side. The base and two bolt holes build, and take
-    # that 3-2-1's place; the plan says what it replaced and why
+    # that 3-2-1's place (at a lower Q, as a 3-2-1 on a smaller rest face gives way to one
+    # on a larger face); the plan says what it replaced and why
     from fixverify.planning.buildable import REST_AREA_RTOL, rest_area
 
     part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
@@ -216,11 +217,26 @@ def test_a_drafted_casting_stands_on_its_machined_base_on_two_bolt_holes():
     assert [h["hole_radius"] for h in p.pins["hole_pins"]] == pytest.approx([0.0045] * 2)
     instead = p.pins["instead_of"]
     assert instead["layout"] == "3-2-1 from the base" and instead["builds"]
-    assert "largest rest face" in instead["why"] and p.quality > instead["quality"] > 0
+    assert "largest rest face" in instead["why"] and instead["quality"] > 0
     c, n, a = part.centroids, part.normals, part.areas
     assert rest_area(c, n, a, instead["up"]) < (1 - REST_AREA_RTOL) * rest_area(c, n, a, (0, 0, 1))
     b = build_fixture(fixture_from_plan(p, part))
     assert b.ok and np.asarray(b.up) @ [0, 0, 1] == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+def test_each_corner_takes_the_clamps_it_needs_a_gusset_bracket_stands_on_its_base():
+    # the gussets' slopes let some corners close with two clamps, while the base's corners
+    # (a box: a clamp into each side) need three; when one corner's closing stopped every
+    # corner at two clamps, the base's 16 corners came first and none closed, and the plan
+    # fell back to the base and two bolt holes (Q 0.115) with "found no 3-2-1 that holds"
+    part = fixverify.load_part(os.path.join(os.path.dirname(__file__), "..", "data", "corpus",
+                                            "gusset_bracket.step"))
+    p = fixverify.plan(part, buildable_from="base")
+    pins = p.pins
+    assert pins["layout"] == "3-2-1 from the base" and pins["builds"] and pins["up"] == [0, 0, 1]
+    assert pins["roles"] == ["locator"] * 6 + ["clamp"] * 3 and p.quality > 0.15
+    assert all(t["quality"] > 0 for t in pins["layouts_tried"])  # no layout tried was open
 
 
 @pytest.mark.slow
