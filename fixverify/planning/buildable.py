@@ -223,11 +223,11 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     # side of the corner; a pose whose faces give a clamp more room may close with fewer)
     of_corner: dict = {}
     for k in range(count, max(count, MOST_CONTACTS) + 1):
-        open_ = None if not of_corner else {c for c, s in of_corner.items() if not s.quality > least}
-        if open_ is not None and not open_:
+        unclosed = None if not of_corner else {c for c, s in of_corner.items() if not s.quality > least}
+        if unclosed is not None and not unclosed:
             break
         for s in _starts(pool, centroids, normals, wall, radii, k - RESTS - SIDES - ENDS,
-                         stands_on, axes, open_):
+                         stands_on, axes, unclosed):
             of_corner[_corner_key(s)] = s
     starts = [of_corner[c] for c in map(_corner_key, _corners(axes)) if c in of_corner]
     if not starts:
