@@ -174,7 +174,8 @@ def _start(slots, points: np.ndarray, radii: np.ndarray, up, h1) -> list[int] | 
 def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
                      radii: np.ndarray, seed: int, count: int, build, reach,
                      areas: np.ndarray | None = None,
-                     axes: np.ndarray | None = None, least: float = 0.0) -> BaseLayout | None:
+                     axes: np.ndarray | None = None, least: float = 0.0,
+                     clamps_on: np.ndarray | None = None) -> BaseLayout | None:
     """The best 3-2-1 layout that builds (module doc), else the best by Q; None when no
     pose has the faces for one.
 
@@ -206,11 +207,20 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
         A layout closes when its Q is above this (the plan's floor: below it a 3-2-1's Q
         is rounding, such as a side or end locator on a facet of a round end, not a
         fixture); one that does not is not built.
+    clamps_on : (f,) bool, optional
+        Triangles a clamp may touch, where they are more than ``allowed`` (the locators'
+        datum planes): a clamp locates nothing, and its flat tip rests on a convex curve
+        as well as on a plane. POOL of them, drawn with ``seed``, widen each clamp's
+        candidates in a last swap of every layout (:func:`_clamps_widened`).
     """
     centroids, normals = frame[0], frame[1]
     axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
     pool = _pool(centroids, normals, allowed, seed, axes)
     pool = pool[reach(pool)]
+    extra = np.zeros(0, np.int64)  # clamp candidates off the datum planes
+    if clamps_on is not None and np.any(clamps_on & ~allowed):
+        extra = drawn(clamps_on & ~allowed, POOL, [seed, 654])
+        extra = extra[reach(extra)]
     stands: dict = {}
 
     def stands_on(up) -> np.ndarray:  # (p,) bool: the pool's supports clear on up's plate
@@ -251,6 +261,12 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
             if q > least:
                 tri, q = _kicked(wall, pool, centroids, radii, tri, q, slots, [seed, 8191, at + i])
             done[i] = (q, up, h1, h2, tri, slots)
+        if len(extra):
+            for i, (q, up, h1, h2, tri, slots) in enumerate(done):
+                if q > least:
+                    tri, q = _clamps_widened(wall, extra, normals, centroids, radii, tri, q, slots,
+                                             (up, h1, h2))
+                done[i] = (q, up, h1, h2, tri, slots)
         done.sort(key=lambda d: -d[0])
         repairs = 0
         while done:
@@ -392,6 +408,34 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
     return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
 
 
+def _clamp_slots(pool, normals, corner, clamps: int) -> list:
+    """Each clamp's candidates of the ``pool`` for the ``corner`` (up, h1, h2): one against
+    each of its three ways where there are three clamps, with two one against ``up`` and
+    one across it, the rest against any of them."""
+    along = [normals[pool] @ d for d in corner]
+    back = [pool[a < -1e-6] for a in along]  # against up, h1, h2
+    against = pool[(along[0] < -1e-6) | (along[1] < -1e-6) | (along[2] < -1e-6)]
+    ways = back if clamps >= 3 else [back[0], np.union1d(back[1], back[2])] if clamps == 2 else []
+    return ways + [against] * (clamps - len(ways))
+
+
+def _clamps_widened(wall, extra, normals, points, radii, tri: np.ndarray, q: float, slots,
+                    corner):
+    """(contacts, Q): the layout ``tri`` (Q ``q``) swapped once more, each clamp's
+    candidates widened by those of ``extra`` that push its way (:func:`_clamp_slots`),
+    kept when Q rises. On bearing_block_colour.step the STL's layout moved onto the STEP
+    had Q 0.173 where the STEP's own, whose clamps stood on planes only, had 0.126: the
+    STL's clamp stood on the boss. (A pool of the wider candidates from the start raised
+    7 corpus plans and lowered 12.)"""
+    locators = RESTS + SIDES + ENDS
+    more = _clamp_slots(extra, normals, corner, len(tri) - locators)
+    wide = list(slots[:locators]) + [np.union1d(a, b) for a, b in zip(slots[locators:], more)]
+    got, q2 = add_and_swap(wall, extra, points, radii, tri, 0, SWAP_PASSES, slots=wide)
+    if got is not None and q2 > q + EQUAL_Q_RTOL * abs(q):
+        return np.array(got, dtype=np.int64), float(q2)
+    return tri, q
+
+
 def _corner_key(corner) -> tuple:
     """A pose and corner (up, side, end: a :class:`_Start` or :func:`_corners`'s triple) as
     a dict key."""
@@ -413,11 +457,8 @@ def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on,
         along = [n @ up, n @ h1, n @ h2]
         off = (along[0] >= -1e-9) & stands_on(up)  # off its way out, supported
         rest, side, end = (pool[(a >= cos_rest) & off] for a in along)
-        back = [pool[a < -1e-6] for a in along]  # against up, h1, h2
-        against = pool[(along[0] < -1e-6) | (along[1] < -1e-6) | (along[2] < -1e-6)]
-        # one clamp against each of the corner's ways where there are three, the rest anywhere
-        ways = back if clamps >= 3 else [back[0], np.union1d(back[1], back[2])] if clamps == 2 else []
-        slots = [rest] * RESTS + [side] * SIDES + [end] * ENDS + ways + [against] * (clamps - len(ways))
+        slots = [rest] * RESTS + [side] * SIDES + [end] * ENDS + _clamp_slots(
+            pool, normals, (up, h1, h2), clamps)
         if any(not len(x) for x in slots):
             continue
         six = _start(slots, centroids, radii, up, h1)

@@ -1762,7 +1762,7 @@ def _base_plan(problem: SearchProblem, found: _PinSearch, ratio: float, coacd, t
     least = PIN_Q_FLOOR * pins_q  # below it a 3-2-1's Q is rounding (a facet of a round end)
     base = plan_base_layout(problem.frame, problem.wall, datum, found.radii,
                             opts.search.seed, opts.contacts.count, build, reach, part.areas,
-                            part.datum_axes, least)
+                            part.datum_axes, least, clamps_on=found.contactable.mask)
     if base is None or not base.quality > least:  # a layout on its holes, else the plan Q likes
         missing = ("found no pose with faces for a 3-2-1 (three rests, two side and one end "
                    "locator along the part's datum axes)" if base is None else

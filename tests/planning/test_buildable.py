@@ -171,6 +171,11 @@ def test_a_pillow_block_stands_on_its_base_not_its_end():
                                             "bearing_block_colour.step"))
     p = fixverify.plan(part, buildable_from="base")
     assert p.pins["up"] == [0.0, 0.0, 1.0] and p.pins["builds"]
+    # its locators on planes, a clamp on the boss's cylinder: a clamp locates nothing, and
+    # with clamps on planes only the 3-2-1 had Q 0.126 where the STL's, moved onto the
+    # STEP, has 0.173 (its clamp on the boss's facets)
+    kinds = [part.surface_of(c.triangle)[1] for c in p.contacts]
+    assert kinds[:6] == ["plane"] * 6 and "cylinder" in kinds[6:] and p.quality > 0.16
 
 
 @pytest.mark.slow
