@@ -16,8 +16,9 @@ from fixverify.planning.files import part_for_plan, write_plan
 from fixverify.planning.fixture import fixture_from_plan
 from fixverify.planning.hardware import build_fixture
 
-#: one worker runs this module, so that its module fixture (the block's buildable plan) is made once
-pytestmark = pytest.mark.xdist_group(__name__)
+#: one worker runs the tests of the block's buildable plan (the module fixture), so that it
+#: is made once; the module's other tests, each planning a part of its own, go anywhere
+BLOCK_PLAN = pytest.mark.xdist_group(__name__)
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +27,7 @@ def block_plan():
 
 
 @pytest.mark.slow
+@BLOCK_PLAN
 def test_a_buildable_plan_is_a_3_2_1_that_builds_and_loads(block_plan):
     p = block_plan
     assert p.form_closure and p.quality > 0
@@ -64,6 +66,7 @@ def test_the_command_line_asks_for_it():
 
 
 @pytest.mark.slow
+@BLOCK_PLAN
 def test_a_buildable_plan_written_as_a_fixture_file_keeps_its_plate_and_roles(block_plan, tmp_path):
     from fixverify.errors import PlanFileError
     from fixverify.planning.fixture import read_fixture, write_fixture
@@ -245,6 +248,7 @@ def test_each_corner_takes_the_clamps_it_needs_a_gusset_bracket_stands_on_its_ba
 
 
 @pytest.mark.slow
+@BLOCK_PLAN
 def test_a_part_modelled_on_a_tilted_work_plane_stands_on_its_own_datum_faces(block_plan, tmp_path):
     # the block turned 25 deg off every world axis, where no face is within REST_DEG of a
     # world axis: the 3-2-1's poses go along its own faces (the part's datum axes), its
