@@ -1670,8 +1670,9 @@ def _hole_plan_instead(problem: SearchProblem, found: _PinSearch, ratio: float, 
     """The face-and-holes layout in place of the 3-2-1 ``base`` when the 3-2-1 does not
     build, or does not stand on the part's largest rest face and the hole layout builds
     standing on a larger one (a casting: its drafted walls take no side locator a part
-    lowered onto its machined base could pass, so its 3-2-1 stood on its side, at a third of
-    the Q of the plate and two bolt holes); None where the 3-2-1 stays. The plan records
+    lowered onto its machined base could pass, so its 3-2-1 stood on its side or upside
+    down, where a toolmaker stands it on the base and two bolt holes, as a 3-2-1 on a
+    smaller rest face gives way to one on a larger); None where the 3-2-1 stays. The plan records
     the 3-2-1 it was made instead of (``pins["instead_of"]``)."""
     from .buildable import larger_rest, rest_area
 
