@@ -218,8 +218,9 @@ def plan_base_layout(frame: tuple, wall: np.ndarray, allowed: np.ndarray,
     pool = _pool(centroids, normals, allowed, seed, axes)
     pool = pool[reach(pool)]
     extra = np.zeros(0, np.int64)  # clamp candidates off the datum planes
-    if clamps_on is not None and np.any(clamps_on & ~allowed):
-        extra = drawn(clamps_on & ~allowed, POOL, [seed, 654])
+    off_datum = None if clamps_on is None else clamps_on & ~allowed
+    if off_datum is not None and np.any(off_datum):
+        extra = drawn(off_datum, POOL, [seed, 654])
         extra = extra[reach(extra)]
     stands: dict = {}
 
@@ -408,11 +409,11 @@ def _thinned(cands: np.ndarray) -> np.ndarray:
     return cands[np.round(np.linspace(0, len(cands) - 1, CLAMP_POOL)).astype(np.int64)]
 
 
-def _clamp_slots(pool, normals, corner, clamps: int) -> list:
-    """Each clamp's candidates of the ``pool`` for the ``corner`` (up, h1, h2): one against
-    each of its three ways where there are three clamps, with two one against ``up`` and
-    one across it, the rest against any of them."""
-    along = [normals[pool] @ d for d in corner]
+def _clamp_slots(pool, along, clamps: int) -> list:
+    """Each clamp's candidates of the ``pool`` for a corner, ``along`` its ways (up, h1, h2:
+    the pool's normals dotted with each): one against each of the three ways where there
+    are three clamps, with two one against ``up`` and one across it, the rest against any
+    of them."""
     back = [pool[a < -1e-6] for a in along]  # against up, h1, h2
     against = pool[(along[0] < -1e-6) | (along[1] < -1e-6) | (along[2] < -1e-6)]
     ways = back if clamps >= 3 else [back[0], np.union1d(back[1], back[2])] if clamps == 2 else []
@@ -428,7 +429,7 @@ def _clamps_widened(wall, extra, normals, points, radii, tri: np.ndarray, q: flo
     STL's clamp stood on the boss. (A pool of the wider candidates from the start raised
     7 corpus plans and lowered 12.)"""
     locators = RESTS + SIDES + ENDS
-    more = _clamp_slots(extra, normals, corner, len(tri) - locators)
+    more = _clamp_slots(extra, [normals[extra] @ d for d in corner], len(tri) - locators)
     wide = list(slots[:locators]) + [np.union1d(a, b) for a, b in zip(slots[locators:], more)]
     got, q2 = add_and_swap(wall, extra, points, radii, tri, 0, SWAP_PASSES, slots=wide)
     if got is not None and q2 > q + EQUAL_Q_RTOL * abs(q):
@@ -457,8 +458,7 @@ def _starts(pool, centroids, normals, wall, radii, clamps: int, stands_on,
         along = [n @ up, n @ h1, n @ h2]
         off = (along[0] >= -1e-9) & stands_on(up)  # off its way out, supported
         rest, side, end = (pool[(a >= cos_rest) & off] for a in along)
-        slots = [rest] * RESTS + [side] * SIDES + [end] * ENDS + _clamp_slots(
-            pool, normals, (up, h1, h2), clamps)
+        slots = [rest] * RESTS + [side] * SIDES + [end] * ENDS + _clamp_slots(pool, along, clamps)
         if any(not len(x) for x in slots):
             continue
         six = _start(slots, centroids, radii, up, h1)
