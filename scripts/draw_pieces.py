@@ -1,7 +1,8 @@
 """Draw a part's convex pieces, the collision model MuJoCo verifies on: its exact prisms
-(a prismatic part) beside CoACD's pieces of the same part.
+(a prismatic part) or lofted slabs (a layered one) beside CoACD's pieces of the same part.
 
     python scripts/draw_pieces.py tests/data/corpus/flange.stl docs/flange_pieces.png
+    python scripts/draw_pieces.py tests/data/corpus/cast_housing.stl docs/housing_lofts.png
 
 Each piece is drawn in its own colour from one view along the part's longest diagonal;
 CoACD's are taken from the decomposition cache (or made, which can take a minute).
@@ -63,14 +64,14 @@ def main(argv=None) -> int:
 
     from fixverify import load_part
     from fixverify.atomic import write_atomic
-    from fixverify.geometry.decompose import CoacdOptions, decompose_part
+    from fixverify.geometry.decompose import CoacdOptions, decompose_part, pieces_said
 
     part = load_part(a.part)
     exact, info = decompose_part(part)
     coacd, cinfo = decompose_part(part, CoacdOptions(prisms=False))
     fig = plt.figure(figsize=(11, 5.2), dpi=110)
     name = os.path.basename(a.part)
-    for i, (pieces, what) in enumerate(((exact, f"{len(exact)} {'exact prisms' if info['method'] == 'prisms' else info['method']}"),
+    for i, (pieces, what) in enumerate(((exact, pieces_said(info)),
                                         (coacd, f"{len(coacd)} CoACD pieces"))):
         _draw(fig.add_subplot(1, 2, i + 1, projection="3d"), pieces, f"{name}: {what}",
               a.view)

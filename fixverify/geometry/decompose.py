@@ -21,7 +21,7 @@ from ..atomic import write_atomic
 from ..errors import OptionError
 from ..memo import KeptByIdentity
 from ..tolerances import CONVEX_RTOL
-from .prisms import PRISM_MAX_PIECES, prism_pieces
+from .prisms import PRISM_MAX_PIECES, loft_pieces, prism_axis, prism_pieces
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part", "pieces_said"]
 
@@ -58,6 +58,10 @@ class CoacdOptions:
         if self.max_convex_hull == 0 or self.max_convex_hull < -1:
             raise OptionError("coacd max_convex_hull: give -1 (no limit) or a positive count")
         return self
+
+
+#: More lofted slabs than this and CoACD decomposes instead (PRISM_MAX_PIECES' reason).
+LOFT_MAX_PIECES = 2500
 
 
 def cache_dir() -> str:
@@ -162,18 +166,20 @@ def decompose(vertices, faces, options: CoacdOptions | None = None, use_cache: b
 
 def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = True,
                    announce=None):
-    """Convex pieces of a Part, by the first of three ways that applies:
+    """Convex pieces of a Part, by the first of four ways that applies:
 
     * a convex part (volume within CONVEX_RTOL of its hull's): the hull;
     * a prismatic part (every face across or along one axis: plates, flanges, keys,
       pocketed housings; :mod:`fixverify.geometry.prisms`), unless ``options.prisms`` is
       False: its exact pieces, slabs of convex prisms, in milliseconds;
+    * a layered part (walls that also slope: drafts, chamfers, fillets, holes across the
+      axis), unless ``options.prisms`` is False: its exact lofted slabs, in 0.1 to 4 s;
     * any other: CoACD, of the surface before remeshing (same shape, far fewer triangles:
       CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), cached.
 
     Returns (pieces, info) as :func:`decompose`; ``info["method"]`` says which ("hull",
-    "prisms" or "coacd"), ``info["convex"]`` whether the part is convex. ``announce`` as
-    :func:`decompose` (only CoACD calls it).
+    "prisms", "lofts" or "coacd"), ``info["convex"]`` whether the part is convex.
+    ``announce`` as :func:`decompose` (only CoACD calls it).
     """
     from scipy.spatial import ConvexHull
 
@@ -195,6 +201,9 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
     elif (options or CoacdOptions()).prisms and (prisms := _prisms_of(part)) is not None:
         return prisms, {"pieces": len(prisms), "cached": False, "key": None, "convex": False,
                         "method": "prisms"}
+    elif (options or CoacdOptions()).prisms and (lofts := _lofts_of(part)) is not None:
+        return lofts, {"pieces": len(lofts), "cached": False, "key": None, "convex": False,
+                       "method": "lofts"}
     else:
         pieces, info = decompose(v, f, options, use_cache=use_cache, announce=announce)
         info["convex"] = False
@@ -227,12 +236,45 @@ def _prisms_of(part):
     return _PRISMS.get(part, make)
 
 
+#: The last two parts' lofted slabs (or None), by identity.
+_LOFTS = KeptByIdentity(2)
+
+
+def _lofts_of(part):
+    """Exact pieces of a layered part (:func:`~fixverify.geometry.prisms.loft_pieces`) in
+    metres, of the surface before remeshing (the same shape with fewer corners, so fewer
+    levels: bisection puts corners at new heights), cut in the file's own numbers. None
+    when the part is prismatic (its prisms were too many), not layered, would take more
+    than LOFT_MAX_PIECES, or was decimated from an over-fine input (its corners stand at
+    heights of their own: on a 113,032-triangle export of block_bores, 26 s to find no
+    lofts). Made once for a part."""
+
+    def make():
+        if part.decimated:  # an over-fine input: no CAD tessellation's few levels left
+            return None
+        if part.unit_original_vertices is not None:
+            v, f, scale = part.unit_original_vertices, part.original_faces, part.scale
+        else:
+            v, f, scale = part.vertices, part.faces, 1.0
+        planner = part.vertices if part.unit_vertices is None else part.unit_vertices
+        if prism_axis(planner, part.faces) is not None:
+            return None  # prismatic, and more prisms than PRISM_MAX_PIECES: no fewer lofts
+        pieces = loft_pieces(v, f)
+        if pieces is None or len(pieces) > LOFT_MAX_PIECES:
+            return None
+        return [(pv * scale, pf) for pv, pf in pieces]
+
+    return _LOFTS.get(part, make)
+
+
 def pieces_said(info: dict) -> str:
     """How the part collides, for a report: "417 exact prisms", "its convex hull",
     "53 convex pieces (CoACD)", from ``decompose_part``'s ``info``."""
     count, method = info.get("pieces"), info.get("method")
     if method == "prisms":
         return f"{count} exact prisms"
+    if method == "lofts":
+        return f"{count} exact lofted slabs"
     if method == "hull" or (method is None and info.get("convex")):  # or a report of before
         return "its convex hull"                                       # the methods were named
     return f"{count} convex pieces" + (" (CoACD)" if method == "coacd" else "")

@@ -98,6 +98,8 @@ class Part:
     #: for an over-fine input, its decimation to COLLISION_TRIANGLES (remesh.Remeshed)
     original_vertices: np.ndarray | None = None
     original_faces: np.ndarray | None = None
+    #: the original surface is a decimation (of an over-fine input), not the planner's shape
+    decimated: bool = False
     #: (v, 3) float: ``vertices`` and ``original_vertices`` in the input's own numbers
     unit_vertices: np.ndarray | None = None
     unit_original_vertices: np.ndarray | None = None
@@ -700,7 +702,7 @@ def _prepare(vertices, faces, *, scale: float, unit_name: str, remesh: str, name
     if r.collision is not None:  # over-fine input: CoACD decomposes a decimated surface
         v, f = r.collision
     return Part(**{**part.__dict__, "original_vertices": v * scale, "original_faces": f,
-                   "unit_original_vertices": v})
+                   "unit_original_vertices": v, "decimated": r.collision is not None})
 
 
 def _checked_arrays(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:

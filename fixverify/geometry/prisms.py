@@ -1,4 +1,4 @@
-"""Exact convex pieces of a prismatic part, without CoACD.
+"""Exact convex pieces of a prismatic or layered part, without CoACD.
 
 A part is *prismatic* along an axis ``a`` when every triangle of its surface is a cap
 (normal along ``a``: its three corners at one height ``v . a``) or a wall (normal across
@@ -29,14 +29,39 @@ Each section is the surface's own: every wall triangle crossing the slab's cut g
 segment, so a wall tessellated in staggered strips (a fine STL's fillet) is followed as
 closely as one cut in upright quads. Corners on a straight run (within PRISM_STRAIGHT_RTOL
 of the line through their neighbours) are dropped.
+
+**Lofted slabs** (:func:`loft_pieces`) take the same cut to every *layered* part: one whose
+walls may also slope (a casting's draft, a chamfer, a fillet along the axis, a hole across
+it). Then every corner of a sloped triangle is a level too, so that between two levels each
+triangle crossing the slab is one flat strip of it, and each corner of the section moves on
+a straight line: along its edge where a sloped triangle has that edge, upright elsewhere.
+Each convex polygon of the cut is followed so to the two levels and joined corner by
+corner, a *loft*; its walls on the surface are the triangles' own strips. A loft is convex
+when its polygon is convex at every height between (the turn at each corner is a quadratic
+in height: ``_turn_low``), which the merge of the cut's triangles keeps; where a polygon
+still turns in further up (a fillet's tessellation runs diagonally, so that its section's
+corners slide round it), the slab is halved (LOFT_MAX_SPLITS). The lofts hold the surface's
+volume exactly (a section's area is a quadratic in height: Simpson's rule), and lofts one
+above another that run on the same lines are one (``_stacked``: a bore's pieces then stand
+through every ring of a fillet elsewhere on the part).
+
+A loft's wall inside the part, between two of its pieces, need not be flat: its four
+corners are the two diagonals' ends at two heights. MuJoCo and the pin tests take each
+piece's convex hull, which bulges by so much into the piece beside it, inside the part. On
+the corpus (20,000 random points each) no point outside a part is in any piece, the hulls
+overlap by 0 to 7 % of the volume (a tessellation whose walls run diagonally twists its
+lofts most), and every triangle of an STL's planner surface is on the pieces.
+
+The corpus's castings, brackets, gears, the cam and the turned shaft decompose so in 0.1 to 4
+s into 17 to 2,220 pieces, where CoACD took 3 to 40 s to approximate them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES", "PRISM_STRAIGHT_RTOL",
-           "prism_axis", "prism_pieces"]
+__all__ = ["LOFT_MAX_LEVELS", "LOFT_MAX_WORK", "PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES",
+           "PRISM_STRAIGHT_RTOL", "loft_pieces", "prism_axis", "prism_pieces"]
 
 #: A triangle is a cap when its corners' heights spread by at most this fraction of the
 #: part's size, a wall when its projection across the axis is at most this wide, and
@@ -56,6 +81,15 @@ PRISM_AREA_RTOL = 1e-9
 #: (2 um chord: its holes' 110-gons) cut into 2,731 prisms and verified in 9.5 s, against
 #: 1.3 s on CoACD's 17 pieces; the corpus flange's 487 in 2.6 s, plate_holes' 705 in 7 s.
 PRISM_MAX_PIECES = 1000
+#: A surface with more levels than this along every candidate axis is not layered (a
+#: turned or free-form part, an STL whose corners all stand at their own heights): CoACD.
+LOFT_MAX_LEVELS = 256
+#: ... or more levels times triangles than this (each slab's cut visits every triangle, in
+#: Python: 6,536 triangles on 64 levels, the cast housing's, take 4 s).
+LOFT_MAX_WORK = 2_000_000
+#: A lofted slab whose polygons do not stay convex over its height is halved, at most this
+#: many times over.
+LOFT_MAX_SPLITS = 4
 #: Candidate axes tried: the normal directions of this many of the largest shares of the
 #: surface's area (distinct up to sign), and the cross product of the first two.
 _AXIS_CANDIDATES = 8
@@ -121,20 +155,12 @@ def _departure(tri: np.ndarray, axis: np.ndarray, tol: float) -> float | None:
     """How far the surface departs from a prism along ``axis`` (the largest cap's spread
     in height, or wall's width across the axis), or None when a triangle is neither a cap
     nor a wall within ``tol``."""
-    h = tri @ axis
-    cap = (h.max(axis=1) - h.min(axis=1)) <= tol
-    walls = tri[~cap]
-    flat = walls - h[~cap][:, :, None] * axis  # the corners projected along the axis
-    e1 = flat[:, 1] - flat[:, 0]
-    e2 = flat[:, 2] - flat[:, 0]
-    # twice the projected area over the longest projected edge: the projection's width
-    longest = np.maximum(np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)),
-                         np.linalg.norm(flat[:, 2] - flat[:, 1], axis=1))
-    width = np.linalg.norm(np.cross(e1, e2), axis=1) / np.maximum(longest, 1e-300)
+    _, spread, width = _heights_and_widths(tri, axis)
+    cap = spread <= tol
+    width = width[~cap]
     if len(width) and float(width.max()) > tol:
         return None
-    spread = float((h.max(axis=1) - h.min(axis=1))[cap].max(initial=0.0))
-    return max(spread, float(width.max(initial=0.0)))
+    return max(float(spread[cap].max(initial=0.0)), float(width.max(initial=0.0)))
 
 
 def _levels(heights: np.ndarray, tol: float) -> np.ndarray:
@@ -155,14 +181,19 @@ def _cut(h: np.ndarray, z0: float, z1: float) -> float:
 
 
 def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.ndarray,
-           tol: float):
+           tol: float, lift=None):
     """The cross-section at height ``z`` (no vertex on it) as closed loops of 2-D points,
     counter-clockwise around the material (outer boundaries positive, holes negative).
 
     A wall triangle crossing the plane crosses it on two of its edges; going round the
     triangle, the segment runs from the edge that goes down to the edge that goes up, which
     leaves the material on its left. Each crossing edge is in two triangles, once going
-    down and once going up, so the segments chain into loops by edge."""
+    down and once going up, so the segments chain into loops by edge.
+
+    ``lift``: (z0, z1, sloped), the slab's levels and the set of edges (low, high vertex)
+    of its sloped walls; then each loop comes with its corners at z0 and z1, (k, 2, 2): a
+    corner on a sloped edge where that edge meets the level, any other where it stands
+    (an upright wall's)."""
     above = h[faces] > z
     crossing = above.any(axis=1) & ~above.all(axis=1)
     tri = faces[crossing]
@@ -181,9 +212,9 @@ def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.
     if set(start_of) != ends:
         return None
 
-    def point(edge):
+    def point(edge, at):
         i, j = edge
-        t = (z - h[i]) / (h[j] - h[i])
+        t = (at - h[i]) / (h[j] - h[i])
         p = v[i] + t * (v[j] - v[i])
         return basis @ p
 
@@ -191,25 +222,34 @@ def _loops(v: np.ndarray, faces: np.ndarray, h: np.ndarray, z: float, basis: np.
     for first in sorted(start_of):
         if first in seen:
             continue
-        edge, loop = first, []
+        edge, loop, on = first, [], []
         while edge not in seen:
             seen.add(edge)
-            loop.append(point(edge))
+            loop.append(point(edge, z))
+            on.append(edge)
             edge = start_of[edge]
-        loop = _without_straight(np.array(loop), tol)
-        if len(loop) >= 3:
-            loops.append(loop)
+        loop = np.array(loop)
+        keep = _without_straight(loop, tol)
+        if len(keep) < 3:
+            continue
+        if lift is None:
+            loops.append(loop[keep])
+            continue
+        z0, z1, sloped = lift
+        ends_at = np.array([[point(on[k], z0), point(on[k], z1)] if on[k] in sloped
+                            else [loop[k], loop[k]] for k in keep])
+        loops.append((loop[keep], ends_at))
     return loops
 
 
 def _without_straight(loop: np.ndarray, tol: float) -> np.ndarray:
-    """The loop without corners within ``tol`` of the line through their neighbours (a wall
-    split in strips, rounding), nor within ``tol`` of the previous corner."""
+    """The indices of the loop's corners but those within ``tol`` of the line through their
+    neighbours (a wall split in strips, rounding) or of the previous corner."""
     keep = np.ones(len(loop), dtype=bool)
     while True:
         idx = np.flatnonzero(keep)
         if len(idx) <= 3:
-            return loop[idx]
+            return idx
         p = loop[idx]
         a, c = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
         chord = np.linalg.norm(c - a, axis=1)
@@ -217,9 +257,9 @@ def _without_straight(loop: np.ndarray, tol: float) -> np.ndarray:
         straight = ((off <= tol) & (np.einsum("ij,ij->i", p - a, c - p) >= 0)) | (
             np.linalg.norm(p - a, axis=1) <= tol)
         if not straight.any():
-            return p
+            return idx
         if straight.all():  # every corner straight: a degenerate loop
-            return p[:0]
+            return idx[:0]
         # every other corner of each straight run, so that each dropped one was judged
         # against neighbours that stay: a run of k goes in log2(k) passes
         n = len(p)
@@ -240,34 +280,38 @@ def _signed_area(loop: np.ndarray) -> float:
 
 
 def _regions(loops):
-    """Each outer loop with the holes it holds directly: [(outer, [holes])]."""
-    outers = [lp for lp in loops if _signed_area(lp) > 0]
-    holes = [lp for lp in loops if _signed_area(lp) < 0]
+    """Each outer loop with the holes it holds directly: [(outer, [holes])], as indices
+    into ``loops``."""
+    outers = [k for k, lp in enumerate(loops) if _signed_area(lp) > 0]
+    holes = [k for k, lp in enumerate(loops) if _signed_area(lp) < 0]
     regions = [(o, []) for o in outers]
     for hole in holes:
-        probe = hole[0]
-        owners = [k for k, o in enumerate(outers) if _inside_many(probe[None], o)[0]]
+        probe = loops[hole][0]
+        owners = [k for k, o in enumerate(outers) if _inside_many(probe[None], loops[o])[0]]
         if not owners:
             return None
-        smallest = min(owners, key=lambda k: _signed_area(outers[k]))
+        smallest = min(owners, key=lambda k: _signed_area(loops[outers[k]]))
         regions[smallest][1].append(hole)
     return regions
 
 
-def _convex_polygons(outer: np.ndarray, holes: list, tol: float) -> list[np.ndarray]:
-    """Convex polygons (counter-clockwise (k, 2)) that tile ``outer`` minus ``holes``."""
+def _convex_polygons(outer: np.ndarray, holes: list, tol: float, ends=None) -> list[list[int]]:
+    """Convex polygons that tile ``outer`` minus ``holes``, counter-clockwise, as indices
+    into the rings' corners (the outer ring's, then each hole's). ``ends`` (n, 2, 2): the
+    corners at the slab's two levels (a loft); a merge must then leave each polygon convex
+    at every height of the slab (_turn_low)."""
     import mapbox_earcut
 
     rings = [outer] + list(holes)
     pts = np.concatenate(rings).astype(np.float64)
-    ends = np.cumsum([len(r) for r in rings]).astype(np.uint32)
+    ring_ends = np.cumsum([len(r) for r in rings]).astype(np.uint32)
     tris = _delaunay_inside(pts, rings)
     if tris is None:
-        tris = mapbox_earcut.triangulate_float64(pts, ends).reshape(-1, 3).astype(np.int64)
+        tris = mapbox_earcut.triangulate_float64(pts, ring_ends).reshape(-1, 3).astype(np.int64)
     corner = pts[tris]
     clockwise = _cross2(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0]) < 0
     tris[clockwise] = tris[clockwise][:, [0, 2, 1]]  # every one counter-clockwise
-    return [pts[p] for p in _merge(pts, tris.tolist(), tol)]
+    return _merge(pts, tris.tolist(), tol, ends)
 
 
 def _delaunay_inside(pts: np.ndarray, rings: list) -> np.ndarray | None:
@@ -306,8 +350,9 @@ def _inside_many(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
     return (np.count_nonzero(crosses & (xi > points[:, 0][:, None]), axis=1) % 2).astype(bool)
 
 
-def _merge(pts: np.ndarray, polys: list[list[int]], tol: float) -> list[list[int]]:
-    """Hertel-Mehlhorn: remove each diagonal (longest first) whose two ends stay convex."""
+def _merge(pts: np.ndarray, polys: list[list[int]], tol: float, ends=None) -> list[list[int]]:
+    """Hertel-Mehlhorn: remove each diagonal (longest first) whose two ends stay convex
+    (and, given the corners' ``ends`` (n, 2, 2) of a loft, convex at every height)."""
     owner: dict[tuple[int, int], int] = {}
     for k, poly in enumerate(polys):
         for i in range(len(poly)):
@@ -324,8 +369,10 @@ def _merge(pts: np.ndarray, polys: list[list[int]], tol: float) -> list[list[int
         j = Q.index(b)
         merged = P[i + 1:] + P[:i + 1]  # starts at b, ends at a
         merged = merged + (Q[j + 1:] + Q[:j + 1])[1:-1]  # a ... b without its ends
-        if not (_convex_at(pts, merged, merged.index(a), tol)
-                and _convex_at(pts, merged, merged.index(b), tol)):
+        at = (merged.index(a), merged.index(b))
+        if not all(_convex_at(pts, merged, i, tol) for i in at):
+            continue
+        if ends is not None and not all(_loft_convex_at(ends, merged, i, tol) for i in at):
             continue
         polys.append(merged)
         alive[p] = alive[q] = False
@@ -345,12 +392,40 @@ def _convex_at(pts: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
     return bool(turn >= -tol * float(np.linalg.norm(c - a)))
 
 
+def _loft_convex_at(ends: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
+    """The corner i of ``poly`` turns left at every height of the slab (within ``tol``):
+    its corners move linearly from ``ends[:, 0]`` to ``ends[:, 1]``."""
+    a, b, c = ends[poly[i - 1]], ends[poly[i]], ends[poly[(i + 1) % len(poly)]]
+    low = _turn_low(a[None], b[None], c[None])[0]
+    return bool(low >= -tol * float(max(np.linalg.norm(c[0] - a[0]), np.linalg.norm(c[1] - a[1]))))
+
+
+def _turn_low(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(m,) the least over t in [0, 1] of cross(b - a, c - a) where each of the (m, 2, 2)
+    corners moves linearly from [:, 0] to [:, 1]: a quadratic in t."""
+    u0, w0 = b[:, 0] - a[:, 0], c[:, 0] - a[:, 0]
+    du, dw = (b[:, 1] - a[:, 1]) - u0, (c[:, 1] - a[:, 1]) - w0
+    k0 = _cross2(u0, w0)
+    k1 = _cross2(u0, dw) + _cross2(du, w0)
+    k2 = _cross2(du, dw)
+    low = np.minimum(k0, k0 + k1 + k2)
+    inner = (k2 > 0) & (-k1 > 0) & (-k1 < 2.0 * k2)  # the vertex of the parabola in (0, 1)
+    t = np.where(inner, -k1 / np.where(inner, 2.0 * k2, 1.0), 0.0)
+    return np.where(inner, np.minimum(low, k0 + k1 * t + k2 * t * t), low)
+
+
 def _prism(poly: np.ndarray, z0: float, z1: float, basis: np.ndarray,
            axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The convex polygon ``poly`` (k, 2) extruded from height z0 to z1: (2k, 3), faces."""
-    k = len(poly)
-    flat = poly @ basis
-    v = np.concatenate([flat + z0 * axis, flat + z1 * axis])
+    return _loft(poly, poly, z0, z1, basis, axis)
+
+
+def _loft(low: np.ndarray, high: np.ndarray, z0: float, z1: float, basis: np.ndarray,
+          axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The polygon ``low`` (k, 2) at height z0 joined corner by corner to ``high`` (k, 2)
+    at z1: (2k, 3), faces (bottom and top fans, each side two triangles)."""
+    k = len(low)
+    v = np.concatenate([low @ basis + z0 * axis, high @ basis + z1 * axis])
     i = np.arange(k)
     j = (i + 1) % k
     fan = np.arange(1, k - 1)
@@ -361,6 +436,30 @@ def _prism(poly: np.ndarray, z0: float, z1: float, basis: np.ndarray,
         np.stack([i, j + k, i + k], axis=1),
     ])
     return v, faces.astype(np.int64)
+
+
+def _basis(axis: np.ndarray) -> np.ndarray:
+    """(2, 3): two unit directions across ``axis``, the sections' 2-D frame."""
+    e1 = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(axis, e1)])
+
+
+def _snapped(h: np.ndarray, levels: np.ndarray, tol: float) -> np.ndarray:
+    """Heights within ``tol`` of a level moved onto it."""
+    near = np.clip(np.searchsorted((levels[1:] + levels[:-1]) / 2.0, h), 0, len(levels) - 1)
+    return np.where(np.abs(h - levels[near]) <= tol, levels[near], h)
+
+
+def _volume_matches(v, f, volume: float, departure: float, straight: float) -> bool:
+    """Do pieces of ``volume`` hold the surface's, to what its departure from them (and
+    the corners dropped on straight runs) can move it?"""
+    from .mesh import mass_properties
+    from .remesh import areas_of
+
+    mesh_volume = mass_properties(v, f)[0]
+    allowed = (departure + 2.0 * straight) * float(areas_of(v, f).sum()) + 1e-9 * abs(mesh_volume)
+    return abs(volume - mesh_volume) <= allowed
 
 
 def prism_pieces(vertices, faces):
@@ -377,9 +476,6 @@ def prism_pieces(vertices, faces):
     list of ((n, 3) float, (m, 3) int) or None
         Convex prisms, in the frame of ``vertices``.
     """
-    from .mesh import mass_properties
-    from .remesh import areas_of
-
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     size = _size(v)
@@ -388,46 +484,196 @@ def prism_pieces(vertices, faces):
         return None
     axis, departure = found
     tol, straight = PRISM_LEVEL_RTOL * size, PRISM_STRAIGHT_RTOL * size
-    e1 = np.cross(axis, np.eye(3)[int(np.argmin(np.abs(axis)))])
-    e1 /= np.linalg.norm(e1)
-    basis = np.stack([e1, np.cross(axis, e1)])
+    basis = _basis(axis)
     h = v @ axis
     tri_h = h[f]
     cap = (tri_h.max(axis=1) - tri_h.min(axis=1)) <= tol
     # the caps' heights are the levels; a wall may have corners between them (a bisected
     # wall's midpoints), which only the slab's cut must miss
     levels = _levels(tri_h[cap].reshape(-1), tol)
-    near = np.clip(np.searchsorted((levels[1:] + levels[:-1]) / 2.0, h), 0, len(levels) - 1)
-    h = np.where(np.abs(h - levels[near]) <= tol, levels[near], h)
+    h = _snapped(h, levels, tol)
     pieces, volume = [], 0.0
     for z0, z1 in zip(levels[:-1], levels[1:]):
         slab = _slab(v, f, h, _cut(h, z0, z1), basis, straight)
         if slab is None:
             return None
-        polys, area = slab
+        polys, area, _ = slab
         volume += area * (z1 - z0)
         pieces.extend(_prism(poly, z0, z1, basis, axis) for poly in polys)
     # the surface stands within `departure` of the prisms' walls and caps, and within two
     # straight-run tolerances where corners were dropped: so much volume, and no more
-    mesh_volume = mass_properties(v, f)[0]
-    allowed = (departure + 2.0 * straight) * float(areas_of(v, f).sum()) + 1e-9 * abs(mesh_volume)
-    if not pieces or abs(volume - mesh_volume) > allowed:
+    if not pieces or not _volume_matches(v, f, volume, departure, straight):
         return None
     return pieces
 
 
-def _slab(v, f, h, z: float, basis, straight: float):
+def loft_pieces(vertices, faces, max_levels: int = LOFT_MAX_LEVELS):
+    """Exact convex pieces of a layered surface (module doc: lofted slabs), or None.
+
+    Along the candidate axis with the fewest levels (at most ``max_levels``) that gives
+    them: every slab between two neighbouring levels is cut into convex polygons at its
+    middle, and each polygon's corners are followed along their edges to the slab's two
+    levels. A prismatic surface gives :func:`prism_pieces`' prisms here too, from more
+    levels where a wall is bisected; call that first.
+
+    Parameters and return as :func:`prism_pieces`.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    size = _size(v)
+    tri = v[f]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    if size <= 0.0 or not np.any(double_area > 0.0):
+        return None
+    tol, straight = PRISM_LEVEL_RTOL * size, PRISM_STRAIGHT_RTOL * size
+    tried = []
+    for axis in _candidates(cross, double_area):
+        tri_h, spread, width = _heights_and_widths(tri, axis)
+        cap = spread <= tol
+        sloped = ~cap & (width > tol)
+        levels = _levels(np.concatenate([tri_h[cap].ravel(), tri_h[sloped].ravel()]), tol)
+        departure = max(float(spread[cap].max(initial=0.0)),
+                        float(width[~cap & ~sloped].max(initial=0.0)))
+        tried.append((len(levels), len(tried), axis, levels, sloped, departure))
+    for count, _, axis, levels, sloped, departure in sorted(tried, key=lambda t: t[:2]):
+        if count > max_levels or count * len(f) > LOFT_MAX_WORK:
+            break
+        pieces = _lofts_along(v, f, axis, levels, sloped, departure, tol, straight)
+        if pieces is not None:
+            return pieces
+    return None
+
+
+def _heights_and_widths(tri: np.ndarray, axis: np.ndarray):
+    """Each triangle's corner heights along ``axis`` (t, 3), their spread (t,), and the
+    width of its projection across the axis (t,): twice its projected area over its
+    longest projected edge."""
+    h = tri @ axis
+    flat = tri - h[:, :, None] * axis
+    e1 = flat[:, 1] - flat[:, 0]
+    e2 = flat[:, 2] - flat[:, 0]
+    longest = np.maximum(np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)),
+                         np.linalg.norm(flat[:, 2] - flat[:, 1], axis=1))
+    width = np.linalg.norm(np.cross(e1, e2), axis=1) / np.maximum(longest, 1e-300)
+    return h, h.max(axis=1) - h.min(axis=1), width
+
+
+def _lofts_along(v, f, axis, levels, sloped, departure: float, tol: float, straight: float):
+    """The lofted slabs along ``axis`` between ``levels`` (every sloped triangle's corners
+    among them), or None when a slab fails its checks."""
+    basis = _basis(axis)
+    h = _snapped(v @ axis, levels, tol)
+    sloped_edges = {(min(a, b), max(a, b)) for t in f[sloped].tolist()
+                    for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    pieces, volume, lofts = [], 0.0, []
+    todo = [(z0, z1, 0) for z0, z1 in zip(levels[:-1], levels[1:])][::-1]
+    while todo:
+        z0, z1, depth = todo.pop()
+        slab = _slab(v, f, h, _cut(h, z0, z1), basis, straight, (z0, z1, sloped_edges))
+        if slab is None:
+            return None
+        if not all(_loft_convex(low, high, straight) for low, high in slab[2]):
+            # a polygon convex at the cut turns in further up or down (a fillet's ring
+            # closing in): two slabs, each cut at its own middle
+            if depth >= LOFT_MAX_SPLITS:
+                return None
+            mid = 0.5 * (z0 + z1)
+            todo += [(mid, z1, depth + 1), (z0, mid, depth + 1)]
+            continue
+        lofts.extend((low, high, z0, z1) for low, high in slab[2])
+    for low, high, z0, z1 in _stacked(lofts, tol):
+        # the section's area is a quadratic in height: Simpson's rule is exact
+        mid = 0.5 * (low + high)
+        volume += (z1 - z0) / 6.0 * (_signed_area(low) + 4.0 * _signed_area(mid)
+                                     + _signed_area(high))
+        pieces.append(_loft(low, high, z0, z1, basis, axis))
+    # joined lofts stand within `tol` of their corners' lines at the levels between
+    if not pieces or not _volume_matches(v, f, volume, max(departure, tol), straight):
+        return None
+    return pieces
+
+
+def _stacked(lofts: list, tol: float) -> list:
+    """``lofts`` [(low, high, z0, z1)], bottom up, with each joined to the one below it
+    where that one's top is its bottom corner for corner and every corner runs on one line
+    (within ``tol``) through both: the same solid in one convex piece (the corners move
+    linearly over the whole height, so every section between is one of the two lofts'
+    own). A slab's levels are set by every sloped corner of the part, so that a bore's
+    pieces would otherwise stop at each ring of a fillet across the part."""
+    out: list = []
+    open_at: dict = {}  # (level, the polygon's corners rounded) -> its loft in `out`
+    for low, high, z0, z1 in lofts:
+        k = open_at.pop((z0, _corners_key(low, tol)), None)
+        if k is not None:
+            first, top, base, _ = out[k]
+            turned = _aligned(low, top, tol)
+            if turned is not None:
+                low, high = low[turned], high[turned]
+                t = (z0 - base) / (z1 - base)
+                if np.all(np.linalg.norm(first + t * (high - first) - top, axis=1) <= tol):
+                    out[k] = (first, high, base, z1)
+                    open_at[(z1, _corners_key(high, tol))] = k
+                    continue
+        out.append((low, high, z0, z1))
+        open_at[(z1, _corners_key(high, tol))] = len(out) - 1
+    return out
+
+
+def _corners_key(poly: np.ndarray, tol: float) -> tuple:
+    """The polygon's corners rounded to ``tol``, as a sorted tuple (its order aside)."""
+    return tuple(sorted(map(tuple, np.round(poly / tol).astype(np.int64).tolist())))
+
+
+def _aligned(poly: np.ndarray, to: np.ndarray, tol: float) -> np.ndarray | None:
+    """The indices that turn ``poly``'s corners to start where ``to``'s start (the same
+    polygon, the same way round, within ``tol``), or None."""
+    if len(poly) != len(to):
+        return None
+    k = len(poly)
+    for r in np.flatnonzero(np.linalg.norm(poly - to[0], axis=1) <= tol):
+        order = (np.arange(k) + r) % k
+        if np.all(np.linalg.norm(poly[order] - to, axis=1) <= tol):
+            return order
+    return None
+
+
+def _loft_convex(low: np.ndarray, high: np.ndarray, tol: float) -> bool:
+    """Does the polygon whose corners move linearly from ``low`` to ``high`` (k, 2) stay
+    convex (within ``tol``) at every height between?"""
+    corners = np.stack([low, high], axis=1)  # (k, 2, 2)
+    turn = _turn_low(np.roll(corners, 1, axis=0), corners, np.roll(corners, -1, axis=0))
+    reach = np.maximum(np.linalg.norm(np.roll(low, -1, 0) - np.roll(low, 1, 0), axis=1),
+                       np.linalg.norm(np.roll(high, -1, 0) - np.roll(high, 1, 0), axis=1))
+    return bool(np.all(turn >= -tol * reach))
+
+
+def _slab(v, f, h, z: float, basis, straight: float, lift=None):
     """(the convex polygons (counter-clockwise (k, 2)) that tile the section at height
-    ``z``, their area), or None when the section or its tiling fails its check."""
-    loops = _loops(v, f, h, z, basis, straight)
-    regions = None if loops is None else _regions(loops)
+    ``z``, their area, and for a loft (``lift``: see _loops) each polygon's corners at
+    the slab's two levels [(low, high)]), or None when the section or its tiling fails its
+    check (the polygons hold the section's area)."""
+    got = _loops(v, f, h, z, basis, straight, lift)
+    if got is None:
+        return None
+    loops = got if lift is None else [lp for lp, _ in got]
+    regions = _regions(loops)
     if regions is None:
         return None
-    polys = [q for outer, holes in regions for q in _convex_polygons(outer, holes, straight)]
-    areas = [_signed_area(q) for q in polys]
-    polys = [q for q, a in zip(polys, areas) if a > 0.0]
-    area = sum(a for a in areas if a > 0.0)
+    polys, ends = [], []
+    for outer, holes in regions:
+        rings = [outer] + holes
+        pts = np.concatenate([loops[k] for k in rings])
+        lifted = None if lift is None else np.concatenate([got[k][1] for k in rings])
+        for q in _convex_polygons(loops[outer], [loops[k] for k in holes], straight, lifted):
+            q = np.asarray(q, dtype=np.int64)
+            if _signed_area(pts[q]) <= 0.0:
+                continue
+            polys.append(pts[q])
+            if lifted is not None:
+                ends.append((lifted[q, 0], lifted[q, 1]))
+    area = sum(_signed_area(q) for q in polys)
     section = sum(_signed_area(lp) for lp in loops)
     if abs(area - section) > PRISM_AREA_RTOL * abs(section):
         return None
-    return polys, area
+    return polys, area, ends

@@ -28,6 +28,10 @@ from ..errors import OptionError
 
 __all__ = ["add_meshes", "add_pin", "compile_spec", "float32_mesh", "new_spec"]
 
+#: A mesh of less volume than this (m^3) takes a shell's inertia: MuJoCo refuses a solid's
+#: below 1e-15 (computed in float32), and a body's explicit inertia never uses it.
+MESH_MIN_VOLUME = 1e-12
+
 INTEGRATORS = {"discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 
@@ -58,6 +62,11 @@ def add_meshes(spec: mujoco.MjSpec, body, meshes, prefix: str, *,
         verts, faces = (v, f) if prepared else float32_mesh(v, f)
         mesh.uservert = verts.reshape(-1)
         mesh.userface = faces.reshape(-1)
+        if _volume(verts, faces) < MESH_MIN_VOLUME:
+            # a sliver (a lofted slab between two rings of a fillet 4 um apart): MuJoCo
+            # refuses its volume as a solid's; its inertia is never used (the part's body
+            # has its own), and a shell's is defined
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
         g = body.add_geom()
         g.name = f"part_{prefix}{i}"
         g.type = mujoco.mjtGeom.mjGEOM_MESH
@@ -67,6 +76,12 @@ def add_meshes(spec: mujoco.MjSpec, body, meshes, prefix: str, *,
         g.rgba = rgba
         geoms.append(g)
     return geoms
+
+
+def _volume(verts: np.ndarray, faces: np.ndarray) -> float:
+    """The closed mesh's volume (divergence theorem), from its float32 corners."""
+    t = np.asarray(verts, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+    return abs(float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum())) / 6.0
 
 
 def add_pin(body, centre: np.ndarray, end: np.ndarray | None, *, radius: float, rgba,

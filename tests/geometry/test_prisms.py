@@ -155,8 +155,8 @@ def test_pieces_that_miss_the_volume_are_refused(monkeypatch):
     _, v, f = _surface("housing.step")
     real = prisms._convex_polygons
 
-    def lose_one(outer, holes, tol):
-        return real(outer, holes, tol)[1:]
+    def lose_one(*args):
+        return real(*args)[1:]
 
     monkeypatch.setattr(prisms, "_convex_polygons", lose_one)
     assert prism_pieces(v, f) is None
@@ -254,3 +254,98 @@ def test_a_fine_export_with_staggered_fillet_strips_is_tiled():
     assert np.all(_inside_counts(pieces, pts, 1e-4 * size) <= 1)
     assert np.all(_inside_counts(pieces, pts, -1e-4 * size)[inside] >= 1)
     assert np.all(_inside_counts(pieces, pts, 1e-4 * size)[~inside] == 0)
+
+
+# --------------------------------------------------------------------------------------
+# Lofted slabs: layered parts (drafts, chamfers, fillets along the axis, holes across it)
+# --------------------------------------------------------------------------------------
+
+#: layered corpus parts as CAD systems export them: a drafted casting with filleted edges,
+#: a bracket with gussets and holes across two axes, a gear, a spline cam, a keyed shaft,
+#: bent sheet metal in inches
+LAYERED = ("cast_housing.stl", "gusset_bracket.stl", "spur_gear.stl", "cam_spline.stl",
+           "keyed_shaft.stl", "sheet_bracket_inch.stl", "angle_plate_inch.step")
+
+
+def _original(name: str):
+    """The part and the surface its lofts are made of: before remeshing, in the file's
+    numbers."""
+    units = {} if name.endswith(".step") else {"units": "in" if "_inch" in name else "mm"}
+    part = load_part(os.path.join(CORPUS, name), **units)
+    return part, part.unit_original_vertices, part.original_faces
+
+
+@pytest.mark.parametrize("name", LAYERED)
+def test_lofted_slabs_hold_the_part_and_nothing_outside_it(name):
+    part, v, f = _original(name)
+    assert prism_pieces(v, f) is None  # not prismatic: each has walls that slope
+    pieces = prisms.loft_pieces(v, f)
+    assert pieces is not None
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(v.min(axis=0), v.max(axis=0), size=(4000, 3))
+    inside = _in_part(v, f, pts)
+    # the hulls (what MuJoCo collides) bulge into each other inside the part, never out
+    assert np.all(_inside_counts(pieces, pts, 1e-4 * size)[~inside] == 0), "a piece leaves the part"
+    assert np.all(_inside_counts(pieces, pts, -1e-4 * size)[inside] >= 1), "a point of the part is in no piece"
+    # the planner's triangles lie on the pieces' walls, facing the way the surface does
+    scaled = [(pv * part.scale, pf) for pv, pf in pieces]
+    if name.endswith(".stl"):  # a STEP part's normals are its CAD faces' (see above)
+        assert on_collision_surface(part, scaled).all()
+
+
+def test_a_drafted_block_with_a_hole_is_lofted_exactly():
+    """A frustum (every side drafted 5 deg) with an upright square hole: one slab, whose
+    four lofts hold the frustum's volume less the hole's to rounding (Simpson's rule)."""
+    lo, hi, d, hole = 10.0, 10.0 - 2 * 10.0 * np.tan(np.radians(5.0)), 10.0, 2.0
+    def ring(s, z):
+        return [(-s / 2, -s / 2, z), (s / 2, -s / 2, z), (s / 2, s / 2, z), (-s / 2, s / 2, z)]
+    v = np.array(ring(lo, 0.0) + ring(hi, d) + ring(hole, 0.0) + ring(hole, d))
+    f = []
+    for a, b in ((0, 4), (8, 12)):  # the outer walls, then the hole's (wound inward)
+        for i in range(4):
+            j = (i + 1) % 4
+            quad = [a + i, a + j, b + j, b + i]
+            f += [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]] if a == 0 else [
+                [quad[0], quad[2], quad[1]], [quad[0], quad[3], quad[2]]]
+    for i in range(4):  # the bottom and the top, each a ring round the hole
+        j = (i + 1) % 4
+        f += [[i, 8 + j, j], [i, 8 + i, 8 + j], [4 + i, 4 + j, 12 + j], [4 + i, 12 + j, 12 + i]]
+    v, f = np.array(v), np.array(f)
+    frustum = d / 3.0 * (lo * lo + hi * hi + lo * hi) - hole * hole * d
+    assert mass_properties(v, f)[0] == pytest.approx(frustum, rel=1e-12)  # a closed surface
+    assert prism_pieces(v, f) is None
+    pieces = prisms.loft_pieces(v, f)
+    assert pieces is not None and len(pieces) >= 4  # a convex piece holds one side of the hole
+    # each loft's own walls, its volume: they tile the solid
+    assert sum(mass_properties(pv, pf)[0] for pv, pf in pieces) == pytest.approx(frustum, rel=1e-9)
+
+
+def test_lofts_on_one_line_are_one_piece():
+    """_stacked joins a loft to the one below where the corners run on, and only there."""
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    def shrink(t):
+        return sq * (1.0 - 0.1 * t)  # a drafted column: every corner on one line
+    lofts = [(shrink(0), shrink(1), 0.0, 1.0), (shrink(1)[[2, 3, 0, 1]], shrink(3)[[2, 3, 0, 1]], 1.0, 3.0)]
+    (low, high, z0, z1), = prisms._stacked(lofts, 1e-9)
+    assert (z0, z1) == (0.0, 3.0) and np.allclose(low, shrink(0)) and np.allclose(high, shrink(3))
+    # a kink at the level between (a fillet's ring): two pieces
+    kinked = [(shrink(0), shrink(1), 0.0, 1.0), (shrink(1), shrink(1) * 0.5, 1.0, 2.0)]
+    assert len(prisms._stacked(kinked, 1e-9)) == 2
+
+
+def test_decompose_part_takes_lofts_without_coacd(tmp_path, monkeypatch):
+    from fixverify.geometry import decompose
+
+    monkeypatch.setenv("FIXVERIFY_CACHE", str(tmp_path))
+    heard = []
+    part = load_part(os.path.join(CORPUS, "gusset_bracket.stl"), units="mm")
+    pieces, info = decompose.decompose_part(part, announce=lambda: heard.append(1))
+    assert info["method"] == "lofts" and not heard and info["pieces"] == len(pieces)
+    assert decompose.pieces_said(info) == f"{len(pieces)} exact lofted slabs"
+    assert not os.listdir(tmp_path)
+    # too many: CoACD's fewer (its run stood in for: it takes 12 s on this part)
+    monkeypatch.setattr(decompose, "LOFT_MAX_PIECES", 1)
+    monkeypatch.setattr(decompose, "decompose", lambda *a, **k: ([], {"pieces": 0}))
+    again = load_part(os.path.join(CORPUS, "gusset_bracket.stl"), units="mm")
+    assert decompose.decompose_part(again)[1]["method"] == "coacd"
