@@ -381,7 +381,8 @@ def _coacd_args(g) -> None:
                    help=f"CoACD seed (default: the plan's, else {default.seed})")
     g.add_argument("--no-prisms", action="store_true",
                    help="decompose a prismatic part (plate, flange, key: every face across "
-                        "or along one axis) with CoACD too, not into its exact prisms")
+                        "or along one axis) or a layered one (drafts, chamfers, fillets) with "
+                        "CoACD too, not into its exact prisms or lofted slabs")
 
 
 def _verify_kwargs(a) -> dict:

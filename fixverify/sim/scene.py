@@ -5,7 +5,8 @@ Conventions:
 * the part body's frame is at its centre of mass, axes of the mesh; an explicit inertial
   from the mesh (the pieces overlap, so geom-derived mass would be wrong);
 * one mesh geom per convex piece (the hull of a convex part, the exact prisms of a
-  prismatic one, CoACD's pieces of any other: ``decompose_part``), frictionless contacts
+  prismatic one, the exact lofted slabs of a layered one, CoACD's pieces of any other:
+  ``decompose_part``), frictionless contacts
   (``condim="1"``);
 * a fixture is its locator pin: a ball-nosed pin of the plan's pin radius r (a sphere of
   radius r whose lowest point is the contact, and the pin's body, a cylinder of radius r
@@ -654,7 +655,7 @@ def build_scene(
     use_cache: bool = True,
 ) -> Scene:
     """The MuJoCo scene of a plan: its part (loaded from the plan when not given),
-    in convex pieces (``decompose_part``: hull, prisms or CoACD, cached), and seven fixtures
+    in convex pieces (``decompose_part``: hull, prisms, lofts or CoACD, cached), and seven fixtures
     placed on the collision surface.
 
     Parameters
