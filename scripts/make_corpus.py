@@ -70,6 +70,10 @@ Parts (mm unless named):
                  axis: a part lowered onto its base passes no side locator on a drafted wall
   gusset_bracket an angle bracket 80 x 60 x 68, legs 8 thick, two 6 mm triangular gussets,
                  two 9 mm bolt holes in the base and a 12 mm hole in the upright
+  moulded_cover  an injection-moulded cover: 90 x 60 x 25, every outer wall drafted 1.5 deg,
+                 its top edges filleted r 3, shelled 2.5 thick open at the bottom, two
+                 drafted screw bosses with 2.5 mm pilot holes from the rim, a 1.6 mm rib
+                 across the middle (build123d 0.14)
 
 Written with build123d 0.13 (the third, fourth and fifth waves; the first two with the version
 named in the commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -409,6 +413,24 @@ def parts():
         with Locations(Plane.XZ.offset(-8) * Pos(0, 40)):
             Hole(radius=6, depth=8)
     out["gusset_bracket"] = p.part
+
+    with BuildPart() as p:  # an injection-moulded cover: every wall drafted, shelled
+        with BuildSketch():
+            RectangleRounded(90, 60, 8)
+        extrude(amount=25, taper=1.5)
+        fillet(p.edges().group_by(Axis.Z)[-1], radius=3)
+        offset(amount=-2.5, openings=p.faces().sort_by(Axis.Z)[0])
+        with BuildSketch():  # two screw bosses, drafted, up to the inside of the top
+            with Locations((-32, 0), (32, 0)):
+                Circle(4.5)
+        extrude(amount=22.5, taper=1)
+        with BuildSketch(Plane.XZ):  # a rib across the middle, drafted
+            with Locations((0, 11.25)):
+                Rectangle(1.6, 22.5)
+        extrude(amount=27, both=True)
+        with Locations(*[(x, 0, 0) for x in (-32, 32)]):
+            Hole(radius=1.25, depth=18)
+    out["moulded_cover"] = p.part
     return out
 
 

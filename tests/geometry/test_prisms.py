@@ -262,8 +262,8 @@ def test_a_fine_export_with_staggered_fillet_strips_is_tiled():
 
 #: layered corpus parts as CAD systems export them: a drafted casting with filleted edges,
 #: a bracket with gussets and holes across two axes, a gear, a spline cam, a keyed shaft,
-#: bent sheet metal in inches
-LAYERED = ("cast_housing.stl", "gusset_bracket.stl", "spur_gear.stl", "cam_spline.stl",
+#: bent sheet metal in inches, a moulded cover (drafted, shelled, bosses and a rib)
+LAYERED = ("cast_housing.stl", "gusset_bracket.stl", "spur_gear.stl", "cam_spline.stl", "moulded_cover.stl",
            "keyed_shaft.stl", "sheet_bracket_inch.stl", "angle_plate_inch.step")
 
 
