@@ -173,7 +173,7 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
       pocketed housings; :mod:`fixverify.geometry.prisms`), unless ``options.prisms`` is
       False: its exact pieces, slabs of convex prisms, in milliseconds;
     * a layered part (walls that also slope: drafts, chamfers, fillets, holes across the
-      axis), unless ``options.prisms`` is False: its exact lofted slabs, in 0.1 to 4 s;
+      axis), unless ``options.prisms`` is False: its exact lofted slabs, in 0.03 to 3 s;
     * any other: CoACD, of the surface before remeshing (same shape, far fewer triangles:
       CoACD took 27-134 s on remeshed real parts and cut a box into 53 pieces), cached.
 

@@ -52,11 +52,14 @@ the corpus (20,000 random points each) no point outside a part is in any piece, 
 overlap by 0 to 7 % of the volume (a tessellation whose walls run diagonally twists its
 lofts most), and every triangle of an STL's planner surface is on the pieces.
 
-The corpus's castings, brackets, gears, the cam and the turned shaft decompose so in 0.1 to 4
-s into 17 to 2,220 pieces, where CoACD took 3 to 40 s to approximate them.
+The corpus's castings, brackets, gears, the cam, a moulded cover and the turned shaft
+decompose so in 0.03 to 3 s into 17 to 2,220 pieces, where CoACD took 3 to 40 s to
+approximate them.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -85,7 +88,7 @@ PRISM_MAX_PIECES = 1000
 #: turned or free-form part, an STL whose corners all stand at their own heights): CoACD.
 LOFT_MAX_LEVELS = 256
 #: ... or more levels times triangles than this (each slab's cut visits every triangle, in
-#: Python: 6,536 triangles on 64 levels, the cast housing's, take 4 s).
+#: Python: 6,536 triangles on 64 levels, the cast housing's, take 2 to 3 s).
 LOFT_MAX_WORK = 2_000_000
 #: A lofted slab whose polygons do not stay convex over its height is halved, at most this
 #: many times over.
@@ -395,9 +398,21 @@ def _convex_at(pts: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
 def _loft_convex_at(ends: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
     """The corner i of ``poly`` turns left at every height of the slab (within ``tol``):
     its corners move linearly from ``ends[:, 0]`` to ``ends[:, 1]``."""
-    a, b, c = ends[poly[i - 1]], ends[poly[i]], ends[poly[(i + 1) % len(poly)]]
-    low = _turn_low(a[None], b[None], c[None])[0]
-    return bool(low >= -tol * float(max(np.linalg.norm(c[0] - a[0]), np.linalg.norm(c[1] - a[1]))))
+    (a0x, a0y), (a1x, a1y) = ends[poly[i - 1]].tolist()  # plain floats: one corner at a
+    (b0x, b0y), (b1x, b1y) = ends[poly[i]].tolist()      # time, from the merge's loop
+    (c0x, c0y), (c1x, c1y) = ends[poly[(i + 1) % len(poly)]].tolist()
+    u0x, u0y, w0x, w0y = b0x - a0x, b0y - a0y, c0x - a0x, c0y - a0y
+    dux, duy = (b1x - a1x) - u0x, (b1y - a1y) - u0y
+    dwx, dwy = (c1x - a1x) - w0x, (c1y - a1y) - w0y
+    k0 = u0x * w0y - u0y * w0x
+    k1 = (u0x * dwy - u0y * dwx) + (dux * w0y - duy * w0x)
+    k2 = dux * dwy - duy * dwx
+    low = min(k0, k0 + k1 + k2)
+    if k2 > 0 and 0 < -k1 < 2.0 * k2:
+        t = -k1 / (2.0 * k2)
+        low = min(low, k0 + k1 * t + k2 * t * t)
+    reach = max(math.hypot(w0x, w0y), math.hypot(c1x - a1x, c1y - a1y))
+    return low >= -tol * reach
 
 
 def _turn_low(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -641,10 +656,12 @@ def _aligned(poly: np.ndarray, to: np.ndarray, tol: float) -> np.ndarray | None:
 def _loft_convex(low: np.ndarray, high: np.ndarray, tol: float) -> bool:
     """Does the polygon whose corners move linearly from ``low`` to ``high`` (k, 2) stay
     convex (within ``tol``) at every height between?"""
+    k = len(low)
+    before, after = np.arange(-1, k - 1) % k, np.arange(1, k + 1) % k
     corners = np.stack([low, high], axis=1)  # (k, 2, 2)
-    turn = _turn_low(np.roll(corners, 1, axis=0), corners, np.roll(corners, -1, axis=0))
-    reach = np.maximum(np.linalg.norm(np.roll(low, -1, 0) - np.roll(low, 1, 0), axis=1),
-                       np.linalg.norm(np.roll(high, -1, 0) - np.roll(high, 1, 0), axis=1))
+    turn = _turn_low(corners[before], corners, corners[after])
+    reach = np.maximum(np.linalg.norm(low[after] - low[before], axis=1),
+                       np.linalg.norm(high[after] - high[before], axis=1))
     return bool(np.all(turn >= -tol * reach))
 
 
