@@ -74,6 +74,9 @@ Parts (mm unless named):
                  its top edges filleted r 3, shelled 2.5 thick open at the bottom, two
                  drafted screw bosses with 2.5 mm pilot holes from the rim, a 1.6 mm rib
                  across the middle (build123d 0.14)
+  forged_rod     a forged connecting rod, 144 x 34 x 16: two bosses (21 and 12 mm bores)
+                 and a shank, every wall drafted 5 deg each way from the parting line at
+                 mid-thickness, I-beam pockets 4 deep in both faces drafted 8 deg
 
 Written with build123d 0.13 (the third, fourth and fifth waves; the first two with the version
 named in the commit that added them): `--only NAME...` writes just those, the others stay as committed.
@@ -431,6 +434,24 @@ def parts():
         with Locations(*[(x, 0, 0) for x in (-32, 32)]):
             Hole(radius=1.25, depth=18)
     out["moulded_cover"] = p.part
+
+    with BuildPart() as p:  # a forged connecting rod: drafted 5 deg each side of its parting line
+        with BuildSketch():
+            with Locations((-55, 0)):
+                Circle(17)
+            with Locations((55, 0)):
+                Circle(12)
+            Rectangle(110, 14)
+        extrude(amount=8, taper=5, both=True)
+        for z in (8, -8):  # the I-beam's pockets in both faces, drafted 8 deg
+            with BuildSketch(Plane.XY.offset(z)):
+                SlotCenterToCenter(56, 7)
+            extrude(amount=-4 if z > 0 else 4, taper=8, mode=Mode.SUBTRACT)
+        with Locations((-55, 0, 8)):
+            Hole(radius=10.5)
+        with Locations((55, 0, 8)):
+            Hole(radius=6)
+    out["forged_rod"] = p.part
     return out
 
 

@@ -63,7 +63,7 @@ import math
 
 import numpy as np
 
-__all__ = ["LOFT_MAX_LEVELS", "LOFT_MAX_WORK", "PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES",
+__all__ = ["LOFT_MAX_CUTS", "LOFT_MAX_LEVELS", "LOFT_MAX_WORK", "PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES",
            "PRISM_STRAIGHT_RTOL", "loft_pieces", "prism_axis", "prism_pieces"]
 
 #: A triangle is a cap when its corners' heights spread by at most this fraction of the
@@ -91,8 +91,13 @@ LOFT_MAX_LEVELS = 256
 #: Python: 6,536 triangles on 64 levels, the cast housing's, take 2 to 3 s).
 LOFT_MAX_WORK = 2_000_000
 #: A lofted slab whose polygons do not stay convex over its height is halved, at most this
-#: many times over.
-LOFT_MAX_SPLITS = 4
+#: many times over (a forged rod's drafted walls need 6; at 4 the spline cam's STEP was
+#: lofted along another axis, 738 pieces against 459 along its own)...
+LOFT_MAX_SPLITS = 6
+#: ... and the slabs' cuts, over every axis tried, are at most this many: the keyed shaft's
+#: STEP, whose facets' corners slide past each other in every slab, made 1,844 cuts in
+#: 10.9 s to find no lofts at 6 halvings; the corpus's lofts take at most 78 (the rod's).
+LOFT_MAX_CUTS = 600
 #: Candidate axes tried: the normal directions of this many of the largest shares of the
 #: surface's area (distinct up to sign), and the cross product of the first two.
 _AXIS_CANDIDATES = 8
@@ -551,11 +556,12 @@ def loft_pieces(vertices, faces, max_levels: int = LOFT_MAX_LEVELS):
         departure = max(float(spread[cap].max(initial=0.0)),
                         float(width[~cap & ~sloped].max(initial=0.0)))
         tried.append((len(levels), len(tried), axis, levels, sloped, departure))
+    cuts = [LOFT_MAX_CUTS]  # what is left of it, spent by each axis tried
     for count, _, axis, levels, sloped, departure in sorted(tried, key=lambda t: t[:2]):
         if count > max_levels or count * len(f) > LOFT_MAX_WORK:
             break
-        pieces = _lofts_along(v, f, axis, levels, sloped, departure, tol, straight)
-        if pieces is not None:
+        pieces = _lofts_along(v, f, axis, levels, sloped, departure, tol, straight, cuts)
+        if pieces is not None or cuts[0] <= 0:
             return pieces
     return None
 
@@ -574,9 +580,11 @@ def _heights_and_widths(tri: np.ndarray, axis: np.ndarray):
     return h, h.max(axis=1) - h.min(axis=1), width
 
 
-def _lofts_along(v, f, axis, levels, sloped, departure: float, tol: float, straight: float):
+def _lofts_along(v, f, axis, levels, sloped, departure: float, tol: float, straight: float,
+                 cuts: list):
     """The lofted slabs along ``axis`` between ``levels`` (every sloped triangle's corners
-    among them), or None when a slab fails its checks."""
+    among them), or None when a slab fails its checks or the cuts left (``cuts[0]``, each
+    slab's cut spends one) run out."""
     basis = _basis(axis)
     h = _snapped(v @ axis, levels, tol)
     sloped_edges = {(min(a, b), max(a, b)) for t in f[sloped].tolist()
@@ -585,6 +593,9 @@ def _lofts_along(v, f, axis, levels, sloped, departure: float, tol: float, strai
     todo = [(z0, z1, 0) for z0, z1 in zip(levels[:-1], levels[1:])][::-1]
     while todo:
         z0, z1, depth = todo.pop()
+        cuts[0] -= 1
+        if cuts[0] < 0:
+            return None
         slab = _slab(v, f, h, _cut(h, z0, z1), basis, straight, (z0, z1, sloped_edges))
         if slab is None:
             return None

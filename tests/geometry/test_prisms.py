@@ -262,9 +262,11 @@ def test_a_fine_export_with_staggered_fillet_strips_is_tiled():
 
 #: layered corpus parts as CAD systems export them: a drafted casting with filleted edges,
 #: a bracket with gussets and holes across two axes, a gear, a spline cam, a keyed shaft,
-#: bent sheet metal in inches, a moulded cover (drafted, shelled, bosses and a rib)
+#: bent sheet metal in inches, a moulded cover (drafted, shelled, bosses and a rib), a
+#: forged rod (drafted both ways from its parting line: some of its slabs are halved six times)
 LAYERED = ("cast_housing.stl", "gusset_bracket.stl", "spur_gear.stl", "cam_spline.stl", "moulded_cover.stl",
-           "keyed_shaft.stl", "sheet_bracket_inch.stl", "angle_plate_inch.step")
+           "keyed_shaft.stl", "sheet_bracket_inch.stl", "angle_plate_inch.step",
+           "forged_rod.step")
 
 
 def _original(name: str):
