@@ -177,13 +177,19 @@ def _tessellation_vertices(part: Part, tri: np.ndarray) -> np.ndarray:
     """The region's vertices that the input itself had: a CAD export puts those on the
     bore, while remeshing adds chord midpoints inside it (which would shrink the fitted
     radius by up to 1 - cos(pi / facets)). All of them when too few are the input's."""
-    pts = part.vertices[np.unique(part.faces[tri])]
+    return part.vertices[tessellation_vertex_ids(part, tri)]
+
+
+def tessellation_vertex_ids(part: Part, tri: np.ndarray) -> np.ndarray:
+    """The indices of :func:`_tessellation_vertices`' vertices."""
+    ids = np.unique(part.faces[tri])
     if part.original_vertices is None or len(part.original_vertices) == len(part.vertices):
-        return pts
+        return ids
     own = np.ascontiguousarray(part.original_vertices)
     view = np.dtype((np.void, own.dtype.itemsize * 3))
-    mine = np.isin(np.ascontiguousarray(pts).view(view).ravel(), own.view(view).ravel())
-    return pts[mine] if mine.sum() >= 6 else pts
+    pts = np.ascontiguousarray(part.vertices[ids])
+    mine = np.isin(pts.view(view).ravel(), own.view(view).ravel())
+    return ids[mine] if mine.sum() >= 6 else ids
 
 
 def _fit_cylinder(part: Part, tri: np.ndarray):

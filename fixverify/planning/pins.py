@@ -747,7 +747,7 @@ def hole_pin_fault(part: Part, pin) -> str | None:
     by R (1 - cos(gap / 2)) for the largest angular gap between its vertices; the CAD's
     bore is round, so that much is the tessellation, not the part)."""
     h = pin.hole
-    from ..geometry.holes import wall_margins
+    from ..geometry.holes import tessellation_vertex_ids, wall_margins
 
     margins = wall_margins(part, pin)
     if margins.min() < 0:
@@ -762,7 +762,9 @@ def hole_pin_fault(part: Part, pin) -> str | None:
     wall[list(h.triangles)] = True
     sag = 0.0  # no wall known (a pin read without its part): every point counts
     if wall.any():
-        radial = verts[np.unique(part.faces[wall])] - np.asarray(h.entry) / scale
+        # the input's own corners: remeshing's chord midpoints would shrink the gaps to a
+        # fraction of the facets' (forged_rod.stl's 21 mm bore: 1.7 deg, its facets 13.9)
+        radial = verts[tessellation_vertex_ids(part, wall)] - np.asarray(h.entry) / scale
         radial -= np.outer(radial @ a, a)
         u = radial[int(np.argmax(np.linalg.norm(radial, axis=1)))]
         u /= np.linalg.norm(u)

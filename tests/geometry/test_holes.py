@@ -214,3 +214,19 @@ def test_a_round_pin_in_a_keyed_bore_stands_its_contacts_off_the_keyway(name):
     flange = load_part(os.path.join(CORPUS, "flange.step"))
     whole = hole_pin(max(find_holes(flange), key=lambda h: h.radius), "round")
     assert seated(flange, whole) is whole and np.all(np.isinf(wall_margins(flange, whole)))
+
+
+@pytest.mark.parametrize("name", ["forged_rod.step", "forged_rod.stl"])
+def test_a_kit_pin_fits_a_faceted_bore_of_a_remeshed_export(name):
+    """The forged rod's 21 mm bore, tessellated in 13.9 deg chords (STL) and remeshed: the
+    rim's chord midpoints stand 0.08 mm inside the circle, a chord's sag, which is the
+    tessellation's and not the part's. Measured from the remeshed wall's own corners (its
+    bisection midpoints among them) the sag was 0.001 mm, and the kit's 10.49 mm pin "ran
+    into the part beside the hole's wall": the STL twin got no face-and-two-holes layout
+    where the STEP did. The sag is the input's corners' now, on both twins."""
+    from fixverify.planning.pins import hole_pin_fault
+
+    part = load_part(os.path.join(CORPUS, name), units=None if name.endswith(".step") else "mm")
+    bore = max(find_holes(part), key=lambda h: h.radius)
+    assert bore.radius == pytest.approx(0.0105, rel=1e-6)
+    assert hole_pin_fault(part, hole_pin(bore, "round", pin_radius=0.01049)) is None
