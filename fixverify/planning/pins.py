@@ -744,8 +744,9 @@ def hole_pin_fault(part: Part, pin) -> str | None:
     PIN_LENGTH radii out of the entry, must hold no point of the part (the vertices and
     barycentres of every triangle but the hole's wall) nearer its axis than the pin's
     radius less the wall's own chord sag (a faceted bore's chords stand inside its circle
-    by R (1 - cos(gap / 2)) for the largest angular gap between its vertices; the CAD's
-    bore is round, so that much is the tessellation, not the part)."""
+    by R (1 - cos(gap / 2)) for the largest angular gap between the input's own corners on
+    it, not counting the chord midpoints remeshing adds; the CAD's bore is round, so that
+    much is the tessellation, not the part)."""
     h = pin.hole
     from ..geometry.holes import tessellation_vertex_ids, wall_margins
 
