@@ -154,19 +154,36 @@ def test_a_rest_keeps_its_post_clear_of_a_hole_pins_post():
     np.testing.assert_array_equal(_clear_of_pins(points, radii, [pin], 0.001, ~rest, 0.5), plain)
 
 
-def test_a_hole_whose_pin_cannot_be_built_is_passed_over():
-    # ring_bracket's 18 mm hole is 6 mm deep, and beside its entry the part stands within
-    # the pin's radius: the verifier's buildable test refuses a pin there. The layout
-    # passes over each pair with it (saying why), and no pin of the plan is refused
+def test_a_hole_whose_pin_cannot_be_built_is_passed_over(monkeypatch):
+    # ring_bracket's 18 mm hole: its rim's chord midpoints stand 0.011 mm inside the bore's
+    # circle, which is the STEP's tessellation (its chords' sag), so the kit's 8.991 mm pin
+    # fits, and every pair builds
+    import fixverify.planning.layout as layout
     from fixverify.planning.files import plan_hole_pins
     from fixverify.planning.pins import pin_faults
 
+    part = fixverify.load_part(os.path.join(CORPUS, "ring_bracket.step"))
+    p = _quiet_plan(part, layout="holes", max_visits=600, kicks=1)
+    assert p.pins["layout"] == "face and two holes"
+    assert not [t for t in p.pins["hole_pairs_tried"] if t.get("fault")]
+    # a pin the verifier's buildable test refuses (here: the 18 mm hole's, whatever its
+    # pin): the layout passes over each pair with it, saying why, and no pin of the plan is
+    # refused
+    real = layout.hole_pin_fault
+
+    def refuse_the_bore(part_, pin):
+        if pin.hole.radius > 0.008:
+            return "the pin's body runs into the part beside the hole's wall"
+        return real(part_, pin)
+
+    monkeypatch.setattr(layout, "hole_pin_fault", refuse_the_bore)
     part = fixverify.load_part(os.path.join(CORPUS, "ring_bracket.step"))
     p = _quiet_plan(part, layout="holes", max_visits=600, kicks=1)
     tried = p.pins["hole_pairs_tried"]
     passed_over = [t for t in tried if t.get("fault")]
     assert passed_over and all("runs into the part beside the hole's wall" in t["fault"]
                                for t in passed_over)
+    assert p.pins["layout"] != "face and two holes"
     faults = pin_faults(part, p.points, p.normals, [c.triangle for c in p.contacts], p.pin_radii,
                         hole_of=plan_hole_pins(p, part))
     assert faults == [None] * len(p.contacts), faults
