@@ -402,7 +402,9 @@ def _convex_at(pts: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
 
 def _loft_convex_at(ends: np.ndarray, poly: list[int], i: int, tol: float) -> bool:
     """The corner i of ``poly`` turns left at every height of the slab (within ``tol``):
-    its corners move linearly from ``ends[:, 0]`` to ``ends[:, 1]``."""
+    its corners move linearly from ``ends[:, 0]`` to ``ends[:, 1]``. _turn_low's quadratic
+    for one corner, in plain floats: the merge asks it once a diagonal, where numpy's
+    overhead on (1, 2, 2) arrays took half the cast housing's lofting time."""
     (a0x, a0y), (a1x, a1y) = ends[poly[i - 1]].tolist()  # plain floats: one corner at a
     (b0x, b0y), (b1x, b1y) = ends[poly[i]].tolist()      # time, from the merge's loop
     (c0x, c0y), (c1x, c1y) = ends[poly[(i + 1) % len(poly)]].tolist()
