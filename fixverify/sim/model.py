@@ -29,7 +29,8 @@ from ..errors import OptionError
 __all__ = ["add_meshes", "add_pin", "compile_spec", "float32_mesh", "new_spec"]
 
 #: A mesh of less volume than this (m^3) takes a shell's inertia: MuJoCo refuses a solid's
-#: below 1e-15 (computed in float32), and a body's explicit inertia never uses it.
+#: below its mjMINVAL (1e-15, "mesh volume is too small"), and a body's explicit inertia
+#: never uses it.
 MESH_MIN_VOLUME = 1e-12
 
 INTEGRATORS = {"discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
