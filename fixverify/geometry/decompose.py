@@ -21,7 +21,7 @@ from ..atomic import write_atomic
 from ..errors import OptionError
 from ..memo import KeptByIdentity
 from ..tolerances import CONVEX_RTOL
-from .prisms import PRISM_MAX_PIECES, loft_pieces, prism_axis, prism_pieces
+from .prisms import PRISM_MAX_PIECES, loft_pieces, prisms_and_axis
 
 __all__ = ["CoacdOptions", "cache_dir", "decompose", "decompose_part", "pieces_said"]
 
@@ -211,7 +211,7 @@ def decompose_part(part, options: CoacdOptions | None = None, use_cache: bool = 
     return [(pv * scale, pf) for pv, pf in pieces], info
 
 
-#: The last two parts' prisms (or None), by identity.
+#: The last two parts' (prisms or None, prism axis or None), by identity.
 _PRISMS = KeptByIdentity(2)
 
 
@@ -223,15 +223,21 @@ def _prisms_of(part):
     once for a part: ``fixverify run`` asks for them to check its plan and then to verify
     it."""
 
+    return _prisms_and_axis(part)[0]
+
+
+def _prisms_and_axis(part):
+    """(``_prisms_of``'s pieces or None, the part's prism axis or None), made once."""
+
     def make():
         if part.unit_vertices is None:
             v, scale = part.vertices, 1.0
         else:
             v, scale = part.unit_vertices, part.scale
-        pieces = prism_pieces(v, part.faces)
+        pieces, axis = prisms_and_axis(v, part.faces)
         if pieces is None or len(pieces) > PRISM_MAX_PIECES:
-            return None
-        return [(pv * scale, pf) for pv, pf in pieces]
+            return None, axis
+        return [(pv * scale, pf) for pv, pf in pieces], axis
 
     return _PRISMS.get(part, make)
 
@@ -256,8 +262,7 @@ def _lofts_of(part):
             v, f, scale = part.unit_original_vertices, part.original_faces, part.scale
         else:
             v, f, scale = part.vertices, part.faces, 1.0
-        planner = part.vertices if part.unit_vertices is None else part.unit_vertices
-        if prism_axis(planner, part.faces) is not None:
+        if _prisms_and_axis(part)[1] is not None:
             return None  # prismatic, and more prisms than PRISM_MAX_PIECES: no fewer lofts
         pieces = loft_pieces(v, f)
         if pieces is None or len(pieces) > LOFT_MAX_PIECES:

@@ -64,7 +64,8 @@ import math
 import numpy as np
 
 __all__ = ["LOFT_MAX_CUTS", "LOFT_MAX_LEVELS", "LOFT_MAX_WORK", "PRISM_AREA_RTOL", "PRISM_LEVEL_RTOL", "PRISM_MAX_PIECES",
-           "PRISM_STRAIGHT_RTOL", "loft_pieces", "prism_axis", "prism_pieces"]
+           "PRISM_STRAIGHT_RTOL", "loft_pieces", "prism_axis", "prism_pieces",
+           "prisms_and_axis"]
 
 #: A triangle is a cap when its corners' heights spread by at most this fraction of the
 #: part's size, a wall when its projection across the axis is at most this wide, and
@@ -498,13 +499,23 @@ def prism_pieces(vertices, faces):
     list of ((n, 3) float, (m, 3) int) or None
         Convex prisms, in the frame of ``vertices``.
     """
+    return prisms_and_axis(vertices, faces)[0]
+
+
+def prisms_and_axis(vertices, faces):
+    """(:func:`prism_pieces`' pieces or None, the prism axis or None): whether a surface
+    whose prisms failed their checks is prismatic at all, from the one axis search."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     size = _size(v)
     found = _axis(v[f], size)
     if found is None:
-        return None
-    axis, departure = found
+        return None, None
+    return _prisms_along(v, f, *found, size), found[0]
+
+
+def _prisms_along(v, f, axis, departure: float, size: float):
+    """The prisms along ``axis`` (prism_pieces), or None when a slab fails its checks."""
     tol, straight = PRISM_LEVEL_RTOL * size, PRISM_STRAIGHT_RTOL * size
     basis = _basis(axis)
     h = v @ axis
