@@ -15,10 +15,23 @@ with a bolt-hole circle, planned Q = 0.045 on its rim's facets).
   real surface) is shaded smoothly, the way a renderer does: each corner of the input
   triangle under the point takes the mean normal of the input triangles around its vertex
   that lie within SMOOTH_NORMAL_DEG of that triangle (so a sharp edge or a chamfer stays
-  sharp), each weighted by its angle at the vertex (a facet split into two triangles counts
-  once), and the three are interpolated at the point's barycentric coordinates. On a flat
+  sharp), and the three are interpolated at the point's barycentric coordinates. On a flat
   face that is the face's normal; on a faceted cylinder it is the cylinder's to second
   order in the facet angle.
+
+Each triangle in a corner's mean weighs its angle at the vertex times the area of its
+*flat region* (the input triangles joined to it across edges within FLAT_REGION_DEG: a
+face's triangles, or one facet strip of a curve). A facet split into two triangles counts
+once, and where a flat face meets a curve tangentially (a slot's wall and its round end,
+a face and its fillet) the face outweighs the curve's first narrow strip: its edge keeps
+the face's own normal, which is the real surface's there. Weighed by angle alone, the
+corner took the mean of the face and the strip, and the face's large triangles tilted by
+a quarter of the facet angle right across it (3 deg on the housing's and the bored
+block's flat faces). Measured against the STEP twins' exact CAD normals at every triangle
+of their STL twins (24 parts): on flat CAD faces, 99 % of triangles within 0.4 deg (before:
+within 3.2-4.9 deg on six parts), but for the forged rod's, gear's and thin key's (a
+real sharp edge under SMOOTH_NORMAL_DEG between two faces, which no rule on angles
+tells from a facet edge: both sides are shaded).
 """
 
 from __future__ import annotations
@@ -28,14 +41,25 @@ import math
 import numba
 import numpy as np
 
+from ..memo import KeptByIdentity
 from .mesh import Part
 
-__all__ = ["SMOOTH_NORMAL_DEG", "smooth_normals"]
+__all__ = ["DOMINANT_REGION", "FLAT_REGION_DEG", "SMOOTH_NORMAL_DEG", "smooth_normals"]
 
 #: A vertex's normal averages the input triangles around it within this angle of the
 #: contact's triangle: a CAD export facets a curve at 5 to 30 deg a facet; a sharp edge
 #: (45 to 90 deg) or a chamfer keeps its faces apart.
 SMOOTH_NORMAL_DEG = 35.0
+#: Two input triangles across an edge are one flat region within this: a float32 export
+#: keeps a flat face's triangles within ~1e-4 deg of each other, and a CAD tessellation
+#: turns a curve by 1 deg a facet or more.
+FLAT_REGION_DEG = 0.05
+#: A corner takes the normal of a flat region around its vertex whose area is this many
+#: times every other region's there (module doc).
+DOMINANT_REGION = 8.0
+
+#: The input tessellation's shading data, made once a part (:func:`_shading`).
+_SHADING = KeptByIdentity(2)
 
 
 def smooth_normals(part: Part, points, triangles) -> np.ndarray:
@@ -61,34 +85,68 @@ def smooth_normals(part: Part, points, triangles) -> np.ndarray:
         outward, exact = exact_normals(points, -out, part.face_ids[triangles], part.cad_faces)
         out[exact] = -outward[exact] / np.linalg.norm(outward[exact], axis=1, keepdims=True)
         todo &= ~exact
-    verts = part.original_vertices if part.original_vertices is not None else part.vertices
-    faces = part.original_faces if part.original_faces is not None else part.faces
     if not todo.any():
         return out
-    tri = verts[faces]
-    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals = normals / np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
-    angles = _corner_angles(tri)  # (t, 3): a facet split in two weighs as one
+    verts, faces, tri, normals, angles, region, area, order, starts = _SHADING.get(
+        part, lambda: _shading(part))
     _, under, _ = closest_points(points[todo], verts, faces)
-    flat = faces.ravel()
-    order = np.argsort(flat, kind="stable")
-    starts = np.searchsorted(flat[order], np.arange(len(verts) + 1))
     cos_tol = np.cos(np.radians(SMOOTH_NORMAL_DEG))
     ks = np.flatnonzero(todo)
     out[ks] = _shaded(np.ascontiguousarray(points[ks]), np.ascontiguousarray(out[ks]),
-                      np.asarray(under, dtype=np.int64), np.ascontiguousarray(tri),
-                      np.ascontiguousarray(faces, dtype=np.int64), normals, angles,
-                      order.astype(np.int64), starts.astype(np.int64), cos_tol)
+                      np.asarray(under, dtype=np.int64), tri, faces, normals, angles,
+                      region, area, order, starts, cos_tol, DOMINANT_REGION)
     return out
 
 
+def _shading(part: Part):
+    """The input tessellation (before remeshing) as :func:`_shaded` takes it: vertices,
+    faces, corners (t, 3, 3), unit facet normals, each corner's weight (its angle times its
+    flat region's area, module doc), and the triangles around each vertex (``order``
+    sliced by ``starts``)."""
+    verts = part.original_vertices if part.original_vertices is not None else part.vertices
+    faces = np.ascontiguousarray(
+        part.original_faces if part.original_faces is not None else part.faces, dtype=np.int64)
+    tri = np.ascontiguousarray(verts[faces])
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    double = np.linalg.norm(cross, axis=1)
+    normals = cross / np.maximum(double, 1e-300)[:, None]
+    region, area = _flat_regions(faces, normals, 0.5 * double)
+    flat = faces.ravel()
+    order = np.argsort(flat, kind="stable")
+    starts = np.searchsorted(flat[order], np.arange(len(verts) + 1))
+    return (verts, faces, tri, normals, _corner_angles(tri), region, area,
+            order.astype(np.int64), starts.astype(np.int64))
+
+
+def _flat_regions(faces: np.ndarray, normals: np.ndarray, areas: np.ndarray):
+    """Each triangle's flat region (the triangles joined to it across edges whose two normals
+    are within FLAT_REGION_DEG, either winding): (t,) int its label, (t,) float its area."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = len(faces)
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    owner = np.repeat(np.arange(t), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    e, o = edges[order], owner[order]
+    same = np.all(e[1:] == e[:-1], axis=1)
+    a, b = o[:-1][same], o[1:][same]
+    flat = np.abs(np.einsum("ij,ij->i", normals[a], normals[b])) >= math.cos(
+        math.radians(FLAT_REGION_DEG))
+    graph = coo_matrix((np.ones(int(flat.sum())), (a[flat], b[flat])), shape=(t, t))
+    _, label = connected_components(graph, directed=False)
+    return label.astype(np.int64), np.bincount(label, areas)[label]
+
+
 @numba.njit(cache=True, nogil=True)
-def _shaded(points, inward, under, tri, faces, normals, angles, order, starts, cos_tol):
+def _shaded(points, inward, under, tri, faces, normals, angles, region, region_area, order,
+            starts, cos_tol, dominant):
     """(k, 3) the smooth normal at each point (module doc): for the input triangle
     ``under[k]`` beneath it, oriented as ``inward[k]``, each corner's angle-weighted mean of
-    the triangles around its vertex within ``cos_tol`` of it (either winding), interpolated
-    at the point's barycentric coordinates. Compiled: a plan asks it of every triangle of
-    an STL (24,000 in 3.5 s a point at a time in numpy)."""
+    the triangles around its vertex within ``cos_tol`` of it (either winding), or the normal
+    of a flat region among them whose area is ``dominant`` times every other's there,
+    interpolated at the point's barycentric coordinates. Compiled: a plan asks it of every
+    triangle of an STL (24,000 in 3.5 s a point at a time in numpy)."""
     out = np.empty_like(inward)
     corners = np.empty((3, 3))
     for k in range(points.shape[0]):
@@ -99,15 +157,27 @@ def _shaded(points, inward, under, tri, faces, normals, angles, order, starts, c
         for c in range(3):
             v = faces[t, c]
             m0 = m1 = m2 = 0.0
+            big, big_sign, big_area, runner_up = -1, 1.0, 0.0, 0.0
             for e in range(starts[v], starts[v + 1]):
                 slot = order[e]
                 a, corner = slot // 3, slot % 3
                 dot = normals[a, 0] * own[0] + normals[a, 1] * own[1] + normals[a, 2] * own[2]
                 if abs(dot) > cos_tol:  # the input's own winding may differ triangle to triangle
-                    w = (1.0 if dot > 0 else (-1.0 if dot < 0 else 0.0)) * angles[a, corner]
+                    side = 1.0 if dot > 0 else (-1.0 if dot < 0 else 0.0)
+                    w = side * angles[a, corner]
                     m0 += normals[a, 0] * w
                     m1 += normals[a, 1] * w
                     m2 += normals[a, 2] * w
+                    if big < 0 or region[a] != region[big]:
+                        if region_area[a] > big_area:
+                            if big >= 0:
+                                runner_up = max(runner_up, big_area)
+                            big, big_sign, big_area = a, side, region_area[a]
+                        else:
+                            runner_up = max(runner_up, region_area[a])
+            if big >= 0 and runner_up > 0 and big_area >= dominant * runner_up:
+                m0, m1, m2 = (normals[big, 0] * big_sign, normals[big, 1] * big_sign,
+                              normals[big, 2] * big_sign)
             length = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
             corners[c, 0], corners[c, 1], corners[c, 2] = m0 / length, m1 / length, m2 / length
         bary = _barycentric(points[k], tri[t, 0], tri[t, 1], tri[t, 2])

@@ -1842,9 +1842,12 @@ def _on_smooth_surface(problem: SearchProblem, found: _PinSearch, user: np.ndarr
     """When the search's set holds the mesh's facets only (an STL's round faces, whose
     facets stop a turn the real faces let free), the search made again on the normals of
     the smooth surface the mesh stands for (:func:`fixverify.geometry.surfaces.
-    smooth_normals`): its result, when its set closes on the facets and holds the real part
-    too (made and judged on the facets, as every mesh plan is), else None. A keyed shaft's STL: the facets of its round faces held it at Q 0.021 and
-    the real shaft at 6e-5; on the smooth normals the search finds its keyway."""
+    smooth_normals`): of its set and the other optima it met (``optima``), the one that
+    closes on the facets and holds the real part too, with the highest Q on both (the
+    smaller of the two); made and judged on the facets, as every mesh plan is. None when
+    no such set. A keyed shaft's STL: the facets of its round faces held it at Q 0.021 and
+    the real shaft at 6e-5; on the smooth normals the search finds its keyway (its best
+    set there, Q 0.0128, does not close on the facets; its fourth, 0.0127, does at 0.0105)."""
     out = found.outcome
     if not (out.closed and out.free_motion is None) or _real_part_holds(problem, out.state.cur):
         return None
@@ -1863,11 +1866,18 @@ def _on_smooth_surface(problem: SearchProblem, found: _PinSearch, user: np.ndarr
     kept = again.outcome
     if not (kept.closed and kept.free_motion is None):
         return None
-    state = SearchState.start(problem, kept.state.cur)  # on the facets, as the plan is made
-    if not (state.istate[_FC] and state.q > 0) or not _real_part_holds(problem, state.cur):
+    best, best_q = None, 0.0
+    for cur in [kept.state.cur] + [c for _, c, _ in kept.optima]:
+        state = SearchState.start(problem, cur)  # on the facets, as the plan is made
+        if not (state.istate[_FC] and state.q > 0) or not _real_part_holds(problem, cur):
+            continue
+        q = min(state.q, float(_quality7(smooth.wall[cur])))
+        if q > best_q:
+            best, best_q = state, q
+    if best is None:
         return None
-    state.istate[1:] = kept.state.istate[1:]  # the search's counts
-    kept.state = state
+    best.istate[1:] = kept.state.istate[1:]  # the search's counts
+    kept.state = best
     return replace(again, smooth=True)
 
 

@@ -69,3 +69,54 @@ def test_a_fixture_on_flat_faces_keeps_its_quality_on_the_smooth_surface(name):
     r = closure(types.SimpleNamespace(fixture=f, free_ratio=1.0, part=f.part))
     assert r.status == "pass"
     assert r.data["quality_smooth"] == pytest.approx(f.wrench_quality.quality, rel=1e-9)
+
+
+def _stadium(half_length=0.02, radius=0.01, height=0.006, sections=12):
+    """A slot-shaped prism (an obround): two flat walls tangent to two half-cylinder ends of
+    ``sections`` facets each, the way a CAD export facets it (the walls one quad each)."""
+    ring = []
+    for cx, start in ((half_length, -0.5 * np.pi), (-half_length, 0.5 * np.pi)):
+        for k in range(sections + 1):
+            a = start + np.pi * k / sections
+            ring.append((cx + radius * np.cos(a), radius * np.sin(a)))
+    ring = np.array(ring)
+    n = len(ring)
+    verts = np.vstack([np.c_[ring, np.zeros(n)], np.c_[ring, np.full(n, height)],
+                       [[0, 0, 0], [0, 0, height]]])
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [(i, j, n + j), (i, n + j, n + i), (2 * n, j, i), (2 * n + 1, n + i, n + j)]
+    return part_from_arrays(verts, np.array(faces))
+
+
+def test_a_flat_face_tangent_to_a_curve_keeps_its_own_normal():
+    # the slot's walls meet its round ends tangentially: a corner there takes the wall's
+    # normal (the real surface's), not the mean of the wall and the end's first facet,
+    # which tilted the wall's large triangles by a quarter of the facet angle
+    import fixverify.geometry.surfaces as surfaces
+
+    part = _stadium()
+    walls = np.flatnonzero((np.abs(part.normals[:, 1]) > 1 - 1e-12)
+                           & (np.abs(part.centroids[:, 0]) < 0.02))
+    assert len(walls) > 20
+    smooth = smooth_normals(part, part.centroids[walls], walls)
+    assert _angles(smooth, part.normals[walls]).max() < 1e-6
+    # the ends stay the cylinders', to second order in their 15 deg facets
+    ends = np.flatnonzero((np.abs(part.normals[:, 2]) < 0.5) & (np.abs(part.centroids[:, 0]) > 0.0201))
+    at = part.centroids[ends]
+    centre = np.c_[np.sign(at[:, 0]) * 0.02, np.zeros(len(at)), at[:, 2]]
+    radial = (centre - at) * [1, 1, 0]
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    facet = _angles(part.normals[ends], radial)
+    assert facet.max() > 5.0
+    assert _angles(smooth_normals(part, at, ends), radial).max() < 0.2 * facet.max()
+    # weighed by angle alone (no region dominates), the walls tilted
+    old = surfaces.DOMINANT_REGION
+    try:
+        surfaces.DOMINANT_REGION = np.inf
+        tilted = smooth_normals(_stadium(), part.centroids[walls], walls)  # a fresh part: no
+        # shading kept from the one above
+    finally:
+        surfaces.DOMINANT_REGION = old
+    assert _angles(tilted, part.normals[walls]).max() > 1.0
