@@ -19,19 +19,23 @@ with a bolt-hole circle, planned Q = 0.045 on its rim's facets).
   face that is the face's normal; on a faceted cylinder it is the cylinder's to second
   order in the facet angle.
 
-Each triangle in a corner's mean weighs its angle at the vertex times the area of its
-*flat region* (the input triangles joined to it across edges within FLAT_REGION_DEG: a
-face's triangles, or one facet strip of a curve). A facet split into two triangles counts
-once, and where a flat face meets a curve tangentially (a slot's wall and its round end,
-a face and its fillet) the face outweighs the curve's first narrow strip: its edge keeps
-the face's own normal, which is the real surface's there. Weighed by angle alone, the
-corner took the mean of the face and the strip, and the face's large triangles tilted by
-a quarter of the facet angle right across it (3 deg on the housing's and the bored
-block's flat faces). Measured against the STEP twins' exact CAD normals at every triangle
-of their STL twins (24 parts): on flat CAD faces, 99 % of triangles within 0.4 deg (before:
-within 3.2-4.9 deg on six parts), but for the forged rod's, gear's and thin key's (a
-real sharp edge under SMOOTH_NORMAL_DEG between two faces, which no rule on angles
-tells from a facet edge: both sides are shaded).
+Each triangle in a corner's mean weighs its angle at the vertex (a facet split into two
+triangles counts once), but where one *flat region* around the vertex (input triangles
+joined across edges within FLAT_REGION_DEG: a face's triangles, or one facet strip of a
+curve) has DOMINANT_REGION times the area of every other there, the corner takes that
+region's normal. That is a flat face meeting a curve tangentially (a slot's wall and its
+round end, a face and its fillet's first narrow strip): its edge keeps the face's own
+normal, which is the real surface's there. The mean took the face's and the strip's
+halfway, and the face's large triangles tilted by a quarter of the facet angle right
+across it (3 deg on the housing's and the bored block's flat faces). Strips of one curve
+are of like size, so they are still averaged (a keyway that halves some strips' length
+halves their area only). Measured against the STEP twins' CAD normals at every triangle of
+their STL twins (``python scripts/smooth_vs_cad.py``, 26 parts): on flat CAD faces, 99 %
+of triangles within 0.01 deg on 23 (by angle alone, 1.7-5.1 deg on nine), but for the
+forged rod's, the gear's and the thin key's (a real sharp edge under SMOOTH_NORMAL_DEG
+between two faces of similar size, which no rule on angles tells from a facet edge: both
+sides are shaded). The keyed shaft's round faces lose a little (99 % within 4.3 deg
+against 3.7): the strips its keyway shortens are outweighed where they meet whole ones.
 """
 
 from __future__ import annotations
@@ -100,8 +104,8 @@ def smooth_normals(part: Part, points, triangles) -> np.ndarray:
 
 def _shading(part: Part):
     """The input tessellation (before remeshing) as :func:`_shaded` takes it: vertices,
-    faces, corners (t, 3, 3), unit facet normals, each corner's weight (its angle times its
-    flat region's area, module doc), and the triangles around each vertex (``order``
+    faces, corners (t, 3, 3), unit facet normals, each corner's angle, each triangle's flat
+    region and its area (module doc), and the triangles around each vertex (``order``
     sliced by ``starts``)."""
     verts = part.original_vertices if part.original_vertices is not None else part.vertices
     faces = np.ascontiguousarray(

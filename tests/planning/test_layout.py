@@ -76,14 +76,16 @@ def test_an_stl_whose_facets_alone_hold_it_is_searched_on_its_smooth_surface():
     # the keyed shaft's coarse STL: 13 facets round its 30 mm shaft. On the facets the
     # search's set held Q 0.021 and the real shaft 6e-5 (a FACETS_ONLY fail); searched
     # again on the smooth surface's normals it stands a pin in the keyway, the only feature
-    # that stops the real shaft's spin, and holds the real part and the facets both
+    # that stops the real shaft's spin, and holds the real part and the facets both. With
+    # the default kicks the smooth search's best set (Q 0.0128) does not close on the
+    # facets; the fourth of its optima (0.0127) does, at 0.0105: the plan is made of that
     from fixverify.geometry.surfaces import smooth_normals
     from fixverify.geometry.wrench import quality
 
     part = fixverify.load_part(os.path.join(CORPUS, "keyed_shaft.stl"), units="mm")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no facets-only warning: the plan is real
-        p = plan(part, kicks=5)
+        p = plan(part)
     assert "smooth surface" in p.pins["searched_on"] and p.form_closure
     smooth = smooth_normals(part, p.points, [c.triangle for c in p.contacts])
     assert quality(p.points, smooth, p.lam, p.reference_point) >= 0.5 * p.quality > 0
