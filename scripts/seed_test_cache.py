@@ -2,15 +2,17 @@
 
     python scripts/seed_test_cache.py
 
-CoACD is most of a cold suite's time (20 decompositions, about 145 s of the tests' time on
-2 cores, the corpus flange alone 45 s), and a clean clone starts with no cache. The suite
+CoACD was most of a cold suite's time (20 decompositions, about 145 s of the tests' time
+on 2 cores, before the prisms and lofted slabs; 9 now, the suite 341.7 s without them and
+310.7 s with them), and a clean clone starts with no cache. The suite
 therefore starts from these entries (tests/conftest.py copies them into its session cache,
 unless FIXVERIFY_TEST_SEED=0). The keys hash the part's arrays, the CoACD options and
 CoACD's version, so an entry can never stand for another part: after a change to intake or
 to the options, the stale entries are only unused (the suite is slower, not wrong), and
 this script makes the set again: it runs the whole suite on an empty cache, with no seeds,
-and keeps what it decomposed. tests/test_decompose_seed.py checks that a seeded entry is
-what CoACD makes today.
+and keeps what it decomposed. tests/test_robustness.py
+(test_seeded_decomposition_is_what_coacd_makes_today) checks that a seeded entry is what
+CoACD makes today.
 """
 
 from __future__ import annotations
