@@ -7,9 +7,12 @@ triangle is *contactable* when
   alone. The surface patch within r of the barycentre (grown over the dual graph, so the
   far side of a thin wall does not count) is *flat*: every normal in it within
   PIN_NORMAL_DEG of the contact's; or *convex*: every normal within CONVEX_NORMAL_DEG and
-  no corner above the tip's plane (the plane through the contact's own triangle's highest
-  corner, which a curved face's chord sags below), so the surface falls away from the tip
-  around the contact, as on a shaft, a cam's profile or the outside of a fillet. A sharp
+  no corner above the contact's own triangle's plane (which a curved face's chords sag
+  below: the mesh is convex there), so the surface falls away from the tip around the
+  contact, as on a shaft, a cam's profile or the outside of a fillet. The plane is the
+  triangle's own, not the one across the contact's normal: a STEP part's normal is its CAD
+  surface's, off the facet by up to half the facet angle, and across it the facet's own
+  far side rose above the plane. A sharp
   edge (> 20 deg) within r fails it, and so does a concave curve tighter than about 29 r
   (a bore's wall, an inside fillet: there the tip would rest on its rim);
 * **approach**: the pin's body, a cylinder of radius r from just above the surface to
@@ -238,6 +241,21 @@ def _norm3(x, y, z):
 
 
 @numba.njit(cache=True, nogil=True)
+def _facet_normal(tri, t, n0, n1, n2):
+    """Triangle ``t``'s unit facet normal, on the side of (n0, n1, n2); that normal itself
+    when the triangle has no area to speak of."""
+    ax, ay, az = tri[t, 1, 0] - tri[t, 0, 0], tri[t, 1, 1] - tri[t, 0, 1], tri[t, 1, 2] - tri[t, 0, 2]
+    bx, by, bz = tri[t, 2, 0] - tri[t, 0, 0], tri[t, 2, 1] - tri[t, 0, 1], tri[t, 2, 2] - tri[t, 0, 2]
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    length = _norm3(cx, cy, cz)
+    if not length > 1e-12 * (ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz):
+        return n0, n1, n2
+    if cx * n0 + cy * n1 + cz * n2 < 0:
+        length = -length
+    return cx / length, cy / length, cz / length
+
+
+@numba.njit(cache=True, nogil=True)
 def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, cos_tol, cos_convex):
     """(q,) bool: the patch within ``radius`` of each centre (on triangle ``start``, with
     normal ``centre_normals``) is smooth (module doc).
@@ -276,11 +294,17 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
         flat = own >= cos_tol
         convex = own >= cos_convex
         # the tip's plane: through the contact's own triangle's highest corner (a curved
-        # face's chord sags below it), heights outward (the normals point inward)
+        # face's chord sags below it), heights outward (the normals point inward), across
+        # that triangle's own facet normal: what is tested is the mesh's convexity there.
+        # Across the contact's normal, where it is the real surface's (a STEP part's
+        # cylinder), the facet's own far side rose above the plane by its tilt and the
+        # shaft refused every pin on its round (keyed_shaft.step: 34 % of the surface
+        # took the disc test, 83 % on its facets' normals)
+        h0, h1, h2 = _facet_normal(tri, t, n0, n1, n2)
         top = -1e300
         for v in range(3):
-            top = max(top, -((tri[t, v, 0] - p0) * n0 + (tri[t, v, 1] - p1) * n1
-                             + (tri[t, v, 2] - p2) * n2))
+            top = max(top, -((tri[t, v, 0] - p0) * h0 + (tri[t, v, 1] - p1) * h1
+                             + (tri[t, v, 2] - p2) * h2))
         top += CONVEX_RISE * bound[t]
         while head < tail and (flat or convex):
             u = queue[head]
@@ -309,8 +333,8 @@ def _disc_ok(tri, centres, centre_normals, start, normals, neighbors, radius, co
                         convex = False
                     else:
                         for v in range(3):
-                            if -((tri[s, v, 0] - p0) * n0 + (tri[s, v, 1] - p1) * n1
-                                 + (tri[s, v, 2] - p2) * n2) > top:
+                            if -((tri[s, v, 0] - p0) * h0 + (tri[s, v, 1] - p1) * h1
+                                 + (tri[s, v, 2] - p2) * h2) > top:
                                 convex = False
                                 break
                 if not (flat or convex):

@@ -13,7 +13,7 @@ import trimesh
 
 from fixverify import load_part, plan
 from fixverify.geometry.mesh import part_from_arrays
-from fixverify.planning.pins import PIN_LENGTH, contactable
+from fixverify.planning.pins import PIN_LENGTH, contactable, default_pin_radius
 from fixverify.planning.search import PIN_Q_SURE
 
 from ..conftest import CORPUS, corpus_parts, first_hit_every_triangle
@@ -240,7 +240,8 @@ def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
     # and edges and on a bent sausage (convex and saddle-shaped), at three radii each, it
     # says what the plain search says (grow the patch over the dual graph through
     # triangles within r, exact distances; the disc fits when every normal in it is within
-    # PIN_NORMAL_DEG, or within CONVEX_NORMAL_DEG with no corner above the tip's plane)
+    # PIN_NORMAL_DEG, or within CONVEX_NORMAL_DEG with no corner above the contact's
+    # triangle's own plane)
     import math
 
     from fixverify.planning.pins import (
@@ -267,7 +268,9 @@ def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
             plain = []
             for t in range(part.triangle_count):
                 c, n = part.centroids[t], nrm[t]
-                top = float(np.max(-(tri[t] - c) @ n)) + CONVEX_RISE * bound[t]
+                h = np.cross(tri[t, 1] - tri[t, 0], tri[t, 2] - tri[t, 0])
+                h *= np.sign(h @ n) / np.linalg.norm(h)
+                top = float(np.max(-(tri[t] - c) @ h)) + CONVEX_RISE * bound[t]
                 seen, queue, flat, convex = {t}, [t], True, True
                 while queue and (flat or convex):
                     u = queue.pop()
@@ -279,7 +282,7 @@ def test_disc_test_is_a_plain_breadth_first_search_with_exact_distances():
                             continue
                         flat = flat and nrm[s] @ n >= cos_tol
                         convex = convex and nrm[s] @ n >= cos_convex and bool(
-                            np.all(-(tri[s] - c) @ n <= top))
+                            np.all(-(tri[s] - c) @ h <= top))
                         if not (flat or convex):
                             break
                         queue.append(int(s))
@@ -310,6 +313,29 @@ def test_a_pin_fits_on_a_convex_curve_and_not_on_a_concave_one():
     c = contactable(part, 0.0075)
     assert np.all(c.disc[outer & middle]) and not np.any(c.disc[inner & middle])
     assert not np.any(contactable(part, 0.02).disc[outer & middle])  # 23 deg within its disc
+
+
+def test_a_pin_fits_a_step_parts_round_face_as_it_fits_its_facets():
+    # a STEP part's normals are its CAD surfaces' (the keyed shaft's cylinders: up to half
+    # the 13 deg facet angle off the facets). The convex rule asks whether the mesh falls
+    # away below the contact's facet; asked across the CAD normal, the facet's own far side
+    # rose above the plane, and 34 % of the shaft took the disc test against 83 % on the
+    # facets' normals (its STL twin: 83 %)
+    import dataclasses
+
+    part = load_part(os.path.join(CORPUS, "keyed_shaft.step"))
+    tri = part.vertices[part.faces]
+    facet = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    facet *= np.sign(np.einsum("ij,ij->i", facet, part.normals))[:, None] / np.linalg.norm(
+        facet, axis=1, keepdims=True)
+    tilt = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", facet, part.normals), -1, 1)))
+    assert tilt.max() > 3.0  # the CAD normals are not the facets'
+    r = default_pin_radius(part)
+    cad = contactable(part, r).disc
+    facets = contactable(dataclasses.replace(part, normals=facet), r).disc
+    round_faces = np.array([part.cad_faces[k]["type"] == "cylinder" for k in part.face_ids])
+    assert cad[round_faces].mean() > 0.8
+    assert abs(cad.mean() - facets.mean()) < 0.01
 
 
 def test_collision_surface_kernel_matches_the_dense_formulation():
