@@ -897,12 +897,16 @@ def _spaced(points, cur, radii) -> bool:
     return bool(np.all(np.einsum("ijk,ijk->ij", d, d) >= gap ** 2))
 
 
-def _search(problem: SearchProblem, allowed: np.ndarray, radii: np.ndarray,
-            last: bool) -> SearchOutcome | None:
+def _search(problem: SearchProblem, allowed: np.ndarray, radii: np.ndarray
+            ) -> SearchOutcome | None:
     """One search over the ``allowed`` (f,) bool triangles, pins of ``radii`` (f,): the
     initial set, the sweep, and (refined mode) refinement and kicks. None when the sequence
-    holds no seven such triangles. Unless ``last``, a search that ends the 1-swap
-    refinement without form closure stops there (a smaller pin is tried next)."""
+    holds no seven such triangles. A search whose refinement ends without form closure
+    takes its kicks too, at every pin radius of the fallback (they stop after
+    OPEN_KICK_PATIENCE in a row that gain nothing): a larger pin's search used to stop
+    there, and keyed_shaft.step, whose seed-0 refinement ends open at its default pin,
+    fell through every radius to mixed pins of 0.24-1.91 mm (Q 0.0135) where a kick or
+    two close it with 0.95 mm pins (Q 0.0190)."""
     take = problem.sampler()
     cur, done = _initial_set(take, allowed, problem.points, radii, problem.total)
     if cur is None:
@@ -919,8 +923,7 @@ def _search(problem: SearchProblem, allowed: np.ndarray, radii: np.ndarray,
             target_q is None or state.q < target_q):
         where = np.nonzero(allowed)[0].astype(np.int64)
         try:
-            _refine_and_kick(problem, state, surface, where,
-                             problem.kicks if last or state.q > 0 else 0, out)
+            _refine_and_kick(problem, state, surface, where, problem.kicks, out)
         except KeyboardInterrupt:
             out.stop = StopReason.INTERRUPTED
     state.istate[_VISIT] = visits
@@ -1028,7 +1031,7 @@ class _QualityFloor:
         if self.point_quality is None:
             quick = replace(self.problem, kicks=min(self.problem.kicks, FLOOR_KICKS),
                             progress=None)
-            out = _search(quick, self.user, np.zeros(len(self.user)), True)
+            out = _search(quick, self.user, np.zeros(len(self.user)))
             self.point_quality = 0.0 if out is None else max(out.state.q, 0.0)
         return self.point_quality
 
@@ -1070,7 +1073,7 @@ class _Ladder:
             if remember_free and self.free is None:
                 self.free = (why, cont, radii)
             return None
-        res = _search(self.problem, cont.mask, radii, last)
+        res = _search(self.problem, cont.mask, radii)
         if res is None:
             entry.update(quality=None, why="no seven separated places take the pin")
             return None
@@ -1145,7 +1148,7 @@ def _search_pins(problem: SearchProblem, user: np.ndarray) -> _PinSearch:
             "scan?); planned point contacts: give --pin-radius to insist on pins", stacklevel=3)
         cont = contactable(part, 0.0, user)
         radii = np.zeros(n)
-        res = _search(problem, cont.mask, radii, True)
+        res = _search(problem, cont.mask, radii)
         result = None if res is None else (res, cont, radii)
         tried.append(0.0)
     if result is None:
@@ -1244,9 +1247,9 @@ def _held_by_nothing(problem, free_first, tried, trials, floor) -> _PinSearch:
 
     why, cont, radii = free_first
     res = _search(replace(problem, kicks=0, total=min(problem.total, FREE_PLAN_VISITS)),
-                  cont.mask, radii, True)
+                  cont.mask, radii)
     if res is None and problem.total > FREE_PLAN_VISITS:  # seven places take more visits
-        res = _search(replace(problem, kicks=0), cont.mask, radii, True)
+        res = _search(replace(problem, kicks=0), cont.mask, radii)
     if res is None:
         raise OptionError(
             f"{problem.part.source.get('path')}: no fixture of pins on its faces can hold this "

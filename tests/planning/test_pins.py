@@ -501,3 +501,17 @@ def test_a_surface_no_contact_pushes_down_on_is_named_and_the_search_stops(small
     rim = (c[:, 2] > 0.499) & (np.abs(c[:, :2]).max(axis=1) > 0.1)
     assert _free_motion(problem, every & ~rim, one_way=True) is None
     assert lift in _free_motion(problem, every & ~(c[:, 2] > 0.499), one_way=True)
+
+
+@pytest.mark.slow
+def test_a_radius_whose_refinement_ends_open_still_takes_its_kicks():
+    # keyed_shaft.step's refinement (seed 0) ends without form closure at its default pin
+    # (its kicks do not close that either) and at half of it; a search that stopped there
+    # fell through every radius to mixed pins of 0.24-1.91 mm (Q 0.0135). With its kicks,
+    # half the default pin closes it (Q 0.0190)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = plan(os.path.join(CORPUS, "keyed_shaft.step"))
+    kept = [t for t in p.pins["radius_trials"] if t.get("kept")]
+    assert len(kept) == 1 and kept[0]["radius"] != "mixed"
+    assert len(set(np.round(p.pin_radii, 12))) == 1 and p.form_closure and p.quality > 0.0135
