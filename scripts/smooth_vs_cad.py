@@ -69,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-record", action="store_true", help="print only")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
+    from fixverify.errors import FixverifyError
+
     names = os.listdir(CORPUS)
     stems = sorted({n[:-4] for n in names if n.endswith(".stl")}
                    & {n[:-5] for n in names if n.endswith(".step")})
@@ -79,7 +81,7 @@ def main(argv=None) -> int:
     for stem in stems:
         try:
             got = compare(stem)
-        except fixverify_errors() as e:  # an assembly: no single solid to compare
+        except FixverifyError as e:  # an assembly: no single solid to compare
             print(f"{stem}: {str(e).splitlines()[0][:90]}")
             continue
         for r in got:
@@ -95,12 +97,6 @@ def main(argv=None) -> int:
                   "(its STEP twin's CAD face, analytic faces only), in degrees.")
         print(f"wrote {path}")
     return 0
-
-
-def fixverify_errors():
-    from fixverify.errors import FixverifyError
-
-    return FixverifyError
 
 
 if __name__ == "__main__":

@@ -128,13 +128,14 @@ def _flat_regions(faces: np.ndarray, normals: np.ndarray, areas: np.ndarray):
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    from .remesh import _edge_ids
+
     t = len(faces)
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    owner = np.repeat(np.arange(t), 3)
-    order = np.lexsort((edges[:, 1], edges[:, 0]))
-    e, o = edges[order], owner[order]
-    same = np.all(e[1:] == e[:-1], axis=1)
-    a, b = o[:-1][same], o[1:][same]
+    _, eid = _edge_ids(faces)  # each edge's uses stand together once sorted
+    flat_ids = eid.ravel()
+    order = np.argsort(flat_ids, kind="stable")
+    same = flat_ids[order][1:] == flat_ids[order][:-1]
+    a, b = order[:-1][same] // 3, order[1:][same] // 3
     flat = np.abs(np.einsum("ij,ij->i", normals[a], normals[b])) >= math.cos(
         math.radians(FLAT_REGION_DEG))
     graph = coo_matrix((np.ones(int(flat.sum())), (a[flat], b[flat])), shape=(t, t))
